@@ -1,0 +1,25 @@
+# The README's commands. `make pipeline` installs and runs the main job; `make test` runs the tests.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+
+.PHONY: install pipeline test lint params
+
+$(VENV)/bin/python:
+	python3 -m venv $(VENV)
+
+install: $(VENV)/bin/python
+	$(PY) -m pip install --upgrade pip
+	$(PY) -m pip install -e '.[dev]'
+
+pipeline: install
+	$(PY) -m walkvae.config --check || $(PY) -m walkvae.config
+	$(VENV)/bin/dvc repro
+
+test: install
+	$(PY) -m pytest
+
+lint:
+	$(VENV)/bin/ruff check src tests pipelines bench
+
+params:
+	$(PY) -m walkvae.config

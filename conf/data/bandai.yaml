@@ -1,0 +1,15 @@
+# @package _global_
+data:
+  name: bandai
+  sources:
+    bandai:
+      root: ${paths.mocap_root}/bandai
+      glob: "dataset-*_walk*.bvh"
+      rig: bandai
+      unit_scale: 0.01
+      fps: null
+      tpose: false
+      index: null
+      categories: null
+      clips: null
+      subject_pattern: "^dataset-\\d+_[^_]+_([^_]+)_"   # the style stands in for the performer

@@ -1,0 +1,6 @@
+# @package _global_
+defaults:
+  - cmu
+  - bandai
+data:
+  name: cmu_bandai

@@ -1,0 +1,71 @@
+"""Configuration: Hydra composes ``conf/``; ``params.yaml`` is that composition, for DVC.
+
+``conf/`` is the one source of truth. ``python -m walkvae.config`` rewrites ``params.yaml`` from it
+(DVC does the same on ``dvc exp run -S key=value``), and ``python -m walkvae.config --check`` fails when
+``params.yaml`` is stale. Stage scripts read ``params.yaml`` through :func:`load_params`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import yaml
+
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
+CONF_DIR = PROJECT_ROOT / "conf"
+PARAMS_FILE = PROJECT_ROOT / "params.yaml"
+HEADER = "# Generated from conf/ by `python -m walkvae.config` (or dvc exp run -S). Do not edit by hand.\n"
+
+
+def compose(overrides: list[str] | None = None, config_name: str = "config") -> dict:
+    """The composed configuration as a plain dict (interpolations resolved)."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from omegaconf import OmegaConf
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = hydra_compose(config_name=config_name, overrides=list(overrides or []))
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+def params_text(params: dict) -> str:
+    return HEADER + yaml.safe_dump(params, sort_keys=False)
+
+
+def load_params(path: str | Path = PARAMS_FILE) -> dict:
+    with open(path) as fh:
+        return yaml.safe_load(fh)
+
+
+def section(params: dict, dotted: str):
+    """``params['a']['b']`` for ``'a.b'``, with an error naming the missing key."""
+    node = params
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise KeyError(f"params.yaml has no key {dotted!r} (missing {part!r}); regenerate it from conf/")
+        node = node[part]
+    return node
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="fail if params.yaml differs from conf/")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. resample.fps=30")
+    args = parser.parse_args(argv)
+    text = params_text(compose(args.overrides))
+    if args.check:
+        current = PARAMS_FILE.read_text() if PARAMS_FILE.exists() else ""
+        if yaml.safe_load(current) != yaml.safe_load(text):
+            print("params.yaml is stale: run `python -m walkvae.config` to regenerate it from conf/", file=sys.stderr)
+            return 1
+        return 0
+    from walkvae.io import atomic_write_text
+
+    atomic_write_text(PARAMS_FILE, text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

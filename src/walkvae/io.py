@@ -1,0 +1,201 @@
+"""Atomic file outputs and the clip store every stage reads and writes.
+
+Nothing a stage writes is ever half-written: outputs go to a temporary path beside the target and are
+renamed into place only once complete.
+
+A *clip store* (``.npz``) is one consolidated artifact holding many clips: each clip's arrays under
+``<clip>/<array>`` keys plus one JSON index of per-clip metadata. ``np.load`` reads npz members
+lazily, so readers stream clip by clip and memory grows with the largest clip, not the set.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from walkvae.motion.skeleton import Motion, Skeleton
+
+INDEX_KEY = "__index__.json"
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, suffix: str = "") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it onto ``path`` only if the block succeeds."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or ".tmp", dir=path.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, path)
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+def atomic_write_json(path: str | os.PathLike, data) -> None:
+    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=False, default=_json_default) + "\n")
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"cannot write {type(value).__name__} as JSON")
+
+
+class ClipWriter:
+    """Write clips one at a time into a store; the file appears only when the writer closes cleanly.
+
+    >>> with ClipWriter("data/ingest/cmu.npz", meta={"source": "cmu"}) as out:
+    ...     out.add("02_01", {"rotations": r, "positions": p}, {"fps": 60.0})
+    """
+
+    def __init__(self, path: str | os.PathLike, meta: dict | None = None):
+        self.path = Path(path)
+        self.meta = dict(meta or {})
+        self.clips: dict[str, dict] = {}
+
+    def __enter__(self) -> ClipWriter:
+        self._atomic = atomic_path(self.path, suffix=".npz")
+        self._tmp = self._atomic.__enter__()
+        self._zip = zipfile.ZipFile(self._tmp, "w", compression=zipfile.ZIP_STORED, allowZip64=True)
+        return self
+
+    def add(self, name: str, arrays: dict[str, np.ndarray], meta: dict | None = None) -> None:
+        if "/" in name or name in self.clips:
+            raise ValueError(f"{self.path}: clip name {name!r} is not unique or contains '/'")
+        for key, array in arrays.items():
+            self.add_array(f"{name}/{key}", array)
+        self.clips[name] = dict(meta or {})
+
+    def add_array(self, key: str, array: np.ndarray) -> None:
+        with self._zip.open(f"{key}.npy", "w", force_zip64=True) as member:
+            np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            index = {"meta": self.meta, "clips": self.clips}
+            self._zip.writestr(INDEX_KEY, json.dumps(index, default=_json_default))
+        self._zip.close()
+        self._atomic.__exit__(exc_type, exc, tb)
+
+
+class ClipReader:
+    """Read a clip store lazily: ``names``, ``meta``, ``clip_meta(name)``, ``arrays(name)``."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        if not self.path.exists():
+            raise FileNotFoundError(f"clip store {self.path} does not exist (run the stage that writes it)")
+        self._npz = np.load(self.path, allow_pickle=False)
+        with zipfile.ZipFile(self.path) as zf:
+            index = json.loads(zf.read(INDEX_KEY))
+        self.meta: dict = index["meta"]
+        self._clips: dict[str, dict] = index["clips"]
+
+    @property
+    def names(self) -> list[str]:
+        return list(self._clips)
+
+    def clip_meta(self, name: str) -> dict:
+        return self._clips[name]
+
+    def array(self, key: str) -> np.ndarray:
+        return self._npz[key]
+
+    def arrays(self, name: str) -> dict[str, np.ndarray]:
+        prefix = f"{name}/"
+        return {k[len(prefix):]: self._npz[k] for k in self._npz.files if k.startswith(prefix)}
+
+    def __len__(self) -> int:
+        return len(self._clips)
+
+    def close(self) -> None:
+        self._npz.close()
+
+    def __enter__(self) -> ClipReader:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def skeleton_to_arrays(skeleton: Skeleton, prefix: str = "skeleton") -> tuple[dict[str, np.ndarray], dict]:
+    arrays = {
+        f"{prefix}/parents": skeleton.parents,
+        f"{prefix}/offsets": skeleton.offsets,
+    }
+    meta = {
+        "names": list(skeleton.names),
+        "channels": [list(c) for c in skeleton.channels],
+        "end_sites": {str(j): o.tolist() for j, o in skeleton.end_sites.items()},
+    }
+    return arrays, meta
+
+
+def skeleton_from_arrays(arrays: dict[str, np.ndarray], meta: dict, prefix: str = "skeleton") -> Skeleton:
+    return Skeleton(
+        names=tuple(meta["names"]),
+        parents=arrays[f"{prefix}/parents"],
+        offsets=arrays[f"{prefix}/offsets"],
+        channels=tuple(tuple(c) for c in meta["channels"]),
+        end_sites={int(j): np.array(o) for j, o in meta["end_sites"].items()},
+    )
+
+
+def write_motions(path: str | os.PathLike, motions: Iterator[tuple[str, Motion, dict]], meta: dict | None = None) -> dict[str, dict]:
+    """Write ``(name, motion, clip_meta)`` items that share one skeleton into a clip store."""
+    meta = dict(meta or {})
+    with ClipWriter(path, meta) as out:
+        skeleton = None
+        for name, motion, clip_meta in motions:
+            if skeleton is None:
+                skeleton = motion.skeleton
+                arrays, skel_meta = skeleton_to_arrays(skeleton)
+                for key, array in arrays.items():
+                    out.add_array(key, array)
+                out.meta["skeleton"] = skel_meta
+            elif not motion.skeleton.same_as(skeleton, atol=1e-6):
+                raise ValueError(f"{path}: clip {name!r} ({motion.source}) has a different skeleton than the first clip")
+            out.add(
+                name,
+                {"rotations": motion.rotations.astype(np.float32), "positions": motion.positions.astype(np.float32)},
+                {"fps": motion.fps, "source": motion.source, "frames": motion.num_frames, **clip_meta},
+            )
+        return out.clips
+
+
+def read_motions(path: str | os.PathLike) -> Iterator[tuple[str, Motion, dict]]:
+    """Stream ``(name, motion, clip_meta)`` from a store written by :func:`write_motions`."""
+    with ClipReader(path) as store:
+        if "skeleton" not in store.meta:
+            return
+        skeleton = skeleton_from_arrays({k: store.array(k) for k in ("skeleton/parents", "skeleton/offsets")}, store.meta["skeleton"])
+        for name in store.names:
+            arrays = store.arrays(name)
+            clip_meta = store.clip_meta(name)
+            motion = Motion(
+                skeleton,
+                arrays["rotations"].astype(np.float64),
+                arrays["positions"].astype(np.float64),
+                fps=float(clip_meta["fps"]),
+                source=clip_meta.get("source", name),
+            )
+            yield name, motion, clip_meta

@@ -1,0 +1,387 @@
+"""BVH reading and writing: the file boundary where units and angles are converted.
+
+Reading accepts any hierarchy depth, End Sites, any subset of position and rotation channels per
+joint (so 6-channel joints such as the Bandai rig's), any rotation order per joint (rigs that mix
+orders included), tabs, CRLF, blank lines, scientific notation and trailing spaces. Every problem is a
+:class:`BVHError` that names the file, the line and what is wrong.
+
+Writing produces the standard layout (tabs, ``HIERARCHY`` / ``MOTION``) that Blender's importer reads.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from walkvae.motion import quat
+from walkvae.motion.skeleton import Motion, Skeleton
+
+POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
+ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
+_CHANNEL_CASE = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
+
+
+class BVHError(ValueError):
+    """A BVH file that cannot be read: ``str(err)`` is ``"<file>:<line>: <what is wrong>"``."""
+
+    def __init__(self, path: str, line: int, message: str):
+        self.path, self.line, self.message = str(path), line, message
+        super().__init__(f"{path}:{line}: {message}")
+
+
+@dataclass(frozen=True)
+class _Token:
+    text: str
+    line: int
+
+
+class _Tokens:
+    def __init__(self, tokens: list[_Token], path: str, last_line: int):
+        self.tokens, self.pos, self.path, self.last_line = tokens, 0, path, last_line
+
+    def error(self, message: str, line: int | None = None) -> BVHError:
+        if line is None:
+            line = self.tokens[self.pos].line if self.pos < len(self.tokens) else self.last_line
+        return BVHError(self.path, line, message)
+
+    def next(self, what: str) -> _Token:
+        if self.pos >= len(self.tokens):
+            raise self.error(f"unexpected end of hierarchy, expected {what}")
+        token = self.tokens[self.pos]
+        self.pos += 1
+        return token
+
+    def peek(self) -> str | None:
+        return self.tokens[self.pos].text if self.pos < len(self.tokens) else None
+
+    def expect(self, text: str) -> _Token:
+        token = self.next(repr(text))
+        if token.text.upper() != text.upper():
+            raise self.error(f"expected {text!r}, found {token.text!r}", token.line)
+        return token
+
+    def number(self, what: str) -> float:
+        token = self.next(what)
+        try:
+            value = float(token.text)
+        except ValueError:
+            raise self.error(f"{what}: {token.text!r} is not a number", token.line) from None
+        if not np.isfinite(value):
+            raise self.error(f"{what}: {token.text!r} is not finite", token.line)
+        return value
+
+
+@dataclass
+class _Joint:
+    name: str
+    parent: int
+    offset: list[float]
+    channels: tuple[str, ...]
+    end_site: list[float] | None = None
+
+
+def _decode(data: bytes, path: str) -> str:
+    if b"\x00" in data:
+        raise BVHError(path, 1, "binary data (NUL bytes), not a text BVH file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data[: err.start].count(b"\n") + 1
+        raise BVHError(path, line, "not UTF-8/ASCII text (binary data?)") from None
+
+
+def _split_sections(text: str, path: str) -> tuple[list[str], int]:
+    """Lines of the file and the index of the ``MOTION`` line."""
+    lines = text.splitlines()
+    if not any(line.strip() for line in lines):
+        raise BVHError(path, 1, "empty file")
+    for i, line in enumerate(lines):
+        if line.strip():
+            if line.split()[0].upper() != "HIERARCHY":
+                raise BVHError(path, i + 1, f"expected 'HIERARCHY', found {line.strip()[:40]!r}")
+            break
+    for i, line in enumerate(lines):
+        if line.strip().upper() == "MOTION":
+            return lines, i
+    raise BVHError(path, len(lines), "no 'MOTION' section")
+
+
+def _tokenize(lines: list[str], start: int, stop: int) -> list[_Token]:
+    return [_Token(t, i + 1) for i in range(start, stop) for t in lines[i].split()]
+
+
+def _parse_channels(tokens: _Tokens, joint_name: str) -> tuple[str, ...]:
+    keyword = tokens.expect("CHANNELS")
+    count_token = tokens.next("channel count")
+    if not count_token.text.isdigit():
+        raise tokens.error(f"joint {joint_name!r}: channel count {count_token.text!r} is not an integer", count_token.line)
+    channels = []
+    for _ in range(int(count_token.text)):
+        token = tokens.next(f"channel name of joint {joint_name!r}")
+        if token.text in ("{", "}") or token.text.upper() in ("JOINT", "END", "OFFSET", "CHANNELS"):
+            raise tokens.error(f"joint {joint_name!r}: CHANNELS {count_token.text} lists fewer names", token.line)
+        name = _CHANNEL_CASE.get(token.text.lower())
+        if name is None:
+            raise tokens.error(f"joint {joint_name!r}: unknown channel {token.text!r}", token.line)
+        if name in channels:
+            raise tokens.error(f"joint {joint_name!r}: channel {name} listed twice", token.line)
+        channels.append(name)
+    if not channels:
+        raise tokens.error(f"joint {joint_name!r}: no channels", keyword.line)
+    return tuple(channels)
+
+
+def _parse_offset(tokens: _Tokens, owner: str) -> list[float]:
+    tokens.expect("OFFSET")
+    return [tokens.number(f"OFFSET of {owner!r}") for _ in range(3)]
+
+
+def _parse_joint(tokens: _Tokens, joints: list[_Joint], parent: int, name_token: _Token) -> None:
+    name = name_token.text
+    if any(j.name == name for j in joints):
+        raise tokens.error(f"duplicate joint name {name!r}", name_token.line)
+    tokens.expect("{")
+    offset = _parse_offset(tokens, name)
+    channels = _parse_channels(tokens, name)
+    index = len(joints)
+    joints.append(_Joint(name, parent, offset, channels))
+    while True:
+        token = tokens.next(f"'}}' closing joint {name!r}")
+        keyword = token.text.upper()
+        if keyword == "}":
+            return
+        if keyword == "JOINT":
+            _parse_joint(tokens, joints, index, tokens.next("joint name"))
+        elif keyword == "END":
+            tokens.expect("Site")
+            tokens.expect("{")
+            if joints[index].end_site is not None:
+                raise tokens.error(f"joint {name!r} has two End Sites", token.line)
+            joints[index].end_site = _parse_offset(tokens, f"End Site of {name}")
+            tokens.expect("}")
+        else:
+            raise tokens.error(f"unexpected {token.text!r} in joint {name!r} (unbalanced braces?)", token.line)
+
+
+def _parse_hierarchy(lines: list[str], motion_line: int, path: str) -> list[_Joint]:
+    tokens = _Tokens(_tokenize(lines, 0, motion_line), path, motion_line + 1)
+    tokens.expect("HIERARCHY")
+    tokens.expect("ROOT")
+    joints: list[_Joint] = []
+    _parse_joint(tokens, joints, -1, tokens.next("root joint name"))
+    if tokens.peek() is not None:
+        extra = tokens.next("")
+        raise tokens.error(f"unexpected {extra.text!r} after the root joint (unbalanced braces or a second ROOT)", extra.line)
+    return joints
+
+
+def _header_value(lines: list[str], index: int, key: str, path: str) -> str:
+    if index >= len(lines):
+        raise BVHError(path, len(lines), f"missing '{key}:' line after MOTION")
+    line = lines[index].strip()
+    if not line.lower().startswith(key.lower()):
+        raise BVHError(path, index + 1, f"expected '{key}:', found {line[:40]!r}")
+    value = line[len(key):].lstrip(" \t:").strip()
+    if not value:
+        raise BVHError(path, index + 1, f"'{key}:' has no value")
+    return value
+
+
+def _parse_motion_header(lines: list[str], motion_line: int, path: str) -> tuple[int, float, int]:
+    i = motion_line + 1
+    while i < len(lines) and not lines[i].strip():
+        i += 1
+    frames_text = _header_value(lines, i, "Frames", path)
+    if not frames_text.isdigit():
+        raise BVHError(path, i + 1, f"frame count {frames_text!r} is not a non-negative integer")
+    frames = int(frames_text)
+    if frames == 0:
+        raise BVHError(path, i + 1, "zero frames")
+    j = i + 1
+    while j < len(lines) and not lines[j].strip():
+        j += 1
+    time_text = _header_value(lines, j, "Frame Time", path)
+    try:
+        frame_time = float(time_text)
+    except ValueError:
+        raise BVHError(path, j + 1, f"frame time {time_text!r} is not a number") from None
+    if not np.isfinite(frame_time) or frame_time <= 0:
+        raise BVHError(path, j + 1, f"frame time must be positive, got {time_text}")
+    return frames, frame_time, j + 1
+
+
+def _locate_bad_line(lines: list[str], first: int, num_channels: int, frames: int, path: str) -> BVHError:
+    """Slow path: find the first data line that is wrong and say why."""
+    frame = 0
+    for i in range(first, len(lines)):
+        values = lines[i].split()
+        if not values:
+            continue
+        if frame == frames:
+            return BVHError(path, i + 1, f"more frame lines than 'Frames: {frames}'")
+        if len(values) != num_channels:
+            return BVHError(path, i + 1, f"frame {frame} has {len(values)} values, expected {num_channels}")
+        for v in values:
+            try:
+                number = float(v)
+            except ValueError:
+                return BVHError(path, i + 1, f"frame {frame}: {v!r} is not a number")
+            if not np.isfinite(number):
+                return BVHError(path, i + 1, f"frame {frame}: value {v!r} is not finite")
+        frame += 1
+    return BVHError(path, len(lines), f"file ends after {frame} frames, header says 'Frames: {frames}'")
+
+
+def _parse_frames(lines: list[str], first: int, num_channels: int, frames: int, path: str) -> np.ndarray:
+    block = lines[first:]
+    try:
+        values = np.array(" ".join(block).split(), dtype=np.float64)
+    except ValueError:
+        raise _locate_bad_line(lines, first, num_channels, frames, path) from None
+    if values.size != frames * num_channels or not np.all(np.isfinite(values)):
+        raise _locate_bad_line(lines, first, num_channels, frames, path)
+    if sum(1 for line in block if line.strip()) != frames:
+        raise _locate_bad_line(lines, first, num_channels, frames, path)
+    return values.reshape(frames, num_channels)
+
+
+def _build_skeleton(joints: list[_Joint], unit_scale: float) -> Skeleton:
+    return Skeleton(
+        names=tuple(j.name for j in joints),
+        parents=np.array([j.parent for j in joints]),
+        offsets=np.array([j.offset for j in joints]) * unit_scale,
+        channels=tuple(j.channels for j in joints),
+        end_sites={i: np.array(j.end_site) * unit_scale for i, j in enumerate(joints) if j.end_site is not None},
+    )
+
+
+def _channels_to_pose(skeleton: Skeleton, data: np.ndarray, unit_scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Frame values ``[F, C]`` (file units, degrees) to local rotations and translations."""
+    frames = data.shape[0]
+    positions = np.broadcast_to(skeleton.offsets, (frames, skeleton.num_joints, 3)).copy()
+    eulers: dict[str, tuple[list[int], list[list[int]]]] = {}
+    column = 0
+    for j, channels in enumerate(skeleton.channels):
+        rot_cols = []
+        for c in channels:
+            if c in POSITION_CHANNELS:
+                positions[:, j, POSITION_CHANNELS.index(c)] = data[:, column] * unit_scale
+            else:
+                rot_cols.append(column)
+            column += 1
+        order = skeleton.rotation_order(j)
+        if order:
+            joints_of_order, cols = eulers.setdefault(order, ([], []))
+            joints_of_order.append(j)
+            cols.append(rot_cols)
+    rotations = quat.identity((frames, skeleton.num_joints))
+    for order, (joint_ids, cols) in eulers.items():
+        angles = np.deg2rad(data[:, np.array(cols)])  # [F, Jo, len(order)]
+        if len(order) < 3:  # pad missing axes with zero-angle rotations about the remaining ones
+            pad = np.zeros(angles.shape[:-1] + (3 - len(order),))
+            angles = np.concatenate([angles, pad], axis=-1)
+            order = order + "".join(a for a in "XYZ" if a not in order)
+        rotations[:, joint_ids] = quat.from_euler(angles, order)
+    return rotations, positions
+
+
+def parse_bvh(text: str, path: str = "<string>", unit_scale: float = 1.0) -> tuple[Motion, float]:
+    """Parse BVH text. Returns the motion (metres if ``unit_scale`` converts to metres) and the
+    frame time written in the header, in seconds."""
+    lines, motion_line = _split_sections(text, path)
+    joints = _parse_hierarchy(lines, motion_line, path)
+    skeleton = _build_skeleton(joints, unit_scale)
+    frames, frame_time, first = _parse_motion_header(lines, motion_line, path)
+    num_channels = sum(len(c) for c in skeleton.channels)
+    data = _parse_frames(lines, first, num_channels, frames, path)
+    rotations, positions = _channels_to_pose(skeleton, data, unit_scale)
+    return Motion(skeleton, rotations, positions, fps=fps_from_frame_time(frame_time), source=str(path)), frame_time
+
+
+def fps_from_frame_time(frame_time: float) -> float:
+    """Frames per second of a header's frame time, snapped to the nearest integer rate when the
+    header was rounded (``.0083333`` s is 120 fps, not 120.00048)."""
+    fps = 1.0 / frame_time
+    nearest = round(fps)
+    return float(nearest) if nearest > 0 and abs(fps - nearest) <= 1e-4 * fps else fps
+
+
+def read_bvh(path: str | os.PathLike, unit_scale: float = 1.0, fps: float | None = None) -> Motion:
+    """Read a BVH file into a :class:`Motion`.
+
+    unit_scale  metres per file unit (CMU: ``conventions.CMU_UNIT_M``, centimetres: 0.01)
+    fps         overrides the header's frame time when the header is known to be wrong
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise BVHError(str(path), 0, f"cannot open: {err.strerror}") from None
+    motion, _ = parse_bvh(_decode(data, str(path)), str(path), unit_scale)
+    return motion if fps is None else motion.with_values(fps=float(fps))
+
+
+def _format_numbers(values: np.ndarray) -> str:
+    return " ".join(f"{v:.6f}" for v in values)
+
+
+def _hierarchy_lines(skeleton: Skeleton, unit_scale: float) -> list[str]:
+    lines = ["HIERARCHY"]
+
+    def emit(j: int, depth: int) -> None:
+        indent = "\t" * depth
+        keyword = "ROOT" if j == 0 else "JOINT"
+        lines.append(f"{indent}{keyword} {skeleton.names[j]}")
+        lines.append(f"{indent}{{")
+        lines.append(f"{indent}\tOFFSET {_format_numbers(skeleton.offsets[j] / unit_scale)}")
+        channels = skeleton.channels[j]
+        lines.append(f"{indent}\tCHANNELS {len(channels)} {' '.join(channels)}")
+        for child in skeleton.children(j):
+            emit(child, depth + 1)
+        if j in skeleton.end_sites:
+            lines.append(f"{indent}\tEnd Site")
+            lines.append(f"{indent}\t{{")
+            lines.append(f"{indent}\t\tOFFSET {_format_numbers(skeleton.end_sites[j] / unit_scale)}")
+            lines.append(f"{indent}\t}}")
+        lines.append(f"{indent}}}")
+
+    emit(0, 0)
+    return lines
+
+
+def _pose_to_channels(motion: Motion, unit_scale: float) -> np.ndarray:
+    skeleton = motion.skeleton
+    columns = []
+    for j, channels in enumerate(skeleton.channels):
+        order = skeleton.rotation_order(j)
+        eulers = np.rad2deg(quat.to_euler(motion.rotations[:, j], order.ljust(3, "X")[:3])) if len(order) == 3 else None
+        if order and len(order) < 3:
+            full = order + "".join(a for a in "XYZ" if a not in order)
+            eulers = np.rad2deg(quat.to_euler(motion.rotations[:, j], full))
+        rot_index = 0
+        for c in channels:
+            if c in POSITION_CHANNELS:
+                columns.append(motion.positions[:, j, POSITION_CHANNELS.index(c)] / unit_scale)
+            else:
+                columns.append(eulers[:, rot_index])
+                rot_index += 1
+    return np.stack(columns, axis=1)
+
+
+def format_bvh(motion: Motion, unit_scale: float = 1.0) -> str:
+    """BVH text of a motion; ``unit_scale`` is metres per file unit, as in :func:`read_bvh`."""
+    lines = _hierarchy_lines(motion.skeleton, unit_scale)
+    lines += ["MOTION", f"Frames: {motion.num_frames}", f"Frame Time: {1.0 / motion.fps:.8f}"]
+    data = _pose_to_channels(motion, unit_scale)
+    lines += [" ".join(f"{v:.6f}" for v in row) for row in data]
+    return "\n".join(lines) + "\n"
+
+
+def write_bvh(motion: Motion, path: str | os.PathLike, unit_scale: float = 1.0) -> None:
+    """Write a motion as BVH atomically (temporary file, then rename)."""
+    from walkvae.io import atomic_write_text
+
+    atomic_write_text(Path(path), format_bvh(motion, unit_scale))

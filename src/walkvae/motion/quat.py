@@ -1,0 +1,164 @@
+"""Batched quaternion maths on ``[..., 4]`` arrays, w-first (see ``conventions``).
+
+Functions are pure: they return new arrays and never modify their inputs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from walkvae.motion.conventions import AXIS_INDEX
+
+
+def identity(shape: tuple[int, ...] = ()) -> np.ndarray:
+    """Identity quaternions of the given leading shape: ``[*shape, 4]``."""
+    q = np.zeros((*shape, 4))
+    q[..., 0] = 1.0
+    return q
+
+
+def normalize(q: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    return q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), eps)
+
+
+def conjugate(q: np.ndarray) -> np.ndarray:
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+inverse = conjugate  # for unit quaternions
+
+
+def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` (apply ``b``, then ``a``); broadcasts over leading axes."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``v [..., 3]`` by unit quaternions ``q [..., 4]``."""
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Quaternions from unit ``axis [..., 3]`` and ``angle [...]`` in radians."""
+    half = 0.5 * np.asarray(angle)[..., None]
+    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
+
+
+def from_euler(angles: np.ndarray, order: str) -> np.ndarray:
+    """Intrinsic Euler angles ``[..., 3]`` (radians, in ``order``, e.g. ``"ZYX"``) to quaternions.
+
+    ``order="ZYX"`` gives ``Rz(a0) * Ry(a1) * Rx(a2)``, the BVH channel convention.
+    """
+    result = None
+    for k, axis_name in enumerate(order.upper()):
+        axis = np.zeros(3)
+        axis[AXIS_INDEX[axis_name]] = 1.0
+        q = from_axis_angle(axis, angles[..., k])
+        result = q if result is None else mul(result, q)
+    return result
+
+
+def to_euler(q: np.ndarray, order: str) -> np.ndarray:
+    """Quaternions to intrinsic Euler angles ``[..., 3]`` in radians, inverse of :func:`from_euler`."""
+    from scipy.spatial.transform import Rotation
+
+    flat = to_xyzw(q).reshape(-1, 4)
+    angles = Rotation.from_quat(flat).as_euler(order.upper())
+    return angles.reshape(*q.shape[:-1], 3)
+
+
+def to_xyzw(q: np.ndarray) -> np.ndarray:
+    return np.roll(q, -1, axis=-1)
+
+
+def from_xyzw(q: np.ndarray) -> np.ndarray:
+    return np.roll(q, 1, axis=-1)
+
+
+def to_matrix(q: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``[..., 4]`` to rotation matrices ``[..., 3, 3]``."""
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+        ],
+        axis=-1,
+    ).reshape(*q.shape[:-1], 3, 3)
+
+
+def from_matrix(m: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``[..., 3, 3]`` to unit quaternions ``[..., 4]`` with ``w >= 0``."""
+    from scipy.spatial.transform import Rotation
+
+    flat = Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat()
+    q = from_xyzw(flat).reshape(*m.shape[:-2], 4)
+    return q * np.where(q[..., :1] < 0, -1.0, 1.0)
+
+
+def between(u: np.ndarray, v: np.ndarray, eps: float = 1e-9) -> np.ndarray:
+    """Shortest-arc rotation taking direction ``u`` to direction ``v`` (``[..., 3]``, any length)."""
+    u = u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), eps)
+    v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), eps)
+    w = 1.0 + np.sum(u * v, axis=-1, keepdims=True)
+    xyz = np.cross(u, v)
+    # Opposite vectors: rotate by pi about any axis orthogonal to u.
+    opposite = w[..., 0] < eps
+    if np.any(opposite):
+        ortho = np.cross(u, np.array([1.0, 0.0, 0.0]))
+        small = np.linalg.norm(ortho, axis=-1, keepdims=True) < 1e-6
+        ortho = np.where(small, np.cross(u, np.array([0.0, 1.0, 0.0])), ortho)
+        xyz = np.where(opposite[..., None], ortho, xyz)
+        w = np.where(opposite[..., None], 0.0, w)
+    return normalize(np.concatenate([w, xyz], axis=-1))
+
+
+def same_hemisphere(q: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Flip ``q`` where needed so that ``dot(q, reference) >= 0`` (q and -q are the same rotation)."""
+    return q * np.where(np.sum(q * reference, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+
+
+def unroll(q: np.ndarray) -> np.ndarray:
+    """Make a time series ``[F, ..., 4]`` continuous by flipping signs frame to frame."""
+    out = q.copy()
+    for f in range(1, len(out)):
+        out[f] = same_hemisphere(out[f], out[f - 1])
+    return out
+
+
+def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray, eps: float = 1e-8) -> np.ndarray:
+    """Spherical interpolation from ``a`` to ``b`` at ``t`` (broadcast ``[...]``), shortest path."""
+    b = same_hemisphere(b, a)
+    t = np.asarray(t)[..., None]
+    cos = np.clip(np.sum(a * b, axis=-1, keepdims=True), -1.0, 1.0)
+    theta = np.arccos(cos)
+    sin = np.sin(theta)
+    linear = sin < eps
+    safe_sin = np.where(linear, 1.0, sin)
+    wa = np.where(linear, 1.0 - t, np.sin((1.0 - t) * theta) / safe_sin)
+    wb = np.where(linear, t, np.sin(t * theta) / safe_sin)
+    return normalize(wa * a + wb * b)
+
+
+def yaw(q: np.ndarray) -> np.ndarray:
+    """Heading angle (radians about +Y, + = left) of the rotated forward axis."""
+    forward = rotate(q, np.array([0.0, 0.0, 1.0]))
+    return np.arctan2(forward[..., 0], forward[..., 2])
+
+
+def from_yaw(angle: np.ndarray) -> np.ndarray:
+    return from_axis_angle(np.array([0.0, 1.0, 0.0]), angle)
