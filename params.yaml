@@ -18,6 +18,15 @@ data:
       - walk_to_run
       clips: null
       subject_pattern: ^(\d+)_
+skeleton: {}
+retarget: {}
+features: {}
+model: {}
+trainer: {}
+train: {}
+analysis: {}
+synthesis: {}
+app: {}
 paths:
   mocap_root: ../shared/mocap
   data: data

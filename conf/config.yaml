@@ -1,6 +1,15 @@
 # walkvae configuration root (Hydra). params.yaml is composed from this file; never edit params.yaml.
 defaults:
   - data: cmu
+  - skeleton: common21
+  - retarget: default
+  - features: default
+  - model: conv_vae
+  - trainer: cpu
+  - train: default
+  - analysis: default
+  - synthesis: default
+  - app: default
   - _self_
 
 paths:

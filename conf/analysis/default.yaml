@@ -1,0 +1,2 @@
+# analysis settings (filled in by the analysis stage)
+{}

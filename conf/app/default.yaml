@@ -1,0 +1,2 @@
+# app settings (filled in by the app stage)
+{}

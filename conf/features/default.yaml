@@ -1,0 +1,2 @@
+# features settings (filled in by the features stage)
+{}

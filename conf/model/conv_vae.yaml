@@ -1,0 +1,2 @@
+# model settings (filled in by the model stage)
+{}

@@ -1,0 +1,2 @@
+# retarget settings (filled in by the retarget stage)
+{}

@@ -1,0 +1,2 @@
+# skeleton settings (filled in by the skeleton stage)
+{}

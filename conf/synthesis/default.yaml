@@ -1,0 +1,2 @@
+# synthesis settings (filled in by the synthesis stage)
+{}

@@ -1,0 +1,2 @@
+# train settings (filled in by the train stage)
+{}

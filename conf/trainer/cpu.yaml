@@ -1,0 +1,2 @@
+# trainer settings (filled in by the trainer stage)
+{}
