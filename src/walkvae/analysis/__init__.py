@@ -1,0 +1,1 @@
+"""Analysis of a trained model: PCA sliders, baselines, latent statistics, disentanglement, quality."""

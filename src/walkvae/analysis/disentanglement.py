@@ -1,0 +1,284 @@
+"""Disentanglement scores against (proxy) factors: MIG, SAP and DCI.
+
+The definitions follow google-research/disentanglement_lib (``evaluation/metrics/mig.py``,
+``sap_score.py``, ``dci.py`` and ``utils.py``), re-implemented here in numpy + scikit-learn.
+Unlike disentanglement_lib, arrays here are **samples first**: codes ``[N, C]`` and factors ``[N, K]``.
+
+Our factors are continuous gait proxies (step lengths, turning, speed), not the discrete ground-truth
+factors of the synthetic data sets disentanglement_lib was written for. Where disentanglement_lib
+needs discrete factors (the entropy in MIG, the classifier in DCI) they are discretised with the same
+20-bin equal-width histogram discretiser disentanglement_lib applies to the codes
+(``utils._histogram_discretize``); SAP uses its ``continuous_factors=True`` branch (squared
+correlation). DCI can also use a regressor per factor (Eastwood & Williams' original formulation for
+continuous factors), informativeness then being the held-out R² rather than the accuracy.
+
+References
+    Chen et al. 2018, "Isolating Sources of Disentanglement in VAEs" (MIG).
+    Kumar et al. 2018, "Variational Inference of Disentangled Latent Concepts from Unlabeled
+    Observations" (SAP).
+    Eastwood & Williams 2018, "A Framework for the Quantitative Evaluation of Disentangled
+    Representations" (DCI).
+    Locatello et al. 2019, "Challenging Common Assumptions in the Unsupervised Learning of Disentangled
+    Representations" (disentanglement_lib).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.stats
+from sklearn.metrics import mutual_info_score
+
+
+def histogram_discretize(values: np.ndarray, num_bins: int = 20) -> np.ndarray:
+    """Equal-width histogram discretisation per column, as disentanglement_lib's ``_histogram_discretize``.
+
+    ``values [N, C]`` float → ``[N, C]`` int bin labels in ``1..num_bins`` (each column's own range,
+    split into ``num_bins`` equal bins; ``np.digitize`` on the left edges).
+    """
+    values = _as_2d(values, "values")
+    out = np.zeros(values.shape, dtype=np.int64)
+    for c in range(values.shape[1]):
+        column = values[:, c]
+        edges = np.histogram(column, bins=num_bins)[1][:-1]
+        out[:, c] = np.digitize(column, edges)
+    return out
+
+
+def discrete_mutual_info(codes: np.ndarray, factors: np.ndarray) -> np.ndarray:
+    """Mutual information (nats) ``[C, K]`` between discrete codes ``[N, C]`` and discrete factors ``[N, K]``."""
+    codes, factors = _as_2d(codes, "codes"), _as_2d(factors, "factors")
+    _same_length(codes, factors)
+    mi = np.zeros((codes.shape[1], factors.shape[1]))
+    for i in range(codes.shape[1]):
+        for j in range(factors.shape[1]):
+            mi[i, j] = mutual_info_score(factors[:, j], codes[:, i])
+    return mi
+
+
+def discrete_entropy(factors: np.ndarray) -> np.ndarray:
+    """Entropy (nats) ``[K]`` of each discrete factor column of ``[N, K]`` (= its MI with itself)."""
+    factors = _as_2d(factors, "factors")
+    return np.array([mutual_info_score(factors[:, j], factors[:, j]) for j in range(factors.shape[1])])
+
+
+def mig(codes: np.ndarray, factors: np.ndarray, num_bins: int = 20, discretize_factors: bool = True) -> dict:
+    """Mutual Information Gap (disentanglement_lib ``mig._compute_mig``).
+
+    Codes ``[N, C]`` are histogram-discretised into ``num_bins``; continuous factors ``[N, K]`` too when
+    ``discretize_factors``. Per factor: (largest − second largest MI over codes) / H(factor); MIG is the
+    mean over factors. Returns ``{"mig": float, "per_factor": [K], "mi": [C, K]}``. A factor with zero
+    entropy (constant) has no defined gap and gives NaN.
+    """
+    codes, factors = _as_2d(codes, "codes"), _as_2d(factors, "factors")
+    _same_length(codes, factors)
+    if codes.shape[1] < 2:
+        raise ValueError(f"MIG needs at least 2 codes, got {codes.shape[1]}")
+    ys = histogram_discretize(factors, num_bins) if discretize_factors else factors.astype(np.int64)
+    mi = discrete_mutual_info(histogram_discretize(codes, num_bins), ys)
+    entropy = discrete_entropy(ys)
+    top = np.sort(mi, axis=0)[::-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gap = np.where(entropy > 0, (top[0] - top[1]) / entropy, np.nan)
+    return {"mig": float(np.mean(gap)), "per_factor": gap.tolist(), "mi": mi.tolist()}
+
+
+def sap_matrix(codes: np.ndarray, factors: np.ndarray) -> np.ndarray:
+    """SAP score matrix ``[C, K]`` for continuous factors: squared Pearson correlation of code i and factor j.
+
+    disentanglement_lib ``sap_score.compute_score_matrix(..., continuous_factors=True)``:
+    cov(c_i, y_j)² / (var c_i · var y_j), 0 where a code (or factor) has zero variance.
+    """
+    codes, factors = _as_2d(codes, "codes"), _as_2d(factors, "factors")
+    _same_length(codes, factors)
+    cc = codes - codes.mean(axis=0)
+    ff = factors - factors.mean(axis=0)
+    n = max(len(codes) - 1, 1)
+    cov = cc.T @ ff / n
+    var_c = (cc**2).sum(axis=0) / n
+    var_f = (ff**2).sum(axis=0) / n
+    denom = var_c[:, None] * var_f[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(denom > 0, cov**2 / denom, 0.0)
+
+
+def sap(codes: np.ndarray, factors: np.ndarray) -> dict:
+    """Separated Attribute Predictability (disentanglement_lib ``sap_score``, continuous factors).
+
+    Per factor: the gap between the two highest entries of its column of :func:`sap_matrix`; SAP is
+    the mean over factors. Returns ``{"sap": float, "per_factor": [K], "matrix": [C, K]}``.
+    """
+    matrix = sap_matrix(codes, factors)
+    if matrix.shape[0] < 2:
+        raise ValueError(f"SAP needs at least 2 codes, got {matrix.shape[0]}")
+    top = np.sort(matrix, axis=0)
+    gap = top[-1] - top[-2]
+    return {"sap": float(np.mean(gap)), "per_factor": gap.tolist(), "matrix": matrix.tolist()}
+
+
+@dataclass(frozen=True)
+class DCIConfig:
+    """How DCI's per-factor predictors are fitted.
+
+    ``model``: ``"gbt_classifier"`` (disentanglement_lib: gradient-boosted trees on factors
+    discretised into ``num_bins``; informativeness = accuracy), ``"gbt_regressor"`` (one
+    gradient-boosted regressor per continuous factor; informativeness = R²) or ``"lasso"``
+    (|coefficients| as importances on standardised codes; informativeness = R²).
+    """
+
+    model: str = "gbt_regressor"
+    n_estimators: int = 50
+    max_depth: int = 3
+    num_bins: int = 20
+    lasso_alpha: float = 0.01
+    seed: int = 0
+
+
+def dci_importance(
+    codes_train: np.ndarray,
+    factors_train: np.ndarray,
+    codes_test: np.ndarray,
+    factors_test: np.ndarray,
+    config: DCIConfig = DCIConfig(),
+) -> tuple[np.ndarray, float, float]:
+    """Importance matrix ``[C, K]`` and mean train / test informativeness.
+
+    disentanglement_lib ``dci.compute_importance_gbt``.
+
+    One predictor per factor from all codes; the importance of code i for factor j is the predictor's
+    |feature importance| (|coefficient| for lasso).
+    """
+    codes_train, factors_train = _as_2d(codes_train, "codes_train"), _as_2d(factors_train, "factors_train")
+    codes_test, factors_test = _as_2d(codes_test, "codes_test"), _as_2d(factors_test, "factors_test")
+    _same_length(codes_train, factors_train)
+    _same_length(codes_test, factors_test)
+    n_codes, n_factors = codes_train.shape[1], factors_train.shape[1]
+    importance = np.zeros((n_codes, n_factors))
+    train_scores, test_scores = [], []
+    if config.model == "gbt_classifier":
+        # One discretisation over train and test together so both share the bin edges.
+        both = histogram_discretize(np.concatenate([factors_train, factors_test]), config.num_bins)
+        y_train, y_test = both[: len(factors_train)], both[len(factors_train) :]
+    else:
+        y_train, y_test = factors_train, factors_test
+    for j in range(n_factors):
+        model = _dci_model(config)
+        if config.model == "lasso":
+            mu, sd = codes_train.mean(axis=0), codes_train.std(axis=0)
+            sd = np.where(sd > 0, sd, 1.0)
+            xtr, xte = (codes_train - mu) / sd, (codes_test - mu) / sd
+            ymu, ysd = y_train[:, j].mean(), y_train[:, j].std() or 1.0
+            model.fit(xtr, (y_train[:, j] - ymu) / ysd)
+            importance[:, j] = np.abs(model.coef_)
+            train_scores.append(model.score(xtr, (y_train[:, j] - ymu) / ysd))
+            test_scores.append(model.score(xte, (y_test[:, j] - ymu) / ysd))
+        else:
+            model.fit(codes_train, y_train[:, j])
+            importance[:, j] = np.abs(model.feature_importances_)
+            train_scores.append(model.score(codes_train, y_train[:, j]))
+            test_scores.append(model.score(codes_test, y_test[:, j]))
+    return importance, float(np.mean(train_scores)), float(np.mean(test_scores))
+
+
+def _dci_model(config: DCIConfig):
+    from sklearn.ensemble import GradientBoostingClassifier, GradientBoostingRegressor
+    from sklearn.linear_model import Lasso
+
+    if config.model == "gbt_classifier":
+        return GradientBoostingClassifier(
+            n_estimators=config.n_estimators, max_depth=config.max_depth, random_state=config.seed
+        )
+    if config.model == "gbt_regressor":
+        return GradientBoostingRegressor(
+            n_estimators=config.n_estimators, max_depth=config.max_depth, random_state=config.seed
+        )
+    if config.model == "lasso":
+        return Lasso(alpha=config.lasso_alpha)
+    raise ValueError(f"DCI model must be gbt_classifier, gbt_regressor or lasso, got {config.model!r}")
+
+
+def dci_disentanglement(importance: np.ndarray) -> float:
+    """Importance-weighted mean over codes of 1 − H_K(code's normalised importances).
+
+    disentanglement_lib ``dci.disentanglement``; ``importance [C, K]``.
+    """
+    importance = np.asarray(importance, dtype=float)
+    per_code = 1.0 - scipy.stats.entropy(importance.T + 1e-11, base=importance.shape[1])
+    total = importance.sum()
+    weights = np.ones(importance.shape[0]) / importance.shape[0] if total == 0 else importance.sum(axis=1) / total
+    return float(np.sum(per_code * weights))
+
+
+def dci_completeness(importance: np.ndarray) -> float:
+    """Importance-weighted mean over factors of 1 − H_C(factor's normalised importances).
+
+    disentanglement_lib ``dci.completeness``; ``importance [C, K]``.
+    """
+    importance = np.asarray(importance, dtype=float)
+    per_factor = 1.0 - scipy.stats.entropy(importance + 1e-11, base=importance.shape[0])
+    total = importance.sum()
+    weights = np.ones(importance.shape[1]) / importance.shape[1] if total == 0 else importance.sum(axis=0) / total
+    return float(np.sum(per_factor * weights))
+
+
+def dci(
+    codes: np.ndarray,
+    factors: np.ndarray,
+    train_fraction: float = 0.8,
+    config: DCIConfig = DCIConfig(),
+) -> dict:
+    """DCI disentanglement, completeness and informativeness (disentanglement_lib ``dci._compute_dci``).
+
+    ``codes [N, C]`` and ``factors [N, K]`` are split (seeded shuffle) into a train part for fitting the
+    predictors and a held-out part for informativeness. Returns ``{"disentanglement", "completeness",
+    "informativeness" (held out), "informativeness_train", "importance" [C, K]}``.
+    """
+    codes, factors = _as_2d(codes, "codes"), _as_2d(factors, "factors")
+    _same_length(codes, factors)
+    if codes.shape[1] < 2:
+        raise ValueError(f"DCI needs at least 2 codes, got {codes.shape[1]}")
+    order = np.random.default_rng(config.seed).permutation(len(codes))
+    n_train = int(round(train_fraction * len(codes)))
+    if n_train < 2 or len(codes) - n_train < 2:
+        raise ValueError(f"DCI needs at least 2 train and 2 test points, got {len(codes)} points")
+    tr, te = order[:n_train], order[n_train:]
+    importance, info_train, info_test = dci_importance(codes[tr], factors[tr], codes[te], factors[te], config)
+    return {
+        "disentanglement": dci_disentanglement(importance),
+        "completeness": dci_completeness(importance),
+        "informativeness": info_test,
+        "informativeness_train": info_train,
+        "importance": importance.tolist(),
+    }
+
+
+def all_scores(
+    codes: np.ndarray,
+    factors: np.ndarray,
+    num_bins: int = 20,
+    train_fraction: float = 0.8,
+    dci_config: DCIConfig = DCIConfig(),
+) -> dict:
+    """MIG, SAP and DCI of ``codes [N, C]`` against ``factors [N, K]`` in one nested dict."""
+    return {
+        "mig": mig(codes, factors, num_bins)["mig"],
+        "sap": sap(codes, factors)["sap"],
+        "dci": {k: v for k, v in dci(codes, factors, train_fraction, dci_config).items() if k != "importance"},
+    }
+
+
+def _as_2d(values, name: str) -> np.ndarray:
+    values = np.asarray(values)
+    if values.ndim == 1:
+        values = values[:, None]
+    if values.ndim != 2:
+        raise ValueError(f"{name} must be [N, dims], got shape {values.shape}")
+    if values.dtype.kind == "f" and not np.all(np.isfinite(values)):
+        raise ValueError(f"{name} holds {int(np.sum(~np.isfinite(values)))} non-finite values")
+    return values
+
+
+def _same_length(a: np.ndarray, b: np.ndarray) -> None:
+    if len(a) != len(b):
+        raise ValueError(f"codes and factors differ in length: {len(a)} vs {len(b)}")

@@ -1,0 +1,117 @@
+"""PCA of the latent means to a few sliders (paper: 20 → 3) and the mappings between them.
+
+A slider value of ±1 moves the latent by ±1 standard deviation of that principal component over the
+encoded windows, so ``z = mean + (s * scale) @ basis``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from walkvae.io import atomic_path
+
+
+@dataclass(frozen=True)
+class Sliders:
+    """The slider ↔ latent mapping.
+
+    basis ``[K, C]`` (orthonormal rows, principal directions), mean ``[C]``, scale ``[K]`` (std of each
+    component's scores), explained_variance ``[K]`` (variance of each component) and
+    explained_variance_ratio ``[K]`` (fraction of the total latent variance).
+    """
+
+    basis: np.ndarray
+    mean: np.ndarray
+    scale: np.ndarray
+    explained_variance: np.ndarray
+    explained_variance_ratio: np.ndarray
+
+    @property
+    def n_sliders(self) -> int:
+        return int(self.basis.shape[0])
+
+    @property
+    def latent_dim(self) -> int:
+        return int(self.basis.shape[1])
+
+
+def fit_sliders(mu: np.ndarray, n_components: int = 3, seed: int = 0) -> Sliders:
+    """Fit the PCA (scikit-learn, full SVD) of latent means ``mu [N, C]`` to ``n_components`` sliders.
+
+    Each component's sign is fixed so that its largest-magnitude loading is positive (PCA signs are
+    arbitrary otherwise, and a refit would flip sliders).
+    """
+    from sklearn.decomposition import PCA
+
+    mu = np.asarray(mu, dtype=np.float64)
+    if mu.ndim != 2:
+        raise ValueError(f"latent means must be [N, C], got shape {mu.shape}")
+    if not 1 <= n_components <= min(mu.shape):
+        raise ValueError(f"n_components must be in 1..{min(mu.shape)} for {mu.shape} latents, got {n_components}")
+    if not np.all(np.isfinite(mu)):
+        raise ValueError("latent means hold non-finite values")
+    pca = PCA(n_components=n_components, svd_solver="full", random_state=seed).fit(mu)
+    basis = pca.components_.copy()
+    signs = np.sign(basis[np.arange(n_components), np.argmax(np.abs(basis), axis=1)])
+    basis *= signs[:, None]
+    var = pca.explained_variance_.copy()
+    return Sliders(
+        basis=basis,
+        mean=pca.mean_.copy(),
+        scale=np.sqrt(np.maximum(var, 1e-12)),
+        explained_variance=var,
+        explained_variance_ratio=pca.explained_variance_ratio_.copy(),
+    )
+
+
+def sliders_to_latent(sliders: Sliders, values: np.ndarray) -> np.ndarray:
+    """Latent vectors ``[..., C]`` for slider values ``[..., K]``: mean + (values · scale) @ basis."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.shape[-1] != sliders.n_sliders:
+        raise ValueError(f"expected {sliders.n_sliders} slider values in the last axis, got shape {values.shape}")
+    return sliders.mean + (values * sliders.scale) @ sliders.basis
+
+
+def latent_to_sliders(sliders: Sliders, z: np.ndarray) -> np.ndarray:
+    """Slider values ``[..., K]`` of latents ``[..., C]`` (the projection onto the basis, in std units)."""
+    z = np.asarray(z, dtype=np.float64)
+    if z.shape[-1] != sliders.latent_dim:
+        raise ValueError(f"expected latents of size {sliders.latent_dim} in the last axis, got shape {z.shape}")
+    return ((z - sliders.mean) @ sliders.basis.T) / sliders.scale
+
+
+def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> None:
+    """Write ``sliders.npz`` (basis, mean, scale, explained_variance, explained_variance_ratio, extras) atomically."""
+    arrays = {
+        "basis": sliders.basis.astype(np.float32),
+        "mean": sliders.mean.astype(np.float32),
+        "scale": sliders.scale.astype(np.float32),
+        "explained_variance": sliders.explained_variance.astype(np.float32),
+        "explained_variance_ratio": sliders.explained_variance_ratio.astype(np.float32),
+    }
+    arrays.update({k: np.asarray(v) for k, v in extra.items()})
+    with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+def load_sliders(path: str | Path) -> Sliders:
+    """Read a ``sliders.npz`` written by :func:`save_sliders`, with an error naming a missing key."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no slider file (run the pca stage first)")
+    with np.load(path, allow_pickle=False) as data:
+        missing = [k for k in ("basis", "mean", "scale", "explained_variance") if k not in data]
+        if missing:
+            raise KeyError(f"{path}: missing arrays {missing}")
+        basis = data["basis"].astype(np.float64)
+        ev = data["explained_variance"].astype(np.float64)
+        ratio = data["explained_variance_ratio"].astype(np.float64) if "explained_variance_ratio" in data else ev * 0
+        sliders = Sliders(basis, data["mean"].astype(np.float64), data["scale"].astype(np.float64), ev, ratio)
+    if sliders.mean.shape != (sliders.latent_dim,) or sliders.scale.shape != (sliders.n_sliders,):
+        raise ValueError(
+            f"{path}: inconsistent shapes basis {basis.shape}, mean {sliders.mean.shape}, scale {sliders.scale.shape}"
+        )
+    return sliders
