@@ -1,0 +1,1 @@
+"""Body-local features, gait proxy factors, windows and splits, normalisation (the features stages)."""

@@ -1,0 +1,218 @@
+"""Windows of feature frames with their clip, subject, source, split and gait proxy factors.
+
+:func:`build_windows` streams clips (global joint positions + fps) one at a time: features per frame
+(``walkvae.features.local_frame``), gait per clip (``walkvae.features.factors``), then windows of
+``window.length`` frames every ``window.stride`` frames. Only the windows are kept, so memory grows with
+the output, not with the clips read.
+
+Splits are **by subject**, never by window: ``features.splits.sources.<source>.{train,val,test}`` name
+the subjects of each split. A subject named nowhere (any subject of a source not listed, or a new one of
+a listed source) follows ``features.splits.unlisted``: ``hash`` puts it in val / test / train by a stable
+hash of ``"<source>/<subject>"`` (CRC-32, so the same on every machine and run) with the probabilities
+``features.splits.hash_fractions``; ``train`` / ``val`` / ``test`` puts every such subject in that split.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from walkvae.features import factors as fac
+from walkvae.features import local_frame as lf
+
+SPLITS = ("train", "val", "test")
+STRING_KEYS = ("clip", "subject", "source", "split")
+FLOAT_KEYS = ("step_left", "step_right", "turning_deg", "speed", "cadence")
+INT_KEYS = ("phase", "start")
+
+
+class ClipSkipped(ValueError):
+    """A clip that cannot give windows (too short, wrong frame rate, missing joints ...)."""
+
+
+@dataclass(frozen=True)
+class SplitRule:
+    """Subject -> split (see the module docstring)."""
+
+    named: dict[tuple[str, str], str] = field(default_factory=dict)
+    unlisted: str = "hash"
+    hash_fractions: tuple[float, float] = (0.15, 0.15)  # val, test
+
+    @classmethod
+    def from_config(cls, cfg: Mapping) -> SplitRule:
+        named: dict[tuple[str, str], str] = {}
+        for source, lists in (cfg.get("sources") or {}).items():
+            for split, subjects in (lists or {}).items():
+                if split not in SPLITS:
+                    raise KeyError(f"features.splits.sources.{source}: unknown split {split!r} (use {SPLITS})")
+                for subject in subjects or []:
+                    key = (str(source), str(subject))
+                    if key in named and named[key] != split:
+                        raise ValueError(
+                            f"features.splits.sources.{source}: subject {subject!r} is in both {named[key]} and {split}"
+                        )
+                    named[key] = split
+        unlisted = cfg.get("unlisted", "hash")
+        if unlisted not in (*SPLITS, "hash"):
+            raise ValueError(f"features.splits.unlisted must be hash, train, val or test, not {unlisted!r}")
+        fractions = cfg.get("hash_fractions", {"val": 0.15, "test": 0.15})
+        val, test = float(fractions.get("val", 0.0)), float(fractions.get("test", 0.0))
+        if val < 0 or test < 0 or val + test > 1:
+            raise ValueError(f"features.splits.hash_fractions: val {val} and test {test} must be >= 0 and sum to <= 1")
+        return cls(named=named, unlisted=unlisted, hash_fractions=(val, test))
+
+    def split(self, source: str, subject: str) -> str:
+        key = (str(source), str(subject))
+        if key in self.named:
+            return self.named[key]
+        if self.unlisted != "hash":
+            return self.unlisted
+        u = zlib.crc32(f"{key[0]}/{key[1]}".encode()) / 2**32
+        val, test = self.hash_fractions
+        return "val" if u < val else "test" if u < val + test else "train"
+
+
+@dataclass(frozen=True)
+class FeatureConfig:
+    """The ``features`` section of the params that the library needs."""
+
+    fps: float = 60.0
+    facing_sigma_s: float = 0.333
+    ground_percentile: float = 5.0
+    roles: Mapping[str, object] = field(default_factory=dict)
+    contacts: fac.ContactParams = field(default_factory=fac.ContactParams)
+    length: int = 61
+    stride: int = 10
+    splits: SplitRule = field(default_factory=SplitRule)
+
+    @classmethod
+    def from_config(cls, cfg: Mapping) -> FeatureConfig:
+        window = cfg.get("window", {})
+        length, stride = int(window.get("length", 61)), int(window.get("stride", 10))
+        if length < 2 or stride < 1:
+            raise ValueError(f"features.window: length {length} must be >= 2 and stride {stride} >= 1")
+        return cls(
+            fps=float(cfg.get("fps", 60.0)),
+            facing_sigma_s=float(cfg.get("facing_sigma_s", 0.333)),
+            ground_percentile=float(cfg.get("ground_percentile", 5.0)),
+            roles=dict(cfg.get("joints") or {}),
+            contacts=fac.ContactParams.from_config(cfg.get("contacts") or {}),
+            length=length,
+            stride=stride,
+            splits=SplitRule.from_config(cfg.get("splits") or {}),
+        )
+
+
+@dataclass(frozen=True)
+class ClipInput:
+    """One clip to cut: global positions ``[F, J, 3]`` (metres) of joints ``names`` at ``fps``."""
+
+    source: str
+    clip: str
+    subject: str
+    positions: np.ndarray
+    fps: float
+    names: Sequence[str] = lf.COMMON21
+
+
+def window_starts(num_frames: int, length: int, stride: int) -> np.ndarray:
+    """First frames ``[W]`` of the windows of a clip (none when it is shorter than a window)."""
+    return np.arange(0, max(num_frames - length + 1, 0), stride)
+
+
+def clip_windows(item: ClipInput, cfg: FeatureConfig) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """Windows ``[W, length, 66]`` (float32), their starts ``[W]`` and factors (``FACTOR_KEYS`` -> ``[W]``)."""
+    if abs(item.fps - cfg.fps) > 1e-6:
+        raise ClipSkipped(f"frame rate {item.fps:g} fps, the windows expect {cfg.fps:g}")
+    frames = len(item.positions)
+    if frames < cfg.length:
+        raise ClipSkipped(f"clip shorter than a window: {frames} frames < {cfg.length}")
+    try:
+        positions = lf.reorder_joints(np.asarray(item.positions, dtype=np.float64), item.names)
+        roles = lf.JointRoles.from_names(lf.COMMON21, cfg.roles)
+        feats, frame = lf.features(positions, item.fps, roles, cfg.facing_sigma_s, cfg.ground_percentile)
+    except KeyError as exc:
+        raise ClipSkipped(str(exc.args[0])) from exc
+    except ValueError as exc:
+        raise ClipSkipped(str(exc)) from exc
+    gait = fac.clip_gait(positions, feats, frame, roles, cfg.contacts, item.fps)
+    starts = window_starts(frames, cfg.length, cfg.stride)
+    X = np.stack([feats[s : s + cfg.length] for s in starts]).astype(np.float32)
+    rows = [fac.window_factors(gait, int(s), cfg.length) for s in starts]
+    factors = {k: np.array([r[k] for r in rows]) for k in fac.FACTOR_KEYS}
+    return X, starts, factors
+
+
+class WindowSet:
+    """Accumulates windows clip by clip; :meth:`arrays` gives the ``windows.npz`` contract's arrays."""
+
+    def __init__(self, length: int):
+        self.length = length
+        self._X: list[np.ndarray] = []
+        self._columns: dict[str, list] = {k: [] for k in (*STRING_KEYS, *FLOAT_KEYS, *INT_KEYS)}
+
+    def add(self, item: ClipInput, split: str, X: np.ndarray, starts: np.ndarray, factors: Mapping) -> None:
+        n = len(X)
+        self._X.append(X)
+        for key, value in (("clip", item.clip), ("subject", item.subject), ("source", item.source), ("split", split)):
+            self._columns[key].extend([str(value)] * n)
+        for key in (*FLOAT_KEYS, "phase"):
+            self._columns[key].extend(np.asarray(factors[key]).tolist())
+        self._columns["start"].extend(np.asarray(starts).tolist())
+
+    def __len__(self) -> int:
+        return sum(len(x) for x in self._X)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        X = np.concatenate(self._X) if self._X else np.zeros((0, self.length, lf.NUM_CHANNELS), np.float32)
+        out: dict[str, np.ndarray] = {"X": X.astype(np.float32)}
+        for key in STRING_KEYS:
+            out[key] = np.array(self._columns[key], dtype=str)
+        for key in FLOAT_KEYS:
+            out[key] = np.array(self._columns[key], dtype=np.float32)
+        for key in INT_KEYS:
+            out[key] = np.array(self._columns[key], dtype=np.int64)
+        return out
+
+
+def build_windows(clips: Iterable[ClipInput], cfg: FeatureConfig) -> tuple[dict[str, np.ndarray], list[dict]]:
+    """Windows of every clip (``windows.npz`` arrays) and one manifest entry per clip (ok or skipped + why)."""
+    windows = WindowSet(cfg.length)
+    manifest: list[dict] = []
+    for item in clips:
+        split = cfg.splits.split(item.source, item.subject)
+        entry = {"source": item.source, "clip": item.clip, "subject": item.subject, "split": split,
+                 "frames": int(len(item.positions))}  # fmt: skip
+        try:
+            X, starts, factors = clip_windows(item, cfg)
+        except ClipSkipped as exc:
+            manifest.append({**entry, "status": "skipped", "windows": 0, "reason": f"{item.source}/{item.clip}: {exc}"})
+            continue
+        windows.add(item, split, X, starts, factors)
+        manifest.append({**entry, "status": "ok", "windows": int(len(X))})
+    return windows.arrays(), manifest
+
+
+def summarize(arrays: Mapping[str, np.ndarray], manifest: Sequence[Mapping]) -> dict:
+    """Counts per split and source, and the range of every factor (for the manifest and the report)."""
+    split = arrays["split"]
+    summary: dict = {
+        "windows": int(len(split)),
+        "windows_per_split": {s: int(np.sum(split == s)) for s in SPLITS},
+        "subjects_per_split": {s: sorted(set(arrays["subject"][split == s].tolist())) for s in SPLITS},
+        "windows_per_source": {s: int(np.sum(arrays["source"] == s)) for s in sorted(set(arrays["source"].tolist()))},
+        "clips": len(manifest),
+        "clips_skipped": sum(1 for m in manifest if m["status"] != "ok"),
+        "factor_ranges": {},
+    }
+    for key in (*FLOAT_KEYS, "phase"):
+        values = np.asarray(arrays[key], dtype=np.float64)
+        if len(values):
+            p = np.percentile(values, [0, 5, 50, 95, 100])
+            summary["factor_ranges"][key] = dict(
+                zip(("min", "p5", "median", "p95", "max"), p.round(4).tolist(), strict=True)
+            )
+    return summary
