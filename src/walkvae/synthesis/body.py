@@ -1,0 +1,56 @@
+"""The body-local frame of global joint positions, as the features use it (see ``conventions``).
+
+Origin = the root (Hips) projected on the ground, heading = yaw of ``across x up`` where ``across`` is the
+sum of the left-minus-right vectors of the shoulders and the hips. Functions take global positions
+``[..., F, J, 3]`` in metres on the common 21-joint skeleton and return new arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from walkvae.features.local_frame import COMMON21
+from walkvae.motion import quat
+
+__all__ = ["COMMON21", "J"]
+
+J = {name: i for i, name in enumerate(COMMON21)}
+
+
+def root_on_ground(positions: np.ndarray) -> np.ndarray:
+    """Hips projected on the ground plane: ``[..., 3]`` with y = 0 from ``[..., J, 3]``."""
+    root = positions[..., J["Hips"], :].copy()
+    root[..., 1] = 0.0
+    return root
+
+
+def heading(positions: np.ndarray) -> np.ndarray:
+    """Yaw (radians, + = left, 0 = facing +Z) of the body: ``[...]`` from ``[..., J, 3]``."""
+    across = (positions[..., J["LeftArm"], :] - positions[..., J["RightArm"], :]) + (
+        positions[..., J["LeftUpLeg"], :] - positions[..., J["RightUpLeg"], :]
+    )
+    # forward = across x up = (-across_z, 0, across_x); yaw = atan2(forward_x, forward_z)
+    return np.arctan2(-across[..., 2], across[..., 0])
+
+
+def to_local(positions: np.ndarray, root: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Positions ``[..., J, 3]`` relative to ``root [..., 3]`` with the heading ``yaw [...]`` removed."""
+    inv = quat.from_yaw(-np.asarray(yaw))[..., None, :]
+    return quat.rotate(inv, positions - root[..., None, :])
+
+
+def from_local(local: np.ndarray, root: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`to_local`."""
+    rot = quat.from_yaw(np.asarray(yaw))[..., None, :]
+    return quat.rotate(rot, local) + root[..., None, :]
+
+
+def ground_transform(positions: np.ndarray, yaw: float, offset: np.ndarray) -> np.ndarray:
+    """Rotate ``[..., J, 3]`` by ``yaw`` about +Y through the origin, then translate by ``offset [3]``."""
+    rot = quat.from_yaw(np.asarray(yaw, dtype=np.float64))
+    return quat.rotate(rot, positions) + np.asarray(offset)
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Angles wrapped to ``(-pi, pi]``."""
+    return np.arctan2(np.sin(angle), np.cos(angle))

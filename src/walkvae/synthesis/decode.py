@@ -1,0 +1,202 @@
+"""Decode sliders (3) or latents (c = 20) into a walking clip: global joint positions in metres.
+
+    sliders s [3] --PCA--> latent z [c] --vae.decode--> normalised clip [61, 66]
+        --Normalizer.invert--> 66-dof features --integrate root velocity and yaw--> positions [61, 21, 3]
+
+The sliders are the PCA coordinates of the latent means in units of each component's standard deviation
+(``models/vae/sliders.npz``: ``basis [3, c]`` orthonormal rows, ``mean [c]``, ``scale [3]``):
+``z = mean + (s * scale) @ basis``.
+
+A :class:`Synthesizer` is loaded from a trained model directory (the DVC ``train``/``pca`` outputs,
+``models/vae``) with :func:`load_synthesizer`, or from an MLflow run with :func:`load_synthesizer_from_mlflow`.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import torch
+
+SLIDERS_FILE = "sliders.npz"
+# Where a model directory may carry its own normaliser statistics (first match wins).
+STATS_FILES = ("stats.npz", "normalize_stats.npz", "normalizer.npz")
+
+
+@dataclass(frozen=True)
+class SliderBasis:
+    """PCA of the latent means: ``basis [k, c]`` (orthonormal rows), ``mean [c]``, ``scale [k]``."""
+
+    basis: np.ndarray
+    mean: np.ndarray
+    scale: np.ndarray
+
+    def __post_init__(self):
+        k, c = self.basis.shape
+        if self.mean.shape != (c,) or self.scale.shape != (k,):
+            raise ValueError(f"sliders: basis {self.basis.shape}, mean {self.mean.shape}, scale {self.scale.shape} "
+                             "do not match [k, c], [c], [k]")
+        if not (np.all(np.isfinite(self.basis)) and np.all(np.isfinite(self.mean)) and np.all(self.scale > 0)):
+            raise ValueError("sliders: basis/mean must be finite and scale positive")
+
+    @property
+    def num_sliders(self) -> int:
+        return self.basis.shape[0]
+
+    @property
+    def latent_dim(self) -> int:
+        return self.basis.shape[1]
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> SliderBasis:
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                return cls(*(np.asarray(data[k], dtype=np.float64) for k in ("basis", "mean", "scale")))
+        except KeyError as err:
+            raise ValueError(f"{path}: missing array {err} (need basis, mean, scale)") from None
+        except OSError as err:
+            raise FileNotFoundError(f"{path}: cannot read slider basis ({err})") from None
+
+    def to_latent(self, sliders: np.ndarray) -> np.ndarray:
+        """Latents ``[..., c]`` for sliders ``[..., k]``."""
+        return self.mean + (np.asarray(sliders) * self.scale) @ self.basis
+
+    def from_latent(self, latent: np.ndarray) -> np.ndarray:
+        """Slider coordinates ``[..., k]`` of latents ``[..., c]`` (their projection on the basis)."""
+        return ((np.asarray(latent) - self.mean) @ self.basis.T) / self.scale
+
+    def swap_leading_leg(self, latent: np.ndarray) -> np.ndarray:
+        """Latents ``[..., c]`` with the sign of sliders 1 and 2 (the step lengths, sign = phase) negated.
+
+        Only the components along those two basis vectors change, so the raw-latent detail survives.
+        """
+        s = self.from_latent(latent)[..., :2]
+        return np.asarray(latent) - 2.0 * (s * self.scale[:2]) @ self.basis[:2]
+
+
+def default_integrate(fps: float) -> Callable[[np.ndarray], np.ndarray]:
+    """``walkvae.features.local_frame.integrate`` at ``fps``: features ``[F, 66]`` -> positions ``[F, 21, 3]``."""
+    from walkvae.features.local_frame import integrate
+
+    return partial(integrate, fps=fps)
+
+
+class Synthesizer:
+    """A trained VAE with its normaliser and slider basis: latents or sliders -> global positions.
+
+    model       an ``nn.Module`` with ``decode(z [B, c]) -> x [B, F, 66]`` in normalised space
+    normalizer  an object with ``invert(x [..., 66]) -> features`` (``walkvae.features.normalize.Normalizer``)
+    sliders     the :class:`SliderBasis`
+    integrate   features ``[F, 66]`` -> global positions ``[F, 21, 3]`` (default: the features stage's at fps)
+    """
+
+    def __init__(self, model: torch.nn.Module, normalizer, sliders: SliderBasis,
+                 integrate: Callable[[np.ndarray], np.ndarray] | None = None, fps: float = 60.0):
+        self.model = model.eval()
+        self.normalizer = normalizer
+        self.sliders = sliders
+        self.fps = float(fps)
+        self.integrate = integrate or default_integrate(self.fps)
+        try:
+            self._dtype = next(model.parameters()).dtype
+        except StopIteration:
+            self._dtype = torch.float32
+
+    @property
+    def latent_dim(self) -> int:
+        return self.sliders.latent_dim
+
+    def check_latent(self, latent: np.ndarray) -> np.ndarray:
+        latent = np.asarray(latent, dtype=np.float64)
+        if latent.shape[-1] != self.latent_dim or not np.all(np.isfinite(latent)):
+            raise ValueError(f"latent must be finite with last axis {self.latent_dim}, got shape {latent.shape}")
+        return latent
+
+    def decode_normalised(self, latent: np.ndarray) -> np.ndarray:
+        """The network's output ``[B, F, 66]`` (normalised) for latents ``[B, c]``."""
+        z = torch.as_tensor(self.check_latent(latent), dtype=self._dtype)
+        with torch.inference_mode():
+            x = self.model.decode(z)
+        return x.numpy().astype(np.float64)
+
+    def decode_features(self, latent: np.ndarray) -> np.ndarray:
+        """De-normalised 66-dof features ``[B, F, 66]`` for latents ``[B, c]``."""
+        return np.asarray(self.normalizer.invert(self.decode_normalised(latent)), dtype=np.float64)
+
+    def positions(self, latent: np.ndarray) -> np.ndarray:
+        """Global joint positions ``[B, F, 21, 3]`` (metres) for latents ``[B, c]``."""
+        features = self.decode_features(np.atleast_2d(latent))
+        return np.stack([np.asarray(self.integrate(f), dtype=np.float64) for f in features])
+
+    def clip_from_latent(self, latent: np.ndarray) -> np.ndarray:
+        """Global joint positions ``[F, 21, 3]`` of one clip from a latent ``[c]``."""
+        return self.positions(np.asarray(latent)[None])[0]
+
+    def clip_from_sliders(self, sliders: np.ndarray) -> np.ndarray:
+        """Global joint positions ``[F, 21, 3]`` of one clip from the sliders ``[k]``."""
+        sliders = np.asarray(sliders, dtype=np.float64)
+        if sliders.shape != (self.sliders.num_sliders,) or not np.all(np.isfinite(sliders)):
+            raise ValueError(f"sliders must be {self.sliders.num_sliders} finite numbers, got shape {sliders.shape}")
+        return self.clip_from_latent(self.sliders.to_latent(sliders))
+
+
+def find_stats(model_dir: Path, fallback: str | os.PathLike | None) -> Path:
+    """The normaliser stats for a model directory: its own copy if it has one, else ``fallback``."""
+    for name in STATS_FILES:
+        if (model_dir / name).is_file():
+            return model_dir / name
+    if fallback is not None and Path(fallback).is_file():
+        return Path(fallback)
+    raise FileNotFoundError(
+        f"{model_dir}: no normaliser stats ({', '.join(STATS_FILES)}) and fallback {fallback} does not exist; "
+        "run the normalize stage (dvc repro normalize) or pass --stats"
+    )
+
+
+def load_synthesizer(model_dir: str | os.PathLike, stats: str | os.PathLike | None = None,
+                     sliders: str | os.PathLike | None = None, fps: float = 60.0,
+                     threads: int | None = 1) -> Synthesizer:
+    """A :class:`Synthesizer` from a trained model directory (``walkvae.models.load_trained``).
+
+    ``stats`` is the fallback normaliser stats (``synthesis.stats``) used when the directory has none;
+    ``sliders`` defaults to ``<model_dir>/sliders.npz``. ``threads`` sets torch's intra-op threads for the
+    whole process (1 is fastest for batch-1 decodes); ``None`` leaves them alone.
+    """
+    from walkvae.features.normalize import Normalizer
+    from walkvae.models import load_trained
+
+    model_dir = Path(model_dir)
+    if not model_dir.is_dir():
+        raise FileNotFoundError(f"{model_dir}: model directory not found (train it with `dvc repro pca`)")
+    if threads is not None:
+        torch.set_num_threads(int(threads))
+    slider_path = Path(sliders) if sliders is not None else model_dir / SLIDERS_FILE
+    if not slider_path.is_file():
+        raise FileNotFoundError(f"{slider_path}: slider basis not found (run the pca stage: `dvc repro pca`)")
+    model = load_trained(model_dir)
+    normalizer = Normalizer.load(find_stats(model_dir, stats))
+    return Synthesizer(model, normalizer, SliderBasis.load(slider_path), fps=fps)
+
+
+def download_mlflow_model(run_id: str, tracking_uri: str | None = None, dst: str | os.PathLike | None = None,
+                          artifact_path: str | None = None) -> Path:
+    """Download a run's artifacts and return the directory that holds ``sliders.npz`` (the model dir)."""
+    import mlflow
+
+    dst = Path(dst or tempfile.mkdtemp(prefix=f"walkvae-{run_id[:8]}-"))
+    local = Path(mlflow.artifacts.download_artifacts(run_id=run_id, artifact_path=artifact_path,
+                                                     dst_path=str(dst), tracking_uri=tracking_uri))
+    candidates = sorted(p.parent for p in local.rglob(SLIDERS_FILE))
+    if not candidates:
+        raise FileNotFoundError(f"MLflow run {run_id}: no {SLIDERS_FILE} among its artifacts under {local}")
+    return candidates[0]
+
+
+def load_synthesizer_from_mlflow(run_id: str, tracking_uri: str | None = None, **kwargs) -> Synthesizer:
+    """A :class:`Synthesizer` from the model directory logged as artifacts of an MLflow run."""
+    return load_synthesizer(download_mlflow_model(run_id, tracking_uri), **kwargs)

@@ -1,0 +1,219 @@
+"""BVH export of generated motion: joint rotations recovered from global positions on the common skeleton.
+
+The decoder produces joint positions only. :func:`positions_to_motion` turns them into a rotation-driven
+:class:`~walkvae.motion.skeleton.Motion` (root translation + one rotation per joint) that Blender's BVH
+importer and any other BVH reader understand:
+
+- the rest skeleton takes the bone *directions* of the common skeleton's conf offsets (or, without them,
+  of the motion's mean body-local pose) and the bone *lengths* of the generated motion (median per bone);
+- joints with several children (Hips, Spine1) get the rotation that best maps their rest child offsets
+  onto the observed ones (Kabsch/SVD) — spine and head orientation from the neighbouring joints;
+- joints with one child (limbs, spine, neck) aim that bone exactly at the child; the twist about the bone
+  comes from the limb plane of a two-bone chain (upper, middle, end) where both the rest and the posed
+  chain are bent, and is otherwise the smallest swing from the parent's frame; the two are blended by
+  how bent the limb is, so the twist never pops;
+- leaf joints keep their parent's orientation;
+- every bone is aimed from its joint's *reconstructed* position, so bone-length deviations of the
+  generated motion do not accumulate down a chain.
+
+FK of the result reproduces the input exactly where the input's bones are rigid; otherwise the error per
+joint is that joint's own bone-length deviation from the median (see :func:`fk_error`).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from walkvae.motion import quat
+from walkvae.motion.bvh import format_bvh
+from walkvae.motion.fk import fk
+from walkvae.motion.skeleton import Motion, Skeleton
+from walkvae.synthesis import body
+
+# Parents of the common skeleton's joints, in body.COMMON21 order (used when the skeleton conf has none).
+COMMON21_PARENTS = (-1, 0, 1, 2, 3, 0, 5, 6, 7, 0, 9, 10, 11, 10, 13, 14, 15, 10, 17, 18, 19)
+ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition")
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """``synthesis.export`` in params: see conf/synthesis/default.yaml."""
+
+    unit_scale: float = 1.0
+    rotation_channels: tuple[str, ...] = ("Zrotation", "Xrotation", "Yrotation")
+    end_site_fraction: float = 0.5
+    twist_min_sine: float = 0.2
+
+    @classmethod
+    def from_params(cls, section: dict) -> ExportOptions:
+        return cls(
+            unit_scale=float(section.get("unit_scale", 1.0)),
+            rotation_channels=tuple(section.get("rotation_channels", cls.rotation_channels)),
+            end_site_fraction=float(section.get("end_site_fraction", 0.5)),
+            twist_min_sine=float(section.get("twist_min_sine", 0.2)),
+        )
+
+
+def skeleton_conf_parts(conf: dict | None) -> tuple[tuple[str, ...], np.ndarray, np.ndarray | None]:
+    """Joint names, parents ``[J]`` and rest offsets ``[J, 3]`` (or ``None``) from the ``skeleton`` conf.
+
+    Accepts ``names``/``joints`` as a list, ``parents`` as indices or names, ``offsets`` as a list of
+    triples or a name -> triple mapping; falls back to the common skeleton's names and parents.
+    """
+    conf = conf or {}
+    names = tuple(conf.get("names") or conf.get("joints") or body.COMMON21)
+    if names != body.COMMON21:
+        raise ValueError(f"skeleton conf: joints {names} differ from the features' 21-joint order {body.COMMON21}")
+    parents = conf.get("parents")
+    if parents is None:
+        parents = COMMON21_PARENTS
+    elif isinstance(parents, dict):
+        parents = [-1 if parents.get(n) in (None, -1) else names.index(parents[n]) for n in names]
+    else:
+        parents = [p if isinstance(p, int) else (-1 if p is None else names.index(p)) for p in parents]
+    offsets = conf.get("offsets")
+    if isinstance(offsets, dict):
+        offsets = [offsets[n] for n in names] if all(n in offsets for n in names) else None
+    offsets = None if offsets is None else np.asarray(offsets, dtype=np.float64).reshape(len(names), 3)
+    return names, np.asarray(parents, dtype=np.int64), offsets
+
+
+def bone_lengths(positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """Per-frame bone lengths ``[F, J]`` (0 for the root) of positions ``[F, J, 3]``."""
+    lengths = np.zeros(positions.shape[:2])
+    lengths[:, 1:] = np.linalg.norm(positions[:, 1:] - positions[:, parents[1:]], axis=-1)
+    return lengths
+
+
+def rest_offsets(positions: np.ndarray, parents: np.ndarray, conf_offsets: np.ndarray | None) -> np.ndarray:
+    """Rest offsets ``[J, 3]``: conf directions (or the mean body-local pose's) with median generated lengths."""
+    if conf_offsets is not None and np.all(np.linalg.norm(conf_offsets[1:], axis=-1) > 1e-9):
+        directions = conf_offsets.copy()
+    else:
+        local = body.to_local(positions, body.root_on_ground(positions), body.heading(positions)).mean(axis=0)
+        directions = np.zeros_like(local)
+        directions[1:] = local[1:] - local[parents[1:]]
+    directions[1:] /= np.linalg.norm(directions[1:], axis=-1, keepdims=True)
+    offsets = directions * np.median(bone_lengths(positions, parents), axis=0)[:, None]
+    offsets[0] = 0.0
+    return offsets
+
+
+def kabsch(rest: np.ndarray, observed: np.ndarray) -> np.ndarray:
+    """Rotations ``[F, 4]`` best mapping rest vectors ``[K, 3]`` onto observed ``[F, K, 3]`` (least squares)."""
+    h = np.einsum("ki,fkj->fij", rest, observed)
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(np.swapaxes(vt, -1, -2) @ np.swapaxes(u, -1, -2)))
+    fix = np.ones(u.shape[:-1])
+    fix[:, -1] = d
+    r = np.swapaxes(vt, -1, -2) @ (fix[:, :, None] * np.swapaxes(u, -1, -2))
+    return quat.from_matrix(r)
+
+
+def frame_from(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``[..., 3, 3]`` whose columns are the orthonormal frame of two vectors."""
+    e1 = primary / np.linalg.norm(primary, axis=-1, keepdims=True)
+    e2 = secondary - np.sum(secondary * e1, axis=-1, keepdims=True) * e1
+    e2 = e2 / np.maximum(np.linalg.norm(e2, axis=-1, keepdims=True), 1e-12)
+    return np.stack([e1, e2, np.cross(e1, e2)], axis=-1)
+
+
+def bend_sine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``|sin|`` of the angle between vectors ``[..., 3]``."""
+    cross = np.linalg.norm(np.cross(a, b), axis=-1)
+    return cross / np.maximum(np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1), 1e-12)
+
+
+def aim_single(parent_rot: np.ndarray, rest_bone: np.ndarray, bone: np.ndarray, rest_next: np.ndarray | None,
+               next_bone: np.ndarray | None, min_sine: float) -> np.ndarray:
+    """Global rotations ``[F, 4]`` aiming ``rest_bone [3]`` at ``bone [F, 3]``, twist as in the module doc."""
+    carried = quat.rotate(parent_rot, rest_bone)
+    swing = quat.normalize(quat.mul(quat.between(carried, bone), parent_rot))
+    if rest_next is None or next_bone is None or bend_sine(rest_bone, rest_next) < min_sine:
+        return swing
+    plane_m = frame_from(bone, next_bone) @ frame_from(rest_bone, rest_next).T
+    plane = quat.same_hemisphere(quat.from_matrix(plane_m), swing)
+    weight = np.clip(bend_sine(bone, next_bone) / min_sine - 1.0, 0.0, 1.0)
+    return quat.slerp(swing, plane, weight)
+
+
+def solve_rotations(positions: np.ndarray, parents: np.ndarray, offsets: np.ndarray,
+                    min_sine: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """Global rotations ``[F, J, 4]`` and reconstructed positions ``[F, J, 3]`` for positions ``[F, J, 3]``."""
+    num_frames, num_joints = positions.shape[:2]
+    children = [[c for c in range(num_joints) if parents[c] == j] for j in range(num_joints)]
+    rot = np.tile(quat.identity(), (num_frames, num_joints, 1))
+    fk_pos = np.empty_like(positions)
+    fk_pos[:, 0] = positions[:, 0]
+    for j in range(num_joints):
+        if j > 0:
+            p = parents[j]
+            fk_pos[:, j] = fk_pos[:, p] + quat.rotate(rot[:, p], np.broadcast_to(offsets[j], (num_frames, 3)))
+        kids = children[j]
+        parent_rot = rot[:, parents[j]] if j > 0 else quat.identity((num_frames,))
+        if not kids:
+            rot[:, j] = parent_rot
+        elif len(kids) > 1:
+            rot[:, j] = kabsch(offsets[kids], positions[:, kids] - fk_pos[:, j, None])
+        else:
+            c = kids[0]
+            grand = children[c][0] if len(children[c]) == 1 else None
+            bone = positions[:, c] - fk_pos[:, j]
+            rest_next = offsets[grand] if grand is not None else None
+            next_bone = positions[:, grand] - positions[:, c] if grand is not None else None
+            rot[:, j] = aim_single(parent_rot, offsets[c], bone, rest_next, next_bone, min_sine)
+        rot[:, j] = quat.unroll(rot[:, j])
+    return rot, fk_pos
+
+
+def local_rotations(global_rot: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """Local rotations ``[F, J, 4]`` from global ones."""
+    local = global_rot.copy()
+    local[:, 1:] = quat.mul(quat.conjugate(global_rot[:, parents[1:]]), global_rot[:, 1:])
+    return quat.unroll(quat.normalize(local))
+
+
+def positions_to_motion(positions: np.ndarray, fps: float, skeleton_conf: dict | None = None,
+                        options: ExportOptions | None = None, source: str = "walkvae") -> Motion:
+    """A rotation-driven :class:`Motion` on the common skeleton reproducing global ``positions [F, 21, 3]``."""
+    options = options or ExportOptions()
+    positions = np.asarray(positions, dtype=np.float64)
+    names, parents, conf_offsets = skeleton_conf_parts(skeleton_conf)
+    if positions.ndim != 3 or positions.shape[1:] != (len(names), 3) or not np.all(np.isfinite(positions)):
+        raise ValueError(f"positions must be finite [F, {len(names)}, 3], got {positions.shape}")
+    offsets = rest_offsets(positions, parents, conf_offsets)
+    global_rot, _ = solve_rotations(positions, parents, offsets, options.twist_min_sine)
+    rotations = local_rotations(global_rot, parents)
+    channels = tuple(
+        (ROOT_CHANNELS if j == 0 else ()) + tuple(options.rotation_channels) for j in range(len(names))
+    )
+    leaves = [j for j in range(len(names)) if j not in parents]
+    end_sites = {j: offsets[j] * options.end_site_fraction for j in leaves}
+    skeleton = Skeleton(names, parents, offsets, channels, end_sites)
+    local_pos = np.broadcast_to(offsets, positions.shape).copy()
+    local_pos[:, 0] = positions[:, 0]
+    return Motion(skeleton, rotations, local_pos, fps, source)
+
+
+def fk_error(motion: Motion, positions: np.ndarray) -> np.ndarray:
+    """Per-frame, per-joint distance ``[F, J]`` (metres) between FK of ``motion`` and ``positions``."""
+    _, pos = fk(motion.rotations, motion.positions, motion.skeleton.parents)
+    return np.linalg.norm(pos - positions, axis=-1)
+
+
+def bvh_text(positions: np.ndarray, fps: float, skeleton_conf: dict | None = None,
+             options: ExportOptions | None = None) -> str:
+    """BVH text of generated global positions ``[F, 21, 3]``."""
+    options = options or ExportOptions()
+    return format_bvh(positions_to_motion(positions, fps, skeleton_conf, options), options.unit_scale)
+
+
+def write_bvh_positions(path: str | os.PathLike, positions: np.ndarray, fps: float,
+                        skeleton_conf: dict | None = None, options: ExportOptions | None = None) -> None:
+    """Write :func:`bvh_text` to ``path`` atomically."""
+    from walkvae.io import atomic_write_text
+
+    atomic_write_text(path, bvh_text(positions, fps, skeleton_conf, options))

@@ -1,0 +1,157 @@
+"""Append decoded clips into one long walk.
+
+Each new clip (global positions ``[F, 21, 3]`` from :class:`~walkvae.synthesis.decode.Synthesizer`) is
+
+1. **matched**: its leading leg chosen to fit the previous end — the paper's rule negates sliders 1 and 2
+   (step lengths whose sign is the gait phase): ``"swap"`` alternates the leading leg from clip to clip
+   (each clip negated relative to the previous one), ``"auto"`` decodes both signs and keeps the one whose
+   first pose is nearer the previous last pose, ``"none"`` never negates;
+2. **aligned**: rotated about +Y and translated on the ground so its first frame's root and heading equal
+   the previous last frame's (root position and heading continue);
+3. **blended**: the body-local pose difference at the seam is added to the clip and faded out with a
+   raised cosine over ``blend_frames`` frames, so the pose is continuous at the seam;
+4. appended without its first frame (it coincides with the previous last), adding ``F - 1`` frames.
+
+The very first clip is placed with its root at the origin facing +Z. Everything is deterministic, so a
+sequence rebuilt from the same list of latents is identical (the app relies on this for BVH export).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from walkvae.synthesis import body
+from walkvae.synthesis.decode import Synthesizer
+
+MATCH_MODES = ("auto", "swap", "none")
+
+
+@dataclass(frozen=True)
+class Seam:
+    """How one clip was joined: the latent actually decoded, whether sliders 1/2 were negated, and the
+    body-local pose jump at the seam before blending (mean per-joint distance, metres)."""
+
+    latent: np.ndarray
+    swapped: bool
+    jump: float
+
+
+def place_first(clip: np.ndarray) -> np.ndarray:
+    """``clip [F, J, 3]`` moved so frame 0's root is at the origin facing +Z."""
+    root, yaw = body.root_on_ground(clip[0]), body.heading(clip[0])
+    return body.ground_transform(clip - root, -yaw, np.zeros(3))
+
+
+def align_to(clip: np.ndarray, end_pose: np.ndarray) -> np.ndarray:
+    """``clip [F, J, 3]`` rotated/translated on the ground so frame 0's root and heading equal ``end_pose``'s."""
+    yaw = body.wrap_angle(body.heading(end_pose) - body.heading(clip[0]))
+    return body.ground_transform(clip - body.root_on_ground(clip[0]), yaw, body.root_on_ground(end_pose))
+
+
+def local_pose(pose: np.ndarray) -> np.ndarray:
+    """Body-local joint positions ``[..., J, 3]`` of global ``[..., J, 3]``."""
+    return body.to_local(pose, body.root_on_ground(pose), body.heading(pose))
+
+
+def seam_jump(end_pose: np.ndarray, start_pose: np.ndarray) -> float:
+    """Mean per-joint distance (metres) between two poses in their own body-local frames."""
+    return float(np.mean(np.linalg.norm(local_pose(end_pose) - local_pose(start_pose), axis=-1)))
+
+
+def fade_weights(num_frames: int, blend_frames: int) -> np.ndarray:
+    """Raised-cosine weights ``[num_frames]``: 1 at frame 0 falling to 0 at ``blend_frames`` and after."""
+    if blend_frames <= 0:
+        w = np.zeros(num_frames)
+        w[0] = 1.0
+        return w
+    t = np.clip(np.arange(num_frames) / blend_frames, 0.0, 1.0)
+    return 0.5 * (1.0 + np.cos(np.pi * t))
+
+
+def blend_into(clip: np.ndarray, end_pose: np.ndarray, blend_frames: int) -> np.ndarray:
+    """An aligned ``clip [F, J, 3]`` whose body-local pose starts at ``end_pose``'s and fades back to its own.
+
+    Each frame keeps its own root and heading; only the pose relative to them is offset.
+    """
+    root, yaw = body.root_on_ground(clip), body.heading(clip)
+    local = body.to_local(clip, root, yaw)
+    offset = local_pose(end_pose) - local[0]
+    local = local + fade_weights(len(clip), blend_frames)[:, None, None] * offset
+    return body.from_local(local, root, yaw)
+
+
+def candidates(synth: Synthesizer, latent: np.ndarray, match: str,
+               prev_swapped: bool = False) -> list[tuple[np.ndarray, bool]]:
+    """The latents to try for a new clip, each with whether it is the leading-leg swap of ``latent``."""
+    if match not in MATCH_MODES:
+        raise ValueError(f"match must be one of {MATCH_MODES}, got {match!r}")
+    latent = synth.check_latent(latent)
+    swapped = synth.sliders.swap_leading_leg(latent)
+    if match == "swap":
+        return [(latent, False)] if prev_swapped else [(swapped, True)]
+    return {"none": [(latent, False)], "auto": [(latent, False), (swapped, True)]}[match]
+
+
+def next_clip(synth: Synthesizer, latent: np.ndarray, end_pose: np.ndarray | None, match: str = "auto",
+              blend_frames: int = 12, prev_swapped: bool = False) -> tuple[np.ndarray, Seam]:
+    """The frames to append after ``end_pose [J, 3]`` (``None``: start a walk) for ``latent [c]``.
+
+    Returns global positions ``[F - 1, J, 3]`` after a previous end (``[F, J, 3]`` for the first clip)
+    and the :class:`Seam`. Leading-leg matching only applies after a previous end; ``prev_swapped`` is
+    the previous clip's ``Seam.swapped`` (``"swap"`` alternates from it).
+    """
+    if end_pose is None:
+        latent = synth.check_latent(latent)
+        return place_first(synth.clip_from_latent(latent)), Seam(latent, False, 0.0)
+    options = candidates(synth, latent, match, prev_swapped)
+    clips = synth.positions(np.stack([z for z, _ in options]))
+    jumps = [seam_jump(end_pose, c[0]) for c in clips]
+    best = int(np.argmin(jumps))
+    aligned = align_to(clips[best], end_pose)
+    frames = blend_into(aligned, end_pose, blend_frames)[1:]
+    return frames, Seam(options[best][0], options[best][1], jumps[best])
+
+
+@dataclass
+class Walk:
+    """A long motion built clip by clip: ``positions [N, J, 3]`` and one :class:`Seam` per clip."""
+
+    synth: Synthesizer
+    match: str = "auto"
+    blend_frames: int = 12
+    segments: list[np.ndarray] = field(default_factory=list)
+    seams: list[Seam] = field(default_factory=list)
+
+    @property
+    def positions(self) -> np.ndarray:
+        return np.concatenate(self.segments) if self.segments else np.zeros((0, 21, 3))
+
+    @property
+    def num_frames(self) -> int:
+        return sum(len(s) for s in self.segments)
+
+    def append(self, latent: np.ndarray) -> Seam:
+        end = self.segments[-1][-1] if self.segments else None
+        prev_swapped = self.seams[-1].swapped if self.seams else False
+        frames, seam = next_clip(self.synth, latent, end, self.match, self.blend_frames, prev_swapped)
+        self.segments.append(frames)
+        self.seams.append(seam)
+        return seam
+
+    def replace_last(self, latent: np.ndarray) -> Seam:
+        """Re-decode the last clip with a new latent (a slider being dragged)."""
+        if not self.segments:
+            return self.append(latent)
+        self.segments.pop()
+        self.seams.pop()
+        return self.append(latent)
+
+
+def build_walk(synth: Synthesizer, latents: np.ndarray, match: str = "auto", blend_frames: int = 12) -> Walk:
+    """The walk made by appending one clip per latent in ``latents [K, c]``."""
+    walk = Walk(synth, match, blend_frames)
+    for z in np.asarray(latents, dtype=np.float64):
+        walk.append(z)
+    return walk
