@@ -14,14 +14,18 @@ hash of ``"<source>/<subject>"`` (CRC-32, so the same on every machine and run) 
 
 from __future__ import annotations
 
+import os
 import zlib
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from walkvae.features import factors as fac
 from walkvae.features import local_frame as lf
+from walkvae.io import read_motions
+from walkvae.motion.fk import global_positions
 
 SPLITS = ("train", "val", "test")
 STRING_KEYS = ("clip", "subject", "source", "split")
@@ -125,6 +129,8 @@ def window_starts(num_frames: int, length: int, stride: int) -> np.ndarray:
 
 def clip_windows(item: ClipInput, cfg: FeatureConfig) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """Windows ``[W, length, 66]`` (float32), their starts ``[W]`` and factors (``FACTOR_KEYS`` -> ``[W]``)."""
+    if not str(item.subject):
+        raise ClipSkipped("no subject in the clip's metadata (needed for the split)")
     if abs(item.fps - cfg.fps) > 1e-6:
         raise ClipSkipped(f"frame rate {item.fps:g} fps, the windows expect {cfg.fps:g}")
     frames = len(item.positions)
@@ -176,6 +182,22 @@ class WindowSet:
         for key in INT_KEYS:
             out[key] = np.array(self._columns[key], dtype=np.int64)
         return out
+
+
+def store_clips(path: str | os.PathLike, source: str) -> Iterator[ClipInput]:
+    """Stream the clips of a clip store (``data/retarget/<source>.npz``) as global joint positions."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: clip store of source {source!r} missing (run `dvc repro retarget`)")
+    for name, motion, meta in read_motions(path):
+        yield ClipInput(
+            source=source,
+            clip=name,
+            subject=str(meta.get("subject", "")),
+            positions=global_positions(motion),
+            fps=motion.fps,
+            names=motion.skeleton.names,
+        )
 
 
 def build_windows(clips: Iterable[ClipInput], cfg: FeatureConfig) -> tuple[dict[str, np.ndarray], list[dict]]:

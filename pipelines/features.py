@@ -1,0 +1,46 @@
+"""DVC stage features: retargeted clips → body-local 66-dof windows with gait factors and subject splits.
+
+Reads ``<features.in_dir>/<source>.npz`` for every source in ``data.sources``, writes
+``<features.out_dir>/windows.npz`` and ``manifest.json`` (every clip: windows or why it was skipped,
+plus counts per split and the factor ranges).
+"""
+
+from __future__ import annotations
+
+import itertools
+import resource
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from walkvae.config import load_params, section
+from walkvae.features.windows import FeatureConfig, build_windows, store_clips, summarize
+from walkvae.io import atomic_path, atomic_write_json
+
+
+def main() -> int:
+    params = load_params()
+    cfg = section(params, "features")
+    sources = list(section(params, "data.sources"))
+    in_dir, out_dir = Path(cfg["in_dir"]), Path(cfg["out_dir"])
+    clips = itertools.chain.from_iterable(store_clips(in_dir / f"{s}.npz", s) for s in sources)
+    arrays, manifest = build_windows(clips, FeatureConfig.from_config(cfg))
+    with atomic_path(out_dir / "windows.npz", suffix=".npz") as tmp:
+        np.savez(tmp, **arrays)
+    summary = summarize(arrays, manifest)
+    summary["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    atomic_write_json(out_dir / "manifest.json", {"sources": sources, "summary": summary, "clips": manifest})
+    per_split = ", ".join(f"{k} {v}" for k, v in summary["windows_per_split"].items())
+    print(
+        f"features: {summary['windows']} windows ({per_split}) from {summary['clips']} clips, "
+        f"{summary['clips_skipped']} skipped → {out_dir}; peak RSS {summary['peak_rss_mb']} MB"
+    )
+    for entry in manifest:
+        if entry["status"] != "ok":
+            print(f"features: skipped {entry['reason']}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
