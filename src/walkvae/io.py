@@ -160,24 +160,37 @@ def skeleton_from_arrays(arrays: dict[str, np.ndarray], meta: dict, prefix: str 
     )
 
 
-def write_motions(path: str | os.PathLike, motions: Iterator[tuple[str, Motion, dict]], meta: dict | None = None) -> dict[str, dict]:
-    """Write ``(name, motion, clip_meta)`` items that share one skeleton into a clip store."""
+SKELETON_KEY = "skeleton_key"  # per-clip meta: which stored skeleton the clip uses
+
+
+def write_motions(
+    path: str | os.PathLike, motions: Iterator[tuple[str, Motion, dict]], meta: dict | None = None
+) -> dict[str, dict]:
+    """Write ``(name, motion, clip_meta)`` items into a clip store, one clip at a time.
+
+    Each distinct skeleton (CMU subjects differ in bone lengths) is stored once, under the array
+    prefix ``skeleton`` for the first and ``skeleton_1``, ``skeleton_2`` ... for the others; a clip's
+    meta names its prefix in ``skeleton_key``. ``meta["skeletons"]`` maps prefix -> names, channels
+    and end sites; ``meta["skeleton"]`` is the first skeleton's (kept for single-rig readers).
+    """
     meta = dict(meta or {})
     with ClipWriter(path, meta) as out:
-        skeleton = None
+        stored: list[tuple[str, Skeleton]] = []
         for name, motion, clip_meta in motions:
-            if skeleton is None:
-                skeleton = motion.skeleton
-                arrays, skel_meta = skeleton_to_arrays(skeleton)
-                for key, array in arrays.items():
-                    out.add_array(key, array)
-                out.meta["skeleton"] = skel_meta
-            elif not motion.skeleton.same_as(skeleton, atol=1e-6):
-                raise ValueError(f"{path}: clip {name!r} ({motion.source}) has a different skeleton than the first clip")
+            key = next((k for k, sk in stored if sk is motion.skeleton or sk.same_as(motion.skeleton, atol=1e-6)), None)
+            if key is None:
+                key = "skeleton" if not stored else f"skeleton_{len(stored)}"
+                arrays, skel_meta = skeleton_to_arrays(motion.skeleton, prefix=key)
+                for array_key, array in arrays.items():
+                    out.add_array(array_key, array)
+                out.meta.setdefault("skeletons", {})[key] = skel_meta
+                out.meta.setdefault("skeleton", skel_meta)
+                stored.append((key, motion.skeleton))
             out.add(
                 name,
                 {"rotations": motion.rotations.astype(np.float32), "positions": motion.positions.astype(np.float32)},
-                {"fps": motion.fps, "source": motion.source, "frames": motion.num_frames, **clip_meta},
+                {"fps": motion.fps, "source": motion.source, "frames": motion.num_frames, **clip_meta,
+                 SKELETON_KEY: key},
             )
         return out.clips
 
@@ -185,14 +198,21 @@ def write_motions(path: str | os.PathLike, motions: Iterator[tuple[str, Motion, 
 def read_motions(path: str | os.PathLike) -> Iterator[tuple[str, Motion, dict]]:
     """Stream ``(name, motion, clip_meta)`` from a store written by :func:`write_motions`."""
     with ClipReader(path) as store:
-        if "skeleton" not in store.meta:
-            return
-        skeleton = skeleton_from_arrays({k: store.array(k) for k in ("skeleton/parents", "skeleton/offsets")}, store.meta["skeleton"])
+        skeleton_metas = store.meta.get("skeletons") or {}
+        if not skeleton_metas and "skeleton" in store.meta:
+            skeleton_metas = {"skeleton": store.meta["skeleton"]}
+        skeletons: dict[str, Skeleton] = {}
         for name in store.names:
-            arrays = store.arrays(name)
             clip_meta = store.clip_meta(name)
+            key = clip_meta.get(SKELETON_KEY, "skeleton")
+            if key not in skeletons:
+                if key not in skeleton_metas:
+                    raise ValueError(f"{path}: clip {name!r} refers to skeleton {key!r}, which the store does not hold")
+                arrays = {k: store.array(k) for k in (f"{key}/parents", f"{key}/offsets")}
+                skeletons[key] = skeleton_from_arrays(arrays, skeleton_metas[key], prefix=key)
+            arrays = store.arrays(name)
             motion = Motion(
-                skeleton,
+                skeletons[key],
                 arrays["rotations"].astype(np.float64),
                 arrays["positions"].astype(np.float64),
                 fps=float(clip_meta["fps"]),

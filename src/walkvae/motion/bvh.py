@@ -10,9 +10,14 @@ Writing produces the standard layout (tabs, ``HIERARCHY`` / ``MOTION``) that Ble
 
 from __future__ import annotations
 
+import functools
+import io
 import os
+import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -32,10 +37,13 @@ class BVHError(ValueError):
         super().__init__(f"{path}:{line}: {message}")
 
 
-@dataclass(frozen=True)
-class _Token:
+class _Token(NamedTuple):
     text: str
     line: int
+
+
+_MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t]*$", re.MULTILINE | re.IGNORECASE)
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)", re.IGNORECASE)
 
 
 class _Tokens:
@@ -93,31 +101,45 @@ def _decode(data: bytes, path: str) -> str:
         raise BVHError(path, line, "not UTF-8/ASCII text (binary data?)") from None
 
 
-def _split_sections(text: str, path: str) -> tuple[list[str], int]:
-    """Lines of the file and the index of the ``MOTION`` line."""
-    lines = text.splitlines()
-    if not any(line.strip() for line in lines):
+def _normalize_newlines(text: str) -> str:
+    """CRLF and lone CR line ends as ``\\n``, so that line numbers are counts of ``\\n``."""
+    return text.replace("\r\n", "\n").replace("\r", "\n") if "\r" in text else text
+
+
+def _split_sections(text: str, path: str) -> tuple[list[str], int, str | None]:
+    """Lines of the hierarchy part, the 0-based index of the ``MOTION`` line (``len(lines)``) and
+    the text after the ``MOTION`` line (``None`` when there is no such line). ``text`` has ``\\n``
+    line ends."""
+    if not text.strip():
         raise BVHError(path, 1, "empty file")
+    match = _MOTION_LINE.search(text)
+    head = text if match is None else text[: match.start()]
+    lines = head.split("\n")
+    if match is not None:
+        lines.pop()  # the empty rest of the line before MOTION
     for i, line in enumerate(lines):
         if line.strip():
             if line.split()[0].upper() != "HIERARCHY":
                 raise BVHError(path, i + 1, f"expected 'HIERARCHY', found {line.strip()[:40]!r}")
             break
-    for i, line in enumerate(lines):
-        if line.strip().upper() == "MOTION":
-            return lines, i
-    raise BVHError(path, len(lines), "no 'MOTION' section")
+    if match is None:
+        if lines and not lines[-1]:
+            lines.pop()  # the empty rest after a final newline
+        return lines, len(lines), None
+    rest = text[match.end():]
+    return lines, len(lines), rest[1:] if rest.startswith("\n") else rest
 
 
 def _tokenize(lines: list[str], start: int, stop: int) -> list[_Token]:
-    return [_Token(t, i + 1) for i in range(start, stop) for t in lines[i].split()]
+    return [_Token(t, i + 1) for i in range(start, stop) if lines[i] for t in lines[i].split()]
 
 
 def _parse_channels(tokens: _Tokens, joint_name: str) -> tuple[str, ...]:
     keyword = tokens.expect("CHANNELS")
     count_token = tokens.next("channel count")
     if not count_token.text.isdigit():
-        raise tokens.error(f"joint {joint_name!r}: channel count {count_token.text!r} is not an integer", count_token.line)
+        message = f"joint {joint_name!r}: channel count {count_token.text!r} is not a non-negative integer"
+        raise tokens.error(message, count_token.line)
     channels = []
     for _ in range(int(count_token.text)):
         token = tokens.next(f"channel name of joint {joint_name!r}")
@@ -166,16 +188,41 @@ def _parse_joint(tokens: _Tokens, joints: list[_Joint], parent: int, name_token:
             raise tokens.error(f"unexpected {token.text!r} in joint {name!r} (unbalanced braces?)", token.line)
 
 
-def _parse_hierarchy(lines: list[str], motion_line: int, path: str) -> list[_Joint]:
-    tokens = _Tokens(_tokenize(lines, 0, motion_line), path, motion_line + 1)
+def _parse_hierarchy(lines: list[str], motion_line: int, path: str, has_motion: bool = True) -> list[_Joint]:
+    """Joints of the hierarchy in ``lines[:motion_line]``; ``has_motion`` says whether a ``MOTION``
+    line follows (without one, a complete hierarchy is reported as missing its motion)."""
+    tokens = _Tokens(_tokenize(lines, 0, motion_line), path, max(motion_line, 1))
     tokens.expect("HIERARCHY")
     tokens.expect("ROOT")
     joints: list[_Joint] = []
     _parse_joint(tokens, joints, -1, tokens.next("root joint name"))
-    if tokens.peek() is not None:
-        extra = tokens.next("")
-        raise tokens.error(f"unexpected {extra.text!r} after the root joint (unbalanced braces or a second ROOT)", extra.line)
+    extra = tokens.peek()
+    if not has_motion:
+        if extra is None:
+            raise BVHError(path, max(motion_line, 1), "no 'MOTION' section after the hierarchy")
+        token = tokens.next("")
+        raise tokens.error(f"expected 'MOTION' after the hierarchy, found {token.text[:40]!r}", token.line)
+    if extra is not None:
+        token = tokens.next("")
+        message = f"unexpected {token.text!r} after the root joint (unbalanced braces or a second ROOT)"
+        raise tokens.error(message, token.line)
+    root = joints[0]
+    if not all(c in root.channels for c in POSITION_CHANNELS):
+        message = f"root joint {root.name!r} lacks position channels (needs Xposition Yposition Zposition)"
+        raise BVHError(path, _channels_line(lines, root.name), message)
     return joints
+
+
+def _channels_line(lines: list[str], joint_name: str) -> int:
+    """Line number of the first CHANNELS line after the joint's declaration (for messages)."""
+    seen = False
+    for i, line in enumerate(lines):
+        words = line.split()
+        if len(words) >= 2 and words[0].upper() in ("ROOT", "JOINT") and words[1] == joint_name:
+            seen = True
+        elif seen and words and words[0].upper() == "CHANNELS":
+            return i + 1
+    return 1
 
 
 def _header_value(lines: list[str], index: int, key: str, path: str) -> str:
@@ -190,7 +237,12 @@ def _header_value(lines: list[str], index: int, key: str, path: str) -> str:
     return value
 
 
-def _parse_motion_header(lines: list[str], motion_line: int, path: str) -> tuple[int, float, int]:
+def _parse_motion_header(rest: str, motion_line: int, path: str) -> tuple[int, float, int, str]:
+    """``Frames`` and ``Frame Time`` from the text after the ``MOTION`` line (1-based line
+    ``motion_line + 1``). Returns frames, frame time, the 0-based line index of the first data line
+    and the text from there on."""
+    head = rest.split("\n", 8)  # the two header lines, allowing a few blank lines between
+    lines = [""] * (motion_line + 1) + head[:-1] if len(head) > 8 else [""] * (motion_line + 1) + head
     i = motion_line + 1
     while i < len(lines) and not lines[i].strip():
         i += 1
@@ -210,42 +262,48 @@ def _parse_motion_header(lines: list[str], motion_line: int, path: str) -> tuple
         raise BVHError(path, j + 1, f"frame time {time_text!r} is not a number") from None
     if not np.isfinite(frame_time) or frame_time <= 0:
         raise BVHError(path, j + 1, f"frame time must be positive, got {time_text}")
-    return frames, frame_time, j + 1
+    consumed = j - motion_line  # lines of ``rest`` up to and including Frame Time
+    block = rest.split("\n", consumed)
+    return frames, frame_time, j + 1, block[consumed] if len(block) > consumed else ""
 
 
-def _locate_bad_line(lines: list[str], first: int, num_channels: int, frames: int, path: str) -> BVHError:
-    """Slow path: find the first data line that is wrong and say why."""
+def _locate_bad_line(block: str, first: int, num_channels: int, frames: int, path: str) -> BVHError:
+    """Slow path: find the first data line that is wrong and say why (``first``: 0-based index of
+    the block's first line in the file)."""
     frame = 0
-    for i in range(first, len(lines)):
-        values = lines[i].split()
+    lines = block.split("\n")
+    if lines and not lines[-1]:
+        lines.pop()
+    for k, line in enumerate(lines):
+        values = line.split()
         if not values:
             continue
+        number = first + k + 1
         if frame == frames:
-            return BVHError(path, i + 1, f"more frame lines than 'Frames: {frames}'")
+            return BVHError(path, number, f"more frame lines than 'Frames: {frames}'")
         if len(values) != num_channels:
-            return BVHError(path, i + 1, f"frame {frame} has {len(values)} values, expected {num_channels}")
+            return BVHError(path, number, f"frame {frame} has {len(values)} values, expected {num_channels}")
         for v in values:
-            try:
-                number = float(v)
-            except ValueError:
-                return BVHError(path, i + 1, f"frame {frame}: {v!r} is not a number")
-            if not np.isfinite(number):
-                return BVHError(path, i + 1, f"frame {frame}: value {v!r} is not finite")
+            if not _NUMBER.fullmatch(v):
+                return BVHError(path, number, f"frame {frame}: {v[:40]!r} is not a number")
+            if not np.isfinite(float(v)):
+                return BVHError(path, number, f"frame {frame}: value {v!r} is not finite")
         frame += 1
-    return BVHError(path, len(lines), f"file ends after {frame} frames, header says 'Frames: {frames}'")
+    return BVHError(path, first + len(lines), f"file ends after {frame} frames, header says 'Frames: {frames}'")
 
 
-def _parse_frames(lines: list[str], first: int, num_channels: int, frames: int, path: str) -> np.ndarray:
-    block = lines[first:]
+def _parse_frames(block: str, first: int, num_channels: int, frames: int, path: str) -> np.ndarray:
+    """Frame values ``[F, C]`` of the data block (numpy's C text parser; blank lines, tabs and
+    trailing spaces allowed); any problem is located by the slow path."""
     try:
-        values = np.array(" ".join(block).split(), dtype=np.float64)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "input contained no data"
+            values = np.loadtxt(io.StringIO(block), dtype=np.float64, comments=None, ndmin=2)
     except ValueError:
-        raise _locate_bad_line(lines, first, num_channels, frames, path) from None
-    if values.size != frames * num_channels or not np.all(np.isfinite(values)):
-        raise _locate_bad_line(lines, first, num_channels, frames, path)
-    if sum(1 for line in block if line.strip()) != frames:
-        raise _locate_bad_line(lines, first, num_channels, frames, path)
-    return values.reshape(frames, num_channels)
+        raise _locate_bad_line(block, first, num_channels, frames, path) from None
+    if values.shape != (frames, num_channels) or not np.isfinite(values).all():
+        raise _locate_bad_line(block, first, num_channels, frames, path)
+    return values
 
 
 def _build_skeleton(joints: list[_Joint], unit_scale: float) -> Skeleton:
@@ -258,45 +316,77 @@ def _build_skeleton(joints: list[_Joint], unit_scale: float) -> Skeleton:
     )
 
 
-def _channels_to_pose(skeleton: Skeleton, data: np.ndarray, unit_scale: float) -> tuple[np.ndarray, np.ndarray]:
-    """Frame values ``[F, C]`` (file units, degrees) to local rotations and translations."""
-    frames = data.shape[0]
-    positions = np.broadcast_to(skeleton.offsets, (frames, skeleton.num_joints, 3)).copy()
-    eulers: dict[str, tuple[list[int], list[list[int]]]] = {}
+@functools.lru_cache(maxsize=256)
+def _channel_layout(channels: tuple[tuple[str, ...], ...]):
+    """Where each channel goes: position columns ``(joints, axes, columns)`` and, per rotation
+    order, ``(joints, columns [Jo, len(order)])``."""
+    pos_joint, pos_axis, pos_col = [], [], []
+    groups: dict[str, tuple[list[int], list[list[int]]]] = {}
     column = 0
-    for j, channels in enumerate(skeleton.channels):
-        rot_cols = []
-        for c in channels:
+    for j, names in enumerate(channels):
+        rot_cols, order = [], ""
+        for c in names:
             if c in POSITION_CHANNELS:
-                positions[:, j, POSITION_CHANNELS.index(c)] = data[:, column] * unit_scale
+                pos_joint.append(j)
+                pos_axis.append(POSITION_CHANNELS.index(c))
+                pos_col.append(column)
             else:
                 rot_cols.append(column)
+                order += c[0]
             column += 1
-        order = skeleton.rotation_order(j)
         if order:
-            joints_of_order, cols = eulers.setdefault(order, ([], []))
+            joints_of_order, cols = groups.setdefault(order, ([], []))
             joints_of_order.append(j)
             cols.append(rot_cols)
-    rotations = quat.identity((frames, skeleton.num_joints))
-    for order, (joint_ids, cols) in eulers.items():
-        angles = np.deg2rad(data[:, np.array(cols)])  # [F, Jo, len(order)]
-        if len(order) < 3:  # pad missing axes with zero-angle rotations about the remaining ones
-            pad = np.zeros(angles.shape[:-1] + (3 - len(order),))
-            angles = np.concatenate([angles, pad], axis=-1)
-            order = order + "".join(a for a in "XYZ" if a not in order)
-        rotations[:, joint_ids] = quat.from_euler(angles, order)
+    positions = tuple(np.array(a, dtype=np.int64) for a in (pos_joint, pos_axis, pos_col))
+    rotations = tuple((order, np.array(js), np.array(cols)) for order, (js, cols) in groups.items())
+    return positions, rotations
+
+
+def _channels_to_pose(skeleton: Skeleton, data: np.ndarray, unit_scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Frame values ``[F, C]`` (file units, degrees) to local rotations ``[F, J, 4]`` and
+    translations ``[F, J, 3]`` (position channels replace the offset's component)."""
+    frames, num_joints = data.shape[0], skeleton.num_joints
+    (pos_joint, pos_axis, pos_col), groups = _channel_layout(skeleton.channels)
+    positions = np.broadcast_to(skeleton.offsets, (frames, num_joints, 3)).copy()
+    positions[:, pos_joint, pos_axis] = data[:, pos_col] * unit_scale
+    if len(groups) == 1 and len(groups[0][1]) == num_joints:  # one order on every joint (CMU)
+        order, _, cols = groups[0]
+        return quat.from_euler(np.deg2rad(data[:, cols]), order), positions
+    rotations = quat.identity((frames, num_joints))
+    for order, joint_ids, cols in groups:
+        rotations[:, joint_ids] = quat.from_euler(np.deg2rad(data[:, cols]), order)  # [F, Jo, len(order)]
     return rotations, positions
+
+
+_SKELETON_CACHE: dict[tuple[str, float], Skeleton] = {}
+_SKELETON_CACHE_SIZE = 256
+
+
+def _skeleton_of(lines: list[str], motion_line: int, path: str, has_motion: bool, unit_scale: float) -> Skeleton:
+    """The skeleton of a hierarchy, parsed once per distinct hierarchy text (a corpus shares a few
+    rigs); only successful parses are cached, so every error still names its own file."""
+    key = ("\n".join(lines), float(unit_scale))
+    skeleton = _SKELETON_CACHE.get(key) if has_motion else None
+    if skeleton is None:
+        skeleton = _build_skeleton(_parse_hierarchy(lines, motion_line, path, has_motion), unit_scale)
+        for array in (skeleton.parents, skeleton.offsets, *skeleton.end_sites.values()):
+            array.flags.writeable = False  # shared between the motions of one rig
+        if len(_SKELETON_CACHE) >= _SKELETON_CACHE_SIZE:
+            _SKELETON_CACHE.pop(next(iter(_SKELETON_CACHE)))
+        _SKELETON_CACHE[key] = skeleton
+    return skeleton
 
 
 def parse_bvh(text: str, path: str = "<string>", unit_scale: float = 1.0) -> tuple[Motion, float]:
     """Parse BVH text. Returns the motion (metres if ``unit_scale`` converts to metres) and the
     frame time written in the header, in seconds."""
-    lines, motion_line = _split_sections(text, path)
-    joints = _parse_hierarchy(lines, motion_line, path)
-    skeleton = _build_skeleton(joints, unit_scale)
-    frames, frame_time, first = _parse_motion_header(lines, motion_line, path)
+    text = _normalize_newlines(text)
+    lines, motion_line, rest = _split_sections(text, path)
+    skeleton = _skeleton_of(lines, motion_line, path, rest is not None, unit_scale)
+    frames, frame_time, first, block = _parse_motion_header(rest, motion_line, path)
     num_channels = sum(len(c) for c in skeleton.channels)
-    data = _parse_frames(lines, first, num_channels, frames, path)
+    data = _parse_frames(block, first, num_channels, frames, path)
     rotations, positions = _channels_to_pose(skeleton, data, unit_scale)
     return Motion(skeleton, rotations, positions, fps=fps_from_frame_time(frame_time), source=str(path)), frame_time
 

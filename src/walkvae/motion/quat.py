@@ -30,25 +30,35 @@ inverse = conjugate  # for unit quaternions
 
 def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a * b`` (apply ``b``, then ``a``); broadcasts over leading axes."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
+    a, b = np.asarray(a), np.asarray(b)
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b, np.float16))
+    out[..., 0] = aw * bw - ax * bx - ay * by - az * bz
+    out[..., 1] = aw * bx + ax * bw + ay * bz - az * by
+    out[..., 2] = aw * by - ax * bz + ay * bw + az * bx
+    out[..., 3] = aw * bz + ax * by - ay * bx + az * bw
+    return out
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``u x v`` over ``[..., 3]`` (np.cross without its axis shuffling)."""
+    ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    out = np.empty(np.broadcast_shapes(u.shape, v.shape), dtype=np.result_type(u, v, np.float16))
+    out[..., 0] = uy * vz - uz * vy
+    out[..., 1] = uz * vx - ux * vz
+    out[..., 2] = ux * vy - uy * vx
+    return out
 
 
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors ``v [..., 3]`` by unit quaternions ``q [..., 4]``."""
+    q, v = np.asarray(q), np.asarray(v)
     w = q[..., :1]
     u = q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    t = 2.0 * _cross(u, v)
+    return v + w * t + _cross(u, t)
 
 
 def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -62,13 +72,26 @@ def from_euler(angles: np.ndarray, order: str) -> np.ndarray:
 
     ``order="ZYX"`` gives ``Rz(a0) * Ry(a1) * Rx(a2)``, the BVH channel convention.
     """
-    result = None
-    for k, axis_name in enumerate(order.upper()):
-        axis = np.zeros(3)
-        axis[AXIS_INDEX[axis_name]] = 1.0
-        q = from_axis_angle(axis, angles[..., k])
-        result = q if result is None else mul(result, q)
-    return result
+    half = 0.5 * np.ascontiguousarray(np.moveaxis(np.asarray(angles, dtype=np.float64), -1, 0))
+    c, s = np.cos(half), np.sin(half)  # [K, ...], contiguous per angle
+    axes = [AXIS_INDEX[a] for a in order.upper()]
+    comps = [c[0]] + [s[0] if 1 + axes[0] == i else np.zeros_like(c[0]) for i in (1, 2, 3)]
+    for k in range(1, len(axes)):
+        comps = _mul_axis(comps, axes[k], c[k], s[k])
+    return np.stack(comps, axis=-1)
+
+
+def _mul_axis(q: list[np.ndarray], axis: int, c: np.ndarray, s: np.ndarray) -> list[np.ndarray]:
+    """``q * (c, s e_axis)`` on components ``[w, x, y, z]``: the product with a rotation about one
+    coordinate axis (``c, s``: cosine and sine of the half angle), written out term by term."""
+    a, b, d = 1 + axis, 1 + (axis + 1) % 3, 1 + (axis + 2) % 3
+    w, va, vb, vd = q[0], q[a], q[b], q[d]
+    out = [None] * 4
+    out[0] = w * c - va * s
+    out[a] = va * c + w * s
+    out[b] = vb * c + vd * s
+    out[d] = vd * c - vb * s
+    return out
 
 
 def to_euler(q: np.ndarray, order: str) -> np.ndarray:
