@@ -1,2 +1,30 @@
-# retarget settings (filled in by the retarget stage)
-{}
+# retarget stage (src/walkvae/motion/retarget.py; rig maps in conf/rig/<rig>.yaml, named by
+# data.sources.<name>.rig). The rigs are also composed here under retarget.rigs so DVC tracks their
+# contents as params; a rig file not listed here is still loaded from conf/rig/ by name.
+defaults:
+  - /rig@rigs.cmu_motionbuilder: cmu_motionbuilder
+  - /rig@rigs.bandai: bandai
+  - _self_
+
+in_dir: ${paths.data}/resample
+out_dir: ${paths.data}/retarget
+report: ${paths.data}/retarget/report.json
+rig_dir: conf/rig
+# The source's toe contact level per clip = this percentile of both toes' heights over the clip.
+ground_percentile: 5.0
+# A toe is in contact when it is within height_m of the contact level and its horizontal speed is
+# under speed_mps (used for the contact-height and foot-sliding figures of the report).
+contact:
+  height_m: 0.03
+  speed_mps: 0.4
+ik:
+  legs: true
+  arms: true
+plot:
+  out: reports/plots/retarget.png
+  # Preferred clip per source for the figure (the first retargeted clip when absent).
+  clips:
+    cmu: "02_01"
+    bandai: dataset-1_walk_normal_001
+  frames: 6          # stick figures drawn per clip
+  seconds: 1.2       # spread over this much of the clip from its start
