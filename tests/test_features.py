@@ -209,3 +209,35 @@ def test_window_starts():
     assert win.window_starts(61, 61, 10).tolist() == [0]
     assert win.window_starts(60, 61, 10).tolist() == []
     assert win.window_starts(100, 61, 15).tolist() == [0, 15, 30]
+
+
+def test_joint_order_matches_the_common_skeleton_conf():
+    import yaml
+
+    from walkvae.config import CONF_DIR
+
+    with open(CONF_DIR / "skeleton" / "common21.yaml") as fh:
+        conf = yaml.safe_load(fh)
+    assert tuple(j["name"] for j in conf["joints"]) == lf.COMMON21
+
+
+@pytest.mark.mocap
+def test_integrate_recovers_retargeted_fk_positions_to_1mm(mocap_root):
+    import yaml
+
+    from walkvae.config import CONF_DIR
+    from walkvae.motion import retarget as rt
+
+    with open(CONF_DIR / "skeleton" / "common21.yaml") as fh:
+        common = rt.common_skeleton(yaml.safe_load(fh))
+    motion = resample(read_bvh(mocap_root / "cmu" / "16_19.bvh", unit_scale=CMU_UNIT_M), FPS)  # 90-degree right turn
+    retargeted, _ = rt.retarget(motion, rt.load_rig("cmu_motionbuilder", common), common, clip="16_19")
+    positions = lf.reorder_joints(global_positions(retargeted), retargeted.skeleton.names)
+    X, frame = lf.features(positions, FPS, ROLES, sigma_s=0.333)
+    back = lf.integrate(X.astype(np.float32), FPS, origin=frame.origin[0], yaw0=frame.yaw[0])
+    assert np.linalg.norm(back - positions, axis=-1).max() <= 1e-3
+    gait = fac.clip_gait(positions, X, frame, ROLES, fac.ContactParams(), FPS)
+    turn = np.degrees(frame.yaw[-1] - frame.yaw[0])
+    assert -110 < turn < -70  # a right turn is negative
+    assert len(gait.onsets_left) >= 2 and len(gait.onsets_right) >= 2
+    assert 0.3 < np.median(np.concatenate([gait.steps_left, gait.steps_right])) < 0.9
