@@ -1,4 +1,39 @@
 stages:
+  ingest:
+    cmd: .venv/bin/python pipelines/ingest.py
+    deps:
+      - pipelines/ingest.py
+      - src/walkvae/data/ingest.py
+      - src/walkvae/motion/bvh.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/io.py
+      - ${paths.mocap_root}
+    params:
+      - data.sources
+      - ingest.out_dir
+      - ingest.manifest
+      - ingest.tpose_arm_max_elevation_deg
+      - ingest.tpose_jump_deg
+    outs:
+      - data/ingest
+  resample:
+    cmd: .venv/bin/python pipelines/resample.py
+    deps:
+      - pipelines/resample.py
+      - src/walkvae/data/resample_stage.py
+      - src/walkvae/motion/resample.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/io.py
+      - data/ingest
+    params:
+      - data.sources
+      - ingest.out_dir
+      - resample.fps
+      - resample.out_dir
+    outs:
+      - data/resample
   features:
     cmd: .venv/bin/python pipelines/features.py
     deps:

@@ -13,3 +13,4 @@ data:
       categories: null
       clips: null
       subject_pattern: "^dataset-\\d+_[^_]+_([^_]+)_"   # the style stands in for the performer
+      category_pattern: "^dataset-\\d+_([^_]+)_"   # the content (walk, walk-back, walk-turn-left ...)

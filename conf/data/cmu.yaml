@@ -14,3 +14,4 @@ data:
       categories: [walk, walk_turn, walk_uneven, walk_mixed_fwd_back_side, walk_to_run]
       clips: null            # explicit list of file names (for a plain CMU download without INDEX.tsv)
       subject_pattern: "^(\\d+)_"   # regex on the file name giving the subject id when there is no index
+      category_pattern: null        # regex on the file name giving the category when there is no index

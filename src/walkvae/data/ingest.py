@@ -1,0 +1,325 @@
+"""Ingest: read every declared BVH source into one clip store per source, plus a manifest.
+
+A *source* (``data.sources.<name>`` in conf/) is a folder and a glob, the unit scale (metres per file
+unit), an optional frame-rate override, whether frame 0 is a T-pose (``auto`` detects it), which
+clips to take (by category from an index TSV, or an explicit list) and how to find the subject id.
+
+Every file in the source folder is accounted for in the manifest: ``ok``, ``skipped`` (the BVH error,
+``file:line: what``) or ``excluded`` (not selected by glob, category or clip list). Clips are read,
+converted and written one at a time, so memory grows with the largest file, not the set.
+"""
+
+from __future__ import annotations
+
+import csv
+import fnmatch
+import re
+import sys
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from walkvae.io import atomic_write_json, write_motions
+from walkvae.motion.bvh import BVHError, read_bvh
+from walkvae.motion.fk import fk
+from walkvae.motion.skeleton import Motion
+
+RESERVED_META = ("fps", "source", "frames", "skeleton_key")  # written by the clip store itself
+
+
+class SourceConfigError(ValueError):
+    """A source declaration in conf/ that cannot be used (names the key)."""
+
+
+@dataclass(frozen=True)
+class Source:
+    """One declared data source (``data.sources.<name>``)."""
+
+    name: str
+    root: Path
+    glob: str = "*.bvh"
+    rig: str = ""
+    unit_scale: float = 1.0
+    fps: float | None = None
+    tpose: str = "auto"  # "auto" | "true" | "false"
+    index: Path | None = None
+    categories: tuple[str, ...] | None = None
+    clips: tuple[str, ...] | None = None
+    subject_pattern: str | None = None
+    category_pattern: str | None = None
+
+    @classmethod
+    def from_config(cls, name: str, cfg: dict, base: Path = Path(".")) -> Source:
+        """A source from its conf/ mapping; relative paths are relative to ``base``."""
+        where = f"data.sources.{name}"
+        if not isinstance(cfg, dict):
+            raise SourceConfigError(f"{where}: expected a mapping, got {type(cfg).__name__}")
+        if not cfg.get("root"):
+            raise SourceConfigError(f"{where}.root: missing (the folder holding the BVH files)")
+        try:
+            unit_scale = float(cfg.get("unit_scale", 1.0))
+        except (TypeError, ValueError):
+            raise SourceConfigError(f"{where}.unit_scale: {cfg.get('unit_scale')!r} is not a number") from None
+        if not unit_scale > 0:
+            raise SourceConfigError(f"{where}.unit_scale: must be positive metres per file unit, got {unit_scale}")
+        fps = cfg.get("fps")
+        if fps is not None and not float(fps) > 0:
+            raise SourceConfigError(f"{where}.fps: must be positive or null, got {fps}")
+        tpose = str(cfg.get("tpose", "auto")).lower()
+        if tpose not in ("auto", "true", "false"):
+            raise SourceConfigError(f"{where}.tpose: must be auto, true or false, got {cfg.get('tpose')!r}")
+        for key in ("subject_pattern", "category_pattern"):
+            if cfg.get(key):
+                try:
+                    re.compile(cfg[key])
+                except re.error as err:
+                    raise SourceConfigError(f"{where}.{key}: bad regex {cfg[key]!r}: {err}") from None
+
+        def resolve(p):
+            return None if p in (None, "") else (Path(p) if Path(p).is_absolute() else base / p)
+
+        def names(value, key):
+            if value is None:
+                return None
+            if isinstance(value, str) or not all(isinstance(v, str) for v in value):
+                raise SourceConfigError(f"{where}.{key}: expected a list of names, got {value!r}")
+            return tuple(value)
+
+        return cls(
+            name=name,
+            root=resolve(cfg["root"]),
+            glob=str(cfg.get("glob") or "*.bvh"),
+            rig=str(cfg.get("rig") or ""),
+            unit_scale=unit_scale,
+            fps=None if fps is None else float(fps),
+            tpose=tpose,
+            index=resolve(cfg.get("index")),
+            categories=names(cfg.get("categories"), "categories"),
+            clips=names(cfg.get("clips"), "clips"),
+            subject_pattern=cfg.get("subject_pattern") or None,
+            category_pattern=cfg.get("category_pattern") or None,
+        )
+
+
+@dataclass(frozen=True)
+class TposeSettings:
+    """``ingest.tpose_*``: frame 0 is a T-pose when both arms are within ``max_elevation_deg`` of
+    horizontal and some joint turns by more than ``jump_deg`` between frames 0 and 1."""
+
+    max_elevation_deg: float = 20.0
+    jump_deg: float = 15.0
+
+
+@dataclass
+class Selection:
+    """Which files of a source folder to read, and each one's index row (if any)."""
+
+    selected: list[Path] = field(default_factory=list)
+    excluded: dict[str, str] = field(default_factory=dict)  # file name -> why
+    missing: dict[str, str] = field(default_factory=dict)  # selected but not on disk -> why
+    rows: dict[str, dict[str, str]] = field(default_factory=dict)
+
+
+def read_index(path: Path) -> dict[str, dict[str, str]]:
+    """Rows of an index TSV keyed by its ``file`` column (needs ``file``; ``subject``, ``category``
+    are used when present)."""
+    try:
+        with open(path, newline="") as fh:
+            reader = csv.DictReader(fh, delimiter="\t")
+            if reader.fieldnames is None or "file" not in reader.fieldnames:
+                raise SourceConfigError(f"{path}:1: index needs a 'file' column, has {reader.fieldnames}")
+            rows = {}
+            for line, row in enumerate(reader, start=2):
+                name = (row.get("file") or "").strip()
+                if not name:
+                    raise SourceConfigError(f"{path}:{line}: empty 'file' column")
+                rows[name] = {k: (v or "").strip() for k, v in row.items() if k is not None}
+            return rows
+    except OSError as err:
+        raise SourceConfigError(f"{path}: cannot read the index: {err.strerror}") from None
+
+
+def select_files(source: Source) -> Selection:
+    """Apply glob, index categories and the clip list to the ``.bvh`` files of the source folder."""
+    if not source.root.is_dir():
+        raise SourceConfigError(f"data.sources.{source.name}.root: {source.root} is not a folder")
+    on_disk = sorted(p for p in source.root.iterdir() if p.is_file() and p.suffix.lower() == ".bvh")
+    sel = Selection()
+    rows = read_index(source.index) if source.index is not None else {}
+    sel.rows = rows
+    wanted_clips = None
+    if source.clips is not None:
+        wanted_clips = {c if c.lower().endswith(".bvh") else f"{c}.bvh" for c in source.clips}
+    for path in on_disk:
+        name = path.name
+        if not fnmatch.fnmatchcase(name, source.glob):
+            sel.excluded[name] = f"not matched by glob {source.glob!r}"
+        elif wanted_clips is not None and name not in wanted_clips:
+            sel.excluded[name] = "not in the clips list"
+        elif source.categories is not None and name not in rows:
+            sel.excluded[name] = f"not in the index {source.index.name if source.index else ''}"
+        elif source.categories is not None and rows[name].get("category") not in source.categories:
+            sel.excluded[name] = f"category {rows[name].get('category')!r} not selected"
+        else:
+            sel.selected.append(path)
+    present = {p.name for p in on_disk}
+    for name in sorted(wanted_clips or ()):
+        if name not in present:
+            sel.missing[name] = f"{source.root / name}:0: listed in clips but not found"
+    if source.categories is not None and wanted_clips is None:
+        for name, row in rows.items():
+            wanted = row.get("category") in source.categories and fnmatch.fnmatchcase(name, source.glob)
+            if wanted and name not in present:
+                sel.missing[name] = f"{source.root / name}:0: listed in the index but not found"
+    return sel
+
+
+def _pattern_group(pattern: str | None, text: str) -> str | None:
+    match = re.search(pattern, text) if pattern else None
+    if match is None:
+        return None
+    return match.group(1) if match.groups() else match.group(0)
+
+
+def clip_meta(source: Source, path: Path, row: dict[str, str] | None) -> dict:
+    """Per-clip metadata: subject, category, file, source, rig, unit_scale and every index column
+    (index columns that clash with the store's own keys get an ``index_`` prefix)."""
+    row = row or {}
+    meta = {f"index_{k}" if k in RESERVED_META else k: v for k, v in row.items()}
+    subject = row.get("subject") or _pattern_group(source.subject_pattern, path.name) or path.stem
+    category = row.get("category") or _pattern_group(source.category_pattern, path.name)
+    meta.update(subject=subject, category=category, file=path.name, source=source.name, rig=source.rig,
+                unit_scale=source.unit_scale)
+    return meta
+
+
+def _rotation_jump_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle in degrees between rotations ``a`` and ``b`` (``[..., 4]``)."""
+    dot = np.abs(np.sum(a * b, axis=-1))
+    return np.degrees(2.0 * np.arccos(np.clip(dot, 0.0, 1.0)))
+
+
+def _branch_ancestor(parents: np.ndarray, joint: int) -> int:
+    """The nearest ancestor of ``joint`` with more than one child (where its limb leaves the body)."""
+    children = np.bincount(parents[1:], minlength=len(parents))
+    a = parents[joint]
+    while a > 0 and children[a] < 2:
+        a = parents[a]
+    return max(a, 0)
+
+
+def arm_elevation_deg(motion: Motion, frame: int = 0) -> float:
+    """How far from horizontal the two outstretched limbs of a frame are, in degrees (``inf`` when
+    there are no two limbs reaching out on opposite sides).
+
+    Rig-agnostic: the joint farthest out horizontally from the body's centroid and the farthest on the
+    opposite side are the hands of a T-pose; each limb's elevation is measured from the joint where it
+    leaves the body (the nearest ancestor with several children)."""
+    parents = motion.skeleton.parents
+    _, pos = fk(motion.rotations[frame : frame + 1], motion.positions[frame : frame + 1], parents)
+    pos = pos[0]
+    rel = (pos - pos.mean(axis=0))[:, [0, 2]]
+    reach = np.linalg.norm(rel, axis=1)
+    order = np.argsort(-reach)
+    first = order[0]
+    opposite = [j for j in order[1:] if np.dot(rel[j], rel[first]) < 0]
+    if not opposite or reach[first] < 1e-9:
+        return float("inf")
+    elevations = []
+    for hand in (first, opposite[0]):
+        v = pos[hand] - pos[_branch_ancestor(parents, hand)]
+        elevations.append(np.degrees(np.arctan2(abs(v[1]), np.linalg.norm(v[[0, 2]]))))
+    return float(max(elevations))
+
+
+def detect_tpose(motion: Motion, settings: TposeSettings) -> bool:
+    """Whether frame 0 is a T-pose to drop: arms near horizontal and a jump to frame 1."""
+    if motion.num_frames < 2:
+        return False
+    jump = _rotation_jump_deg(motion.rotations[0], motion.rotations[1]).max()
+    return bool(jump > settings.jump_deg and arm_elevation_deg(motion, 0) < settings.max_elevation_deg)
+
+
+def drop_tpose(motion: Motion, source: Source, settings: TposeSettings) -> tuple[Motion, bool]:
+    """The motion without its T-pose frame 0 (per ``source.tpose``), and whether one was dropped."""
+    drop = source.tpose == "true" or (source.tpose == "auto" and detect_tpose(motion, settings))
+    return (motion.frames(1), True) if drop else (motion, False)
+
+
+def _entry(path: Path, status: str, **fields) -> dict:
+    return {"file": path.name if isinstance(path, Path) else path, "status": status, **fields}
+
+
+def _iter_clips(source: Source, selection: Selection, settings: TposeSettings, entries: list[dict],
+                log: TextIO) -> Iterator[tuple[str, Motion, dict]]:
+    """Read the selected files one by one; every outcome is appended to ``entries``."""
+    for path in selection.selected:
+        meta = clip_meta(source, path, selection.rows.get(path.name))
+        try:
+            motion = read_bvh(path, source.unit_scale, fps=source.fps)
+            frames_in_file = motion.num_frames
+            motion, dropped = drop_tpose(motion, source, settings)
+            if motion.num_frames < 2:
+                raise BVHError(str(path), 0, f"only {frames_in_file} frame(s){' with the T-pose' if dropped else ''}; "
+                               "a clip needs at least 2")
+        except BVHError as err:
+            print(str(err), file=log)
+            entries.append(_entry(path, "skipped", reason=str(err), subject=meta["subject"], category=meta["category"]))
+            continue
+        meta["tpose_dropped"] = dropped
+        entries.append(_entry(path, "ok", frames=motion.num_frames, frames_in_file=frames_in_file,
+                              fps=motion.fps, duration=round(motion.duration, 6), tpose_dropped=dropped,
+                              subject=meta["subject"], category=meta["category"]))
+        yield path.stem, motion, meta
+
+
+def ingest_source(source: Source, out_path: Path, settings: TposeSettings = TposeSettings(),
+                  log: TextIO = sys.stderr) -> dict:
+    """Read one source into the clip store ``out_path`` (written atomically); returns its manifest
+    section: counts and one entry per file of the folder."""
+    selection = select_files(source)
+    entries: list[dict] = []
+    write_motions(out_path, _iter_clips(source, selection, settings, entries, log),
+                  meta={"source": source.name, "rig": source.rig, "unit_scale": source.unit_scale})
+    for name, reason in selection.missing.items():
+        print(reason, file=log)
+        entries.append(_entry(name, "skipped", reason=reason))
+    entries += [_entry(name, "excluded", reason=why) for name, why in selection.excluded.items()]
+    entries.sort(key=lambda e: e["file"])
+    counts = {status: sum(e["status"] == status for e in entries) for status in ("ok", "skipped", "excluded")}
+    ok = [e for e in entries if e["status"] == "ok"]
+    return {
+        "root": str(source.root), "glob": source.glob, "rig": source.rig, "unit_scale": source.unit_scale,
+        "store": str(out_path), "counts": counts,
+        "frames": int(sum(e["frames"] for e in ok)), "seconds": round(sum(e["duration"] for e in ok), 3),
+        "files": entries,
+    }
+
+
+def sources_from_params(params: dict, base: Path = Path(".")) -> list[Source]:
+    """Every ``data.sources`` entry of the composed params."""
+    sources = (params.get("data") or {}).get("sources")
+    if not isinstance(sources, dict) or not sources:
+        raise SourceConfigError("data.sources: no sources declared (see conf/data/*.yaml)")
+    return [Source.from_config(name, cfg, base) for name, cfg in sources.items()]
+
+
+def tpose_settings(ingest_cfg: dict) -> TposeSettings:
+    return TposeSettings(float(ingest_cfg["tpose_arm_max_elevation_deg"]), float(ingest_cfg["tpose_jump_deg"]))
+
+
+def ingest(sources: list[Source], out_dir: Path, manifest_path: Path, settings: TposeSettings = TposeSettings(),
+           log: TextIO = sys.stderr, progress: Callable[[str], None] | None = None) -> dict:
+    """Ingest every source into ``out_dir/<source>.npz`` and write the manifest; returns it."""
+    manifest = {"sources": {}}
+    for source in sources:
+        if progress:
+            progress(source.name)
+        manifest["sources"][source.name] = ingest_source(source, Path(out_dir) / f"{source.name}.npz", settings, log)
+    totals = {k: sum(s["counts"][k] for s in manifest["sources"].values()) for k in ("ok", "skipped", "excluded")}
+    manifest["totals"] = totals
+    atomic_write_json(manifest_path, manifest)
+    return manifest
