@@ -174,7 +174,7 @@ class WindowSet:
 
     def arrays(self) -> dict[str, np.ndarray]:
         X = np.concatenate(self._X) if self._X else np.zeros((0, self.length, lf.NUM_CHANNELS), np.float32)
-        out: dict[str, np.ndarray] = {"X": X.astype(np.float32)}
+        out: dict[str, np.ndarray] = {"X": X.astype(np.float32, copy=False)}
         for key in STRING_KEYS:
             out[key] = np.array(self._columns[key], dtype=str)
         for key in FLOAT_KEYS:
