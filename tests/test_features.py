@@ -176,6 +176,10 @@ def _clips():
         yield win.ClipInput("cmu", f"{subject}_01", subject, positions, FPS)
     yield win.ClipInput("cmu", "07_02", "07", constructed_walk(steps=1)[0], FPS)  # 31 frames: too short
     yield win.ClipInput("cmu", "07_03", "07", constructed_walk(steps=4)[0], 120.0)  # wrong frame rate
+    broken = constructed_walk(steps=4)[0]
+    broken[50, 3] = np.nan
+    yield win.ClipInput("cmu", "07_04", "07", broken, FPS)
+    yield win.ClipInput("cmu", "07_05", "", constructed_walk(steps=4)[0], FPS)  # no subject
 
 
 def test_windows_have_no_subject_overlap_and_the_manifest_lists_every_clip():
@@ -192,17 +196,21 @@ def test_windows_have_no_subject_overlap_and_the_manifest_lists_every_clip():
         for b in win.SPLITS:
             if a < b:
                 assert not by_split[a] & by_split[b], (a, b)
-    assert [m["clip"] for m in manifest] == ["07_01", "16_01", "12_01", "05_01", "99_01", "07_02", "07_03"]
+    assert [m["clip"] for m in manifest] == ["07_01", "16_01", "12_01", "05_01", "99_01"] + [
+        f"07_0{i}" for i in range(2, 6)
+    ]
     skipped = {m["clip"]: m["reason"] for m in manifest if m["status"] == "skipped"}
     assert "shorter than a window" in skipped["07_02"] and "07_02" in skipped["07_02"]
     assert "120 fps" in skipped["07_03"]
+    assert "non-finite" in skipped["07_04"] and "frame 50" in skipped["07_04"]
+    assert "no subject" in skipped["07_05"]
     ok = [m for m in manifest if m["status"] == "ok"]
     assert sum(m["windows"] for m in ok) == n
     # windows are slices of the clip's features, starting every stride frames
     first = arrays["clip"] == "07_01"
     assert arrays["start"][first].tolist() == list(range(0, 241 - 61 + 1, 10))
     summary = win.summarize(arrays, manifest)
-    assert summary["clips_skipped"] == 2 and summary["windows"] == n
+    assert summary["clips_skipped"] == 4 and summary["windows"] == n
 
 
 def test_window_starts():

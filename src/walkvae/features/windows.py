@@ -136,6 +136,9 @@ def clip_windows(item: ClipInput, cfg: FeatureConfig) -> tuple[np.ndarray, np.nd
     frames = len(item.positions)
     if frames < cfg.length:
         raise ClipSkipped(f"clip shorter than a window: {frames} frames < {cfg.length}")
+    if not np.all(np.isfinite(item.positions)):
+        bad = np.flatnonzero(~np.all(np.isfinite(np.asarray(item.positions).reshape(frames, -1)), axis=1))
+        raise ClipSkipped(f"non-finite joint positions in {len(bad)} frame(s), first at frame {bad[0]}")
     try:
         positions = lf.reorder_joints(np.asarray(item.positions, dtype=np.float64), item.names)
         roles = lf.JointRoles.from_names(lf.COMMON21, cfg.roles)
