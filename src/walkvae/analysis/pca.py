@@ -115,3 +115,31 @@ def load_sliders(path: str | Path) -> Sliders:
             f"{path}: inconsistent shapes basis {basis.shape}, mean {sliders.mean.shape}, scale {sliders.scale.shape}"
         )
     return sliders
+
+
+def fit_model_sliders(
+    model,
+    x: np.ndarray,
+    n_components: int = 3,
+    max_windows: int | None = None,
+    seed: int = 0,
+    batch_size: int = 512,
+) -> tuple[Sliders, np.ndarray]:
+    """Encode (a seeded random subset of ``max_windows`` of) normalised windows ``x [N, T, D]`` and fit the sliders.
+
+    Returns the :class:`Sliders` and the indices ``[M]`` of the windows used.
+    """
+    from walkvae.analysis.encoding import encode
+
+    idx = subset(len(x), max_windows, seed)
+    mu, _ = encode(model, x[idx], batch_size)
+    return fit_sliders(mu, n_components, seed), idx
+
+
+def subset(n: int, max_items: int | None, seed: int) -> np.ndarray:
+    """Sorted indices of a seeded random subset of ``max_items`` out of ``n`` (all when ``None`` or ≥ n)."""
+    if n == 0:
+        raise ValueError("no windows to choose from")
+    if max_items is None or max_items >= n:
+        return np.arange(n)
+    return np.sort(np.random.default_rng(seed).choice(n, size=int(max_items), replace=False))

@@ -1,0 +1,293 @@
+"""Figures of the evaluation (matplotlib, Agg): loss curves, slider grids and strips, scatter, heatmaps, a GIF.
+
+Skeletons are drawn from global positions ``[..., 21, 3]`` (metres) in a side view: horizontal = the
+forward axis (+Z, bent by ``azim_deg`` towards +X for some depth), vertical = up (+Y). Left limbs are
+blue, right limbs red, the trunk black.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from walkvae.io import atomic_path  # noqa: E402
+
+LEFT, RIGHT, TRUNK = "tab:blue", "tab:red", "0.15"
+
+
+def _save(fig, path: str | Path, **kwargs) -> Path:
+    path = Path(path)
+    with atomic_path(path, suffix=path.suffix) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip("."), **kwargs)
+    plt.close(fig)
+    return path
+
+
+def project(points: np.ndarray, azim_deg: float = 0.0) -> np.ndarray:
+    """2-D view ``[..., 2]`` (horizontal, up) of points ``[..., 3]``: forward axis turned by ``azim_deg``."""
+    a = np.deg2rad(azim_deg)
+    return np.stack([points[..., 2] * np.cos(a) - points[..., 0] * np.sin(a), points[..., 1]], axis=-1)
+
+
+def bone_colours(names: Sequence[str], parents: Sequence[int]) -> list[str]:
+    return [
+        LEFT if names[j].startswith("Left") else RIGHT if names[j].startswith("Right") else TRUNK
+        for j in range(len(parents))
+    ]
+
+
+def draw_skeleton(
+    ax,
+    pose: np.ndarray,
+    parents: Sequence[int],
+    names: Sequence[str],
+    azim_deg: float = 0.0,
+    alpha: float = 1.0,
+    lw: float = 1.6,
+) -> None:
+    """One pose ``[J, 3]`` as line segments child → parent."""
+    p = project(np.asarray(pose), azim_deg)
+    colours = bone_colours(names, parents)
+    for j, parent in enumerate(parents):
+        if parent >= 0:
+            ax.plot(p[[parent, j], 0], p[[parent, j], 1], color=colours[j], lw=lw, alpha=alpha, solid_capstyle="round")
+
+
+def _frame_axes(ax, lim_h, lim_v) -> None:
+    ax.set_xlim(*lim_h)
+    ax.set_ylim(*lim_v)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.axhline(0.0, color="0.6", lw=0.8)
+
+
+def _limits(points2d: np.ndarray, pad: float = 0.1) -> tuple[tuple[float, float], tuple[float, float]]:
+    flat = points2d.reshape(-1, 2)
+    lo, hi = flat.min(axis=0) - pad, flat.max(axis=0) + pad
+    lo[1] = min(lo[1], -0.05)
+    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
+
+
+def loss_curves(
+    curves: Mapping[str, Sequence[float]],
+    path: str | Path,
+    beta: Sequence[float] | None = None,
+    title: str = "Training losses",
+) -> Path:
+    """Loss curves (one line per key, log y when all positive) and β on a twin axis if given (paper Fig. 3)."""
+    if not curves:
+        raise ValueError("no loss curves to plot")
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, values in curves.items():
+        v = np.asarray(values, dtype=float)
+        ax.plot(np.arange(1, len(v) + 1), v, label=name)
+    values = np.concatenate([np.asarray(v, dtype=float) for v in curves.values()])
+    if np.all(values[np.isfinite(values)] > 0):
+        ax.set_yscale("log")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("loss")
+    if beta is not None and len(beta):
+        twin = ax.twinx()
+        twin.plot(np.arange(1, len(beta) + 1), beta, color="0.5", ls="--", label="β")
+        twin.set_ylabel("β", color="0.4")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    return _save(fig, path, dpi=110)
+
+
+def pose_grid(
+    poses: np.ndarray,
+    values: Sequence[float],
+    parents: Sequence[int],
+    names: Sequence[str],
+    path: str | Path,
+    azim_deg: float = 30.0,
+) -> Path:
+    """First pose of decoded clips over a grid of slider 1 (columns) × slider 2 (rows) (paper Fig. 4).
+
+    ``poses [G2, G1, J, 3]``: row r = slider 2 = ``values[r]``, column c = slider 1 = ``values[c]``.
+    """
+    g2, g1 = poses.shape[:2]
+    lim_h, lim_v = _limits(project(poses, azim_deg))
+    fig, axes = plt.subplots(g2, g1, figsize=(1.6 * g1, 2.2 * g2), squeeze=False)
+    for r in range(g2):
+        for c in range(g1):
+            ax = axes[g2 - 1 - r, c]
+            draw_skeleton(ax, poses[r, c], parents, names, azim_deg)
+            _frame_axes(ax, lim_h, lim_v)
+            if r == 0:
+                ax.set_xlabel(f"s1 = {values[c]:+.0f}")
+            if c == 0:
+                ax.set_ylabel(f"s2 = {values[r]:+.0f}")
+    fig.suptitle("First pose over sliders 1 × 2\n(slider 3 = 0; blue = left, red = right)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path, dpi=100)
+
+
+def slider_strips(
+    clips: np.ndarray,
+    values: Sequence[float],
+    frames: Sequence[int],
+    parents: Sequence[int],
+    names: Sequence[str],
+    path: str | Path,
+) -> Path:
+    """Per slider, decoded clips at ``values`` (others 0): side view of ``frames`` overlaid, and a top view.
+
+    ``clips [K, V, T, J, 3]`` global positions (each clip from the origin facing +Z).
+    """
+    k, v = clips.shape[:2]
+    frames = [f for f in frames if f < clips.shape[2]]
+    side = project(clips[:, :, frames], 0.0)
+    lim_h, lim_v = _limits(side)
+    feet = [i for i, n in enumerate(names) if n.endswith("Foot")]
+    top_pts = clips[..., [0, 2]]
+    lo, hi = top_pts.reshape(-1, 2).min(axis=0) - 0.15, top_pts.reshape(-1, 2).max(axis=0) + 0.15
+    fig, axes = plt.subplots(2 * k, v, figsize=(2.0 * v, 2.0 * 2 * k), squeeze=False)
+    for s in range(k):
+        for i in range(v):
+            ax = axes[2 * s, i]
+            for n, f in enumerate(frames):
+                draw_skeleton(
+                    ax, clips[s, i, f], parents, names, 0.0, alpha=0.35 + 0.65 * n / max(len(frames) - 1, 1), lw=1.2
+                )
+            _frame_axes(ax, lim_h, lim_v)
+            ax.set_title(f"slider {s + 1} = {values[i]:+.1f}", fontsize=9)
+            top = axes[2 * s + 1, i]
+            top.plot(clips[s, i, :, 0, 0], clips[s, i, :, 0, 2], color=TRUNK, lw=1.2)
+            for foot in feet:
+                colour = LEFT if names[foot].startswith("Left") else RIGHT
+                top.plot(clips[s, i, :, foot, 0], clips[s, i, :, foot, 2], color=colour, lw=0.9, alpha=0.8)
+            top.set_xlim(hi[0], lo[0])  # +X (the character's left) drawn on the left, walking up the page
+            top.set_ylim(lo[1], hi[1])
+            top.set_aspect("equal")
+            top.set_xticks([])
+            top.set_yticks([])
+            if i == 0:
+                axes[2 * s, i].set_ylabel("side view")
+                top.set_ylabel("top view")
+    fig.suptitle(
+        "Each slider from −2 to 2 (others 0): side view of frames "
+        + ", ".join(map(str, frames))
+        + "; top view of root and feet paths",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    return _save(fig, path, dpi=90)
+
+
+def slider_proxy_scatter(
+    values: np.ndarray,
+    factors: Mapping[str, np.ndarray],
+    path: str | Path,
+    rho: Mapping | None = None,
+    max_points: int = 3000,
+    seed: int = 0,
+) -> Path:
+    """Slider coordinate of the encoded windows (x, one row per slider) vs each proxy (y, one column each)."""
+    names = list(factors)
+    k = values.shape[1]
+    idx = np.random.default_rng(seed).permutation(len(values))[:max_points]
+    fig, axes = plt.subplots(k, len(names), figsize=(2.6 * len(names), 2.4 * k), squeeze=False)
+    for s in range(k):
+        for j, name in enumerate(names):
+            ax = axes[s, j]
+            ax.scatter(
+                values[idx, s], np.asarray(factors[name])[idx], s=3, alpha=0.35, color="tab:purple", rasterized=True
+            )
+            r = (rho or {}).get(f"slider_{s + 1}", {}).get(name)
+            if r is not None:
+                ax.set_title(f"Spearman ρ = {r:+.2f}", fontsize=8)
+            ax.set_xlabel(f"slider {s + 1}", fontsize=8)
+            ax.set_ylabel(name, fontsize=8)
+            ax.tick_params(labelsize=7)
+    fig.suptitle("Slider value of the encoded test windows (x) vs their measured gait proxy (y)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path, dpi=90)
+
+
+def heatmap(
+    matrix: np.ndarray,
+    path: str | Path,
+    row_labels: Sequence[str],
+    col_labels: Sequence[str],
+    title: str,
+    vmin: float = -1.0,
+    vmax: float = 1.0,
+    annotate: bool = False,
+) -> Path:
+    """A diverging heatmap of ``matrix [R, C]`` with a colour bar."""
+    matrix = np.asarray(matrix, dtype=float)
+    r, c = matrix.shape
+    fig, ax = plt.subplots(figsize=(1.0 + 0.45 * c + 1.5, 1.0 + 0.4 * r))
+    im = ax.imshow(matrix, cmap="RdBu_r", vmin=vmin, vmax=vmax)
+    ax.set_xticks(range(c), col_labels, rotation=45, ha="right", fontsize=8)
+    ax.set_yticks(range(r), row_labels, fontsize=8)
+    if annotate:
+        for i in range(r):
+            for j in range(c):
+                if np.isfinite(matrix[i, j]):
+                    ax.text(
+                        j,
+                        i,
+                        f"{matrix[i, j]:+.2f}",
+                        ha="center",
+                        va="center",
+                        fontsize=7,
+                        color="white" if abs(matrix[i, j]) > 0.6 * vmax else "black",
+                    )
+    fig.colorbar(im, ax=ax, shrink=0.8)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path, dpi=110)
+
+
+def clip_gif(
+    clips: Sequence[np.ndarray],
+    labels: Sequence[str],
+    parents: Sequence[int],
+    names: Sequence[str],
+    path: str | Path,
+    fps: float = 60.0,
+    gif_fps: float = 20.0,
+    columns: int = 3,
+    azim_deg: float = 20.0,
+) -> Path:
+    """An animated GIF of several clips ``[T, J, 3]`` side by side (one panel each), played at ``gif_fps``."""
+    from PIL import Image
+
+    clips = [np.asarray(c) for c in clips]
+    step = max(1, int(round(fps / gif_fps)))
+    frames = range(0, min(len(c) for c in clips), step)
+    rows = -(-len(clips) // columns)
+    proj = [project(c, azim_deg) for c in clips]
+    images = []
+    for f in frames:
+        fig, axes = plt.subplots(rows, columns, figsize=(2.4 * columns, 2.6 * rows), squeeze=False)
+        for i, ax in enumerate(axes.flat):
+            if i >= len(clips):
+                ax.axis("off")
+                continue
+            lim_h, lim_v = _limits(proj[i])
+            draw_skeleton(ax, clips[i][f], parents, names, azim_deg)
+            ax.plot(proj[i][: f + 1, 0, 0], np.zeros(f + 1), color="0.5", lw=2)
+            _frame_axes(ax, lim_h, lim_v)
+            ax.set_title(labels[i], fontsize=9)
+        fig.tight_layout()
+        fig.canvas.draw()
+        images.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()))
+        plt.close(fig)
+    path = Path(path)
+    with atomic_path(path, suffix=".gif") as tmp:
+        images[0].save(
+            tmp, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / gif_fps * 1), loop=0
+        )
+    return path

@@ -1,0 +1,224 @@
+"""The pca / evaluate pipeline on constructed walks with a linear stand-in for the VAE (a test double)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+from PIL import Image
+
+from features_helpers import constructed_walk
+from walkvae.analysis import encoding, pca, report, tracking
+from walkvae.analysis import evaluate as ev
+from walkvae.features import local_frame as lf
+from walkvae.features import windows as win
+from walkvae.features.normalize import Normalizer
+
+FPS = 60.0
+SKELETON = yaml.safe_load((Path(__file__).resolve().parents[1] / "conf" / "skeleton" / "common21.yaml").read_text())
+
+
+class LinearVAE(torch.nn.Module):
+    """Test double: a PCA autoencoder with the VAE's encode / decode shapes ([B, 61, 66] ↔ [B, c])."""
+
+    def __init__(self, x: np.ndarray, latent_dim: int = 20):
+        super().__init__()
+        flat = x.reshape(len(x), -1).astype(np.float64)
+        mean = flat.mean(axis=0)
+        _, s, vt = np.linalg.svd(flat - mean, full_matrices=False)
+        scale = s[:latent_dim] / np.sqrt(len(x) - 1)
+        self.latent_dim = latent_dim
+        self.shape = x.shape[1:]
+        self.register_buffer("mean", torch.tensor(mean, dtype=torch.float32))
+        self.register_buffer("basis", torch.tensor(vt[:latent_dim], dtype=torch.float32))
+        self.register_buffer("scale", torch.tensor(np.maximum(scale, 1e-6), dtype=torch.float32))
+
+    def encode(self, x):
+        mu = ((x.flatten(1) - self.mean) @ self.basis.T) / self.scale
+        return mu, torch.full_like(mu, -3.0)
+
+    def decode(self, z):
+        return ((z * self.scale) @ self.basis + self.mean).view(-1, *self.shape)
+
+
+def _clips(rng):
+    subjects = {"01": "train", "02": "train", "03": "train", "04": "train", "05": "val", "06": "test"}
+    for subject in subjects:
+        for c in range(3):
+            walk, _ = constructed_walk(
+                step_left=rng.uniform(0.4, 0.8),
+                step_right=rng.uniform(0.4, 0.8),
+                curvature=rng.uniform(-0.6, 0.6),
+                step_time=rng.uniform(0.45, 0.6),
+                steps=8,
+            )
+            yield win.ClipInput("cmu", f"{subject}_{c:02d}", subject, walk, FPS)
+    yield from ()
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    root = tmp_path_factory.mktemp("eval")
+    rng = np.random.default_rng(0)
+    splits = {"sources": {"cmu": {"train": ["01", "02", "03", "04"], "val": ["05"], "test": ["06"]}}}
+    cfg = win.FeatureConfig.from_config({"window": {"length": 61, "stride": 15}, "splits": splits})
+    arrays, _ = win.build_windows(_clips(rng), cfg)
+    norm = Normalizer.fit(arrays["X"][arrays["split"] == "train"])
+    arrays["X"] = norm.apply(arrays["X"]).astype(np.float32)
+    norm.save(root / "stats.npz")
+    np.savez(root / "windows.npz", **arrays)
+    model_dir = root / "vae"
+    model_dir.mkdir()
+    norm.save(model_dir / "stats.npz")
+    model = LinearVAE(arrays["X"][arrays["split"] == "train"])
+    sliders, _ = pca.fit_model_sliders(model, arrays["X"][arrays["split"] == "train"], 3)
+    pca.save_sliders(sliders, model_dir / "sliders.npz")
+    body = ev.Body(FPS, report.parents_from_skeleton(SKELETON), lf.JointRoles.from_names(lf.COMMON21), cfg.contacts)
+    return root, model_dir, model, arrays, body
+
+
+def _paths(root, model_dir, out="reports"):
+    return report.Paths(
+        model_dir,
+        root / "windows.npz",
+        root / "stats.npz",
+        model_dir / "sliders.npz",
+        root / out / "metrics.json",
+        root / out / "plots",
+    )
+
+
+SMALL = dict(
+    max_windows=None, base_points=20, quality_samples=40, max_train_windows=None, dci=ev.dis.DCIConfig(n_estimators=10)
+)
+
+
+@pytest.fixture(scope="module")
+def metrics(setup):
+    root, model_dir, model, _, body = setup
+    cfg = ev.EvalConfig(**SMALL)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr("walkvae.models.load_trained", lambda d: model)
+        out = report.run_evaluation(_paths(root, model_dir), body, cfg, {"grid_values": [-2, 0, 2]}, log=lambda s: None)
+    return out
+
+
+def test_metrics_file_holds_every_key(setup, metrics):
+    root = setup[0]
+    on_disk = json.loads((root / "reports" / "metrics.json").read_text())
+    assert on_disk["recon"]["mpjpe_cm"] == pytest.approx(metrics["recon"]["mpjpe_cm"])
+    for key in (
+        "recon.mpjpe_cm",
+        "recon.mpjpe_local_cm",
+        "baseline.pca_full_5.mpjpe_cm",
+        "baseline.pca_full_20.mpjpe_local_cm",
+        "latent.active_units",
+        "latent.total_correlation",
+        "latent.mean_abs_offdiag_corr",
+        "disentanglement.latents.mig",
+        "disentanglement.sliders.sap",
+        "disentanglement.pca5.dci.disentanglement",
+        "disentanglement.latents.dci.informativeness",
+        "sliders.spearman.slider_1.step_left",
+        "sliders.spearman.abs_slider_1.step_left",
+        "sliders.consistency.slider_3.turning_deg.sign_agreement",
+        "quality.generated.foot_skating_cm_s",
+        "quality.real.bone_length_std_cm",
+        "quality.generated.jerk_m_s3",
+        "val.recon.mpjpe_cm",
+        "val.disentanglement.sliders.mig",
+    ):
+        node = on_disk
+        for part in key.split("."):
+            assert part in node, f"{key}: no {part!r}"
+            node = node[part]
+    assert len(on_disk["latent"]["kl_per_dim"]) == 20
+    assert on_disk["sliders"]["explained_variance_ratio"][0] >= on_disk["sliders"]["explained_variance_ratio"][1]
+
+
+def test_numbers_are_what_a_pca_autoencoder_gives(metrics):
+    # 20 linear components reconstruct better than the 5-component baseline, locally and globally.
+    assert metrics["recon"]["mpjpe_local_cm"] < metrics["baseline"]["pca_full_5"]["mpjpe_local_cm"]
+    assert metrics["recon"]["mpjpe_cm"] < metrics["baseline"]["pca_full_5"]["mpjpe_cm"]
+    assert metrics["latent"]["active_units"] == 20  # unit-variance codes on the train split, ~1 on test
+    # The constructed walk's legs stretch a little (the knee is placed, not solved); its swinging foot
+    # skims the ground at speed, which a height-only contact counts as skating.
+    real, rec = metrics["quality"]["real"], metrics["quality"]["reconstructed"]
+    for q in (real, rec, metrics["quality"]["generated"]):
+        assert 0.0 < q["contact_fraction"] < 1.0 and q["foot_skating_cm_s"] > 0.0
+    assert real["bone_length_std_cm"] < 2.0
+    assert rec["bone_length_std_cm"] == pytest.approx(real["bone_length_std_cm"], abs=0.5)
+    assert 0.0 <= metrics["disentanglement"]["latents"]["mig"] <= 1.0
+    for value in metrics["sliders"]["consistency"]["slider_1"]["speed"].values():
+        assert value is None or np.isfinite(value)
+
+
+def test_failed_metrics_are_listed_not_silently_written(metrics):
+    listed = [f["key"].split("[")[0] for f in metrics["failed_metrics"]]
+    flat = tracking.flatten({k: v for k, v in metrics.items() if k != "failed_metrics"})
+    nulls = [k for k, v in flat.items() if v is None]
+    assert all(any(n == f or n.startswith(f + ".") for f in listed) for n in nulls), (nulls, listed)
+
+
+def test_a_nan_metric_is_a_reported_failure():
+    tree, failures = ev.scrub_non_finite({"a": {"b": float("nan"), "c": 1.0}, "d": [1.0, float("inf")]})
+    assert tree == {"a": {"b": None, "c": 1.0}, "d": [1.0, None]}
+    assert [f["key"] for f in failures] == ["a.b", "d[1]"]
+
+
+def test_constant_proxy_gives_a_failed_spearman(setup):
+    _, _, model, arrays, body = setup
+    windows = {**arrays, "cadence": np.zeros(len(arrays["X"]))}
+    sl = pca.fit_sliders(encoding.encode(model, arrays["X"])[0], 3)
+    cfg = ev.EvalConfig(**{**SMALL, "splits": ("test",), "quality_samples": 5, "base_points": 3})
+    result = ev.evaluate(model, Normalizer.load(setup[0] / "stats.npz"), sl, windows, body, cfg, log=lambda s: None)
+    assert result.metrics["sliders"]["spearman"]["slider_1"]["cadence"] is None
+    assert "sliders.spearman.slider_1.cadence" in {f["key"] for f in result.metrics["failed_metrics"]}
+
+
+def test_figures_are_written_and_not_blank(setup, metrics):
+    plots = setup[0] / "reports" / "plots"
+    for key, name in report.FIGURES.items():
+        if key == "loss":  # the stand-in has no training history
+            continue
+        image = np.asarray(Image.open(plots / name).convert("L"), dtype=float)
+        assert image.std() > 5, f"{name} looks blank"
+    gif = Image.open(plots / report.FIGURES["gif"])
+    assert gif.n_frames > 10
+
+
+def test_stats_from_another_data_version_are_refused(setup, tmp_path):
+    root, model_dir, *_ = setup
+    other = Normalizer.load(root / "stats.npz")
+    Normalizer(other.mean + 0.1, other.std).save(tmp_path / "stats.npz")
+    with pytest.raises(ValueError, match="another data version"):
+        encoding.check_stats(model_dir, tmp_path / "stats.npz")
+    encoding.check_stats(model_dir, root / "stats.npz")
+
+
+def test_run_id_is_read_from_the_model_dir(tmp_path):
+    assert encoding.find_run_id(tmp_path) is None
+    (tmp_path / "mlflow_run.json").write_text(json.dumps({"run_id": "abc123", "tracking_uri": "sqlite:///x.db"}))
+    assert encoding.find_run_id(tmp_path) == "abc123"
+    assert encoding.find_tracking_uri(tmp_path) == "sqlite:///x.db"
+
+
+def test_consistency_of_a_slider_that_drives_speed_alone(setup):
+    _, _, model, arrays, body = setup
+    sl = pca.fit_sliders(encoding.encode(model, arrays["X"])[0], 3)
+    cfg = ev.EvalConfig(base_points=10, delta=0.5)
+    out = ev.consistency(model, Normalizer.load(setup[0] / "stats.npz"), sl, body, cfg, ["speed"])
+    for k in range(3):
+        entry = out[f"slider_{k + 1}"]["speed"]
+        assert 0.5 <= entry["sign_agreement"] <= 1.0
+
+
+def test_parents_from_the_skeleton_config():
+    parents = report.parents_from_skeleton(SKELETON)
+    assert parents[:5] == [-1, 0, 1, 2, 3] and parents[lf.COMMON21.index("LeftArm")] == lf.COMMON21.index("Spine1")
+    with pytest.raises(KeyError, match="skeleton.joints"):
+        report.parents_from_skeleton({})
