@@ -1,2 +1,11 @@
-# model settings (filled in by the model stage)
-{}
+# The paper's temporal convolutional β-VAE (walkvae.models.conv_vae.ConvVAE); keys are its arguments.
+_target_: walkvae.models.conv_vae.ConvVAE
+n_frames: 61          # clip length (1 s at 60 fps); the net pads to 64 internally and crops back
+n_channels: 66        # 21 joints × 3 + root vx, vz, yaw rate
+latent_dim: 20        # c
+# One temporal width for all six convolutions. 25 = Holden et al. 2016; a deepest encoder unit sees
+# 7·w + 1 frames (176), i.e. the whole clip. Sweep 9, 15, 25 (all cover the 61 frames).
+filter_width: 25
+channels: [32, 64, 64]   # encoder conv outputs; the decoder mirrors them (sized for a 2-core CPU)
+dropout: 0.2
+variational: true     # false = the plain autoencoder baseline (no sampling, β = 0): model=conv_ae

@@ -1,2 +1,32 @@
-# train settings (filled in by the train stage)
-{}
+# Training settings for the train DVC stage and `python -m walkvae.train` (relative paths: project root).
+seed: 0
+num_threads: null          # torch CPU threads (null = torch's default)
+data:
+  windows: ${paths.data}/normalize/windows.npz
+  stats: ${paths.data}/normalize/stats.npz
+  batch_size: 64
+  num_workers: 0
+  max_train_windows: null  # keep a fixed random subset of the train split (CPU-sized sweeps)
+loss:                      # total = alpha·recon(MSE) + beta·KL + gamma·L1(weights)
+  alpha: 1.0
+  gamma: 1.0e-7
+beta:                      # walkvae.models.beta_schedule.BetaSigmoid: 0 at start, sigmoid up to max
+  max: 1.0e-3              # per-element MSE scale; ≈ β 2 of a textbook β-VAE (see lit_vae.py)
+  midpoint: 60             # in `unit`s
+  steepness: 0.08          # per `unit`
+  unit: epoch              # epoch | step
+optimizer:
+  _target_: torch.optim.Adam
+  _partial_: true
+  lr: 1.0e-3
+out_dir: ${paths.models}/vae               # model directory (a multirun job writes under its job dir)
+metrics_file: ${paths.reports}/train_metrics.json
+ckpt_root: ${paths.models}/checkpoints     # resume state, one folder per config; removed on success
+resume: true
+mlflow:
+  tracking_uri: null       # null: $MLFLOW_TRACKING_URI, else sqlite:///<project root>/mlflow.db
+  artifact_root: null      # null: <folder of the sqlite db>/mlruns (servers use their own store)
+  experiment: walkvae
+  run_name: null
+  log_model: true          # mlflow.pytorch.log_model with input example + signature
+  tags: {}

@@ -1,0 +1,11 @@
+# @package _global_
+# The paper's baseline: a plain autoencoder (β = 0, no sampling). `python -m walkvae.train experiment=ae`
+defaults:
+  - override /model: conv_ae
+
+train:
+  beta:
+    max: 0.0
+  mlflow:
+    tags:
+      baseline: autoencoder

@@ -1,0 +1,32 @@
+"""DVC stage train: the conv β-VAE on data/normalize/windows.npz → models/vae/ + reports/train_metrics.json.
+
+Reads params.yaml (sections model, trainer, train, paths) and calls :func:`walkvae.train.train`, which
+also logs the run to MLflow (sqlite:///<project>/mlflow.db unless MLFLOW_TRACKING_URI is set).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from walkvae.config import load_params, section
+
+
+def main() -> int:
+    params = load_params()
+    cfg = {key: section(params, key) for key in ("model", "trainer", "train", "paths")}
+    from walkvae.data.datamodule import WindowsFileError
+    from walkvae.tracking import TrackingError
+    from walkvae.train import ConfigError, train
+
+    try:
+        final = train(cfg)
+    except (ConfigError, TrackingError, WindowsFileError) as err:
+        print(f"train: {err}", file=sys.stderr)
+        return 2
+    print(f"train: {final['epochs']} epochs, val/recon {final['val/recon']:.4f}, val/kl {final['val/kl']:.2f}, "
+          f"val/total {final['val/total']:.4f} → {cfg['train']['out_dir']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

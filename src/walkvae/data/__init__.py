@@ -1,0 +1,1 @@
+"""Data loading for training (LightningDataModule over the normalised windows)."""

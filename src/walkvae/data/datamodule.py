@@ -1,0 +1,117 @@
+"""LightningDataModule over ``data/normalize/windows.npz`` (``X [N, 61, 66]`` float32 normalised, ``split``).
+
+Shuffling is reproducible across interruptions: :class:`EpochShuffleSampler` draws epoch e's order from
+``seed + e`` (Lightning calls ``set_epoch`` each epoch), so a run resumed at epoch e sees the same batches
+as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Sampler, TensorDataset
+
+SPLITS = ("train", "val", "test")
+
+
+class WindowsFileError(ValueError):
+    """The windows file is missing or does not have the contract's layout."""
+
+
+def load_windows(path: str | Path, n_frames: int = 61, n_channels: int = 66) -> dict[str, np.ndarray]:
+    """Read X [N, T, D] float32 and split [N] from a windows npz, checking the layout (errors name the file)."""
+    path = Path(path)
+    if not path.is_file():
+        raise WindowsFileError(f"{path}: windows file not found (train.data.windows); run `dvc repro normalize`")
+    with np.load(path, allow_pickle=False) as npz:
+        for key in ("X", "split"):
+            if key not in npz.files:
+                raise WindowsFileError(f"{path}: missing array {key!r} (has {sorted(npz.files)})")
+        X, split = npz["X"], npz["split"].astype(str)
+    if X.ndim != 3 or X.shape[1:] != (n_frames, n_channels):
+        raise WindowsFileError(f"{path}: X has shape {X.shape}, expected [N, {n_frames}, {n_channels}] "
+                               f"(model.n_frames, model.n_channels)")
+    if split.shape != (X.shape[0],):
+        raise WindowsFileError(f"{path}: split has shape {split.shape}, expected [{X.shape[0]}]")
+    if not np.isfinite(X).all():
+        raise WindowsFileError(f"{path}: X contains NaN or inf")
+    return {"X": X.astype(np.float32, copy=False), "split": split}
+
+
+class EpochShuffleSampler(Sampler[int]):
+    """Random permutation of range(n) drawn from ``seed + epoch``."""
+
+    def __init__(self, n: int, seed: int = 0) -> None:
+        self.n, self.seed, self.epoch = int(n), int(seed), 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = int(epoch)
+
+    def __iter__(self) -> Iterator[int]:
+        g = torch.Generator().manual_seed(self.seed + self.epoch)
+        return iter(torch.randperm(self.n, generator=g).tolist())
+
+    def __len__(self) -> int:
+        return self.n
+
+
+class WindowsDataModule(L.LightningDataModule):
+    """Train/val/test loaders of normalised clips; batches are ``(x [B, T, D],)``.
+
+    ``max_train_windows`` keeps a fixed random subset of the train split (CPU-sized sweeps); val/test are
+    used whole. An empty val split falls back to 10% of train (with a warning in ``summary``).
+    """
+
+    def __init__(
+        self,
+        windows: str | Path,
+        batch_size: int = 64,
+        num_workers: int = 0,
+        max_train_windows: int | None = None,
+        seed: int = 0,
+        n_frames: int = 61,
+        n_channels: int = 66,
+    ) -> None:
+        super().__init__()
+        self.windows, self.batch_size, self.num_workers = Path(windows), int(batch_size), int(num_workers)
+        self.max_train_windows, self.seed = max_train_windows, int(seed)
+        self.n_frames, self.n_channels = int(n_frames), int(n_channels)
+        self.data: dict[str, torch.Tensor] = {}
+        self.summary: dict[str, int | str] = {}
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.data:
+            return
+        d = load_windows(self.windows, self.n_frames, self.n_channels)
+        idx = {s: np.flatnonzero(d["split"] == s) for s in SPLITS}
+        rng = np.random.default_rng(self.seed)
+        if len(idx["val"]) == 0:
+            perm = rng.permutation(idx["train"])
+            k = max(1, len(perm) // 10)
+            idx["val"], idx["train"] = np.sort(perm[:k]), np.sort(perm[k:])
+            self.summary["note"] = "no val split in the file: 10% of train held out"
+        if len(idx["train"]) == 0:
+            raise WindowsFileError(f"{self.windows}: no windows with split == 'train'")
+        if self.max_train_windows and len(idx["train"]) > self.max_train_windows:
+            idx["train"] = np.sort(rng.choice(idx["train"], int(self.max_train_windows), replace=False))
+        self.data = {s: torch.from_numpy(np.ascontiguousarray(d["X"][i])) for s, i in idx.items()}
+        self.summary.update({f"n_{s}": int(len(i)) for s, i in idx.items()})
+
+    def _loader(self, split: str, shuffle: bool) -> DataLoader:
+        ds = TensorDataset(self.data[split])
+        sampler = EpochShuffleSampler(len(ds), self.seed) if shuffle else None
+        return DataLoader(ds, batch_size=self.batch_size, sampler=sampler, num_workers=self.num_workers,
+                          persistent_workers=self.num_workers > 0)
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", shuffle=True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", shuffle=False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader("test", shuffle=False)

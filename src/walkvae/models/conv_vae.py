@@ -1,0 +1,149 @@
+"""The paper's temporal convolutional (β-)VAE over normalised one-second clips, as a plain ``nn.Module``.
+
+Shapes: a clip batch is ``x [B, T, D]`` (T = 61 frames, D = 66 channels, normalised space); the latent is
+``z [B, c]`` (c = ``latent_dim``, 20 by default).
+
+Encoder: 3 × (dropout → Conv1d along time, ``same`` padding → ReLU → max-pool ×2), then two fully
+connected heads for μ and log σ² (``logvar`` = 2 log σ). Decoder: fully connected → ReLU → reshape →
+3 × (nearest-neighbour upsample ×2, i.e. inverse pooling that copies the nearest unit in time → dropout →
+Conv1d), ReLU after the first two convolutions, the last one linear.
+
+Odd lengths: three ×2 poolings need a length divisible by 8, so the encoder pads the 61 frames to 64 by
+repeating edge frames (1 at the start, 2 at the end), the pools go 64 → 32 → 16 → 8, the decoder upsamples
+8 → 16 → 32 → 64 and crops the same frames off again, so the output has exactly ``n_frames`` frames.
+
+Filter width: one width for all six convolutions (``filter_width``, default 25 as in Holden et al. 2016).
+The receptive field of a deepest encoder unit is 7·w + 1 frames (176 for w = 25, 64 for w = 9), so every
+width of the sweep (9, 15, 25) lets each deepest unit see the whole 61-frame clip, as the paper asks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+N_POOL = 3
+
+
+def padded_length(n_frames: int) -> int:
+    """Smallest multiple of 2**N_POOL ≥ n_frames (61 → 64)."""
+    step = 2**N_POOL
+    return -(-n_frames // step) * step
+
+
+def time_padding(n_frames: int) -> tuple[int, int]:
+    """(start, end) frames the encoder adds and the decoder removes again (61 → (1, 2))."""
+    extra = padded_length(n_frames) - n_frames
+    return extra // 2, extra - extra // 2
+
+
+def receptive_field(filter_width: int) -> int:
+    """Frames seen by one unit after the last encoder pooling: 7·w + 1 for three conv + pool ×2 layers."""
+    field, jump = 1, 1
+    for _ in range(N_POOL):
+        field += (filter_width - 1) * jump  # conv
+        field += jump  # max-pool of 2
+        jump *= 2
+    return field
+
+
+def kl_divergence(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
+    """KL(N(μ, σ²) ‖ N(0, I)) per clip: ½ Σ_c (μ² + σ² − 1 − log σ²). mu, logvar [B, c] → [B]."""
+    return 0.5 * torch.sum(mu.pow(2) + logvar.exp() - 1.0 - logvar, dim=1)
+
+
+class ConvVAE(nn.Module):
+    """Temporal conv VAE. ``variational=False`` makes it the plain autoencoder baseline (no sampling).
+
+    Args:
+        n_frames: clip length T (61).
+        n_channels: degrees of freedom per frame D (66).
+        latent_dim: c, the latent size (20).
+        filter_width: temporal kernel width of every convolution (frames).
+        channels: output channels of the three encoder convolutions; the decoder mirrors them.
+        dropout: dropout probability before every convolution (0.2).
+        variational: sample z = μ + σ·ε in training (True) or use z = μ always (False, plain AE).
+    """
+
+    def __init__(
+        self,
+        n_frames: int = 61,
+        n_channels: int = 66,
+        latent_dim: int = 20,
+        filter_width: int = 25,
+        channels: Sequence[int] = (32, 64, 64),
+        dropout: float = 0.2,
+        variational: bool = True,
+    ) -> None:
+        super().__init__()
+        channels = [int(c) for c in channels]
+        if len(channels) != N_POOL:
+            raise ValueError(f"model.channels needs {N_POOL} entries, got {channels}")
+        self.n_frames, self.n_channels, self.latent_dim = int(n_frames), int(n_channels), int(latent_dim)
+        self.filter_width, self.channels, self.variational = int(filter_width), channels, bool(variational)
+        self.pad = time_padding(self.n_frames)
+        self.bottom_len = padded_length(self.n_frames) // 2**N_POOL
+        w = self.filter_width
+
+        enc: list[nn.Module] = []
+        c_in = self.n_channels
+        for c_out in channels:
+            enc += [nn.Dropout(dropout), nn.Conv1d(c_in, c_out, w, padding="same"), nn.ReLU(), nn.MaxPool1d(2)]
+            c_in = c_out
+        self.encoder = nn.Sequential(*enc)
+        flat = channels[-1] * self.bottom_len
+        self.fc_mu = nn.Linear(flat, self.latent_dim)
+        self.fc_logvar = nn.Linear(flat, self.latent_dim) if self.variational else None
+
+        self.fc_dec = nn.Linear(self.latent_dim, flat)
+        dec: list[nn.Module] = []
+        outs = [*channels[-2::-1], self.n_channels]  # 64 → 32 → 66 for the default (32, 64, 64)
+        c_in = channels[-1]
+        for i, c_out in enumerate(outs):
+            dec += [nn.Upsample(scale_factor=2, mode="nearest"), nn.Dropout(dropout),
+                    nn.Conv1d(c_in, c_out, w, padding="same")]
+            if i < len(outs) - 1:
+                dec.append(nn.ReLU())
+            c_in = c_out
+        self.decoder = nn.Sequential(*dec)
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        """Glorot-uniform ("fan-in/fan-out") weights, zero biases."""
+        for m in self.modules():
+            if isinstance(m, nn.Conv1d | nn.Linear):
+                nn.init.xavier_uniform_(m.weight)
+                nn.init.zeros_(m.bias)
+
+    def encode(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """x [B, T, D] → (mu [B, c], logvar [B, c]); logvar is zeros for the plain autoencoder."""
+        h = x.transpose(1, 2)  # [B, D, T]
+        h = nn.functional.pad(h, self.pad, mode="replicate")
+        h = self.encoder(h).flatten(1)
+        mu = self.fc_mu(h)
+        logvar = self.fc_logvar(h) if self.fc_logvar is not None else torch.zeros_like(mu)
+        return mu, logvar
+
+    def decode(self, z: torch.Tensor) -> torch.Tensor:
+        """z [B, c] → x [B, T, D] (normalised space)."""
+        h = torch.relu(self.fc_dec(z)).view(z.shape[0], self.channels[-1], self.bottom_len)
+        h = self.decoder(h)
+        start, end = self.pad
+        return h[:, :, start : h.shape[2] - end].transpose(1, 2)
+
+    def sample_latent(self, mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
+        """Reparameterisation: μ + σ·ε in training mode for the VAE, μ otherwise. [B, c] → [B, c]."""
+        if self.training and self.variational:
+            return mu + torch.randn_like(mu) * torch.exp(0.5 * logvar)
+        return mu
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Reconstruction x [B, T, D] → x̂ [B, T, D]: sampled z in training, z = μ in eval mode."""
+        mu, logvar = self.encode(x)
+        return self.decode(self.sample_latent(mu, logvar))
+
+    def weight_l1(self) -> torch.Tensor:
+        """‖θ‖₁ over the weights of every conv and linear layer (biases excluded); a scalar."""
+        return sum(m.weight.abs().sum() for m in self.modules() if isinstance(m, nn.Conv1d | nn.Linear))

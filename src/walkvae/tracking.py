@@ -1,0 +1,103 @@
+"""MLflow plumbing for training: the tracking URI, a liveness check, experiments, runs, params.
+
+Default backend: ``sqlite:///<project root>/mlflow.db`` (MLflow 3's file store refuses to start), with
+artifacts in ``<project root>/mlruns``; ``MLFLOW_TRACKING_URI`` (or ``train.mlflow.tracking_uri``) points
+runs at a shared server instead. URIs are absolute so Hydra multirun jobs all write to the same store.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import urllib.error
+import urllib.request
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+from walkvae.config import PROJECT_ROOT
+
+PARAM_VALUE_MAX = 6000  # MLflow 3's limit on one param value
+_BAD_KEY_CHARS = re.compile(r"[^A-Za-z0-9_\-. /]")
+
+
+class TrackingError(RuntimeError):
+    """The MLflow tracking backend does not answer."""
+
+
+def tracking_uri(configured: str | None = None) -> str:
+    """``train.mlflow.tracking_uri``, else ``$MLFLOW_TRACKING_URI``, else the project's sqlite db (absolute)."""
+    uri = configured or os.environ.get("MLFLOW_TRACKING_URI") or f"sqlite:///{PROJECT_ROOT / 'mlflow.db'}"
+    if uri.startswith("sqlite:///") and not uri.startswith("sqlite:////"):
+        path = Path(uri[len("sqlite:///") :])
+        if not path.is_absolute():  # relative sqlite paths would follow the working directory
+            uri = f"sqlite:///{(PROJECT_ROOT / path).resolve()}"
+    elif "://" not in uri:  # a bare path: a sqlite file
+        uri = f"sqlite:///{(PROJECT_ROOT / uri).resolve()}"
+    return uri
+
+
+def default_artifact_root(uri: str, configured: str | None = None) -> str | None:
+    """Artifact location for new experiments: configured, else ``<sqlite db folder>/mlruns``, else the server's."""
+    if configured:
+        return configured if "://" in configured else (PROJECT_ROOT / configured).resolve().as_uri()
+    if uri.startswith("sqlite:///"):
+        return (Path(uri[len("sqlite:///") :]).parent / "mlruns").as_uri()
+    return None
+
+
+def check_tracking(uri: str, timeout_s: float = 5.0) -> None:
+    """Raise :class:`TrackingError` (with what to do) unless the backend at ``uri`` answers a query."""
+    hint = "start the server or unset MLFLOW_TRACKING_URI / train.mlflow.tracking_uri to use the local sqlite db"
+    if uri.startswith(("http://", "https://")):
+        try:
+            urllib.request.urlopen(uri.rstrip("/") + "/health", timeout=timeout_s).close()
+        except (urllib.error.URLError, OSError, ValueError) as err:
+            raise TrackingError(f"MLflow tracking server {uri} does not answer ({err}); {hint}") from None
+    elif uri.startswith("sqlite:///"):
+        db = Path(uri[len("sqlite:///") :])
+        try:
+            db.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise TrackingError(f"MLflow sqlite backend {uri}: cannot create {db.parent} ({err})") from None
+    try:
+        from mlflow.tracking import MlflowClient
+
+        MlflowClient(tracking_uri=uri).search_experiments(max_results=1)
+    except Exception as err:  # noqa: BLE001 - any failure means "does not answer"
+        msg = f"MLflow tracking backend {uri} does not answer: {type(err).__name__}: {err}; {hint}"
+        raise TrackingError(msg) from None
+
+
+def get_or_create_experiment(client, name: str, artifact_location: str | None) -> str:
+    """The id of experiment ``name``, created if needed (safe against a parallel job creating it first)."""
+    exp = client.get_experiment_by_name(name)
+    if exp is not None:
+        return exp.experiment_id
+    try:
+        return client.create_experiment(name, artifact_location=artifact_location)
+    except Exception:  # noqa: BLE001 - another job won the race
+        exp = client.get_experiment_by_name(name)
+        if exp is None:
+            raise
+        return exp.experiment_id
+
+
+def flatten(cfg: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, str]]:
+    """``("a.b.c", "value")`` for every leaf of a nested mapping; lists become their repr, keys are sanitised."""
+    for key, value in cfg.items():
+        name = f"{prefix}{_BAD_KEY_CHARS.sub('_', str(key))}"
+        if isinstance(value, Mapping) and value:
+            yield from flatten(value, name + ".")
+        else:
+            yield name, str(value)[:PARAM_VALUE_MAX]
+
+
+def log_params(client, run_id: str, cfg: Mapping[str, Any], batch: int = 100) -> int:
+    """Log the whole (resolved) config as params, in batches of ``batch``; returns how many."""
+    from mlflow.entities import Param
+
+    params = [Param(k, v) for k, v in flatten(cfg)]
+    for i in range(0, len(params), batch):
+        client.log_batch(run_id, params=params[i : i + batch])
+    return len(params)

@@ -1,0 +1,342 @@
+"""Train the conv β-VAE: ``python -m walkvae.train [overrides]`` (Hydra, conf/) or the DVC stage
+(``pipelines/train.py`` reads params.yaml); both call :func:`train`.
+
+    python -m walkvae.train                                   # the paper's config → models/vae, MLflow run
+    python -m walkvae.train experiment=ae                     # the plain autoencoder baseline
+    python -m walkvae.train -m experiment=sweep model.latent_dim=3,10,20 model.filter_width=9,15,25
+
+Every run is an MLflow run (whole resolved config as params, per-epoch ``train/*`` and ``val/*`` metrics
+with step = epoch, the loss-curve figure, stats, checkpoint and the ``mlflow.pytorch`` model). Config
+errors and an unreachable tracking backend stop the run before any training. Killed runs resume: the
+same command finds ``<train.ckpt_root>/<config hash>/last.ckpt`` and continues (the MLflow run too).
+In a multirun each job writes its model directory and metrics under its Hydra job folder.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+from walkvae.config import CONF_DIR, PROJECT_ROOT
+from walkvae.io import atomic_path, atomic_write_json
+
+
+class ConfigError(ValueError):
+    """A config value that cannot train; the message names the key."""
+
+
+def project_path(path: str | Path) -> Path:
+    """Relative config paths are relative to the project root (never the working directory)."""
+    path = Path(path)
+    return path if path.is_absolute() else PROJECT_ROOT / path
+
+
+def _get(cfg: Mapping, dotted: str):
+    node: Any = cfg
+    for part in dotted.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            raise ConfigError(f"config key {dotted} is missing (regenerate params.yaml / check conf/)")
+        node = node[part]
+    return node
+
+
+def _int(cfg: Mapping, key: str, low: int = 1, high: int | None = None) -> int:
+    value = _get(cfg, key)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{key} must be an integer, got {value!r}")
+    if value < low or (high is not None and value > high):
+        rng = f"≥ {low}" if high is None else f"in [{low}, {high}]"
+        raise ConfigError(f"{key} = {value} is invalid: must be {rng}")
+    return value
+
+
+def validate_config(cfg: Mapping) -> None:
+    """Check everything training needs before anything heavy runs; raise :class:`ConfigError` naming the key."""
+    n_frames = _int(cfg, "model.n_frames", 8)
+    _int(cfg, "model.n_channels", 1)
+    _int(cfg, "model.latent_dim", 1)
+    w = _int(cfg, "model.filter_width", 1)
+    if w > n_frames:
+        raise ConfigError(f"model.filter_width = {w} is larger than the clip (model.n_frames = {n_frames} frames)")
+    channels = _get(cfg, "model.channels")
+    if not isinstance(channels, list | tuple) or len(channels) != 3 or any(
+        isinstance(c, bool) or not isinstance(c, int) or c < 1 for c in channels
+    ):
+        raise ConfigError(f"model.channels must be 3 positive integers, got {channels!r}")
+    dropout = _get(cfg, "model.dropout")
+    if not isinstance(dropout, int | float) or not 0.0 <= dropout < 1.0:
+        raise ConfigError(f"model.dropout = {dropout!r} must be in [0, 1)")
+    _int(cfg, "train.data.batch_size", 1)
+    _int(cfg, "train.data.num_workers", 0)
+    _int(cfg, "trainer.max_epochs", 1)
+    mtw = _get(cfg, "train.data.max_train_windows")
+    if mtw is not None:
+        _int(cfg, "train.data.max_train_windows", 1)
+    for key in ("train.loss.alpha", "train.loss.gamma", "train.beta.max", "train.beta.steepness"):
+        value = _get(cfg, key)
+        if isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
+            raise ConfigError(f"{key} = {value!r} must be a number ≥ 0")
+    if _get(cfg, "train.beta.unit") not in ("epoch", "step"):
+        raise ConfigError(f"train.beta.unit = {_get(cfg, 'train.beta.unit')!r} must be 'epoch' or 'step'")
+    for key in ("train.data.windows", "train.data.stats"):
+        path = project_path(_get(cfg, key))
+        if not path.is_file():
+            raise ConfigError(f"{key}: data file {path} not found (run `dvc repro normalize` or set {key})")
+    _get(cfg, "train.optimizer._target_")
+
+
+def run_key(cfg: Mapping) -> str:
+    """Hash of what determines the training result (model, trainer, train minus bookkeeping, data file
+    identity): the resume folder name, so the same command resumes and a changed one starts afresh."""
+    skip = ("out_dir", "metrics_file", "ckpt_root", "resume", "mlflow")
+    train = {k: v for k, v in cfg["train"].items() if k not in skip}
+    data = []
+    for key in ("windows", "stats"):
+        st = project_path(cfg["train"]["data"][key]).stat()
+        data.append([st.st_size, st.st_mtime_ns])
+    blob = json.dumps({"model": cfg["model"], "trainer": cfg["trainer"], "train": train, "data": data},
+                      sort_keys=True, default=str)
+    return hashlib.sha1(blob.encode()).hexdigest()[:12]
+
+
+def hydra_context() -> dict | None:
+    """Mode, job folder, sweep folder, job number and task overrides when running under Hydra."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return None
+    hc = HydraConfig.get()
+    mode = str(hc.mode.name if hc.mode is not None else "RUN")
+    multi = mode == "MULTIRUN"
+    return {
+        "mode": mode,
+        "output_dir": hc.runtime.output_dir,
+        "sweep_dir": str(project_path(hc.sweep.dir)) if multi else None,
+        "job_num": hc.job.num if multi else None,
+        "overrides": list(hc.overrides.task),
+    }
+
+
+def _to_dict(cfg: DictConfig | Mapping) -> dict:
+    if isinstance(cfg, DictConfig):
+        return OmegaConf.to_container(cfg, resolve=True)
+    return json.loads(json.dumps(cfg, default=str))
+
+
+def _start_mlflow_run(client, cfg: dict, uri: str, ckpt_dir: Path, resuming: bool,
+                      hctx: dict | None) -> tuple[str, str]:
+    """(experiment_id, run_id): the interrupted run when resuming, else a new one with params and tags."""
+    from walkvae.tracking import default_artifact_root, get_or_create_experiment, log_params
+
+    ml = cfg["train"]["mlflow"]
+    exp_id = get_or_create_experiment(client, ml["experiment"], default_artifact_root(uri, ml.get("artifact_root")))
+    id_file = ckpt_dir / "mlflow_run_id"
+    if resuming and id_file.is_file():
+        run_id = id_file.read_text().strip()
+        try:
+            client.update_run(run_id, status="RUNNING")
+            client.set_tag(run_id, "resumed", "true")
+            return exp_id, run_id
+        except Exception:  # noqa: BLE001 - the run was deleted: start a fresh one
+            pass
+    tags = {str(k): str(v) for k, v in (ml.get("tags") or {}).items()}
+    tags.update({"model.variational": str(cfg["model"]["variational"]), "run_key": ckpt_dir.name})
+    run_name = ml.get("run_name")
+    if hctx and hctx["mode"] == "MULTIRUN":
+        tags.update({"sweep": hctx["sweep_dir"], "sweep.job": str(hctx["job_num"]),
+                     "sweep.overrides": " ".join(hctx["overrides"])})
+        run_name = run_name or " ".join(hctx["overrides"]) or None
+    run = client.create_run(exp_id, run_name=run_name, tags=tags)
+    run_id = run.info.run_id
+    log_params(client, run_id, cfg)
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    id_file.write_text(run_id + "\n")
+    return exp_id, run_id
+
+
+def _epoch_logger(client, run_id: str):
+    from mlflow.entities import Metric
+
+    def log(row: dict) -> None:
+        now = int(time.time() * 1000)
+        metrics = [Metric(k, float(v), now, int(row["epoch"])) for k, v in row.items() if k != "epoch"]
+        client.log_batch(run_id, metrics=metrics)
+
+    return log
+
+
+def _write_model_dir(out_dir: Path, lit, ckpt_file: Path, stats_file: Path, config: dict, history: list[dict],
+                     run_info: dict) -> None:
+    """Write every file :func:`walkvae.models.load_trained` needs (each file atomically)."""
+    import torch
+
+    from walkvae.models import MODEL_FILES
+    from walkvae.models.plots import plot_loss_curves
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    net = lit.net.eval()
+    state = {k: v.detach().cpu() for k, v in net.state_dict().items()}
+    with atomic_path(out_dir / MODEL_FILES["weights"]) as tmp:
+        torch.save(state, tmp)
+    with atomic_path(out_dir / MODEL_FILES["decoder"]) as tmp:
+        torch.save({k: v for k, v in state.items() if k.startswith(("fc_dec.", "decoder."))}, tmp)
+    for src, name in ((ckpt_file, MODEL_FILES["checkpoint"]), (stats_file, MODEL_FILES["stats"])):
+        with atomic_path(out_dir / name) as tmp:
+            shutil.copyfile(src, tmp)
+    atomic_write_json(out_dir / MODEL_FILES["config"], config)
+    atomic_write_json(out_dir / MODEL_FILES["run"], run_info)
+    atomic_write_json(out_dir / "history.json", history)
+    with atomic_path(out_dir / MODEL_FILES["figure"], suffix=".png") as tmp:
+        title = (f"latent {config['model']['latent_dim']}, width {config['model']['filter_width']}, "
+                 f"β max {config['train']['beta']['max']:g}")
+        plot_loss_curves(history, tmp, title=title)
+
+
+def _log_mlflow_outputs(uri: str, run_id: str, cfg: dict, out_dir: Path, lit, dm, final: dict) -> None:
+    import mlflow
+    import numpy as np
+    import torch
+    from mlflow.models import infer_signature
+
+    from walkvae.models import MODEL_FILES
+
+    client = mlflow.tracking.MlflowClient(uri)
+    client.log_batch(run_id, metrics=[mlflow.entities.Metric(f"final/{k}", float(v), int(time.time() * 1000), 0)
+                                      for k, v in final.items() if isinstance(v, int | float)])
+    for key in ("config", "figure", "stats", "checkpoint", "weights", "decoder", "run"):
+        client.log_artifact(run_id, str(out_dir / MODEL_FILES[key]), artifact_path="model_dir")
+    client.log_artifact(run_id, str(out_dir / "history.json"), artifact_path="model_dir")
+    client.log_text(run_id, OmegaConf.to_yaml(OmegaConf.create(cfg)), "config.yaml")
+    if cfg["train"]["mlflow"].get("log_model", True):
+        net = lit.net.eval().cpu()
+        example = dm.data["val"][:2].numpy().astype(np.float32)
+        with torch.no_grad():
+            pred = net(torch.from_numpy(example)).numpy()
+        mlflow.set_tracking_uri(uri)
+        with mlflow.start_run(run_id=run_id):
+            # pickle, not the default pt2 export: loading by run id gives back the ConvVAE with
+            # encode/decode (walkvae must be importable), not just a traced forward graph.
+            mlflow.pytorch.log_model(
+                net, name="model", signature=infer_signature(example, pred), input_example=example,
+                serialization_format="pickle",
+                pip_requirements=[f"torch=={torch.__version__.split('+')[0]}", f"numpy=={np.__version__}"],
+            )
+    client.set_terminated(run_id, "FINISHED")
+
+
+def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_file: str | Path | None = None) -> dict:
+    """Train from a composed config (``model``, ``trainer``, ``train``, ``paths`` …); returns the final metrics.
+
+    ``out_dir`` / ``metrics_file`` default to ``train.out_dir`` / ``train.metrics_file`` (under the job
+    folder in a Hydra multirun). Raises :class:`ConfigError` or :class:`~walkvae.tracking.TrackingError`
+    before training when the config or the tracking backend is unusable.
+    """
+    cfg = _to_dict(cfg)
+    validate_config(cfg)
+    from walkvae.tracking import check_tracking, tracking_uri
+
+    uri = tracking_uri(cfg["train"]["mlflow"].get("tracking_uri"))
+    check_tracking(uri)
+
+    import lightning as L
+    import torch
+    from hydra.utils import instantiate
+    from lightning.pytorch.callbacks import ModelCheckpoint
+    from mlflow.tracking import MlflowClient
+
+    from walkvae.data.datamodule import WindowsDataModule
+    from walkvae.models.beta_schedule import BetaSigmoid
+    from walkvae.models.callbacks import EpochHistory, EpochSeed
+    from walkvae.models.lit_vae import LitVAE
+
+    tc, mc = cfg["train"], cfg["model"]
+    hctx = hydra_context()
+    if hctx and hctx["mode"] == "MULTIRUN":
+        job_dir = Path(hctx["output_dir"])
+        out_dir = out_dir or job_dir / "vae"
+        metrics_file = metrics_file or job_dir / "train_metrics.json"
+    out_dir = project_path(out_dir or tc["out_dir"])
+    metrics_file = project_path(metrics_file or tc["metrics_file"])
+    if tc.get("num_threads"):
+        torch.set_num_threads(int(tc["num_threads"]))
+    L.seed_everything(int(tc["seed"]), workers=True, verbose=False)
+
+    dm = WindowsDataModule(project_path(tc["data"]["windows"]), tc["data"]["batch_size"], tc["data"]["num_workers"],
+                           tc["data"]["max_train_windows"], tc["seed"], mc["n_frames"], mc["n_channels"])
+    dm.setup("fit")
+
+    ckpt_dir = project_path(tc["ckpt_root"]) / run_key(cfg)
+    last = ckpt_dir / "last.ckpt"
+    ckpt_path, start_epoch = None, 0
+    if tc.get("resume", True) and last.is_file():
+        try:
+            start_epoch = int(torch.load(last, map_location="cpu", weights_only=False)["epoch"]) + 1
+            ckpt_path = str(last)
+        except Exception as err:  # noqa: BLE001 - a checkpoint cut short by a kill: start over
+            print(f"walkvae.train: ignoring unreadable checkpoint {last} ({err}); training from scratch")
+    if ckpt_path is None and ckpt_dir.exists():
+        shutil.rmtree(ckpt_dir)
+    client = MlflowClient(uri)
+    exp_id, run_id = _start_mlflow_run(client, cfg, uri, ckpt_dir, ckpt_path is not None, hctx)
+    if ckpt_path:
+        print(f"walkvae.train: resuming from {ckpt_path} (MLflow run {run_id})")
+
+    lit = LitVAE(net=mc, optimizer=tc["optimizer"], alpha=tc["loss"]["alpha"], gamma=tc["loss"]["gamma"])
+    history = EpochHistory(on_epoch=_epoch_logger(client, run_id))
+    callbacks = [
+        BetaSigmoid(**tc["beta"]),
+        EpochSeed(tc["seed"]),
+        history,
+        ModelCheckpoint(dirpath=ckpt_dir, save_top_k=0, save_last=True, save_on_train_epoch_end=True,
+                        enable_version_counter=False),
+    ]
+    trainer = instantiate(cfg["trainer"], callbacks=callbacks, logger=False, default_root_dir=str(ckpt_dir))
+    t0 = time.perf_counter()
+    try:
+        trainer.fit(lit, datamodule=dm, ckpt_path=ckpt_path)
+    except BaseException:
+        client.set_terminated(run_id, "FAILED")
+        raise
+    seconds = time.perf_counter() - t0
+
+    rows = history.history
+    final = {k: v for k, v in rows[-1].items() if k.startswith(("val/", "train/"))}
+    final.update({"epochs": len(rows), **dm.summary})
+    timing = {"fit_seconds": seconds, "epochs_run": trainer.current_epoch - start_epoch,
+              "seconds_per_epoch": seconds / max(1, trainer.current_epoch - start_epoch)}
+    run_info = {"run_id": run_id, "experiment_id": exp_id, "experiment": tc["mlflow"]["experiment"],
+                "tracking_uri": uri, "model_uri": f"runs:/{run_id}/model"}
+    config = {"model": mc, "train": tc, "trainer": cfg["trainer"], "metrics": final, "timing": timing,
+              "fps": 60.0, "mlflow": run_info, "run_key": ckpt_dir.name}
+    _write_model_dir(out_dir, lit, last, project_path(tc["data"]["stats"]), config, rows, run_info)
+    atomic_write_json(metrics_file, {k: v for k, v in final.items() if not isinstance(v, str)})
+    _log_mlflow_outputs(uri, run_id, cfg, out_dir, lit, dm, final)
+    shutil.rmtree(ckpt_dir, ignore_errors=True)
+    return final
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
+def main(cfg: DictConfig) -> float:
+    """Hydra entry point; returns the final ``val/total`` (for Hydra sweepers that optimise)."""
+    import sys
+
+    from walkvae.data.datamodule import WindowsFileError
+    from walkvae.tracking import TrackingError
+
+    try:
+        return float(train(cfg)["val/total"])
+    except (ConfigError, TrackingError, WindowsFileError, FileNotFoundError) as err:
+        print(f"walkvae.train: {err}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,315 @@
+"""Conv VAE, β schedule, Lightning module, configs, MLflow tracking, resume after kill -9, a tiny multirun."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from walkvae.config import PROJECT_ROOT, compose
+from walkvae.data.synthetic import write_synthetic
+from walkvae.models import load_trained
+from walkvae.models.beta_schedule import sigmoid_beta
+from walkvae.models.conv_vae import ConvVAE, kl_divergence, receptive_field
+from walkvae.models.lit_vae import LitVAE
+
+PY = sys.executable
+TINY = ["model.latent_dim=4", "model.filter_width=5", "model.channels=[8,8,8]", "train.data.batch_size=32",
+        "train.mlflow.log_model=false"]
+
+
+def tiny_overrides(tmp: Path, windows: Path, stats: Path, tag: str, epochs: int = 2) -> list[str]:
+    """Hydra overrides for a tiny, fast, fully tmp-contained training run."""
+    return [*TINY, f"trainer.max_epochs={epochs}", f"train.data.windows={windows}", f"train.data.stats={stats}",
+            f"train.out_dir={tmp / tag / 'vae'}", f"train.metrics_file={tmp / tag / 'metrics.json'}",
+            f"train.ckpt_root={tmp / tag / 'ckpt'}"]
+
+
+@pytest.fixture(scope="module")
+def synth(tmp_path_factory) -> tuple[Path, Path]:
+    return write_synthetic(tmp_path_factory.mktemp("windows"), n=384, seed=1)
+
+
+@pytest.fixture()
+def mlflow_env(tmp_path, monkeypatch) -> str:
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    return uri
+
+
+def run_cli(args: list[str], uri: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MLFLOW_TRACKING_URI": uri, "OMP_NUM_THREADS": "1"}
+    return subprocess.run([PY, "-m", "walkvae.train", *args], cwd=PROJECT_ROOT, env=env, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+# ---------------------------------------------------------------------------------------------- model
+
+
+@pytest.mark.parametrize("width", [9, 15, 25, 4])
+def test_shapes_exactly_61_frames(width):
+    vae = ConvVAE(latent_dim=20, filter_width=width, channels=(8, 16, 16))
+    x = torch.randn(3, 61, 66)
+    mu, logvar = vae.encode(x)
+    assert mu.shape == logvar.shape == (3, 20)
+    assert vae.decode(mu).shape == (3, 61, 66)
+    assert vae(x).shape == (3, 61, 66)
+
+
+def test_odd_lengths_and_receptive_field():
+    for t in (57, 61, 64, 65):
+        assert ConvVAE(n_frames=t, channels=(4, 4, 4), filter_width=5).decode(torch.zeros(2, 20)).shape == (2, t, 66)
+    assert receptive_field(25) == 176 and receptive_field(9) == 64  # every swept width covers 61 frames
+
+
+def test_glorot_init_zero_bias_and_sampling_modes():
+    torch.manual_seed(0)
+    vae = ConvVAE(channels=(8, 8, 8), filter_width=5)
+    conv = vae.encoder[1]
+    fan_in, fan_out = conv.in_channels * 5, conv.out_channels * 5
+    bound = math.sqrt(6.0 / (fan_in + fan_out))
+    assert conv.weight.abs().max() <= bound and conv.weight.abs().max() > 0.8 * bound
+    layers = [m for m in vae.modules() if isinstance(m, torch.nn.Conv1d | torch.nn.Linear)]
+    assert all(float(m.bias.detach().abs().sum()) == 0.0 for m in layers)
+    x = torch.randn(2, 61, 66)
+    vae.eval()
+    assert torch.equal(vae(x), vae(x))  # μ at evaluation, dropout off
+    mu, _ = vae.encode(x)
+    assert torch.allclose(vae(x), vae.decode(mu))
+    vae.train()
+    assert not torch.equal(vae(x), vae(x))  # sampling + dropout in training
+    ae = ConvVAE(channels=(8, 8, 8), filter_width=5, variational=False, dropout=0.0).train()
+    mu, logvar = ae.encode(x)
+    assert torch.equal(logvar, torch.zeros_like(mu)) and torch.equal(ae.sample_latent(mu, logvar), mu)
+
+
+def test_kl_matches_torch_distributions():
+    mu, logvar = torch.randn(5, 7), torch.randn(5, 7)
+    q = torch.distributions.Normal(mu, torch.exp(0.5 * logvar))
+    p = torch.distributions.Normal(torch.zeros(5, 7), torch.ones(5, 7))
+    assert torch.allclose(kl_divergence(mu, logvar), torch.distributions.kl_divergence(q, p).sum(1), atol=1e-5)
+
+
+def test_sigmoid_beta_schedule():
+    assert sigmoid_beta(0, 1e-3, 60, 0.08) == 0.0
+    values = [sigmoid_beta(t, 1e-3, 60, 0.08) for t in range(0, 201, 10)]
+    assert all(b > a for a, b in zip(values, values[1:], strict=False))
+    assert 0.4e-3 < sigmoid_beta(60, 1e-3, 60, 0.08) < 0.6e-3
+    assert sigmoid_beta(200, 1e-3, 60, 0.08) > 0.999e-3
+
+
+def test_loss_terms_add_up_and_ae_drops_kl():
+    torch.manual_seed(0)
+    net = {"channels": [8, 8, 8], "filter_width": 5, "latent_dim": 4, "dropout": 0.0}
+    lit = LitVAE(net=net, alpha=2.0, gamma=1e-4).eval()
+    lit.beta.fill_(0.5)
+    t = lit.losses(torch.randn(4, 61, 66))
+    assert torch.allclose(t["total"], 2.0 * t["recon"] + 0.5 * t["kl"] + 1e-4 * t["l1"])
+    ae = LitVAE(net={**net, "variational": False}, alpha=1.0, gamma=0.0).eval()
+    ae.beta.fill_(0.5)
+    t = ae.losses(torch.randn(4, 61, 66))
+    assert float(t["beta"]) == 0.0 and torch.allclose(t["total"], t["recon"])
+
+
+# --------------------------------------------------------------------------------------------- config
+
+
+def test_configs_compose_and_instantiate():
+    from hydra.utils import instantiate
+
+    cfg = compose()
+    vae = instantiate(cfg["model"])
+    assert isinstance(vae, ConvVAE) and vae.latent_dim == 20 and vae.filter_width == 25
+    trainer = instantiate(cfg["trainer"], logger=False, enable_checkpointing=False)
+    assert trainer.max_epochs == 200
+    opt = instantiate(cfg["train"]["optimizer"])(params=vae.parameters())
+    assert isinstance(opt, torch.optim.Adam)
+    sweep = compose(["experiment=sweep", "model.latent_dim=3"])
+    assert sweep["trainer"]["max_epochs"] < 200 and sweep["train"]["mlflow"]["experiment"] == "walkvae-sweep"
+    assert sweep["model"]["latent_dim"] == 3
+    ae = compose(["experiment=ae"])
+    assert ae["model"]["variational"] is False and ae["train"]["beta"]["max"] == 0.0
+    assert compose(["model=conv_ae"])["model"]["variational"] is False
+    gpu, ddp = compose(["trainer=gpu"])["trainer"], compose(["trainer=ddp"])["trainer"]
+    assert gpu["accelerator"] == "gpu" and ddp["strategy"] == "ddp" and ddp["devices"] >= 2
+    # the DDP config builds a Trainer (on CPU here: the strategy is set up, nothing is launched)
+    t = instantiate({**ddp, "accelerator": "cpu"}, logger=False, enable_checkpointing=False)
+    assert type(t.strategy).__name__ == "DDPStrategy" and t.num_devices == ddp["devices"]
+
+
+def test_launcher_config_composes():
+    from hydra import compose as hcompose
+    from hydra import initialize_config_dir
+
+    from walkvae.config import CONF_DIR
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = hcompose("config", overrides=["hydra/launcher=parallel"], return_hydra_config=True)
+    assert "JoblibLauncher" in cfg.hydra.launcher._target_ and cfg.hydra.launcher.n_jobs == 2
+    assert cfg.hydra.job.chdir is False
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("model.latent_dim=0", "model.latent_dim"),
+        ("model.filter_width=99", "model.filter_width"),
+        ("model.channels=[8,8]", "model.channels"),
+        ("train.data.windows=/nonexistent/windows.npz", "train.data.windows"),
+    ],
+)
+def test_bad_config_fails_before_training_naming_the_key(synth, mlflow_env, tmp_path, override, key):
+    from walkvae.train import ConfigError, train
+
+    windows, stats = synth
+    cfg = compose([*tiny_overrides(tmp_path, windows, stats, "bad"), override])
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        train(cfg)
+    assert not (tmp_path / "mlflow.db").exists()  # stopped before even touching the tracking store
+
+
+def test_unreachable_tracking_server_stops_before_training(synth, tmp_path, monkeypatch):
+    from walkvae.tracking import TrackingError
+    from walkvae.train import train
+
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", "http://127.0.0.1:9")
+    windows, stats = synth
+    t0 = time.perf_counter()
+    with pytest.raises(TrackingError, match="127.0.0.1:9"):
+        train(compose(tiny_overrides(tmp_path, windows, stats, "nohost")))
+    assert time.perf_counter() - t0 < 30 and not (tmp_path / "nohost" / "ckpt").exists()
+
+
+# ------------------------------------------------------------------------------------------- training
+
+
+@pytest.mark.slow
+def test_train_writes_model_dir_and_mlflow_run(synth, mlflow_env, tmp_path):
+    import mlflow
+    from mlflow.tracking import MlflowClient
+
+    from walkvae.train import train
+
+    windows, stats = synth
+    cfg = compose([*tiny_overrides(tmp_path, windows, stats, "one", epochs=3), "train.mlflow.log_model=true",
+                   "train.beta.midpoint=1", "train.beta.steepness=3"])
+    final = train(cfg)
+    out = tmp_path / "one" / "vae"
+    vae = load_trained(out)
+    assert not vae.training and vae.latent_dim == 4
+    x = torch.from_numpy(np.load(windows)["X"][:5])
+    mu, logvar = vae.encode(x)
+    assert vae.decode(mu).shape == (5, 61, 66)
+    assert vae.stats["mean"].shape == (66,) and vae.stats_path.is_file()
+    metrics = json.loads((tmp_path / "one" / "metrics.json").read_text())
+    assert {"val/recon", "val/kl", "val/l1", "val/beta", "val/total"} <= set(metrics) and metrics["epochs"] == 3
+    assert metrics == {k: v for k, v in final.items() if not isinstance(v, str)}
+    assert not any((tmp_path / "one" / "ckpt").glob("*/last.ckpt"))  # resume state removed on success
+
+    run_id = json.loads((out / "mlflow_run.json").read_text())["run_id"]
+    client = MlflowClient(mlflow_env)
+    run = client.get_run(run_id)
+    assert run.info.status == "FINISHED" and run.data.params["model.latent_dim"] == "4"
+    assert run.data.params["trainer.max_epochs"] == "3"
+    for key in ("train/recon", "train/kl", "train/l1", "train/beta", "train/total", "val/recon", "val/total"):
+        assert [m.step for m in client.get_metric_history(run_id, key)] == [0, 1, 2], key
+    betas = [m.value for m in client.get_metric_history(run_id, "train/beta")]
+    assert betas[0] < betas[1] < betas[2]
+    arts = {a.path for a in client.list_artifacts(run_id, "model_dir")}
+    assert {"model_dir/loss_curves.png", "model_dir/stats.npz", "model_dir/model.ckpt", "model_dir/vae.pt"} <= arts
+    mlflow.set_tracking_uri(mlflow_env)
+    logged = mlflow.pytorch.load_model(f"runs:/{run_id}/model")
+    assert isinstance(logged, ConvVAE)
+    assert torch.allclose(logged.eval().decode(mu.detach()), vae.decode(mu).detach(), atol=1e-6)
+
+
+@pytest.mark.slow
+def test_kill9_then_same_command_resumes_to_the_same_result(tmp_path):
+    windows, stats = write_synthetic(tmp_path / "data", n=1000, seed=2)
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    common = [*TINY, "model.channels=[16,16,16]", "trainer.max_epochs=5", "train.data.batch_size=16",
+              f"train.data.windows={windows}", f"train.data.stats={stats}"]
+
+    def args(tag):
+        return [*common, f"train.out_dir={tmp_path / tag}", f"train.metrics_file={tmp_path / tag / 'm.json'}",
+                f"train.ckpt_root={tmp_path / tag / 'ckpt'}"]
+
+    ref = run_cli(args("ref"), uri)
+    assert ref.returncode == 0, ref.stderr[-3000:]
+
+    env = {**os.environ, "MLFLOW_TRACKING_URI": uri, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen([PY, "-m", "walkvae.train", *args("kill")], cwd=PROJECT_ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None and not any((tmp_path / "kill" / "ckpt").glob("*/last.ckpt")):
+        time.sleep(0.05)
+    time.sleep(0.3)
+    assert proc.poll() is None, "training ended before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(30)
+    assert not (tmp_path / "kill" / "m.json").exists()
+
+    again = run_cli(args("kill"), uri)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert "resuming from" in again.stdout + again.stderr
+    a = json.loads((tmp_path / "ref" / "m.json").read_text())
+    b = json.loads((tmp_path / "kill" / "m.json").read_text())
+    assert b["epochs"] == a["epochs"] == 5
+    for key in ("val/recon", "val/kl", "val/total", "train/recon", "train/total"):
+        assert b[key] == pytest.approx(a[key], rel=1e-5, abs=1e-7), key
+    hist = json.loads((tmp_path / "kill" / "history.json").read_text())
+    assert [r["epoch"] for r in hist] == list(range(5))  # the history survived the kill too
+
+
+@pytest.mark.slow
+def test_tiny_multirun_writes_one_mlflow_run_per_job(synth, tmp_path):
+    from mlflow.tracking import MlflowClient
+
+    windows, stats = synth
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    res = run_cli(["-m", "model.latent_dim=2,3", "model.filter_width=5", "model.channels=[8,8,8]",
+                   "trainer.max_epochs=1", "train.mlflow.log_model=false", "train.mlflow.experiment=tiny-sweep",
+                   f"train.data.windows={windows}", f"train.data.stats={stats}",
+                   f"train.ckpt_root={tmp_path / 'ckpt'}", f"hydra.sweep.dir={tmp_path / 'multirun'}"], uri)
+    assert res.returncode == 0, res.stderr[-3000:]
+    client = MlflowClient(uri)
+    exp = client.get_experiment_by_name("tiny-sweep")
+    runs = client.search_runs([exp.experiment_id])
+    assert len(runs) == 2
+    assert sorted(r.data.params["model.latent_dim"] for r in runs) == ["2", "3"]
+    assert {r.data.tags["sweep"] for r in runs} == {str(tmp_path / "multirun")}
+    keys = [set(k for k in r.data.metrics if k.startswith(("train/", "val/"))) for r in runs]
+    assert keys[0] == keys[1] and {"val/recon", "val/kl", "val/total"} <= keys[0]
+    for job in ("0", "1"):  # each job's own model directory, not the DVC one
+        assert (tmp_path / "multirun" / job / "vae" / "vae.pt").is_file()
+        assert (tmp_path / "multirun" / job / "train_metrics.json").is_file()
+
+
+REAL_WINDOWS = PROJECT_ROOT / "data" / "normalize" / "windows.npz"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not REAL_WINDOWS.is_file(), reason="data/normalize/windows.npz not built (dvc repro normalize)")
+def test_fast_dev_run_on_real_windows():
+    import lightning as L
+
+    from walkvae.data.datamodule import WindowsDataModule
+    from walkvae.models.beta_schedule import BetaSigmoid
+
+    cfg = compose()
+    dm = WindowsDataModule(REAL_WINDOWS, batch_size=64, max_train_windows=512)
+    lit = LitVAE(net=cfg["model"], optimizer=cfg["train"]["optimizer"], gamma=cfg["train"]["loss"]["gamma"])
+    trainer = L.Trainer(fast_dev_run=2, accelerator="cpu", logger=False, enable_progress_bar=False,
+                        callbacks=[BetaSigmoid(**cfg["train"]["beta"])])
+    trainer.fit(lit, datamodule=dm)
+    assert math.isfinite(float(trainer.callback_metrics["train/total"]))
+    assert dm.summary["n_train"] > 0 and dm.summary["n_val"] > 0
