@@ -68,3 +68,72 @@ stages:
     outs:
       - data/normalize/stats.npz
       - data/normalize/windows.npz
+  pca:
+    cmd: .venv/bin/python pipelines/pca.py
+    deps:
+      - pipelines/pca.py
+      - src/walkvae/analysis/pca.py
+      - src/walkvae/analysis/encoding.py
+      - src/walkvae/analysis/windows.py
+      - src/walkvae/analysis/tracking.py
+      - data/normalize/windows.npz
+      - data/normalize/stats.npz
+      - models/vae/vae.pt
+      - models/vae/config.json
+      - models/vae/stats.npz
+    params:
+      - analysis.model_dir
+      - analysis.windows
+      - analysis.stats
+      - analysis.batch_size
+      - analysis.seed
+      - analysis.tracking_uri
+      - analysis.artifact_path
+      - analysis.pca
+    outs:
+      - models/vae/sliders.npz
+  evaluate:
+    cmd: .venv/bin/python pipelines/evaluate.py
+    deps:
+      - pipelines/evaluate.py
+      - src/walkvae/analysis/evaluate.py
+      - src/walkvae/analysis/report.py
+      - src/walkvae/analysis/plots.py
+      - src/walkvae/analysis/baseline.py
+      - src/walkvae/analysis/disentanglement.py
+      - src/walkvae/analysis/latent.py
+      - src/walkvae/analysis/quality.py
+      - src/walkvae/analysis/encoding.py
+      - src/walkvae/features/local_frame.py
+      - src/walkvae/features/factors.py
+      - data/normalize/windows.npz
+      - data/normalize/stats.npz
+      - models/vae/vae.pt
+      - models/vae/config.json
+      - models/vae/stats.npz
+      - models/vae/history.json
+      - models/vae/sliders.npz
+    params:
+      - analysis
+      - features.fps
+      - features.joints
+      - features.contacts
+      - skeleton.joints
+    metrics:
+      - reports/metrics.json:
+          cache: false
+    plots:
+      - reports/plots/loss_curves.png:
+          cache: false
+      - reports/plots/slider_grid_first_pose.png:
+          cache: false
+      - reports/plots/slider_strips.png:
+          cache: false
+      - reports/plots/slider_vs_proxy.png:
+          cache: false
+      - reports/plots/latent_correlation.png:
+          cache: false
+      - reports/plots/slider_proxy_spearman.png:
+          cache: false
+      - reports/plots/slider_extremes.gif:
+          cache: false
