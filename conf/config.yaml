@@ -11,6 +11,8 @@ defaults:
   - synthesis: default
   - app: default
   - _self_
+  # `experiment=sweep` / `experiment=ae` (conf/experiment/*.yaml, package _global_) override the groups
+  - experiment: null
 
 paths:
   # Relative paths are relative to the project root (DVC runs stages from there).
@@ -30,3 +32,8 @@ ingest:
 resample:
   fps: 60.0
   out_dir: ${paths.data}/resample
+
+# Hydra runtime (not part of params.yaml): never chdir, so relative paths and MLflow URIs stay the project's.
+hydra:
+  job:
+    chdir: false
