@@ -131,3 +131,23 @@ def test_export_refuses_bad_positions():
     bad[3, 4, 1] = np.inf
     with pytest.raises(ValueError, match="finite"):
         export.positions_to_motion(bad, 60.0)
+
+
+def test_export_on_the_common_skeleton_conf_keeps_its_rest_directions():
+    import yaml
+
+    from walkvae.config import CONF_DIR
+
+    conf = yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text())
+    truth = doubles.walker_positions(1.0, 0.4, -0.3)
+    motion = export.positions_to_motion(truth, 60.0, conf)
+    names, parents, offsets = export.skeleton_conf_parts(conf)
+    assert motion.skeleton.names == names and list(motion.skeleton.parents) == list(parents)
+    rest = motion.skeleton.offsets
+    norms = np.linalg.norm(rest, axis=1) * np.linalg.norm(offsets, axis=1)
+    cosine = np.sum(rest * offsets, axis=1) / np.maximum(norms, 1e-12)
+    single = [j for j in range(1, 21) if np.sum(parents == parents[j]) == 1]  # bones not in the pelvis/chest fan
+    assert cosine[single].min() > 0.999
+    assert cosine[1:].min() > 0.9  # the fans keep the motion's shape, turned onto the conf's T-pose
+    motion2, _ = parse_bvh(export.bvh_text(truth, 60.0, conf))
+    assert np.abs(global_positions(motion2) - truth).max() < 0.01

@@ -200,3 +200,28 @@ def download_mlflow_model(run_id: str, tracking_uri: str | None = None, dst: str
 def load_synthesizer_from_mlflow(run_id: str, tracking_uri: str | None = None, **kwargs) -> Synthesizer:
     """A :class:`Synthesizer` from the model directory logged as artifacts of an MLflow run."""
     return load_synthesizer(download_mlflow_model(run_id, tracking_uri), **kwargs)
+
+
+def write_untrained_model_dir(dst: str | os.PathLike, model_config: dict, mean: np.ndarray, std: np.ndarray,
+                              seed: int = 0) -> Path:
+    """A model directory with a freshly initialised VAE (for benchmarks and smoke tests, not for use).
+
+    Same files as the train stage writes (``vae.pt``, ``stats.npz``, ``config.json``) plus a random
+    orthonormal ``sliders.npz``, so :func:`load_synthesizer` takes the real loading path.
+    """
+    import json
+
+    from walkvae.models import MODEL_FILES, ConvVAE, model_kwargs
+
+    dst = Path(dst)
+    dst.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(seed)
+    vae = ConvVAE(**model_kwargs(model_config))
+    torch.save(vae.state_dict(), dst / MODEL_FILES["weights"])
+    np.savez(dst / MODEL_FILES["stats"], mean=np.asarray(mean, np.float32), std=np.asarray(std, np.float32))
+    (dst / MODEL_FILES["config"]).write_text(json.dumps({"model": model_kwargs(model_config), "untrained": True}))
+    rng = np.random.default_rng(seed)
+    basis = np.linalg.qr(rng.normal(size=(vae.latent_dim, 3)))[0].T
+    np.savez(dst / SLIDERS_FILE, basis=basis, mean=np.zeros(vae.latent_dim), scale=np.ones(3),
+             explained_variance=np.ones(3))
+    return dst

@@ -60,11 +60,21 @@ class ExportOptions:
 def skeleton_conf_parts(conf: dict | None) -> tuple[tuple[str, ...], np.ndarray, np.ndarray | None]:
     """Joint names, parents ``[J]`` and rest offsets ``[J, 3]`` (or ``None``) from the ``skeleton`` conf.
 
-    Accepts ``names``/``joints`` as a list, ``parents`` as indices or names, ``offsets`` as a list of
-    triples or a name -> triple mapping; falls back to the common skeleton's names and parents.
+    Reads conf/skeleton/common21.yaml's ``joints: [{name, parent, offset}, ...]``; also accepts
+    ``names`` with ``parents`` (indices or names) and ``offsets`` (triples or a name -> triple mapping);
+    falls back to the common skeleton's names and parents without offsets.
     """
-    conf = conf or {}
-    names = tuple(conf.get("names") or conf.get("joints") or body.COMMON21)
+    conf = dict(conf or {})
+    joints = conf.get("joints")
+    if joints and isinstance(joints[0], dict):
+        try:
+            conf["names"] = [j["name"] for j in joints]
+            conf["parents"] = [j.get("parent") for j in joints]
+            conf["offsets"] = [j["offset"] for j in joints] if all("offset" in j for j in joints) else None
+        except (KeyError, TypeError) as err:
+            raise ValueError(f"skeleton conf: every joint needs a name and parent ({err})") from None
+        joints = None
+    names = tuple(conf.get("names") or joints or body.COMMON21)
     if names != body.COMMON21:
         raise ValueError(f"skeleton conf: joints {names} differ from the features' 21-joint order {body.COMMON21}")
     parents = conf.get("parents")
@@ -89,17 +99,34 @@ def bone_lengths(positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
 
 
 def rest_offsets(positions: np.ndarray, parents: np.ndarray, conf_offsets: np.ndarray | None) -> np.ndarray:
-    """Rest offsets ``[J, 3]``: conf directions (or the mean body-local pose's) with median generated lengths."""
+    """Rest offsets ``[J, 3]`` for positions ``[F, J, 3]``.
+
+    Single bones: the conf's direction (else the mean body-local pose's) with the median generated length.
+    The children of a branching joint (pelvis, shoulders + neck) move together, so their offsets keep the
+    generated motion's shape (a Procrustes mean over frames), turned as a whole onto the conf's directions.
+    """
+    local = body.to_local(positions, body.root_on_ground(positions), body.heading(positions))
+    bones = np.zeros_like(local)
+    bones[:, 1:] = local[:, 1:] - local[:, parents[1:]]
     if conf_offsets is not None and np.all(np.linalg.norm(conf_offsets[1:], axis=-1) > 1e-9):
         directions = conf_offsets.copy()
     else:
-        local = body.to_local(positions, body.root_on_ground(positions), body.heading(positions)).mean(axis=0)
-        directions = np.zeros_like(local)
-        directions[1:] = local[1:] - local[parents[1:]]
+        directions = bones.mean(axis=0)
     directions[1:] /= np.linalg.norm(directions[1:], axis=-1, keepdims=True)
     offsets = directions * np.median(bone_lengths(positions, parents), axis=0)[:, None]
     offsets[0] = 0.0
+    for j in range(len(parents)):
+        kids = np.flatnonzero(parents == j)
+        if len(kids) > 1:
+            shape = procrustes_mean(bones[:, kids])
+            offsets[kids] = quat.rotate(kabsch(shape, offsets[kids][None])[0], shape)
     return offsets
+
+
+def procrustes_mean(vectors: np.ndarray) -> np.ndarray:
+    """The rigid shape ``[K, 3]`` of vectors ``[F, K, 3]``: every frame rotated onto frame 0, then averaged."""
+    to_first = kabsch(vectors[0], vectors)  # rotation taking frame 0's vectors onto frame f's
+    return quat.rotate(quat.conjugate(to_first)[:, None], vectors).mean(axis=0)
 
 
 def kabsch(rest: np.ndarray, observed: np.ndarray) -> np.ndarray:

@@ -1,0 +1,249 @@
+// The slider app: keeps the walk (a list of one-second clips) in the page and asks the server
+// (/api/clip) for each clip; draws it with render.js. window.walkvae exposes the state for tests.
+"use strict";
+
+const W = {
+  info: null, clips: [], playing: true, frame: 0, drawCount: 0, drawnChecksum: 0,
+  latencies: [], frameLatencies: [], errors: 0, ready: false, busy: false,
+};
+window.walkvae = W;
+
+const $ = (id) => document.getElementById(id);
+const canvas = $("scene");
+const ctx = canvas.getContext("2d");
+const camera = new Render.Camera(50);
+let camTarget = null, camYaw = 0;
+const MAIN_LABELS = ["1 · left step", "2 · right step", "3 · turning"];
+
+function status(text) { $("status").textContent = text || ""; }
+
+async function api(path, payload) {
+  const res = await fetch(path, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(payload) });
+  if (!res.ok) {
+    let detail = res.statusText;
+    try { detail = (await res.json()).detail; } catch (e) { /* not JSON */ }
+    throw new Error(`${path}: ${res.status} ${detail}`);
+  }
+  return res;
+}
+
+// ---- sliders ------------------------------------------------------------------------------------
+function makeSlider(parent, label, range, onInput) {
+  const row = document.createElement("label");
+  const name = document.createElement("span");
+  name.textContent = label;
+  const input = document.createElement("input");
+  Object.assign(input, { type: "range", min: -range, max: range, step: 0.01, value: 0 });
+  const out = document.createElement("output");
+  out.textContent = "0.00";
+  input.addEventListener("input", () => { out.textContent = Number(input.value).toFixed(2); onInput(performance.now()); });
+  row.append(name, input, out);
+  parent.append(row);
+  return { input, set(v) { const c = Math.max(-range, Math.min(range, v)); input.value = c; out.textContent = c.toFixed(2); } };
+}
+
+let mainSliders = [], latentSliders = [];
+function buildSliders(info) {
+  $("sliders").replaceChildren();
+  $("latents").replaceChildren();
+  mainSliders = Array.from({ length: info.num_sliders }, (_, i) =>
+    makeSlider($("sliders"), MAIN_LABELS[i] || `slider ${i + 1}`, info.slider_range,
+      (t0) => edit({ sliders: mainSliders.map((s) => Number(s.input.value)) }, t0)));
+  mainSliders.forEach((s, i) => { s.input.id = `slider-${i}`; });
+  latentSliders = Array.from({ length: info.latent_dim }, (_, i) =>
+    makeSlider($("latents"), `z${i + 1}`, info.latent_range,
+      (t0) => edit({ latents: latentSliders.map((s) => Number(s.input.value)) }, t0)));
+  latentSliders.forEach((s, i) => { s.input.id = `latent-${i}`; });
+}
+
+function showSpec(resp) {
+  resp.requested_sliders.forEach((v, i) => mainSliders[i] && mainSliders[i].set(v));
+  resp.requested_latent.forEach((v, i) => latentSliders[i] && latentSliders[i].set(v));
+}
+
+// ---- the walk -----------------------------------------------------------------------------------
+const offsets = () => { let n = 0; return W.clips.map((c) => { const o = n; n += c.num_frames; return o; }); };
+const totalFrames = () => W.clips.reduce((n, c) => n + c.num_frames, 0);
+const lastFrame = (clip) => {
+  const J = W.info.joints.length, f = clip.frames, base = (clip.num_frames - 1) * 3 * J;
+  return Array.from({ length: J }, (_, j) => [f[base + 3 * j], f[base + 3 * j + 1], f[base + 3 * j + 2]]);
+};
+
+async function decode(spec, prev) {
+  const payload = { ...spec };
+  if (prev) { payload.prev_end = lastFrame(prev); payload.prev_swapped = prev.swapped; }
+  const resp = await (await api("/api/clip", payload)).json();
+  return { ...resp, spec, frames: Float32Array.from(resp.frames) };
+}
+
+// One operation at a time; a newer slider edit replaces a queued one (drags never pile up).
+let busy = false, queue = [];
+function enqueue(op) {
+  if (op.kind === "edit") queue = queue.filter((o) => o.kind !== "edit");
+  queue.push(op);
+  pump();
+}
+async function pump() {
+  if (busy) return;
+  busy = W.busy = true;
+  while (queue.length) {
+    const op = queue.shift();
+    try { await op.run(); status(""); } catch (err) { W.errors += 1; status(err.message); }
+  }
+  busy = W.busy = false;
+}
+
+function edit(spec, t0) {
+  enqueue({ kind: "edit", run: async () => {
+    const n = W.clips.length;
+    const clip = await decode(spec, n > 1 ? W.clips[n - 2] : null);
+    W.clips[Math.max(n - 1, 0)] = clip;
+    showSpec(clip);
+    const start = offsets()[W.clips.length - 1];
+    if (!W.playing && W.frame < start) W.frame = start + Math.floor(clip.num_frames / 2);
+    updateTimeline(clip);
+    draw();
+    W.latencies.push(performance.now() - t0);
+    requestAnimationFrame(() => W.frameLatencies.push(performance.now() - t0));
+  } });
+}
+
+function addFrames() {
+  enqueue({ kind: "add", run: async () => {
+    const prev = W.clips[W.clips.length - 1];
+    if (W.clips.length >= W.info.max_clips) throw new Error(`at most ${W.info.max_clips} clips`);
+    const clip = await decode(prev.spec, prev);
+    W.clips.push(clip);
+    updateTimeline(clip);
+    draw();
+  } });
+}
+
+function reset() {
+  enqueue({ kind: "reset", run: async () => {
+    mainSliders.forEach((s) => s.set(0));
+    const clip = await decode({ sliders: mainSliders.map(() => 0) }, null);
+    W.clips = [clip];
+    showSpec(clip);
+    W.frame = 0;
+    camTarget = null;
+    updateTimeline(clip);
+    draw();
+  } });
+}
+
+async function downloadBVH() {
+  const payload = { clips: W.clips.map((c) => c.spec) };
+  try {
+    const blob = await (await api("/api/bvh", payload)).blob();
+    const a = document.createElement("a");
+    a.href = URL.createObjectURL(blob);
+    a.download = "walkvae.bvh";
+    document.body.append(a);
+    a.click();
+    setTimeout(() => { URL.revokeObjectURL(a.href); a.remove(); }, 1000);
+  } catch (err) { W.errors += 1; status(err.message); }
+}
+
+function updateTimeline(clip) {
+  const frames = totalFrames(), fps = W.info.fps;
+  const el = $("timeline");
+  el.dataset.frames = frames;
+  el.dataset.clips = W.clips.length;
+  el.textContent = `timeline: ${frames} frames · ${((frames - 1) / fps).toFixed(2)} s · ${W.clips.length} clip${W.clips.length > 1 ? "s" : ""}` +
+    ` · t = ${(W.frame / fps).toFixed(2)} s`;
+  if (clip) {
+    $("seam").textContent = W.clips.length > 1
+      ? `last seam: pose jump ${clip.seam_jump_cm.toFixed(1)} cm${clip.swapped ? " (leading leg swapped)" : ""}` : "";
+  }
+}
+
+// ---- drawing ------------------------------------------------------------------------------------
+function frameAt(index) {
+  const offs = offsets();
+  let k = W.clips.length - 1;
+  while (k > 0 && offs[k] > index) k -= 1;
+  const clip = W.clips[k], J = W.info.joints.length, f = Math.min(index - offs[k], clip.num_frames - 1);
+  return clip.frames.subarray(f * 3 * J, (f + 1) * 3 * J);
+}
+
+function trail() {
+  const pts = [], n = totalFrames();
+  for (let i = 0; i < n; i += 4) { const f = frameAt(i); pts.push([f[0], 0.002, f[2]]); }
+  return pts;
+}
+
+function heading(f) {
+  const J = (name) => 3 * W.info.joints.indexOf(name);
+  const ax = (f[J("LeftArm")] - f[J("RightArm")]) + (f[J("LeftUpLeg")] - f[J("RightUpLeg")]);
+  const az = (f[J("LeftArm") + 2] - f[J("RightArm") + 2]) + (f[J("LeftUpLeg") + 2] - f[J("RightUpLeg") + 2]);
+  return Math.atan2(-az, ax);
+}
+
+let colours = [];
+function draw() {
+  if (!W.clips.length) return;
+  const w = canvas.width, h = canvas.height;
+  W.frame = Math.min(W.frame, totalFrames() - 1);
+  const f = frameAt(W.frame);
+  const root = [f[0], 0, f[2]];
+  // follow the walker: target its root, orbit slowly towards a three-quarter view of its heading
+  if (!camTarget) { camTarget = root.slice(); camYaw = heading(f) + Math.PI / 3; }
+  camTarget = camTarget.map((v, i) => v + 0.15 * (root[i] - v));
+  let dy = heading(f) + Math.PI / 3 - camYaw;
+  dy = Math.atan2(Math.sin(dy), Math.cos(dy));
+  camYaw += 0.02 * dy;
+  const dist = 4.2;
+  camera.lookAt([camTarget[0] + dist * Math.sin(camYaw), 1.7, camTarget[2] + dist * Math.cos(camYaw)],
+    [camTarget[0], 0.85, camTarget[2]]);
+  ctx.clearRect(0, 0, w, h);
+  Render.drawGrid(ctx, camera, w, h, camTarget, 12);
+  Render.drawTrail(ctx, camera, w, h, trail());
+  Render.drawSkeleton(ctx, camera, w, h, f, W.info.parents, colours, W.info.joints.indexOf("Head"));
+  W.drawCount += 1;
+  W.drawnChecksum = f.reduce((s, v, i) => s + v * ((i % 7) + 1), 0);
+}
+
+let lastTime = null;
+function tick(now) {
+  if (W.playing && W.clips.length) {
+    if (lastTime !== null) {
+      W.frame += Math.max(1, Math.round(((now - lastTime) / 1000) * W.info.fps));
+      if (W.frame >= totalFrames()) { W.frame = 0; camTarget = null; }
+    }
+    lastTime = now;
+    updateTimeline();
+    draw();
+  } else {
+    lastTime = null;
+  }
+  requestAnimationFrame(tick);
+}
+
+function fitCanvas() {
+  const r = canvas.getBoundingClientRect();
+  canvas.width = Math.max(320, Math.round(r.width * devicePixelRatio));
+  canvas.height = Math.max(240, Math.round(r.height * devicePixelRatio));
+  draw();
+}
+
+async function init() {
+  try {
+    const res = await fetch("/api/info");
+    W.info = await res.json();
+  } catch (err) { status(`cannot reach the server: ${err.message}`); return; }
+  colours = W.info.joints.map((n) => (n.startsWith("Left") ? "#2f6fd6" : n.startsWith("Right") ? "#d5452f" : "#444"));
+  buildSliders(W.info);
+  $("add").addEventListener("click", addFrames);
+  $("reset").addEventListener("click", reset);
+  $("download").addEventListener("click", downloadBVH);
+  $("play").addEventListener("click", () => { W.playing = !W.playing; $("play").textContent = W.playing ? "pause" : "play"; });
+  window.addEventListener("resize", fitCanvas);
+  reset();
+  await new Promise((resolve) => { const wait = () => (W.clips.length ? resolve() : setTimeout(wait, 20)); wait(); });
+  fitCanvas();
+  W.ready = true;
+  requestAnimationFrame(tick);
+}
+
+init();

@@ -1,0 +1,67 @@
+"""The ``walkvae`` command.
+
+    walkvae app --model models/vae          # the slider app on http://127.0.0.1:8765
+    walkvae app --run-id <MLflow run id>    # the same, from a run's logged model directory
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from walkvae.config import PARAMS_FILE, compose, load_params
+
+
+def project_params() -> dict:
+    """``params.yaml`` if there is one, else the composition of ``conf/``."""
+    return load_params() if PARAMS_FILE.is_file() else compose()
+
+
+def default_tracking_uri(params: dict) -> str | None:
+    import os
+
+    from walkvae.config import PROJECT_ROOT
+
+    uri = ((params.get("train") or {}).get("mlflow") or {}).get("tracking_uri")
+    return uri or os.environ.get("MLFLOW_TRACKING_URI") or f"sqlite:///{PROJECT_ROOT / 'mlflow.db'}"
+
+
+def run_app(args: argparse.Namespace) -> int:
+    from walkvae.app.server import AppSettings, serve
+    from walkvae.synthesis.decode import download_mlflow_model, load_synthesizer
+
+    params = project_params()
+    syn, app = params.get("synthesis") or {}, params.get("app") or {}
+    model_dir = args.model or app.get("model_dir", "models/vae")
+    if args.run_id:
+        model_dir = download_mlflow_model(args.run_id, args.tracking_uri or default_tracking_uri(params))
+    try:
+        synth = load_synthesizer(model_dir, stats=args.stats or syn.get("stats"), fps=float(syn.get("fps", 60.0)),
+                                 threads=int(syn.get("torch_threads", 1)))
+    except (FileNotFoundError, ValueError) as err:
+        print(f"walkvae app: {err}", file=sys.stderr)
+        return 2
+    host = args.host or app.get("host", "127.0.0.1")
+    port = int(args.port or app.get("port", 8765))
+    print(f"walkvae app: model {model_dir} -> open http://{host}:{port}/ (Ctrl-C to stop)", flush=True)
+    serve(synth, AppSettings.from_params(params), host=host, port=port)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="walkvae", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    app = sub.add_parser("app", help="serve the slider app in the browser")
+    app.add_argument("--model", help="trained model directory (default: app.model_dir, models/vae)")
+    app.add_argument("--run-id", help="load the model directory logged by this MLflow run instead")
+    app.add_argument("--tracking-uri", help="MLflow tracking URI (default: train.mlflow.tracking_uri or sqlite)")
+    app.add_argument("--stats", help="normaliser stats when the model directory has none (synthesis.stats)")
+    app.add_argument("--host", help="bind address (default: app.host, 127.0.0.1)")
+    app.add_argument("--port", type=int, help="TCP port (default: app.port)")
+    app.set_defaults(func=run_app)
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,117 @@
+"""The app in a real browser: Debian's Chromium driven by Playwright, against a live local server."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+import synthesis_doubles as doubles
+from walkvae.motion.bvh import read_bvh
+
+CHROMIUM = os.environ.get("WALKVAE_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run"]
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server_url():
+    import uvicorn
+
+    from walkvae.app.server import AppSettings, asgi_app
+
+    port = free_port()
+    config = uvicorn.Config(asgi_app(doubles.make_synthesizer(), AppSettings()), host="127.0.0.1", port=port,
+                            log_level="warning")
+    server = uvicorn.Server(config)
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 20
+    while not server.started:
+        if time.monotonic() > deadline or not thread.is_alive():
+            pytest.fail("the app server did not start")
+        time.sleep(0.05)
+    yield f"http://127.0.0.1:{port}"
+    server.should_exit = True
+    thread.join(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} not found: install Debian's chromium package (listed in .ci/apt-packages)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+def drag_slider(page, selector: str, fraction: float) -> None:
+    box = page.locator(selector).bounding_box()
+    y = box["y"] + box["height"] / 2
+    page.mouse.move(box["x"] + box["width"] / 2, y)
+    page.mouse.down()
+    for k in range(1, 6):
+        page.mouse.move(box["x"] + box["width"] * (0.5 + (fraction - 0.5) * k / 5), y)
+    page.mouse.up()
+
+
+def test_sliders_add_frames_and_bvh_download(server_url, browser, tmp_path):
+    page = browser.new_page(viewport={"width": 1280, "height": 760}, accept_downloads=True)
+    errors = []
+    page.on("pageerror", lambda err: errors.append(str(err)))
+    page.goto(server_url + "/")
+    page.wait_for_function("window.walkvae && window.walkvae.ready", timeout=20000)
+    assert page.locator("#timeline").get_attribute("data-frames") == "61"
+
+    page.click("#play")  # pause, so only a slider can change the drawn pose
+    page.wait_for_function("!window.walkvae.playing")
+    page.wait_for_timeout(100)
+    before = page.evaluate("window.walkvae.drawnChecksum")
+    pixels_before = page.locator("#scene").screenshot()
+    drag_slider(page, "#slider-0", 0.9)
+    page.wait_for_function("window.walkvae.latencies.length > 0 && !window.walkvae.busy")
+    assert page.evaluate("window.walkvae.drawnChecksum") != before
+    assert page.locator("#scene").screenshot() != pixels_before
+    assert float(page.locator("#slider-0").input_value()) > 1.0
+    # the latent panel follows the main sliders
+    page.click("#latent-panel summary")
+    assert abs(float(page.locator("#latent-0").input_value())) > 0.5
+
+    page.click("#add")
+    page.click("#add")
+    page.wait_for_function("document.getElementById('timeline').dataset.frames === '181'", timeout=20000)
+    assert "3 clips" in page.locator("#timeline").inner_text()
+
+    page.click("#play")
+    page.wait_for_timeout(700)
+    with page.expect_download() as info:
+        page.click("#download")
+    path = tmp_path / "walk.bvh"
+    info.value.save_as(path)
+    motion = read_bvh(path)
+    assert motion.num_frames == 181 and motion.skeleton.num_joints == 21
+
+    shot = tmp_path / "app.png"
+    page.screenshot(path=str(shot))
+    if os.environ.get("WALKVAE_SCREENSHOT"):
+        shutil.copy(shot, os.environ["WALKVAE_SCREENSHOT"])
+    assert shot.stat().st_size > 10000
+    assert not errors, errors
+    assert page.evaluate("window.walkvae.errors") == 0
+    page.close()

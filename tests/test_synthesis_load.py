@@ -1,0 +1,87 @@
+"""Loading a Synthesizer the real way: a model directory (train + pca outputs), an MLflow run, the CLI."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+
+import httpx
+import numpy as np
+import pytest
+
+import synthesis_doubles as doubles
+from walkvae.synthesis.decode import load_synthesizer, load_synthesizer_from_mlflow, write_untrained_model_dir
+
+TINY = {"n_frames": 61, "n_channels": 66, "latent_dim": 20, "filter_width": 5, "channels": [4, 4, 4],
+        "dropout": 0.0, "variational": True}
+
+
+@pytest.fixture(scope="module")
+def model_dir(tmp_path_factory):
+    feats = doubles.encode_features(doubles.walker_positions(0.0))
+    return write_untrained_model_dir(tmp_path_factory.mktemp("vae"), TINY, feats.mean(0), feats.std(0) + 1e-3)
+
+
+def test_load_from_model_dir_decodes_metres(model_dir):
+    synth = load_synthesizer(model_dir, threads=None)
+    clip = synth.clip_from_sliders(np.zeros(3))
+    assert clip.shape == (61, 21, 3) and np.all(np.isfinite(clip))
+    assert 0.5 < clip[:, 0, 1].mean() < 1.5  # the hips about a metre up: de-normalised into metres
+    assert not np.allclose(clip, synth.clip_from_sliders(np.array([2.0, -1.0, 1.0])))
+
+
+def test_missing_pieces_are_named(model_dir, tmp_path):
+    with pytest.raises(FileNotFoundError, match="model directory not found"):
+        load_synthesizer(tmp_path / "nope")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match="sliders.npz"):
+        load_synthesizer(tmp_path / "empty")
+
+
+@pytest.mark.slow
+def test_load_from_an_mlflow_run(model_dir, tmp_path):
+    mlflow = pytest.importorskip("mlflow")
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    mlflow.set_tracking_uri(uri)
+    experiment = mlflow.create_experiment("walkvae-test", artifact_location=(tmp_path / "artifacts").as_uri())
+    with mlflow.start_run(experiment_id=experiment) as run:
+        mlflow.log_artifacts(str(model_dir), artifact_path="model_dir")
+    synth = load_synthesizer_from_mlflow(run.info.run_id, uri, threads=None)
+    assert synth.clip_from_sliders(np.zeros(3)).shape == (61, 21, 3)
+
+
+@pytest.mark.slow
+def test_cli_serves_the_app(model_dir):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    command = [sys.executable, "-m", "walkvae.cli", "app", "--model", str(model_dir), "--port", str(port)]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
+    http = httpx.Client(trust_env=False, timeout=10)  # never through a proxy: the app is on loopback
+    try:
+        deadline = time.monotonic() + 90
+        while True:
+            try:
+                info = http.get(f"http://127.0.0.1:{port}/api/info").json()
+                break
+            except httpx.HTTPError:
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    pytest.fail(f"walkvae app did not come up: {proc.stdout.read().decode()[-2000:]}")
+                time.sleep(0.2)
+        assert info["latent_dim"] == 20
+        clip = http.post(f"http://127.0.0.1:{port}/api/clip", json={"sliders": [0, 0, 0]}).json()
+        assert clip["num_frames"] == 61
+    finally:
+        http.close()
+        proc.terminate()
+        proc.wait(timeout=20)
+
+
+def test_cli_reports_a_missing_model(tmp_path):
+    from walkvae.cli import main
+
+    assert main(["app", "--model", str(tmp_path / "missing")]) == 2
