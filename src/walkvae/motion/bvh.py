@@ -92,10 +92,11 @@ class _Joint:
 
 
 def _decode(data: bytes, path: str) -> str:
-    if b"\x00" in data:
-        raise BVHError(path, 1, "binary data (NUL bytes), not a text BVH file")
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise BVHError(path, data.count(b"\n", 0, nul) + 1, "binary data (NUL bytes), not a text BVH file")
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")  # a byte-order mark is not part of the text
     except UnicodeDecodeError as err:
         line = data[: err.start].count(b"\n") + 1
         raise BVHError(path, line, "not UTF-8/ASCII text (binary data?)") from None
@@ -141,10 +142,11 @@ def _parse_channels(tokens: _Tokens, joint_name: str) -> tuple[str, ...]:
         message = f"joint {joint_name!r}: channel count {count_token.text!r} is not a non-negative integer"
         raise tokens.error(message, count_token.line)
     channels = []
-    for _ in range(int(count_token.text)):
+    for listed in range(int(count_token.text)):
         token = tokens.next(f"channel name of joint {joint_name!r}")
         if token.text in ("{", "}") or token.text.upper() in ("JOINT", "END", "OFFSET", "CHANNELS"):
-            raise tokens.error(f"joint {joint_name!r}: CHANNELS {count_token.text} lists fewer names", token.line)
+            message = f"joint {joint_name!r}: CHANNELS {count_token.text} but {listed} channel names follow"
+            raise tokens.error(message, count_token.line)
         name = _CHANNEL_CASE.get(token.text.lower())
         if name is None:
             raise tokens.error(f"joint {joint_name!r}: unknown channel {token.text!r}", token.line)
@@ -157,8 +159,13 @@ def _parse_channels(tokens: _Tokens, joint_name: str) -> tuple[str, ...]:
 
 
 def _parse_offset(tokens: _Tokens, owner: str) -> list[float]:
-    tokens.expect("OFFSET")
-    return [tokens.number(f"OFFSET of {owner!r}") for _ in range(3)]
+    keyword = tokens.expect("OFFSET")
+    values = []
+    for k in range(3):
+        if tokens.pos < len(tokens.tokens) and tokens.tokens[tokens.pos].line != keyword.line:
+            raise tokens.error(f"OFFSET of {owner!r} has {k} numbers, expected 3", keyword.line)
+        values.append(tokens.number(f"OFFSET of {owner!r}"))
+    return values
 
 
 def _parse_joint(tokens: _Tokens, joints: list[_Joint], parent: int, name_token: _Token) -> None:
@@ -191,7 +198,8 @@ def _parse_joint(tokens: _Tokens, joints: list[_Joint], parent: int, name_token:
 def _parse_hierarchy(lines: list[str], motion_line: int, path: str, has_motion: bool = True) -> list[_Joint]:
     """Joints of the hierarchy in ``lines[:motion_line]``; ``has_motion`` says whether a ``MOTION``
     line follows (without one, a complete hierarchy is reported as missing its motion)."""
-    tokens = _Tokens(_tokenize(lines, 0, motion_line), path, max(motion_line, 1))
+    end_line = motion_line + 1 if has_motion else max(motion_line, 1)  # where the hierarchy stops
+    tokens = _Tokens(_tokenize(lines, 0, motion_line), path, end_line)
     tokens.expect("HIERARCHY")
     tokens.expect("ROOT")
     joints: list[_Joint] = []
@@ -228,7 +236,7 @@ def _channels_line(lines: list[str], joint_name: str) -> int:
 def _header_value(lines: list[str], index: int, key: str, path: str) -> str:
     if index >= len(lines):
         raise BVHError(path, len(lines), f"missing '{key}:' line after MOTION")
-    line = lines[index].strip()
+    line = " ".join(lines[index].split())  # any whitespace between words ("Frame\tTime:")
     if not line.lower().startswith(key.lower()):
         raise BVHError(path, index + 1, f"expected '{key}:', found {line[:40]!r}")
     value = line[len(key):].lstrip(" \t:").strip()
@@ -359,23 +367,22 @@ def _channels_to_pose(skeleton: Skeleton, data: np.ndarray, unit_scale: float) -
     return rotations, positions
 
 
-_SKELETON_CACHE: dict[tuple[str, float], Skeleton] = {}
-_SKELETON_CACHE_SIZE = 256
+_HIERARCHY_CACHE: dict[str, list[_Joint]] = {}
+_HIERARCHY_CACHE_SIZE = 256
 
 
 def _skeleton_of(lines: list[str], motion_line: int, path: str, has_motion: bool, unit_scale: float) -> Skeleton:
-    """The skeleton of a hierarchy, parsed once per distinct hierarchy text (a corpus shares a few
-    rigs); only successful parses are cached, so every error still names its own file."""
-    key = ("\n".join(lines), float(unit_scale))
-    skeleton = _SKELETON_CACHE.get(key) if has_motion else None
-    if skeleton is None:
-        skeleton = _build_skeleton(_parse_hierarchy(lines, motion_line, path, has_motion), unit_scale)
-        for array in (skeleton.parents, skeleton.offsets, *skeleton.end_sites.values()):
-            array.flags.writeable = False  # shared between the motions of one rig
-        if len(_SKELETON_CACHE) >= _SKELETON_CACHE_SIZE:
-            _SKELETON_CACHE.pop(next(iter(_SKELETON_CACHE)))
-        _SKELETON_CACHE[key] = skeleton
-    return skeleton
+    """The skeleton of a hierarchy; the text is parsed once per distinct hierarchy (a corpus shares a
+    few rigs). Only successful parses are cached, so every error still names its own file, and each
+    call builds its own Skeleton arrays."""
+    key = "\n".join(lines)
+    joints = _HIERARCHY_CACHE.get(key) if has_motion else None
+    if joints is None:
+        joints = _parse_hierarchy(lines, motion_line, path, has_motion)
+        if len(_HIERARCHY_CACHE) >= _HIERARCHY_CACHE_SIZE:
+            _HIERARCHY_CACHE.pop(next(iter(_HIERARCHY_CACHE)))
+        _HIERARCHY_CACHE[key] = joints
+    return _build_skeleton(joints, unit_scale)
 
 
 def parse_bvh(text: str, path: str = "<string>", unit_scale: float = 1.0) -> tuple[Motion, float]:
