@@ -1,4 +1,19 @@
 stages:
+  synthesize:
+    cmd: .venv/bin/python pipelines/synthesize.py
+    deps:
+      - pipelines/synthesize.py
+      - src/walkvae/synthetic/dataset.py
+      - src/walkvae/synthetic/gait.py
+      - src/walkvae/synthetic/walker.py
+      - src/walkvae/synthetic/rig.py
+      - src/walkvae/synthetic/cmu_motionbuilder_rig.yaml
+      - src/walkvae/motion/ik.py
+      - src/walkvae/motion/bvh.py
+    params:
+      - synthetic
+    outs:
+      - data/synthetic
   ingest:
     cmd: .venv/bin/python pipelines/ingest.py
     deps:

@@ -9,6 +9,7 @@ defaults:
   - train: default
   - analysis: default
   - synthesis: default
+  - synthetic: default
   - app: default
   - _self_
   # `experiment=sweep` / `experiment=ae` (conf/experiment/*.yaml, package _global_) override the groups

@@ -1,0 +1,1 @@
+"""A procedural walker on the CMU Motionbuilder rig: a synthetic gait data set with ground-truth factors."""
