@@ -277,9 +277,10 @@ def _iter_clips(source: Source, selection: Selection, settings: TposeSettings, e
 
 
 def ingest_source(source: Source, out_path: Path, settings: TposeSettings = TposeSettings(),
-                  log: TextIO = sys.stderr) -> dict:
+                  log: TextIO | None = None) -> dict:
     """Read one source into the clip store ``out_path`` (written atomically); returns its manifest
-    section: counts and one entry per file of the folder."""
+    section: counts and one entry per file of the folder. Problems go to ``log`` (stderr)."""
+    log = sys.stderr if log is None else log
     selection = select_files(source)
     entries: list[dict] = []
     write_motions(out_path, _iter_clips(source, selection, settings, entries, log),
@@ -312,7 +313,7 @@ def tpose_settings(ingest_cfg: dict) -> TposeSettings:
 
 
 def ingest(sources: list[Source], out_dir: Path, manifest_path: Path, settings: TposeSettings = TposeSettings(),
-           log: TextIO = sys.stderr, progress: Callable[[str], None] | None = None) -> dict:
+           log: TextIO | None = None, progress: Callable[[str], None] | None = None) -> dict:
     """Ingest every source into ``out_dir/<source>.npz`` and write the manifest; returns it."""
     manifest = {"sources": {}}
     for source in sources:

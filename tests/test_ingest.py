@@ -1,0 +1,216 @@
+"""The ingest and resample stages as library calls on a few real CMU and Bandai files, bad-file handling,
+T-pose detection, clip selection, and the stage script's exit status."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import io
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from walkvae.config import PROJECT_ROOT, compose
+from walkvae.data.ingest import (
+    Source,
+    SourceConfigError,
+    TposeSettings,
+    detect_tpose,
+    ingest,
+    select_files,
+    sources_from_params,
+    tpose_settings,
+)
+from walkvae.data.resample_stage import resample_store
+from walkvae.io import read_motions
+from walkvae.motion.bvh import read_bvh
+from walkvae.motion.conventions import CMU_UNIT_M
+
+CMU_PICK = ["02_01", "03_01", "16_15", "35_01"]  # cgspeed walks of three subjects, a converted uneven walk
+BANDAI_PICK = ["dataset-1_walk_normal_001", "dataset-2_walk-turn-left_active_001", "dataset-1_run_normal_001"]
+BAD = Path(__file__).parent / "data" / "bad_bvh"
+
+
+def params_with(overrides: list[str]) -> dict:
+    return compose(overrides)
+
+
+def cmu_source(mocap_root: Path, **changes) -> Source:
+    p = params_with([])
+    return Source.from_config("cmu", {**p["data"]["sources"]["cmu"], "root": str(mocap_root / "cmu"),
+                                      "index": str(mocap_root / "cmu" / "INDEX.tsv"), **changes})
+
+
+def index_rows(mocap_root: Path) -> dict[str, dict]:
+    with open(mocap_root / "cmu" / "INDEX.tsv") as fh:
+        return {r["file"]: r for r in csv.DictReader(fh, delimiter="\t")}
+
+
+def test_params_yaml_is_fresh():
+    result = subprocess.run([sys.executable, "-m", "walkvae.config", "--check"], cwd=PROJECT_ROOT,
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+
+
+def test_default_sources_compose():
+    p = params_with([])
+    sources = sources_from_params(p, base=PROJECT_ROOT)
+    assert [s.name for s in sources] == ["cmu"] and sources[0].unit_scale == pytest.approx(CMU_UNIT_M)
+    both = sources_from_params(params_with(["data=cmu_bandai"]), base=PROJECT_ROOT)
+    assert [s.name for s in both] == ["cmu", "bandai"] and both[1].unit_scale == 0.01 and both[1].tpose == "false"
+    assert tpose_settings(p["ingest"]) == TposeSettings(20.0, 15.0)
+
+
+@pytest.mark.parametrize("change, key", [({"unit_scale": -1}, "unit_scale"), ({"tpose": "maybe"}, "tpose"),
+                                         ({"root": None}, "root"), ({"subject_pattern": "("}, "subject_pattern"),
+                                         ({"clips": "02_01.bvh"}, "clips")])
+def test_bad_source_config_names_the_key(change, key):
+    cfg = {**params_with([])["data"]["sources"]["cmu"], **change}
+    with pytest.raises(SourceConfigError, match=rf"data\.sources\.cmu\.{key}"):
+        Source.from_config("cmu", cfg)
+
+
+@pytest.mark.mocap
+def test_selection_by_category_accounts_for_every_file(mocap_root):
+    source = cmu_source(mocap_root)
+    sel = select_files(source)
+    on_disk = {p.name for p in (mocap_root / "cmu").glob("*.bvh")}
+    assert {p.name for p in sel.selected} | set(sel.excluded) == on_disk
+    rows = index_rows(mocap_root)
+    assert {p.name for p in sel.selected} == {f for f, r in rows.items() if r["category"] in source.categories}
+    assert len(sel.selected) == 82 and not sel.missing
+    assert "category 'run' not selected" in sel.excluded["09_10.bvh"]
+
+
+@pytest.mark.mocap
+def test_ingest_and_resample_a_few_cmu_files(mocap_root, tmp_path):
+    source = cmu_source(mocap_root, clips=[*CMU_PICK, "09_01", "no_such_clip"])
+    log = io.StringIO()
+    manifest = ingest([source], tmp_path / "ingest", tmp_path / "ingest" / "manifest.json", TposeSettings(), log)
+    assert json.loads((tmp_path / "ingest" / "manifest.json").read_text()) == json.loads(json.dumps(manifest))
+    section = manifest["sources"]["cmu"]
+    entries = {e["file"]: e for e in section["files"]}
+    rows = index_rows(mocap_root)
+    # every file in the folder, plus the listed clip that does not exist, is accounted for
+    assert set(entries) == {p.name for p in (mocap_root / "cmu").glob("*.bvh")} | {"no_such_clip.bvh"}
+    assert section["counts"] == {"ok": 4, "skipped": 1, "excluded": len(entries) - 5}
+    assert entries["09_01.bvh"]["status"] == "excluded" and "category 'run'" in entries["09_01.bvh"]["reason"]
+    assert "no_such_clip.bvh:0: listed in clips but not found" in entries["no_such_clip.bvh"]["reason"]
+    assert "no_such_clip.bvh:0:" in log.getvalue()
+    for name in CMU_PICK:
+        e, row = entries[f"{name}.bvh"], rows[f"{name}.bvh"]
+        cgspeed = row["origin"].startswith("cgspeed")
+        assert e["status"] == "ok" and e["tpose_dropped"] == cgspeed, name
+        assert e["frames"] == int(row["frames"]) - cgspeed and e["fps"] == 120.0
+        assert e["duration"] == pytest.approx((e["frames"] - 1) / 120.0)
+    clips = {name: (m, meta) for name, m, meta in read_motions(tmp_path / "ingest" / "cmu.npz")}
+    assert sorted(clips) == sorted(CMU_PICK)
+    m, meta = clips["02_01"]
+    assert meta["subject"] == "02" and meta["category"] == "walk" and meta["rig"] == "cmu_motionbuilder"
+    assert meta["description"] == rows["02_01.bvh"]["description"] and meta["index_frames"] == "344"
+    assert meta["origin"] == "cgspeed-motionbuilder" and meta["tpose_dropped"] is True
+    assert meta["unit_scale"] == pytest.approx(CMU_UNIT_M) and meta["file"] == "02_01.bvh"
+    original = read_bvh(mocap_root / "cmu" / "02_01.bvh", CMU_UNIT_M)
+    np.testing.assert_allclose(m.rotations, original.rotations[1:], atol=1e-6)  # float32 store, T-pose gone
+    assert clips["02_01"][0].skeleton.same_as(original.skeleton, atol=1e-6)
+    assert not clips["02_01"][0].skeleton.same_as(clips["35_01"][0].skeleton, atol=1e-6)  # subjects differ
+
+    summary = resample_store(tmp_path / "ingest" / "cmu.npz", tmp_path / "resample" / "cmu.npz", 60.0)
+    assert summary["clips"] == 4
+    out = {name: (mo, me) for name, mo, me in read_motions(tmp_path / "resample" / "cmu.npz")}
+    r, rmeta = out["02_01"]
+    assert r.fps == 60.0 and r.num_frames == (m.num_frames - 1) // 2 + 1
+    np.testing.assert_array_equal(r.rotations, m.rotations[::2].astype(np.float32).astype(np.float64))
+    assert rmeta["source_fps"] == 120.0 and rmeta["subject"] == "02" and rmeta["description"] == meta["description"]
+
+
+@pytest.mark.mocap
+def test_ingest_and_resample_a_few_bandai_files(mocap_root, tmp_path):
+    p = params_with(["data=bandai"])
+    cfg = {**p["data"]["sources"]["bandai"], "root": str(mocap_root / "bandai"), "clips": BANDAI_PICK,
+           "tpose": "auto"}
+    source = Source.from_config("bandai", cfg)
+    manifest = ingest([source], tmp_path / "ingest", tmp_path / "manifest.json", TposeSettings(), io.StringIO())
+    section = manifest["sources"]["bandai"]
+    entries = {e["file"]: e for e in section["files"]}
+    assert section["counts"]["ok"] == 2 and section["counts"]["skipped"] == 0  # the run is not matched by the glob
+    assert "glob" in entries["dataset-1_run_normal_001.bvh"]["reason"]
+    clips = {name: (m, meta) for name, m, meta in read_motions(tmp_path / "ingest" / "bandai.npz")}
+    m, meta = clips["dataset-2_walk-turn-left_active_001"]
+    assert meta["subject"] == "active" and meta["category"] == "walk-turn-left" and meta["unit_scale"] == 0.01
+    assert meta["tpose_dropped"] is False and m.fps == 30.0  # auto detection finds no T-pose in Bandai files
+    resample_store(tmp_path / "ingest" / "bandai.npz", tmp_path / "resample" / "bandai.npz", 60.0)
+    r = {name: mo for name, mo, _ in read_motions(tmp_path / "resample" / "bandai.npz")}
+    res = r["dataset-2_walk-turn-left_active_001"]
+    assert res.fps == 60.0 and res.num_frames == 2 * m.num_frames - 1
+    np.testing.assert_allclose(res.positions[::2], m.positions, atol=1e-5)
+    np.testing.assert_allclose(res.positions[1::2], 0.5 * (m.positions[1:] + m.positions[:-1]), atol=1e-5)
+
+
+@pytest.mark.mocap
+def test_tpose_detection_matches_the_index_origin(mocap_root):
+    """cgspeed files start with a T-pose, the ones converted from ASF/AMC do not (a sample of each)."""
+    rows = index_rows(mocap_root)
+    cg = [f for f, r in rows.items() if r["origin"].startswith("cgspeed")][::12]
+    conv = [f for f, r in rows.items() if r["origin"].startswith("converted")][::8]
+    for name in cg + conv:
+        motion = read_bvh(mocap_root / "cmu" / name, CMU_UNIT_M).frames(0, 2)
+        assert detect_tpose(motion, TposeSettings()) == (name in cg), name
+
+
+@pytest.mark.mocap
+def test_bad_files_are_skipped_with_file_and_line_and_tpose_forced(mocap_root, tmp_path):
+    folder = tmp_path / "mixed"
+    folder.mkdir()
+    shutil.copy(mocap_root / "cmu" / "03_01.bvh", folder / "03_01.bvh")
+    for bad in ("nan_value.bvh", "truncated_hierarchy.bvh", "empty.bvh"):
+        shutil.copy(BAD / bad, folder / bad)
+    source = Source.from_config("mine", {"root": str(folder), "unit_scale": CMU_UNIT_M, "tpose": True,
+                                         "subject_pattern": r"^(\d+)_"})
+    log = io.StringIO()
+    manifest = ingest([source], tmp_path / "out", tmp_path / "out" / "manifest.json", TposeSettings(), log)
+    entries = {e["file"]: e for e in manifest["sources"]["mine"]["files"]}
+    assert manifest["sources"]["mine"]["counts"] == {"ok": 1, "skipped": 3, "excluded": 0}
+    assert entries["nan_value.bvh"]["reason"] == f"{folder / 'nan_value.bvh'}:19: frame 0: value 'nan' is not finite"
+    assert entries["truncated_hierarchy.bvh"]["reason"].startswith(f"{folder / 'truncated_hierarchy.bvh'}:9: ")
+    lines = log.getvalue().strip().splitlines()
+    assert len(lines) == 3 and all(line.startswith(str(folder)) for line in lines)
+    ok = entries["03_01.bvh"]
+    assert ok["tpose_dropped"] is True and ok["subject"] == "03"  # forced drop; subject from the pattern
+    assert ok["frames"] == read_bvh(folder / "03_01.bvh").num_frames - 1
+    source = Source.from_config("mine", {"root": str(folder), "unit_scale": CMU_UNIT_M, "tpose": False})
+    manifest = ingest([source], tmp_path / "out", tmp_path / "out" / "manifest.json", TposeSettings(), io.StringIO())
+    assert {e["file"]: e for e in manifest["sources"]["mine"]["files"]}["03_01.bvh"]["tpose_dropped"] is False
+
+
+def load_stage(name: str):
+    spec = importlib.util.spec_from_file_location(f"stage_{name}", PROJECT_ROOT / "pipelines" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_stage_exits_nonzero_only_when_nothing_was_read(tmp_path, monkeypatch, capsys):
+    folder = tmp_path / "src"
+    folder.mkdir()
+    shutil.copy(BAD / "nan_value.bvh", folder / "a.bvh")
+    params = {"data": {"sources": {"s": {"root": str(folder), "unit_scale": 0.01, "tpose": False}}},
+              "ingest": {"out_dir": str(tmp_path / "ingest"), "manifest": str(tmp_path / "ingest" / "manifest.json"),
+                         "tpose_arm_max_elevation_deg": 20.0, "tpose_jump_deg": 15.0}}
+    stage = load_stage("ingest")
+    monkeypatch.setattr(stage, "load_params", lambda: params)
+    assert stage.main() == 1
+    err = capsys.readouterr().err
+    assert f"{folder / 'a.bvh'}:19: frame 0: value 'nan' is not finite" in err and "no clip could be read" in err
+    good = (BAD / "frame_count_too_low.bvh").read_text().replace("Frames: 1", "Frames: 2")
+    (folder / "b.bvh").write_text(good)
+    assert stage.main() == 0
+    manifest = json.loads((tmp_path / "ingest" / "manifest.json").read_text())
+    assert manifest["totals"] == {"ok": 1, "skipped": 1, "excluded": 0}
+    assert (tmp_path / "ingest" / "s.npz").is_file()
+    assert not [p for p in (tmp_path / "ingest").iterdir() if p.name.startswith(".")]  # no temp files left
