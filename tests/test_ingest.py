@@ -3,7 +3,9 @@ T-pose detection, clip selection, and the stage script's exit status."""
 
 from __future__ import annotations
 
+import copy
 import csv
+import functools
 import importlib.util
 import io
 import json
@@ -36,8 +38,14 @@ BANDAI_PICK = ["dataset-1_walk_normal_001", "dataset-2_walk-turn-left_active_001
 BAD = Path(__file__).parent / "data" / "bad_bvh"
 
 
+@functools.lru_cache
+def _composed(overrides: tuple[str, ...]) -> dict:
+    return compose(list(overrides))
+
+
 def params_with(overrides: list[str]) -> dict:
-    return compose(overrides)
+    """The composed conf/ (Hydra is slow to start: composed once per override set)."""
+    return copy.deepcopy(_composed(tuple(overrides)))
 
 
 def cmu_source(mocap_root: Path, **changes) -> Source:
