@@ -49,6 +49,26 @@ stages:
       - resample.out_dir
     outs:
       - data/resample
+  retarget:
+    cmd: .venv/bin/python pipelines/retarget.py
+    deps:
+      - pipelines/retarget.py
+      - src/walkvae/motion/retarget.py
+      - src/walkvae/motion/ik.py
+      - src/walkvae/motion/stickfig.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/io.py
+      - conf/rig
+      - data/resample
+    params:
+      - data.sources
+      - skeleton
+      - retarget
+    outs:
+      - data/retarget
+    plots:
+      - reports/plots/retarget.png
   features:
     cmd: .venv/bin/python pipelines/features.py
     deps:

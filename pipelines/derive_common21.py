@@ -8,7 +8,8 @@ Prints, as yaml to paste:
   direction, left/right averaged as mirror images (x negated);
 - the common skeleton's flat-foot heights of the ToeBase and foot joints: per CMU walk clip the 5th
   percentile of their heights, scaled to the common leg length, median over clips;
-- Bandai's rest ankle->ball direction (see conf/rig/bandai.yaml, rest_directions).
+- Bandai's rest directions (conf/rig/bandai.yaml, rest_directions): the ankle->ball bone, and the
+  layout of the hips' and chest's children.
 Not a DVC stage: the yaml files are the source of truth, this script documents where they came from.
 """
 
@@ -24,7 +25,7 @@ from walkvae.motion import quat
 from walkvae.motion.bvh import read_bvh
 from walkvae.motion.conventions import CM_M, CMU_UNIT_M
 from walkvae.motion.fk import fk, motion_fk
-from walkvae.motion.retarget import CommonSkeleton, bind_map, load_rig, source_points
+from walkvae.motion.retarget import CommonSkeleton, bind_map, load_rig, procrustes, source_points
 from walkvae.motion.skeleton import Skeleton
 
 NAMES = (
@@ -123,6 +124,36 @@ def stance_foot_direction(files, unit, rig, common, side="Left") -> np.ndarray:
     return d / np.linalg.norm(d)
 
 
+def rest_layout(files, unit, rig, common, joint: str) -> dict[str, np.ndarray]:
+    """The rig's mean layout of ``joint``'s children: per frame their unit directions in the frame that
+    best aligns them (Procrustes) to the common rest directions, median over frames, mirrored L/R."""
+    sk = common.skeleton
+    j = sk.index(joint)
+    kids = sk.children(j)
+    target = sk.offsets[kids] / np.linalg.norm(sk.offsets[kids], axis=-1, keepdims=True)
+    local = []
+    for f in files:
+        m = read_bvh(f, unit)
+        g_rot, g_pos = motion_fk(m)
+        p = source_points(g_rot, g_pos, bind_map(rig, m.skeleton, common))
+        cur = p[:, kids] - p[:, j : j + 1]
+        cur /= np.linalg.norm(cur, axis=-1, keepdims=True)
+        q = procrustes(np.broadcast_to(target, cur.shape), cur)
+        local.append(quat.rotate(quat.conjugate(q)[:, None], cur))
+    d = np.median(np.concatenate(local), axis=0)
+    names = [sk.names[c] for c in kids]
+    flip = np.array([-1.0, 1.0, 1.0])
+    for a, name in enumerate(names):
+        if name.startswith("Left"):
+            b = names.index(name.replace("Left", "Right"))
+            d[a] = d[b] = 0.5 * (d[a] + d[b] * flip)
+            d[b] = d[b] * flip
+        elif not name.startswith("Right"):
+            d[a, 0] = 0.0
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    return dict(zip(names, d, strict=True))
+
+
 def pitch_yaw(d):
     return np.arcsin(d[1]), np.arctan2(d[0], d[2])
 
@@ -189,8 +220,11 @@ def main() -> None:
     )
     left = from_pitch_yaw(pb + pr - ps, yb + yr - ys)
     print("rest_directions:")
-    print(f"  LeftFoot: [{left[0]:.4f}, {left[1]:.4f}, {left[2]:.4f}]")
-    print(f"  RightFoot: [{-left[0]:.4f}, {left[1]:.4f}, {left[2]:.4f}]")
+    print(f"  LeftToeBase: [{left[0]:.4f}, {left[1]:.4f}, {left[2]:.4f}]")
+    print(f"  RightToeBase: [{-left[0]:.4f}, {left[1]:.4f}, {left[2]:.4f}]")
+    for joint in ("Hips", "Spine1"):
+        for name, d in rest_layout(bandai, CM_M, brig, common, joint).items():
+            print(f"  {name}: [{d[0]:.4f}, {d[1]:.4f}, {d[2]:.4f}]")
 
 
 if __name__ == "__main__":

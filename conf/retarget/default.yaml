@@ -18,8 +18,9 @@ contact:
   height_m: 0.03
   speed_mps: 0.4
 ik:
-  legs: true
-  arms: true
+  legs: true          # two-bone IK of each leg: the ball of the foot onto the source's (mapped) ball
+  arms: true          # two-bone IK of each arm: the wrist onto the source's, relative to the shoulder
+  lower_root: true    # lower the hips where a foot target is out of the leg's reach
 plot:
   out: reports/plots/retarget.png
   # Preferred clip per source for the figure (the first retargeted clip when absent).

@@ -31,11 +31,24 @@ joints:
   RightHandIndex1: {joint: Hand_R, offset_m: [-0.04, 0.0, 0.0]}
 required: [Hips, Spine, Chest, Neck, Head, UpperArm_L, LowerArm_L, Hand_L, UpperArm_R, LowerArm_R, Hand_R,
            UpperLeg_L, LowerLeg_L, Foot_L, Toes_L, UpperLeg_R, LowerLeg_R, Foot_R, Toes_R]
-# Rest-pose directions where this rig differs from the common skeleton (global, Y up, facing +Z).
-# Bandai's ankle joint sits higher above the sole than CMU's, so its ankle->ball bone points further
-# down when the foot is flat. Measured by pipelines/derive_common21.py (median ankle->ball direction
-# in the body's heading frame during flat-foot stance, Bandai walks), then rotated by the difference
-# between CMU's stance and rest directions so that "flat" maps onto the common rest.
+# Rest-pose directions where this rig differs from the common skeleton: for a common joint, the unit
+# direction (global, Y up, facing +Z, left on +X) of the bone that ends at it, in this rig's rest pose.
+# Measured on Bandai walks by pipelines/derive_common21.py:
+# - LeftToeBase / RightToeBase (ankle -> ball): Bandai's ankle joint sits higher above the sole than
+#   CMU's, so this bone points further down with the foot flat: median direction in the body's heading
+#   frame during flat-foot stance, corrected by CMU's stance-vs-rest difference. The retarget opens the
+#   shin-foot angle by the difference between the common rest angle and this one.
+# - the hips' children (LeftUpLeg, RightUpLeg, Spine) and the chest's (Neck1, LeftArm, RightArm): the
+#   bind pose puts the clavicles straight up, not the rig's real layout, so the rest layout is the
+#   median over frames of the children's directions in the frame that best aligns them to the common
+#   rest, mirrored left/right. The common skeleton keeps its own layout and follows only the swing of
+#   each child away from this one (e.g. shrugs).
 rest_directions:
-  LeftFoot: [0.1525, -0.6227, 0.7675]
-  RightFoot: [-0.1525, -0.6227, 0.7675]
+  LeftToeBase: [0.1525, -0.6227, 0.7675]
+  RightToeBase: [-0.1525, -0.6227, 0.7675]
+  LeftUpLeg: [0.9471, -0.3152, 0.0604]
+  RightUpLeg: [-0.9471, -0.3152, 0.0604]
+  Spine: [0.0000, 0.9821, -0.1883]
+  Neck1: [0.0000, 1.0000, -0.0011]
+  LeftArm: [0.6340, 0.7732, -0.0160]
+  RightArm: [-0.6340, 0.7732, -0.0160]

@@ -8,7 +8,8 @@
 # into their parents' bones (the hips and chest take a Procrustes fit of their children's directions,
 # which absorbs their animation). The fingers: LeftHandIndex1 is the cgspeed index-finger joint; one
 # CMU file (01_01) names it LFingers, listed as an alternative.
-# The bind pose (all rotations zero) is the rest pose: a T-pose facing +Z, so no rest_directions.
+# The bind pose (all rotations zero) is the rest pose: a T-pose facing +Z, feet flat, so no
+# rest_directions (see bandai.yaml for their meaning); the hips' and chest's child layouts are the bind's.
 joints:
   Hips: Hips
   LeftUpLeg: LeftUpLeg

@@ -92,9 +92,12 @@ def common_skeleton(cfg: dict) -> CommonSkeleton:
         raise RetargetError(
             f"skeleton config: missing or bad key ({err}); expected joints[name, parent, offset] and ground"
         ) from None
-    channels = (("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation"),) + (
-        ("Zrotation", "Yrotation", "Xrotation"),
-    ) * (len(names) - 1)
+    # Joints below a joint with several children carry animated translations (see _child_offsets).
+    translating = {j for j in range(1, len(names)) if np.sum(parents == parents[j]) > 1} | {0}
+    channels = tuple(
+        (("Xposition", "Yposition", "Zposition") if j in translating else ()) + ("Zrotation", "Yrotation", "Xrotation")
+        for j in range(len(names))
+    )
     return CommonSkeleton(Skeleton(names, parents, offsets, channels), toe, ankle)
 
 
@@ -119,7 +122,8 @@ class Rig:
 
     joints            common joint -> alternatives (first present in the clip's skeleton wins)
     required          source joints every clip must have
-    rest_directions   common joint -> unit direction of its bone in this rig's rest pose (global, Y up,
+    rest_directions   common joint -> unit direction of the bone *ending* at it (parent -> joint) in this
+                      rig's rest pose (global, Y up,
                       facing +Z), where it differs from the common skeleton's rest direction
     """
 
@@ -161,11 +165,12 @@ def rig_from_config(name: str, cfg: dict, common: CommonSkeleton) -> Rig:
         joints[joint] = tuple(_source_point(e, name, joint) for e in options)
     rest = {}
     for joint, d in (cfg.get("rest_directions") or {}).items():
-        if joint not in common.skeleton.names or len(common.skeleton.children(common.skeleton.index(joint))) != 1:
-            raise RetargetError(
-                f"rig {name!r}: rest_directions.{joint} must name a common joint with exactly one child"
-            )
-        rest[joint] = np.asarray(d, dtype=np.float64) / np.linalg.norm(d)
+        if joint not in common.skeleton.names or joint == common.skeleton.names[0]:
+            raise RetargetError(f"rig {name!r}: rest_directions.{joint} must name a non-root common joint")
+        d = np.asarray(d, dtype=np.float64)
+        if d.shape != (3,) or np.linalg.norm(d) < 1e-9:
+            raise RetargetError(f"rig {name!r}: rest_directions.{joint} must be a non-zero [x, y, z]")
+        rest[joint] = d / np.linalg.norm(d)
     return Rig(name, joints, tuple(cfg.get("required") or ()), rest)
 
 
@@ -238,23 +243,42 @@ def procrustes(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return quat.from_matrix(u @ vt)
 
 
-def rest_rotations(
-    rig: Rig, source: Skeleton, bound: BoundMap, common: CommonSkeleton, clip: str = ""
-) -> tuple[np.ndarray, dict[int, np.ndarray]]:
-    """Per common joint, the global rotation ``[21, 4]`` its source joint has in the rig's rest pose
-    (the pose whose bone directions are the common skeleton's rest directions, or the rig's own
-    ``rest_directions``), and for joints with several children the source's unit child directions
-    ``[C, 3]`` in that rest pose."""
+@dataclass(frozen=True)
+class RestPose:
+    """A rig's rest pose on one clip's skeleton, as the retarget needs it.
+
+    rotations  per common joint, the global rotation ``[21, 4]`` of its source joint in the rig's rest
+    layouts    per joint with several children, the unit rest directions ``[C, 3]`` of those children
+               (in the common rest frame): where the rig's hips / chest put them
+    widen      per joint whose bone to its child has a rig-specific rest direction, how much wider
+               (radians) the angle between its parent bone and that bone is in the common rest
+    """
+
+    rotations: np.ndarray
+    layouts: dict[int, np.ndarray]
+    widen: dict[int, float]
+
+
+def rest_pose(rig: Rig, source: Skeleton, bound: BoundMap, common: CommonSkeleton, clip: str = "") -> RestPose:
+    """The rig's rest pose: the pose whose bone directions are the common skeleton's, except where the
+    rig file gives ``rest_directions``.
+
+    In the bind pose (all local rotations identity) every global rotation is the identity, so a source
+    joint's rest rotation is the shortest arc from its bind bone direction to its rest direction (one
+    child), the Procrustes fit of its children's bind directions to the common rest ones (several; the
+    layout of the children is the bind layout unless the rig file gives it), or its parent's (none).
+    """
     zero = quat.identity((1, source.num_joints))
     _, bind_pos = fk(zero, source.offsets[None], source.parents)
     points = source_points(zero, bind_pos, bound)[0]
     sk = common.skeleton
-    rest = quat.identity((sk.num_joints,))
-    rest_dirs = {}
+    given = {sk.index(n): d for n, d in rig.rest_directions.items()}
+    rotations = quat.identity((sk.num_joints,))
+    layouts, widen = {}, {}
     for j in range(sk.num_joints):
         kids = sk.children(j)
         if not kids:
-            rest[j] = rest[sk.parents[j]]
+            rotations[j] = rotations[sk.parents[j]]
             continue
         bind_dirs = points[kids] - points[j]
         short = [sk.names[c] for c, d in zip(kids, bind_dirs, strict=True) if np.linalg.norm(d) < 1e-6]
@@ -263,12 +287,18 @@ def rest_rotations(
                 f"rig {rig.name!r}, clip {clip!r}: bone {sk.names[j]} -> {short} has zero length on the source rig"
             )
         if len(kids) == 1:
-            target = rig.rest_directions.get(sk.names[j], sk.offsets[kids[0]])
-            rest[j] = quat.between(bind_dirs[0], target)
+            rest_dir = given.get(kids[0], _unit(sk.offsets[kids[0]]))
+            rotations[j] = quat.between(bind_dirs[0], rest_dir)
+            if kids[0] in given and j > 0:
+                parent_bone, bone = _unit(sk.offsets[j]), _unit(sk.offsets[kids[0]])
+                widen[j] = float(
+                    np.arccos(np.clip(parent_bone @ bone, -1, 1)) - np.arccos(np.clip(parent_bone @ rest_dir, -1, 1))
+                )
         else:
-            rest[j] = procrustes(_unit(bind_dirs), _unit(sk.offsets[kids]))
-            rest_dirs[j] = quat.rotate(rest[j], _unit(bind_dirs))
-    return rest, rest_dirs
+            rotations[j] = procrustes(_unit(bind_dirs), _unit(sk.offsets[kids]))
+            layout = quat.rotate(rotations[j], _unit(bind_dirs))
+            layouts[j] = np.array([given.get(c, d) for c, d in zip(kids, layout, strict=True)])
+    return RestPose(rotations, layouts, widen)
 
 
 # -------------------------------------------------------------------------------------------- retarget
@@ -283,6 +313,7 @@ class RetargetSettings:
     contact_speed_mps: float = 0.35
     ik_legs: bool = True
     ik_arms: bool = True
+    lower_root: bool = True
 
     @classmethod
     def from_config(cls, cfg: dict) -> RetargetSettings:
@@ -294,6 +325,7 @@ class RetargetSettings:
             contact_speed_mps=float(contact.get("speed_mps", cls.contact_speed_mps)),
             ik_legs=bool(ik.get("legs", True)),
             ik_arms=bool(ik.get("arms", True)),
+            lower_root=bool(ik.get("lower_root", True)),
         )
 
 
@@ -303,16 +335,45 @@ def _chain_length(points: np.ndarray, ids: list[int]) -> float:
     return float(np.median(np.sum(segments, axis=0)))
 
 
-def _rotations(points: np.ndarray, src_rot: np.ndarray, rest: np.ndarray, rest_dirs: dict, sk: Skeleton) -> np.ndarray:
-    """Global rotations ``[F, 21, 4]`` of the common joints (step 2 of the module docstring):
-    ``G_src · R⁻¹``, or for joints with several children the rotation from the source's rest child
-    directions to its current ones."""
-    q = quat.mul(src_rot, quat.conjugate(rest)[None])
-    for j, dirs in rest_dirs.items():
+def _rotations(points: np.ndarray, src_rot: np.ndarray, rest: RestPose, sk: Skeleton) -> np.ndarray:
+    """Global rotations ``[F, 21, 4]`` of the common joints.
+
+    Each starts as its source joint's global rotation relative to the rig's rest, applied to the common
+    rest (identity): ``G_src · R⁻¹``. A joint with one child then swings so its bone points along the
+    source bone (which also absorbs folded-away source joints, e.g. CMU's LeftFingerBase), opened by
+    ``rest.widen[j]`` in the plane of the parent bone and the bone where the rig's rest differs. A joint
+    with several children (hips, chest) takes the Procrustes rotation from its rest layout of children
+    to the source's current one.
+    """
+    q = quat.normalize(quat.mul(src_rot, quat.conjugate(rest.rotations)[None]))
+    for j in range(sk.num_joints):
         kids = sk.children(j)
-        cur = _unit(points[:, kids] - points[:, j : j + 1])
-        q[:, j] = procrustes(np.broadcast_to(dirs, cur.shape), cur)
+        if len(kids) == 1:
+            want = points[:, kids[0]] - points[:, j]
+            if j in rest.widen:
+                axis = _unit(np.cross(points[:, j] - points[:, sk.parents[j]], want))
+                want = quat.rotate(quat.from_axis_angle(axis, np.full(len(want), rest.widen[j])), want)
+            q[:, j] = quat.mul(quat.between(quat.rotate(q[:, j], sk.offsets[kids[0]]), want), q[:, j])
+        elif len(kids) > 1:
+            current = _unit(points[:, kids] - points[:, j : j + 1])
+            q[:, j] = procrustes(np.broadcast_to(rest.layouts[j], current.shape), current)
     return quat.normalize(q)
+
+
+def _child_offsets(points: np.ndarray, rot: np.ndarray, rest: RestPose, sk: Skeleton) -> np.ndarray:
+    """Local translations ``[F, 21, 3]``: the rest offsets, except below joints with several children.
+
+    Those children (hips, shoulders, neck) may hang on source joints the common skeleton folds away
+    (CMU's LowerBack, Neck and clavicles, Bandai's Shoulder_L/R), which move them relative to their
+    parent: each such offset keeps its common length and turns, in the parent's frame, by the swing of
+    the source's child direction away from its rest layout (none for a rigidly attached child).
+    """
+    local = np.broadcast_to(sk.offsets, points.shape[:2] + (3,)).copy()
+    for j, layout in rest.layouts.items():
+        for c, rest_dir in zip(sk.children(j), layout, strict=True):
+            current = quat.rotate(quat.conjugate(rot[:, j]), points[:, c] - points[:, j])
+            local[:, c] = quat.rotate(quat.between(np.broadcast_to(rest_dir, current.shape), current), sk.offsets[c])
+    return local
 
 
 def _contact(toe: np.ndarray, fps: float, ground: float, settings: RetargetSettings) -> np.ndarray:
@@ -341,7 +402,7 @@ def retarget(
     sk = common.skeleton
     idx = {n: sk.index(n) for n in sk.names}
     bound = bind_map(rig, motion.skeleton, common, clip)
-    rest, rest_dirs = rest_rotations(rig, motion.skeleton, bound, common, clip)
+    rest = rest_pose(rig, motion.skeleton, bound, common, clip)
     src_grot, src_gpos = motion_fk(motion)
     src_rot = src_grot[:, bound.joint]
     points = source_points(src_grot, src_gpos, bound)  # [F, 21, 3]
@@ -356,22 +417,21 @@ def retarget(
     mapped = points * scale
     mapped[..., 1] = (points[..., 1] - src_toe_h) * scale + common.toe_height_m
 
-    g_rot = _rotations(points, src_rot, rest, rest_dirs, sk)
-    root_pos = mapped[:, 0]
-
-    def positions(rot):
-        local = np.broadcast_to(sk.offsets, rot.shape[:2] + (3,)).copy()
-        local[:, 0] = root_pos
-        local_rot = _local(rot, sk.parents)
-        return fk(local_rot, local, sk.parents)[1]
-
-    pos = positions(g_rot)
+    g_rot = _rotations(points, src_rot, rest, sk)
+    local_pos = _child_offsets(points, g_rot, rest, sk)
+    local_pos[:, 0] = mapped[:, 0]
+    pos = fk(_local(g_rot, sk.parents), local_pos, sk.parents)[1]
+    ankle_targets = {
+        leg: mapped[:, idx[leg[3]]] - quat.rotate(g_rot[:, idx[leg[2]]], sk.offsets[idx[leg[3]]]) for leg in LEGS
+    }
+    drop = root_drop(pos, ankle_targets, idx, sk) if settings.ik_legs and settings.lower_root else np.zeros(len(pos))
+    local_pos[:, 0, 1] -= drop
+    pos[..., 1] -= drop[:, None]
     foot_targets, hand_targets = [], []
     for hip, knee, ankle, toe in LEGS:
         h, k, a, t = idx[hip], idx[knee], idx[ankle], idx[toe]
-        toe_target = mapped[:, t]
-        ankle_target = toe_target - quat.rotate(g_rot[:, a], sk.offsets[t])
-        foot_targets.append((t, toe_target))
+        ankle_target = ankle_targets[(hip, knee, ankle, toe)]
+        foot_targets.append((t, mapped[:, t]))
         if settings.ik_legs:
             g_rot[:, h], g_rot[:, k], _ = two_bone(
                 pos[:, h],
@@ -399,14 +459,25 @@ def retarget(
                 quat.rotate(g_rot[:, s], np.array([0.0, 0.0, -1.0])),
             )
     local_rot = quat.unroll(_local(g_rot, sk.parents))
-    local_pos = np.broadcast_to(sk.offsets, local_rot.shape[:2] + (3,)).copy()
-    local_pos[:, 0] = root_pos
     out = Motion(sk, local_rot, local_pos, motion.fps, motion.source)
     final = fk(local_rot, local_pos, sk.parents)[1]
 
-    report = {"scale": float(scale), "frames": motion.num_frames}
+    report = {"scale": float(scale), "frames": motion.num_frames, "root_drop_max_m": float(drop.max())}
     report.update(_residuals(final, mapped, foot_targets, hand_targets, toes, motion.fps, common, settings))
     return out, report
+
+
+def root_drop(pos: np.ndarray, ankle_targets: dict, idx: dict, sk: Skeleton, reach: float = 0.999) -> np.ndarray:
+    """Per frame, how far ``[F]`` (m) to lower the root so that both ankle targets are within
+    ``reach`` × leg length of their hips (0 where they already are)."""
+    drop = np.zeros(len(pos))
+    for (hip, knee, ankle, _), target in ankle_targets.items():
+        length = reach * (np.linalg.norm(sk.offsets[idx[knee]]) + np.linalg.norm(sk.offsets[idx[ankle]]))
+        v = target - pos[:, idx[hip]]
+        disc = v[:, 1] ** 2 - np.sum(v**2, axis=-1) + length**2
+        need = np.where(disc >= 0, -v[:, 1] - np.sqrt(np.maximum(disc, 0.0)), -v[:, 1])
+        drop = np.maximum(drop, np.where(np.linalg.norm(v, axis=-1) > length, need, 0.0))
+    return np.maximum(drop, 0.0)
 
 
 def _local(global_rot: np.ndarray, parents: np.ndarray) -> np.ndarray:
@@ -439,3 +510,93 @@ def _residuals(final, mapped, foot_targets, hand_targets, toes, fps, common: Com
     report["sliding_mps"] = _stats(np.concatenate(slide))[0]
     report["source_sliding_mps"] = _stats(np.concatenate(src_slide))[0]
     return report
+
+
+# ------------------------------------------------------------------------------------------ clip stores
+
+
+class RigCache:
+    """Rigs loaded once by name; a rig that fails to load keeps failing with the same message."""
+
+    def __init__(self, common: CommonSkeleton, rigs: dict | None = None, rig_dir: Path = RIG_DIR):
+        self.common, self.rigs, self.rig_dir = common, rigs, Path(rig_dir)
+        self._loaded: dict[str, Rig | RetargetError] = {}
+
+    def get(self, name: str) -> Rig:
+        if name not in self._loaded:
+            try:
+                self._loaded[name] = load_rig(name, self.common, self.rigs, self.rig_dir)
+            except RetargetError as err:
+                self._loaded[name] = err
+        rig = self._loaded[name]
+        if isinstance(rig, RetargetError):
+            raise rig
+        return rig
+
+
+def retarget_clip(
+    motion: Motion,
+    rig: str | Rig,
+    common: CommonSkeleton,
+    settings: RetargetSettings | None = None,
+    rigs: dict | None = None,
+    clip: str = "",
+) -> tuple[Motion, dict]:
+    """Retarget one clip given its rig by name (``conf/rig/<rig>.yaml`` or ``rigs[rig]``) or as a
+    :class:`Rig`; the entry point for callers outside the stage (benchmarks, the app)."""
+    if isinstance(rig, str):
+        rig = load_rig(rig, common, rigs)
+    return retarget(motion, rig, common, settings, clip)
+
+
+def retarget_store(
+    in_path: str | Path,
+    out_path: str | Path,
+    source: str,
+    default_rig: str,
+    rig_cache: RigCache,
+    settings: RetargetSettings,
+) -> list[dict]:
+    """Retarget every clip of a clip store into ``out_path`` (streamed clip by clip).
+
+    A clip's rig is its meta ``rig`` or ``default_rig``. A clip that cannot be retargeted is left out
+    of the output and reported with its error; the others go on. Returns one entry per clip:
+    ``{source, clip, rig, status: ok|failed, error?, **report}``.
+    """
+    from walkvae.io import read_motions, write_motions
+
+    entries: list[dict] = []
+
+    def items():
+        for name, motion, meta in read_motions(in_path):
+            rig_name = str(meta.get("rig") or default_rig)
+            entry = {"source": source, "clip": name, "rig": rig_name, "subject": meta.get("subject")}
+            try:
+                out, report = retarget(motion, rig_cache.get(rig_name), rig_cache.common, settings, clip=name)
+            except (RetargetError, KeyError, ValueError) as err:
+                entries.append({**entry, "status": "failed", "error": f"{source}/{name}: {err}"})
+                continue
+            entries.append({**entry, "status": "ok", **report})
+            yield name, out, {**meta, "retarget": report}
+
+    write_motions(out_path, items(), meta={"source": source, "stage": "retarget"})
+    return entries
+
+
+def summarize(entries: list[dict]) -> dict:
+    """Per source: clip counts and the mean / max of the per-clip residual figures."""
+    summary: dict[str, dict] = {}
+    for source in dict.fromkeys(e["source"] for e in entries):
+        ok = [e for e in entries if e["source"] == source and e["status"] == "ok"]
+        row = {"clips": sum(e["source"] == source for e in entries), "ok": len(ok)}
+        row["failed"] = row["clips"] - row["ok"]
+        for key in ("feet_residual", "hands_residual", "contact_toe_height"):
+            means = [e[f"{key}_mean_m"] for e in ok if np.isfinite(e[f"{key}_mean_m"])]
+            maxes = [e[f"{key}_max_m"] for e in ok if np.isfinite(e[f"{key}_max_m"])]
+            row[f"{key}_mean_m"] = float(np.mean(means)) if means else None
+            row[f"{key}_max_m"] = float(np.max(maxes)) if maxes else None
+        for key in ("sliding_mps", "source_sliding_mps", "scale"):
+            vals = [e[key] for e in ok if np.isfinite(e[key])]
+            row[f"{key}_mean"] = float(np.mean(vals)) if vals else None
+        summary[source] = row
+    return summary
