@@ -18,9 +18,355 @@ data:
       - walk_to_run
       clips: null
       subject_pattern: ^(\d+)_
-skeleton: {}
-retarget: {}
-features: {}
+      category_pattern: null
+skeleton:
+  name: common21
+  joints:
+  - name: Hips
+    parent: null
+    offset:
+    - 0.0
+    - 0.0
+    - 0.0
+  - name: LeftUpLeg
+    parent: Hips
+    offset:
+    - 0.089
+    - -0.1012
+    - 0.0416
+  - name: LeftLeg
+    parent: LeftUpLeg
+    offset:
+    - 0.137
+    - -0.3764
+    - 0.0
+  - name: LeftFoot
+    parent: LeftLeg
+    offset:
+    - 0.1502
+    - -0.4126
+    - 0.0
+  - name: LeftToeBase
+    parent: LeftFoot
+    offset:
+    - 0.0107
+    - -0.0294
+    - 0.118
+  - name: RightUpLeg
+    parent: Hips
+    offset:
+    - -0.089
+    - -0.1012
+    - 0.0416
+  - name: RightLeg
+    parent: RightUpLeg
+    offset:
+    - -0.137
+    - -0.3764
+    - 0.0
+  - name: RightFoot
+    parent: RightLeg
+    offset:
+    - -0.1502
+    - -0.4126
+    - 0.0
+  - name: RightToeBase
+    parent: RightFoot
+    offset:
+    - -0.0107
+    - -0.0294
+    - 0.118
+  - name: Spine
+    parent: Hips
+    offset:
+    - 0.0
+    - 0.1156
+    - -0.0105
+  - name: Spine1
+    parent: Spine
+    offset:
+    - 0.0
+    - 0.1161
+    - -0.0001
+  - name: Neck1
+    parent: Spine1
+    offset:
+    - 0.0
+    - 0.0976
+    - 0.0085
+  - name: Head
+    parent: Neck1
+    offset:
+    - 0.0
+    - 0.097
+    - -0.016
+  - name: LeftArm
+    parent: Spine1
+    offset:
+    - 0.187
+    - 0.062
+    - -0.0126
+  - name: LeftForeArm
+    parent: LeftArm
+    offset:
+    - 0.2957
+    - -0.0
+    - -0.0
+  - name: LeftHand
+    parent: LeftForeArm
+    offset:
+    - 0.1844
+    - 0.0
+    - 0.0
+  - name: LeftHandIndex1
+    parent: LeftHand
+    offset:
+    - 0.0385
+    - 0.0
+    - 0.0
+  - name: RightArm
+    parent: Spine1
+    offset:
+    - -0.187
+    - 0.062
+    - -0.0126
+  - name: RightForeArm
+    parent: RightArm
+    offset:
+    - -0.2957
+    - -0.0
+    - -0.0
+  - name: RightHand
+    parent: RightForeArm
+    offset:
+    - -0.1844
+    - 0.0
+    - 0.0
+  - name: RightHandIndex1
+    parent: RightHand
+    offset:
+    - -0.0385
+    - 0.0
+    - 0.0
+  ground:
+    toe_height_m: 0.0291
+    ankle_height_m: 0.0634
+retarget:
+  rigs:
+    cmu_motionbuilder:
+      joints:
+        Hips: Hips
+        LeftUpLeg: LeftUpLeg
+        LeftLeg: LeftLeg
+        LeftFoot: LeftFoot
+        LeftToeBase: LeftToeBase
+        RightUpLeg: RightUpLeg
+        RightLeg: RightLeg
+        RightFoot: RightFoot
+        RightToeBase: RightToeBase
+        Spine: Spine
+        Spine1: Spine1
+        Neck1: Neck1
+        Head: Head
+        LeftArm: LeftArm
+        LeftForeArm: LeftForeArm
+        LeftHand: LeftHand
+        LeftHandIndex1:
+        - LeftHandIndex1
+        - LFingers
+        RightArm: RightArm
+        RightForeArm: RightForeArm
+        RightHand: RightHand
+        RightHandIndex1:
+        - RightHandIndex1
+        - RFingers
+      required:
+      - Hips
+      - LeftUpLeg
+      - LeftLeg
+      - LeftFoot
+      - LeftToeBase
+      - RightUpLeg
+      - RightLeg
+      - RightFoot
+      - RightToeBase
+      - Spine
+      - Spine1
+      - Neck1
+      - Head
+      - LeftArm
+      - LeftForeArm
+      - LeftHand
+      - RightArm
+      - RightForeArm
+      - RightHand
+      rest_directions: {}
+    bandai:
+      joints:
+        Hips: Hips
+        LeftUpLeg: UpperLeg_L
+        LeftLeg: LowerLeg_L
+        LeftFoot: Foot_L
+        LeftToeBase: Toes_L
+        RightUpLeg: UpperLeg_R
+        RightLeg: LowerLeg_R
+        RightFoot: Foot_R
+        RightToeBase: Toes_R
+        Spine: Spine
+        Spine1: Chest
+        Neck1: Neck
+        Head: Head
+        LeftArm: UpperArm_L
+        LeftForeArm: LowerArm_L
+        LeftHand: Hand_L
+        LeftHandIndex1:
+          joint: Hand_L
+          offset_m:
+          - 0.04
+          - 0.0
+          - 0.0
+        RightArm: UpperArm_R
+        RightForeArm: LowerArm_R
+        RightHand: Hand_R
+        RightHandIndex1:
+          joint: Hand_R
+          offset_m:
+          - -0.04
+          - 0.0
+          - 0.0
+      required:
+      - Hips
+      - Spine
+      - Chest
+      - Neck
+      - Head
+      - UpperArm_L
+      - LowerArm_L
+      - Hand_L
+      - UpperArm_R
+      - LowerArm_R
+      - Hand_R
+      - UpperLeg_L
+      - LowerLeg_L
+      - Foot_L
+      - Toes_L
+      - UpperLeg_R
+      - LowerLeg_R
+      - Foot_R
+      - Toes_R
+      rest_directions:
+        LeftToeBase:
+        - 0.1525
+        - -0.6227
+        - 0.7675
+        RightToeBase:
+        - -0.1525
+        - -0.6227
+        - 0.7675
+        LeftUpLeg:
+        - 0.9471
+        - -0.3152
+        - 0.0604
+        RightUpLeg:
+        - -0.9471
+        - -0.3152
+        - 0.0604
+        Spine:
+        - 0.0
+        - 0.9821
+        - -0.1883
+        Neck1:
+        - 0.0
+        - 1.0
+        - -0.0011
+        LeftArm:
+        - 0.634
+        - 0.7732
+        - -0.016
+        RightArm:
+        - -0.634
+        - 0.7732
+        - -0.016
+  in_dir: data/resample
+  out_dir: data/retarget
+  report: data/retarget/report.json
+  rig_dir: conf/rig
+  ground_percentile: 5.0
+  contact:
+    height_m: 0.03
+    speed_mps: 0.4
+  ik:
+    legs: true
+    arms: true
+    lower_root: true
+  plot:
+    out: reports/plots/retarget.png
+    clips:
+      cmu: '02_01'
+      bandai: dataset-1_walk_normal_001
+    frames: 6
+    seconds: 1.2
+features:
+  in_dir: data/retarget
+  out_dir: data/features
+  fps: 60.0
+  facing_sigma_s: 0.333
+  ground_percentile: 5.0
+  joints:
+    root: Hips
+    left_shoulder: LeftArm
+    right_shoulder: RightArm
+    left_hip: LeftUpLeg
+    right_hip: RightUpLeg
+    left_foot:
+    - LeftFoot
+    - LeftToeBase
+    right_foot:
+    - RightFoot
+    - RightToeBase
+  contacts:
+    heights:
+    - 0.06
+    - 0.04
+    speed: 0.5
+    local_ground_s: 1.0
+    min_contact_s: 0.05
+    min_gap_s: 0.05
+  window:
+    length: 61
+    stride: 10
+  splits:
+    unlisted: hash
+    hash_fractions:
+      val: 0.15
+      test: 0.15
+    sources:
+      cmu:
+        train:
+        - '02'
+        - '03'
+        - '06'
+        - '07'
+        - 09
+        - '10'
+        - '127'
+        - '16'
+        - '17'
+        - '26'
+        - '27'
+        - '35'
+        val:
+        - '12'
+        - '32'
+        test:
+        - '05'
+        - '29'
+        - '49'
+  normalize:
+    in_path: data/features/windows.npz
+    out_dir: data/normalize
+    fit_split: train
+    std_floor: 0.001
 model:
   _target_: walkvae.models.conv_vae.ConvVAE
   n_frames: 61
@@ -78,9 +424,179 @@ train:
     run_name: null
     log_model: true
     tags: {}
-analysis: {}
-synthesis: {}
-app: {}
+analysis:
+  model_dir: models/vae
+  windows: data/normalize/windows.npz
+  stats: data/normalize/stats.npz
+  batch_size: 512
+  seed: 0
+  tracking_uri: null
+  artifact_path: model_dir
+  pca:
+    n_components: 3
+    split: train
+    max_windows: 20000
+    out: models/vae/sliders.npz
+  evaluate:
+    splits:
+    - test
+    - val
+    metrics: reports/metrics.json
+    plots: reports/plots
+    ae_model_dir: null
+    max_windows: 4000
+    fail_on_nan: false
+    baseline:
+      components:
+      - 5
+      - 20
+      clip_mean: scalar
+      max_train_windows: 8000
+    latent:
+      active_threshold: 0.01
+    disentanglement:
+      factors:
+      - step_left
+      - step_right
+      - turning_deg
+      - speed
+      num_bins: 20
+      train_fraction: 0.8
+      max_points: 3000
+      dci:
+        model: gbt_regressor
+        n_estimators: 50
+        max_depth: 3
+        num_bins: 20
+        lasso_alpha: 0.01
+    sliders:
+      proxies:
+      - step_left
+      - step_right
+      - turning_deg
+      - speed
+      - cadence
+      consistency:
+        base_points: 100
+        range: 2.0
+        at: 1.0
+        delta: 0.5
+    quality:
+      samples: 500
+      range: 2.0
+      contact_heights:
+      - 0.083
+      - 0.049
+    plots_cfg:
+      grid_values:
+      - -2.0
+      - -1.0
+      - 0.0
+      - 1.0
+      - 2.0
+      strip_frames:
+      - 0
+      - 15
+      - 30
+      - 45
+      - 60
+      gif_fps: 20
+      gif_extreme: 2.0
+synthesis:
+  clip_frames: 61
+  fps: 60.0
+  slider_range: 3.0
+  latent_range: 4.0
+  blend_frames: 12
+  match_leading_leg: auto
+  torch_threads: 1
+  stats: data/normalize/stats.npz
+  export:
+    unit_scale: 1.0
+    rotation_channels:
+    - Zrotation
+    - Xrotation
+    - Yrotation
+    end_site_fraction: 0.5
+    twist_min_sine: 0.2
+synthetic:
+  out_dir: data/synthetic
+  seed: 0
+  clips: 240
+  fps: 120.0
+  duration_s:
+  - 3.0
+  - 5.0
+  unit_scale: 0.056444
+  subjects:
+    syn01:
+      torso: 0.92
+      arms: 0.94
+      width: 0.95
+    syn02:
+      torso: 0.96
+      arms: 1.06
+      width: 1.04
+    syn03:
+      torso: 1.0
+      arms: 0.98
+      width: 0.92
+    syn04:
+      torso: 1.04
+      arms: 1.02
+      width: 1.08
+    syn05:
+      torso: 1.08
+      arms: 0.96
+      width: 1.0
+    syn06:
+      torso: 0.94
+      arms: 1.08
+      width: 1.02
+    syn07:
+      torso: 1.02
+      arms: 0.92
+      width: 0.97
+    syn08:
+      torso: 1.06
+      arms: 1.04
+      width: 1.05
+  factors:
+    step_length_m:
+    - 0.45
+    - 0.75
+    cadence_steps_s:
+    - 1.6
+    - 2.2
+    turning_deg_s: 40.0
+    straight_fraction: 0.25
+  style:
+    stance_fraction: 0.6
+    step_width: 0.1
+    ankle_height: 0.062
+    swing_clearance: 0.09
+    toe_lift_deg: 10.0
+    heel_rise_deg: 25.0
+    heel_off: 0.6
+    bob: 0.02
+    sway: 0.02
+    pelvis_yaw_deg: 5.0
+    pelvis_roll_deg: 4.0
+    lean_deg: 4.0
+    head_pitch_deg: -4.0
+    arm_drop_deg: 78.0
+    arm_swing_deg_per_m: 30.0
+    elbow_deg: 18.0
+    elbow_swing: 0.6
+    midstance_extension: 0.97
+    max_extension: 0.985
+  style_jitter: 0.15
+app:
+  host: 127.0.0.1
+  port: 8765
+  model_dir: models/vae
+  max_body_bytes: 65536
+  max_clips: 240
 paths:
   mocap_root: ../shared/mocap
   data: data
