@@ -164,7 +164,8 @@ def test_step_lengths_turning_and_speed_recovered(dataset):
         # Speed: the root's mean planar speed, and about mean step length x cadence.
         root_speed = _planar_speed(pos[:, 0], FPS).mean()
         true_speed = float(row["true_speed"])
-        assert abs(root_speed - true_speed) / true_speed < 0.03, row["file"]
+        # (within a few % only: a clip holds a part stride, and with unequal steps its two chords differ)
+        assert abs(root_speed - true_speed) / true_speed < 0.06, row["file"]
         mean_step = 0.5 * (float(row["true_step_left"]) + float(row["true_step_right"]))
         assert abs(true_speed - mean_step * float(row["true_cadence"])) / true_speed < 0.08, row["file"]
     assert max(errors_step) < 0.02  # metres
