@@ -1,0 +1,180 @@
+"""Benchmark: ingest (+ FK of every frame) on every BVH file of ../shared/mocap/cmu, against the floor
+and peer libraries, in one run.
+
+Timed, each over the same files (best of ``--repeat`` passes; the machine is shared):
+- floor (loadtxt): read each file and float-parse its MOTION block with ``np.loadtxt`` (numpy's C parser);
+- floor (split):   the same with ``np.array(block.split(), float)``;
+- walkvae read:    ``read_bvh`` (hierarchy, values, Euler → quaternions, metres);
+- walkvae ingest:  the ingest library on the whole folder (every file selected, T-pose detection, clip
+                   store written to a temporary folder);
+- walkvae ingest + FK: ingest, then global positions of every frame of every stored clip;
+- pybvh read (+ its joint positions), bvhio read.
+Prints frames/s and the ratio to each floor, then peak memory of one ingest pass (tracemalloc, numpy
+included) next to the largest file and the process's peak RSS. Figures only, no assertions.
+
+    .venv/bin/python bench/ingest.py [--mocap ../shared/mocap] [--repeat 2] [--no-peers]
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import resource
+import sys
+import tempfile
+import time
+import tracemalloc
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from walkvae.config import PROJECT_ROOT
+from walkvae.data.ingest import Source, TposeSettings, ingest_source
+from walkvae.io import read_motions
+from walkvae.motion.bvh import read_bvh
+from walkvae.motion.conventions import CMU_UNIT_M
+from walkvae.motion.fk import motion_fk
+
+
+def motion_block(data: bytes) -> bytes:
+    """The frame lines of a BVH file (everything after the ``Frame Time`` line)."""
+    start = data.find(b"Frame Time")
+    return data[data.index(b"\n", start) + 1 :]
+
+
+def floor_loadtxt(files: list[Path]) -> int:
+    frames = 0
+    for f in files:
+        frames += len(np.loadtxt(io.BytesIO(motion_block(f.read_bytes())), comments=None, ndmin=2))
+    return frames
+
+
+def floor_split(files: list[Path]) -> int:
+    frames = 0
+    for f in files:
+        block = motion_block(f.read_bytes())
+        np.array(block.split(), dtype=np.float64)
+        frames += sum(1 for line in block.splitlines() if line.strip())
+    return frames
+
+
+def walkvae_read(files: list[Path]) -> int:
+    return sum(read_bvh(f, CMU_UNIT_M).num_frames for f in files)
+
+
+def all_files_source(root: Path) -> Source:
+    return Source(name="bench", root=root, glob="*.bvh", rig="cmu_motionbuilder", unit_scale=CMU_UNIT_M,
+                  tpose="auto")
+
+
+def walkvae_ingest(root: Path, out: Path) -> int:
+    section = ingest_source(all_files_source(root), out, TposeSettings(), log=io.StringIO())
+    return section["frames"] + sum(e["tpose_dropped"] for e in section["files"] if e["status"] == "ok")
+
+
+def walkvae_ingest_fk(root: Path, out: Path) -> int:
+    frames = walkvae_ingest(root, out)
+    for _, motion, _ in read_motions(out):
+        motion_fk(motion)
+    return frames
+
+
+def pybvh_read(files: list[Path], with_fk: bool) -> int:
+    import pybvh
+
+    frames = 0
+    for f in files:
+        b = pybvh.read_bvh_file(f, world_up="+y")
+        if with_fk:
+            b.joint_positions()
+        frames += b.frame_count
+    return frames
+
+
+def bvhio_read(files: list[Path]) -> int:
+    import bvhio
+
+    return sum(bvhio.readAsBvh(str(f)).FrameCount for f in files)
+
+
+def best_time(fn: Callable[[], int], repeat: int) -> tuple[float, int]:
+    best, frames = float("inf"), 0
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        frames = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, frames
+
+
+def peak_traced_mb(fn: Callable[[], object]) -> float:
+    tracemalloc.start()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1] / 2**20
+    finally:
+        tracemalloc.stop()
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mocap", type=Path, default=PROJECT_ROOT.parent / "shared" / "mocap")
+    parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--no-peers", action="store_true", help="skip pybvh and bvhio (bvhio takes ~20 s)")
+    args = parser.parse_args()
+    root = args.mocap / "cmu"
+    files = sorted(root.glob("*.bvh"))
+    if not files:
+        print(f"no BVH files in {root}", file=sys.stderr)
+        return 1
+    total_mb = sum(f.stat().st_size for f in files) / 2**20
+    largest = max(files, key=lambda f: f.stat().st_size)
+    tmp = Path(tempfile.mkdtemp(prefix="walkvae-bench-ingest-"))
+    out = tmp / "cmu.npz"
+    warnings.simplefilter("ignore")
+    for f in files:  # warm the page cache so the first method does not pay for the disk
+        f.read_bytes()
+
+    runs: list[tuple[str, Callable[[], int]]] = [
+        ("floor: np.loadtxt of MOTION", lambda: floor_loadtxt(files)),
+        ("floor: np.array(split) of MOTION", lambda: floor_split(files)),
+        ("walkvae read_bvh", lambda: walkvae_read(files)),
+        ("walkvae ingest (store written)", lambda: walkvae_ingest(root, out)),
+        ("walkvae ingest + FK every frame", lambda: walkvae_ingest_fk(root, out)),
+    ]
+    if not args.no_peers:
+        runs += [
+            ("pybvh 0.9 read", lambda: pybvh_read(files, with_fk=False)),
+            ("pybvh 0.9 read + joint_positions", lambda: pybvh_read(files, with_fk=True)),
+            ("bvhio readAsBvh", lambda: bvhio_read(files)),
+        ]
+    print(f"{len(files)} files, {total_mb:.1f} MiB in {root}")
+    results = {}
+    for name, fn in runs:
+        seconds, frames = best_time(fn, 1 if name.startswith("bvhio") else args.repeat)
+        results[name] = (seconds, frames)
+        print(f"  {name:36s} {seconds:7.3f} s  {frames:7d} frames  {frames / seconds:9.0f} frames/s", flush=True)
+    floors = {k: v[0] for k, v in results.items() if k.startswith("floor")}
+    print("\nratio of time to each floor (1.0 = as fast as numpy parsing the numbers alone; target <= 1.5)")
+    print(f"  {'':36s} " + "  ".join(f"{k.split(': ')[1][:18]:>18s}" for k in floors))
+    for name, (seconds, _) in results.items():
+        if not name.startswith("floor"):
+            print(f"  {name:36s} " + "  ".join(f"{seconds / f:18.2f}" for f in floors.values()))
+
+    ingest_peak = peak_traced_mb(lambda: walkvae_ingest(root, out))
+    biggest = read_bvh(largest, CMU_UNIT_M)
+    arrays_mb = (biggest.rotations.nbytes + biggest.positions.nbytes) / 2**20
+    print(f"\npeak memory of one ingest pass (tracemalloc, numpy included): {ingest_peak:.1f} MiB")
+    print(f"largest file {largest.name}: {largest.stat().st_size / 2**20:.2f} MiB on disk, {biggest.num_frames} "
+          f"frames, {arrays_mb:.1f} MiB as float64 rotations + positions; all files together {total_mb:.1f} MiB")
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"process peak RSS (whole run, peers included): {rss:.0f} MiB")
+    for p in tmp.iterdir():
+        p.unlink()
+    tmp.rmdir()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
