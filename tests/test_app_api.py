@@ -9,7 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 import synthesis_doubles as doubles
-from walkvae.app.server import AppSettings, asgi_app
+from walkvae.app.server import AppSettings, asgi_app, decode_frames
 from walkvae.motion.bvh import parse_bvh
 from walkvae.motion.fk import global_positions
 from walkvae.synthesis import sequence
@@ -40,12 +40,13 @@ def test_page_and_info(client):
 
 def test_clip_then_appended_clip_continue(client, synth):
     first = client.post("/api/clip", json={"sliders": [1.0, 0.5, 0.2]}).json()
-    assert first["num_frames"] == 61 and len(first["frames"]) == 61 * 63
-    frames = np.array(first["frames"]).reshape(61, 21, 3)
+    assert first["num_frames"] == 61 and first["frames_encoding"] == "float32-le-base64"
+    frames = decode_frames(first["frames"]).astype(np.float64)
+    assert frames.shape == (61, 21, 3)
     end = frames[-1].tolist()
     second = client.post("/api/clip", json={"sliders": [1.0, 0.5, 0.2], "prev_end": end}).json()
     assert second["num_frames"] == 60 and second["swapped"] is True  # the double needs the swap here
-    nxt = np.array(second["frames"]).reshape(60, 21, 3)
+    nxt = decode_frames(second["frames"]).astype(np.float64)
     assert np.linalg.norm(nxt[0, 0] - frames[-1, 0]) < 0.05  # root continues
     np.testing.assert_allclose(second["requested_sliders"], [1.0, 0.5, 0.2], atol=1e-9)
     np.testing.assert_allclose(second["sliders"], [-1.0, -0.5, 0.2], atol=1e-9)

@@ -185,12 +185,23 @@ def load_synthesizer(model_dir: str | os.PathLike, stats: str | os.PathLike | No
 
 def download_mlflow_model(run_id: str, tracking_uri: str | None = None, dst: str | os.PathLike | None = None,
                           artifact_path: str | None = None) -> Path:
-    """Download a run's artifacts and return the directory that holds ``sliders.npz`` (the model dir)."""
+    """Download a run's model directory and return the folder that holds ``sliders.npz``.
+
+    The train and pca stages log the model directory under the artifact path ``model_dir``; other
+    layouts work too (``artifact_path=None`` then downloads every artifact of the run).
+    """
     import mlflow
 
     dst = Path(dst or tempfile.mkdtemp(prefix=f"walkvae-{run_id[:8]}-"))
-    local = Path(mlflow.artifacts.download_artifacts(run_id=run_id, artifact_path=artifact_path,
-                                                     dst_path=str(dst), tracking_uri=tracking_uri))
+    paths = [artifact_path] if artifact_path is not None else ["model_dir", None]
+    for i, path in enumerate(paths):
+        try:
+            local = Path(mlflow.artifacts.download_artifacts(run_id=run_id, artifact_path=path, dst_path=str(dst),
+                                                             tracking_uri=tracking_uri))
+            break
+        except (OSError, mlflow.exceptions.MlflowException):
+            if i == len(paths) - 1:
+                raise
     candidates = sorted(p.parent for p in local.rglob(SLIDERS_FILE))
     if not candidates:
         raise FileNotFoundError(f"MLflow run {run_id}: no {SLIDERS_FILE} among its artifacts under {local}")

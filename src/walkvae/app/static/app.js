@@ -69,11 +69,19 @@ const lastFrame = (clip) => {
   return Array.from({ length: J }, (_, j) => [f[base + 3 * j], f[base + 3 * j + 1], f[base + 3 * j + 2]]);
 };
 
+// base64 of little-endian float32 -> Float32Array (the server's frames_encoding)
+function decodeFrames(text) {
+  const bytes = Uint8Array.from(atob(text), (c) => c.charCodeAt(0));
+  const view = new DataView(bytes.buffer), out = new Float32Array(bytes.length / 4);
+  for (let i = 0; i < out.length; i++) out[i] = view.getFloat32(4 * i, true);
+  return out;
+}
+
 async function decode(spec, prev) {
   const payload = { ...spec };
   if (prev) { payload.prev_end = lastFrame(prev); payload.prev_swapped = prev.swapped; }
   const resp = await (await api("/api/clip", payload)).json();
-  return { ...resp, spec, frames: Float32Array.from(resp.frames) };
+  return { ...resp, spec, frames: decodeFrames(resp.frames) };
 }
 
 // One operation at a time; a newer slider edit replaces a queued one (drags never pile up).
