@@ -13,9 +13,22 @@ from pathlib import Path
 
 from walkvae.config import load_params, section
 from walkvae.io import atomic_path, atomic_write_json, read_motions
+from walkvae.motion.bvh import read_bvh
 from walkvae.motion.fk import global_positions
-from walkvae.motion.retarget import RetargetSettings, RigCache, common_skeleton, retarget_store, summarize
+from walkvae.motion.resample import resample
+from walkvae.motion.retarget import RetargetSettings, RigCache, common_skeleton, retarget, retarget_store, summarize
 from walkvae.motion.stickfig import retarget_figure
+
+
+def extra_panel(source: str, spec: dict, common, rigs: RigCache, settings, fps: float):
+    """A figure panel for a source the pipeline leaves out: one BVH file, resampled and retargeted."""
+    motion = read_bvh(spec["file"], float(spec["unit_scale"])).frames(int(spec.get("skip_frames", 0)))
+    motion, _ = retarget(resample(motion, fps), rigs.get(spec["rig"]), common, settings, Path(spec["file"]).stem)
+    return (
+        f"{source}: {Path(spec['file']).stem} (retargeted, BVH outside this run's data)",
+        global_positions(motion),
+        motion.fps,
+    )
 
 
 def figure_panels(out_dir: Path, sources: list[str], preferred: dict) -> list[tuple[str, object, float]]:
@@ -58,6 +71,12 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_json(cfg["report"], {"sources": list(sources), "summary": summary, "clips": entries})
     plot = cfg["plot"]
     panels = figure_panels(out_dir, list(sources), plot.get("clips") or {})
+    fps = float(section(params, "resample.fps"))
+    panels += [
+        extra_panel(name, spec, common, rigs, settings, fps)
+        for name, spec in (plot.get("extra") or {}).items()
+        if name not in sources
+    ]
     if panels:
         with atomic_path(plot["out"], suffix=".png") as tmp:
             retarget_figure(

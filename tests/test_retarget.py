@@ -253,6 +253,10 @@ def test_rig_with_unmapped_required_joint(common):
     del cfg["joints"]["LeftToeBase"]
     with pytest.raises(RetargetError, match=r"rig 'broken'.*LeftToeBase.*not mapped"):
         rig_from_config("broken", cfg, common)
+    cfg = rig_cfg("bandai")
+    cfg["joints"]["LeftPinky"] = "Hand_L"
+    with pytest.raises(RetargetError, match=r"rig 'extra'.*LeftPinky.*common skeleton lacks"):
+        rig_from_config("extra", cfg, common)
     with pytest.raises(RetargetError, match=r"rig 'nope': no rig file"):
         load_rig("nope", common)
 
@@ -306,7 +310,7 @@ def test_store_goes_on_past_bad_clips_and_reports_them(mocap_root, common, tmp_p
 @pytest.mark.mocap
 @pytest.mark.slow
 def test_stage_script_writes_stores_report_and_figure(mocap_root, common, tmp_path):
-    """pipelines/retarget.py on a tiny CMU + Bandai input."""
+    """pipelines/retarget.py on a tiny CMU + Bandai input; then CMU alone (the figure adds Bandai from BVH)."""
     import subprocess
     import sys
 
@@ -328,3 +332,13 @@ def test_stage_script_writes_stores_report_and_figure(mocap_root, common, tmp_pa
     assert {e["clip"] for e in report["clips"] if e["status"] == "ok"} == {"02_01", "dataset-1_walk_normal_001"}
     assert report["summary"]["bandai"]["ok"] == 1 and "feet_residual_max_m" in report["summary"]["cmu"]
     assert (tmp_path / "retarget.png").stat().st_size > 10_000
+    params = compose([
+        "data=cmu", f"retarget.in_dir={resample_dir}", f"retarget.out_dir={tmp_path}/cmu_only",
+        f"retarget.report={tmp_path}/cmu_only/report.json", f"retarget.plot.out={tmp_path}/cmu_only.png",
+    ])  # fmt: skip
+    (tmp_path / "params.yaml").write_text(params_text(params))
+    run = subprocess.run([sys.executable, "pipelines/retarget.py", str(tmp_path / "params.yaml")], cwd=PROJECT,
+                         capture_output=True, text=True)  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert list(json.loads((tmp_path / "cmu_only" / "report.json").read_text())["summary"]) == ["cmu"]
+    assert (tmp_path / "cmu_only.png").stat().st_size > (tmp_path / "retarget.png").stat().st_size * 0.8

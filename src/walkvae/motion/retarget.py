@@ -595,7 +595,7 @@ def summarize(entries: list[dict]) -> dict:
             maxes = [e[f"{key}_max_m"] for e in ok if np.isfinite(e[f"{key}_max_m"])]
             row[f"{key}_mean_m"] = float(np.mean(means)) if means else None
             row[f"{key}_max_m"] = float(np.max(maxes)) if maxes else None
-        for key in ("sliding_mps", "source_sliding_mps", "scale"):
+        for key in ("sliding_mps", "source_sliding_mps", "scale", "root_drop_max_m"):
             vals = [e[key] for e in ok if np.isfinite(e[key])]
             row[f"{key}_mean"] = float(np.mean(vals)) if vals else None
         summary[source] = row
