@@ -96,6 +96,23 @@ def test_selection_by_category_accounts_for_every_file(mocap_root):
 
 
 @pytest.mark.mocap
+def test_plain_download_clip_list_selects_the_same_walking_set(mocap_root):
+    """conf/data/cmu_download.yaml (no index) lists exactly the walking set that INDEX.tsv's categories pick;
+    categories without an index are ignored, subjects come from the file names."""
+    cfg = {**params_with(["data=cmu_download"])["data"]["sources"]["cmu"], "root": str(mocap_root / "cmu"),
+           "categories": ["walk"]}
+    download = Source.from_config("cmu", cfg)
+    assert download.index is None
+    sel = select_files(download)
+    assert {p.name for p in sel.selected} == {p.name for p in select_files(cmu_source(mocap_root)).selected}
+    assert not sel.missing and len(sel.selected) + len(sel.excluded) == len(list((mocap_root / "cmu").glob("*.bvh")))
+    from walkvae.data.ingest import clip_meta
+
+    meta = clip_meta(download, mocap_root / "cmu" / "127_07.bvh", None)
+    assert meta["subject"] == "127" and meta["category"] is None
+
+
+@pytest.mark.mocap
 def test_ingest_and_resample_a_few_cmu_files(mocap_root, tmp_path):
     source = cmu_source(mocap_root, clips=[*CMU_PICK, "09_01", "no_such_clip"])
     log = io.StringIO()

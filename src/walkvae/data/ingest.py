@@ -143,13 +143,15 @@ def read_index(path: Path) -> dict[str, dict[str, str]]:
 
 
 def select_files(source: Source) -> Selection:
-    """Apply glob, index categories and the clip list to the ``.bvh`` files of the source folder."""
+    """Apply glob, clip list and index categories to the ``.bvh`` files of the source folder
+    (categories need an index: without one they are ignored)."""
     if not source.root.is_dir():
         raise SourceConfigError(f"data.sources.{source.name}.root: {source.root} is not a folder")
     on_disk = sorted(p for p in source.root.iterdir() if p.is_file() and p.suffix.lower() == ".bvh")
     sel = Selection()
     rows = read_index(source.index) if source.index is not None else {}
     sel.rows = rows
+    categories = source.categories if source.index is not None else None
     wanted_clips = None
     if source.clips is not None:
         wanted_clips = {c if c.lower().endswith(".bvh") else f"{c}.bvh" for c in source.clips}
@@ -159,9 +161,9 @@ def select_files(source: Source) -> Selection:
             sel.excluded[name] = f"not matched by glob {source.glob!r}"
         elif wanted_clips is not None and name not in wanted_clips:
             sel.excluded[name] = "not in the clips list"
-        elif source.categories is not None and name not in rows:
-            sel.excluded[name] = f"not in the index {source.index.name if source.index else ''}"
-        elif source.categories is not None and rows[name].get("category") not in source.categories:
+        elif categories is not None and name not in rows:
+            sel.excluded[name] = f"not in the index {source.index.name}"
+        elif categories is not None and rows[name].get("category") not in categories:
             sel.excluded[name] = f"category {rows[name].get('category')!r} not selected"
         else:
             sel.selected.append(path)
@@ -169,9 +171,9 @@ def select_files(source: Source) -> Selection:
     for name in sorted(wanted_clips or ()):
         if name not in present:
             sel.missing[name] = f"{source.root / name}:0: listed in clips but not found"
-    if source.categories is not None and wanted_clips is None:
+    if categories is not None and wanted_clips is None:
         for name, row in rows.items():
-            wanted = row.get("category") in source.categories and fnmatch.fnmatchcase(name, source.glob)
+            wanted = row.get("category") in categories and fnmatch.fnmatchcase(name, source.glob)
             if wanted and name not in present:
                 sel.missing[name] = f"{source.root / name}:0: listed in the index but not found"
     return sel
