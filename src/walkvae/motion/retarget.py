@@ -7,21 +7,23 @@ The method, per clip:
    and the source joint whose rotation drives it. Alternatives may be listed; the first one present in
    the clip's skeleton is used.
 2. **Rest-pose compensation.** In the bind pose (all local rotations identity) every global rotation is
-   the identity, so the bind bone directions come straight from the offsets. For each common joint we
-   compute once the source joint's *rest* global rotation ``R_j``: the rotation that turns the source's
-   bind bone direction(s) onto the common skeleton's rest direction(s) (a shortest arc for one child,
-   an orthogonal Procrustes fit for several), or onto a rig-specific rest direction given in the rig
-   file (e.g. Bandai's ankle→ball bone points further down in a flat-footed stance than CMU's). A
-   frame's rotation is then expressed relative to that rest and applied to the common rest (which is
-   the identity): ``Q_j(t) = G_src(t) · R_j⁻¹``. Joints with several children (hips, chest) take the
-   Procrustes rotation from their children's rest directions to their current directions, which also
-   absorbs animated in-between source joints (CMU's LowerBack, Neck, clavicles).
+   the identity, so bind bone directions come straight from the offsets. Per common joint we compute
+   once its source joint's *rest* global rotation ``R_j``: the rotation that turns the bind bone
+   direction(s) onto the rig's rest direction(s) — the common skeleton's, unless the rig file gives
+   ``rest_directions`` (Bandai: its ankle→ball bone points further down with the foot flat; its hips'
+   and chest's children sit elsewhere than the bind pose says). A frame's rotation is taken relative to
+   that rest and applied to the common rest (the identity): ``Q_j(t) = G_src(t) · R_j⁻¹``, then swung
+   so the bone follows the source bone's direction (opened by the rest-angle difference where the rig's
+   rest differs). Joints with several children (hips, chest) take the Procrustes rotation from the
+   rig's rest layout of the children to their current one; the children's offsets keep the common
+   length and swing with the source's deviation from that layout, which keeps what in-between source
+   joints (CMU's LowerBack, Neck, clavicles) do.
 3. **Scale.** Bone lengths are the common skeleton's. The source is mapped into the target's space by
    one uniform factor ``s`` = stance hip height ratio (leg chain + ankle height above the ball of the
-   foot), and heights are taken relative to each clip's ground contact level of the toes.
+   foot), heights taken from each clip's toe contact level (:func:`map_to_target`).
 4. **IK.** Analytic two-bone IK brings each ball of the foot (ToeBase) to the source's mapped ball
-   position (with the foot's transferred orientation) and each wrist to the source's wrist relative to
-   the shoulder, scaled by the arm-length ratio.
+   position (with the foot's transferred orientation), lowering the hips where that is out of reach,
+   and each wrist to the source's wrist relative to the shoulder, scaled by the arm-length ratio.
 
 Per clip a report gives end-effector residuals and toe height / sliding during contact.
 """
@@ -386,94 +388,106 @@ def _stats(values: np.ndarray) -> tuple[float, float]:
     return (float(np.mean(values)), float(np.max(values))) if values.size else (float("nan"), float("nan"))
 
 
+def map_to_target(points: np.ndarray, common: CommonSkeleton, settings: RetargetSettings) -> tuple[np.ndarray, float]:
+    """The source points ``[F, 21, 3]`` in the target's space, and the scale ``s``.
+
+    ``s`` is the ratio of stance hip heights (leg chain + ankle height above the ball of the foot);
+    heights are measured from the clip's toe contact level (a low percentile of the toes' heights),
+    which lands on the common skeleton's flat-foot toe height, so the ground is ``y = 0``.
+    """
+    idx = common.skeleton.index
+    toe_h = float(np.percentile(points[:, [idx(leg[3]) for leg in LEGS], 1], settings.ground_percentile))
+    ankle_h = float(np.percentile(points[:, [idx(leg[2]) for leg in LEGS], 1], settings.ground_percentile))
+    leg = np.mean([_chain_length(points, [idx(a), idx(b), idx(c)]) for a, b, c, _ in LEGS])
+    scale = (common.leg_length + common.ankle_height_m - common.toe_height_m) / (leg + ankle_h - toe_h)
+    mapped = points * scale
+    mapped[..., 1] = (points[..., 1] - toe_h) * scale + common.toe_height_m
+    return mapped, float(scale)
+
+
+def _leg_ik(g_rot, pos, mapped, sk: Skeleton, settings: RetargetSettings):
+    """Two-bone IK of both legs (in place on ``g_rot``): each ball of the foot onto its mapped source
+    position, the foot keeping its transferred orientation. Lowers the root first where a target is out
+    of reach. Returns the root drop ``[F]`` and the ``(toe joint, target [F, 3])`` pairs."""
+    idx = sk.index
+    ankle_targets = {
+        leg: mapped[:, idx(leg[3])] - quat.rotate(g_rot[:, idx(leg[2])], sk.offsets[idx(leg[3])]) for leg in LEGS
+    }
+    drop = np.zeros(len(pos))
+    if settings.ik_legs and settings.lower_root:
+        drop = root_drop(pos, ankle_targets, sk)
+    pos[..., 1] -= drop[:, None]
+    for leg, target in ankle_targets.items():
+        h, k, a = idx(leg[0]), idx(leg[1]), idx(leg[2])
+        if settings.ik_legs:
+            forward = quat.rotate(g_rot[:, h], np.array([0.0, 0.0, 1.0]))  # knees bend forward
+            g_rot[:, h], g_rot[:, k], _ = two_bone(
+                pos[:, h], pos[:, k], pos[:, a], target, g_rot[:, h], g_rot[:, k], forward
+            )
+    return drop, [(idx(leg[3]), mapped[:, idx(leg[3])]) for leg in LEGS]
+
+
+def _arm_ik(g_rot, pos, points, sk: Skeleton, settings: RetargetSettings):
+    """Two-bone IK of both arms (in place on ``g_rot``): each wrist onto the source's wrist relative to
+    the shoulder, scaled by the arm-length ratio. Returns the ``(wrist joint, target [F, 3])`` pairs."""
+    targets = []
+    for arm, fore, hand in ARMS:
+        s, e, w = sk.index(arm), sk.index(fore), sk.index(hand)
+        ratio = (np.linalg.norm(sk.offsets[e]) + np.linalg.norm(sk.offsets[w])) / _chain_length(points, [s, e, w])
+        target = pos[:, s] + (points[:, w] - points[:, s]) * ratio
+        targets.append((w, target))
+        if settings.ik_arms:
+            back = quat.rotate(g_rot[:, s], np.array([0.0, 0.0, -1.0]))  # elbows bend backward
+            g_rot[:, s], g_rot[:, e], _ = two_bone(
+                pos[:, s], pos[:, e], pos[:, w], target, g_rot[:, s], g_rot[:, e], back
+            )
+    return targets
+
+
 def retarget(
     motion: Motion, rig: Rig, common: CommonSkeleton, settings: RetargetSettings | None = None, clip: str = ""
 ) -> tuple[Motion, dict]:
     """Retarget ``motion`` (any rig, metres) onto the common skeleton.
 
     Returns the common-skeleton :class:`Motion` (same frames and fps) and a report dict: ``scale``,
-    end-effector residuals after IK (``feet_residual_*``, ``hands_residual_*``, metres), toe height
-    above the ground during contact for the result and the mapped source (``contact_toe_height_*``,
-    ``source_contact_toe_height_*``) and the mean horizontal toe speed during the source's contacts
-    (``sliding_mps``, ``source_sliding_mps``).
+    ``root_drop_max_m``, end-effector residuals after IK (``feet_residual_*`` for the balls of the feet,
+    ``hands_residual_*`` for the wrists, metres), toe height above the ground during contact for the
+    result and the mapped source (``contact_toe_height_*``, ``source_contact_toe_height_*``) and the
+    mean horizontal toe speed during the source's contacts (``sliding_mps``, ``source_sliding_mps``).
     """
     settings = settings or RetargetSettings()
     clip = clip or motion.source
     sk = common.skeleton
-    idx = {n: sk.index(n) for n in sk.names}
     bound = bind_map(rig, motion.skeleton, common, clip)
     rest = rest_pose(rig, motion.skeleton, bound, common, clip)
     src_grot, src_gpos = motion_fk(motion)
-    src_rot = src_grot[:, bound.joint]
     points = source_points(src_grot, src_gpos, bound)  # [F, 21, 3]
+    mapped, scale = map_to_target(points, common, settings)
 
-    # Scale and ground: stance hip height ratio, heights from each rig's toe contact level.
-    toes = [idx[leg[3]] for leg in LEGS]
-    ankles = [idx[leg[2]] for leg in LEGS]
-    src_toe_h = float(np.percentile(points[:, toes, 1], settings.ground_percentile))
-    src_ankle_h = float(np.percentile(points[:, ankles, 1], settings.ground_percentile))
-    src_leg = np.mean([_chain_length(points, [idx[a], idx[b], idx[c]]) for a, b, c, _ in LEGS])
-    scale = (common.leg_length + common.ankle_height_m - common.toe_height_m) / (src_leg + src_ankle_h - src_toe_h)
-    mapped = points * scale
-    mapped[..., 1] = (points[..., 1] - src_toe_h) * scale + common.toe_height_m
-
-    g_rot = _rotations(points, src_rot, rest, sk)
+    g_rot = _rotations(points, src_grot[:, bound.joint], rest, sk)
     local_pos = _child_offsets(points, g_rot, rest, sk)
     local_pos[:, 0] = mapped[:, 0]
     pos = fk(_local(g_rot, sk.parents), local_pos, sk.parents)[1]
-    ankle_targets = {
-        leg: mapped[:, idx[leg[3]]] - quat.rotate(g_rot[:, idx[leg[2]]], sk.offsets[idx[leg[3]]]) for leg in LEGS
-    }
-    drop = root_drop(pos, ankle_targets, idx, sk) if settings.ik_legs and settings.lower_root else np.zeros(len(pos))
+    drop, foot_targets = _leg_ik(g_rot, pos, mapped, sk, settings)
     local_pos[:, 0, 1] -= drop
-    pos[..., 1] -= drop[:, None]
-    foot_targets, hand_targets = [], []
-    for hip, knee, ankle, toe in LEGS:
-        h, k, a, t = idx[hip], idx[knee], idx[ankle], idx[toe]
-        ankle_target = ankle_targets[(hip, knee, ankle, toe)]
-        foot_targets.append((t, mapped[:, t]))
-        if settings.ik_legs:
-            g_rot[:, h], g_rot[:, k], _ = two_bone(
-                pos[:, h],
-                pos[:, k],
-                pos[:, a],
-                ankle_target,
-                g_rot[:, h],
-                g_rot[:, k],
-                quat.rotate(g_rot[:, h], np.array([0.0, 0.0, 1.0])),
-            )
-    for arm, fore, hand in ARMS:
-        s, e, w = idx[arm], idx[fore], idx[hand]
-        src_arm = _chain_length(points, [s, e, w])
-        tgt_arm = np.linalg.norm(sk.offsets[e]) + np.linalg.norm(sk.offsets[w])
-        hand_target = pos[:, s] + (points[:, w] - points[:, s]) * (tgt_arm / src_arm)
-        hand_targets.append((w, hand_target))
-        if settings.ik_arms:
-            g_rot[:, s], g_rot[:, e], _ = two_bone(
-                pos[:, s],
-                pos[:, e],
-                pos[:, w],
-                hand_target,
-                g_rot[:, s],
-                g_rot[:, e],
-                quat.rotate(g_rot[:, s], np.array([0.0, 0.0, -1.0])),
-            )
+    hand_targets = _arm_ik(g_rot, pos, points, sk, settings)
+
     local_rot = quat.unroll(_local(g_rot, sk.parents))
     out = Motion(sk, local_rot, local_pos, motion.fps, motion.source)
     final = fk(local_rot, local_pos, sk.parents)[1]
-
-    report = {"scale": float(scale), "frames": motion.num_frames, "root_drop_max_m": float(drop.max())}
+    report = {"scale": scale, "frames": motion.num_frames, "root_drop_max_m": float(drop.max())}
+    toes = [j for j, _ in foot_targets]
     report.update(_residuals(final, mapped, foot_targets, hand_targets, toes, motion.fps, common, settings))
     return out, report
 
 
-def root_drop(pos: np.ndarray, ankle_targets: dict, idx: dict, sk: Skeleton, reach: float = 0.999) -> np.ndarray:
+def root_drop(pos: np.ndarray, ankle_targets: dict, sk: Skeleton, reach: float = 0.999) -> np.ndarray:
     """Per frame, how far ``[F]`` (m) to lower the root so that both ankle targets are within
     ``reach`` × leg length of their hips (0 where they already are)."""
     drop = np.zeros(len(pos))
     for (hip, knee, ankle, _), target in ankle_targets.items():
-        length = reach * (np.linalg.norm(sk.offsets[idx[knee]]) + np.linalg.norm(sk.offsets[idx[ankle]]))
-        v = target - pos[:, idx[hip]]
+        length = reach * (np.linalg.norm(sk.offsets[sk.index(knee)]) + np.linalg.norm(sk.offsets[sk.index(ankle)]))
+        v = target - pos[:, sk.index(hip)]
         disc = v[:, 1] ** 2 - np.sum(v**2, axis=-1) + length**2
         need = np.where(disc >= 0, -v[:, 1] - np.sqrt(np.maximum(disc, 0.0)), -v[:, 1])
         drop = np.maximum(drop, np.where(np.linalg.norm(v, axis=-1) > length, need, 0.0))
