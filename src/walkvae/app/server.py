@@ -49,7 +49,7 @@ class AppSettings:
     latent_range: float = 4.0
     blend_frames: int = 12
     match: str = "auto"
-    max_body_bytes: int = 65536
+    max_body_bytes: int = 262144
     max_clips: int = 240
     export: export.ExportOptions = export.ExportOptions()
     skeleton: dict | None = None
@@ -62,7 +62,7 @@ class AppSettings:
             latent_range=float(syn.get("latent_range", 4.0)),
             blend_frames=int(syn.get("blend_frames", 12)),
             match=str(syn.get("match_leading_leg", "auto")),
-            max_body_bytes=int(app.get("max_body_bytes", 65536)),
+            max_body_bytes=int(app.get("max_body_bytes", 262144)),
             max_clips=int(app.get("max_clips", 240)),
             export=export.ExportOptions.from_params(syn.get("export") or {}),
             skeleton=params.get("skeleton") or None,
