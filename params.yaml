@@ -606,7 +606,7 @@ app:
   host: 127.0.0.1
   port: 8765
   model_dir: models/vae
-  max_body_bytes: 65536
+  max_body_bytes: 262144
   max_clips: 240
 paths:
   mocap_root: ../shared/mocap
