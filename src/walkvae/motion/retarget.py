@@ -21,6 +21,7 @@ The method, per clip:
 3. **Scale.** Bone lengths are the common skeleton's. The source is mapped into the target's space by
    one uniform factor ``s`` = stance hip height ratio (leg chain + ankle height above the ball of the
    foot), heights taken from each clip's toe contact level (:func:`map_to_target`).
+   The body is placed so that its hip joints' midpoint is the source's (mapped) one.
 4. **IK.** Analytic two-bone IK brings each ball of the foot (ToeBase) to the source's mapped ball
    position (with the foot's transferred orientation), lowering the hips where that is out of reach,
    and each wrist to the source's wrist relative to the shoulder, scaled by the arm-length ratio.
@@ -311,8 +312,8 @@ class RetargetSettings:
     """``retarget`` params: contact thresholds and the IK switches (see conf/retarget/default.yaml)."""
 
     ground_percentile: float = 5.0
-    contact_height_m: float = 0.04
-    contact_speed_mps: float = 0.35
+    contact_height_m: float = 0.03
+    contact_speed_mps: float = 0.4
     ik_legs: bool = True
     ik_arms: bool = True
     lower_root: bool = True
@@ -468,6 +469,12 @@ def retarget(
     local_pos = _child_offsets(points, g_rot, rest, sk)
     local_pos[:, 0] = mapped[:, 0]
     pos = fk(_local(g_rot, sk.parents), local_pos, sk.parents)[1]
+    # Anchor the body at the hip joints, not the pelvis root: rigs place the root differently above
+    # the hip joints (Bandai 2 cm, CMU 10 cm), and the legs hang from the hip joints.
+    hips = [sk.index(leg[0]) for leg in LEGS]
+    shift = mapped[:, hips].mean(axis=1) - pos[:, hips].mean(axis=1)
+    local_pos[:, 0] += shift
+    pos += shift[:, None]
     drop, foot_targets = _leg_ik(g_rot, pos, mapped, sk, settings)
     local_pos[:, 0, 1] -= drop
     hand_targets = _arm_ik(g_rot, pos, points, sk, settings)
