@@ -326,3 +326,17 @@ def test_bad_files_are_one_edit_from_a_good_one():
     good = (BAD_DIR / "frame_count_too_low.bvh").read_text().replace("Frames: 1", "Frames: 2")
     motion, _ = parse_bvh(good, "good.bvh")
     assert motion.num_frames == 2 and motion.skeleton.names == ("Hips", "Spine")
+
+
+TEXT_BAD = sorted(set(BAD_FILES) - {"binary_garbage.bvh", "not_utf8.bvh"})
+
+
+@pytest.mark.parametrize("ending", ["\r\n", "\r"])
+def test_bad_files_report_the_same_line_with_crlf_or_cr(tmp_path, ending):
+    for name in TEXT_BAD:
+        line, fragment = BAD_FILES[name]
+        path = tmp_path / name
+        path.write_bytes((BAD_DIR / name).read_bytes().replace(b"\n", ending.encode()))
+        with pytest.raises(BVHError) as info:
+            read_bvh(path)
+        assert (info.value.line, fragment in info.value.message) == (line, True), (name, str(info.value))

@@ -179,8 +179,12 @@ def write_motions(
     meta = dict(meta or {})
     with ClipWriter(path, meta) as out:
         stored: list[tuple[str, Skeleton]] = []
+        exact: dict[tuple, str] = {}  # fingerprint -> key: clips of one rig have identical skeletons
         for name, motion, clip_meta in motions:
-            key = next((k for k, sk in stored if sk is motion.skeleton or sk.same_as(motion.skeleton, atol=1e-6)), None)
+            fingerprint = _skeleton_fingerprint(motion.skeleton)
+            key = exact.get(fingerprint)
+            if key is None:
+                key = next((k for k, sk in stored if sk.same_as(motion.skeleton, atol=1e-6)), None)
             if key is None:
                 key = "skeleton" if not stored else f"skeleton_{len(stored)}"
                 arrays, skel_meta = skeleton_to_arrays(motion.skeleton, prefix=key)
@@ -189,6 +193,7 @@ def write_motions(
                 out.meta.setdefault("skeletons", {})[key] = skel_meta
                 out.meta.setdefault("skeleton", skel_meta)
                 stored.append((key, motion.skeleton))
+            exact[fingerprint] = key
             out.add(
                 name,
                 {"rotations": motion.rotations.astype(np.float32), "positions": motion.positions.astype(np.float32)},
@@ -196,6 +201,12 @@ def write_motions(
                  SKELETON_KEY: key},
             )
         return out.clips
+
+
+def _skeleton_fingerprint(skeleton: Skeleton) -> tuple:
+    """Exact identity of a skeleton's contents (names, channels, parents, offsets, end sites)."""
+    ends = tuple((j, np.asarray(o, dtype=np.float64).tobytes()) for j, o in sorted(skeleton.end_sites.items()))
+    return (skeleton.names, skeleton.channels, skeleton.parents.tobytes(), skeleton.offsets.tobytes(), ends)
 
 
 def read_motions(path: str | os.PathLike) -> Iterator[tuple[str, Motion, dict]]:

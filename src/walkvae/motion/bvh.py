@@ -42,7 +42,7 @@ class _Token(NamedTuple):
     line: int
 
 
-_MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t]*$", re.MULTILINE | re.IGNORECASE)
+_MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE | re.IGNORECASE)
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)", re.IGNORECASE)
 
 
@@ -103,14 +103,16 @@ def _decode(data: bytes, path: str) -> str:
 
 
 def _normalize_newlines(text: str) -> str:
-    """CRLF and lone CR line ends as ``\\n``, so that line numbers are counts of ``\\n``."""
-    return text.replace("\r\n", "\n").replace("\r", "\n") if "\r" in text else text
+    """Lone-CR line ends (old Mac files) as ``\\n``, so that line numbers are counts of ``\\n``. CRLF
+    stays: a trailing ``\\r`` is whitespace to every step of the parser (and copying the frames of a
+    large file only to drop it would cost as much as parsing them)."""
+    return text.replace("\r", "\n") if "\r" in text and "\n" not in text else text
 
 
 def _split_sections(text: str, path: str) -> tuple[list[str], int, str | None]:
     """Lines of the hierarchy part, the 0-based index of the ``MOTION`` line (``len(lines)``) and
-    the text after the ``MOTION`` line (``None`` when there is no such line). ``text`` has ``\\n``
-    line ends."""
+    the text after the ``MOTION`` line (``None`` when there is no such line). Lines end at ``\\n``
+    (a CR before it is whitespace)."""
     if not text.strip():
         raise BVHError(path, 1, "empty file")
     match = _MOTION_LINE.search(text)
@@ -306,7 +308,7 @@ def _parse_frames(block: str, first: int, num_channels: int, frames: int, path: 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "input contained no data"
-            values = np.loadtxt(io.StringIO(block), dtype=np.float64, comments=None, ndmin=2)
+            values = np.loadtxt(io.BytesIO(block.encode()), dtype=np.float64, comments=None, ndmin=2)
     except ValueError:
         raise _locate_bad_line(block, first, num_channels, frames, path) from None
     if values.shape != (frames, num_channels) or not np.isfinite(values).all():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from walkvae.motion import quat
@@ -12,17 +14,41 @@ def fk(local_rotations: np.ndarray, local_positions: np.ndarray, parents: np.nda
     """Global rotations ``[..., J, 4]`` and positions ``[..., J, 3]`` from local ones.
 
     ``local_positions`` is each joint's translation in its parent's frame (the root's is global);
-    ``parents[j] < j`` (depth-first order).
+    ``parents[j] < j`` (depth-first order). For a few frames the joints of one depth are composed
+    together (the Python loop runs over the depth, not the joints); for many frames joint by joint,
+    which keeps numpy on plain slices instead of gathered copies. Both give identical numbers.
     """
     global_rot = np.empty_like(local_rotations)
     global_pos = np.empty(np.broadcast_shapes(local_positions.shape, local_rotations.shape[:-1] + (3,)))
     global_rot[..., 0, :] = local_rotations[..., 0, :]
     global_pos[..., 0, :] = local_positions[..., 0, :]
-    for j in range(1, len(parents)):
-        p = parents[j]
-        global_pos[..., j, :] = global_pos[..., p, :] + quat.rotate(global_rot[..., p, :], local_positions[..., j, :])
-        global_rot[..., j, :] = quat.mul(global_rot[..., p, :], local_rotations[..., j, :])
+    if int(np.prod(global_rot.shape[:-2])) <= _FEW_FRAMES:
+        steps = _depth_levels(tuple(int(p) for p in parents))
+    else:
+        steps = [(j, int(parents[j])) for j in range(1, len(parents))]
+    for joints, joint_parents in steps:
+        parent_rot = global_rot[..., joint_parents, :]
+        global_pos[..., joints, :] = global_pos[..., joint_parents, :] + quat.rotate(
+            parent_rot, local_positions[..., joints, :]
+        )
+        global_rot[..., joints, :] = quat.mul(parent_rot, local_rotations[..., joints, :])
     return global_rot, global_pos
+
+
+_FEW_FRAMES = 128
+
+
+@functools.lru_cache(maxsize=64)
+def _depth_levels(parents: tuple[int, ...]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``(joints, their parents)`` per depth 1, 2, ... of the hierarchy."""
+    depth = [0] * len(parents)
+    for j in range(1, len(parents)):
+        depth[j] = depth[parents[j]] + 1
+    levels = []
+    for d in range(1, max(depth, default=0) + 1):
+        joints = np.array([j for j in range(len(parents)) if depth[j] == d])
+        levels.append((joints, np.array([parents[j] for j in joints])))
+    return levels
 
 
 def motion_fk(motion: Motion):
