@@ -58,6 +58,9 @@ stages:
       - src/walkvae/motion/stickfig.py
       - src/walkvae/motion/fk.py
       - src/walkvae/motion/quat.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/motion/bvh.py
+      - src/walkvae/motion/resample.py
       - src/walkvae/io.py
       - conf/rig
       - data/resample
