@@ -189,6 +189,8 @@ def test_figures_are_written_and_not_blank(setup, metrics):
         assert image.std() > 5, f"{name} looks blank"
     gif = Image.open(plots / report.FIGURES["gif"])
     assert gif.n_frames > 10
+    # The stand-in has no training history: that figure is a listed failure, not a silent gap.
+    assert "figures.loss_curves.png" in {f["key"] for f in metrics["failed_metrics"]}
 
 
 def test_stats_from_another_data_version_are_refused(setup, tmp_path):

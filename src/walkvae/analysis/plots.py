@@ -175,9 +175,9 @@ def slider_strips(
                 axes[2 * s, i].set_ylabel("side view")
                 top.set_ylabel("top view")
     fig.suptitle(
-        "Each slider from −2 to 2 (others 0): side view of frames "
+        "Each slider swept, the others 0\nside view: frames "
         + ", ".join(map(str, frames))
-        + "; top view of root and feet paths",
+        + "; top view: root (black) and ankle paths",
         fontsize=10,
     )
     fig.tight_layout()

@@ -104,7 +104,8 @@ def run_evaluation(
     keys = ["X", "split", *dict.fromkeys([*cfg.factors, *cfg.proxies])]
     windows = load_windows(paths.windows, keys)
     result = evaluate(model, normalizer, sliders, windows, body, cfg, ae_model=ae, log=log)
-    result.metrics["figures"] = make_figures(result, model, normalizer, sliders, body, paths, plot_cfg, log)
+    _, figure_errors = make_figures(result, model, normalizer, sliders, body, paths, plot_cfg, log)
+    result.metrics["failed_metrics"] += figure_errors
     atomic_write_json(paths.metrics, result.metrics)
     log(f"evaluate: wrote {paths.metrics}")
     for failure in result.metrics["failed_metrics"]:
@@ -142,8 +143,8 @@ def make_figures(
     paths: Paths,
     plot_cfg: Mapping,
     log: Callable[[str], None] = print,
-) -> dict[str, str]:
-    """Draw every figure into ``paths.plots``; returns ``{figure: path}`` (a figure that fails is logged)."""
+) -> tuple[dict[str, str], list[dict[str, str]]]:
+    """Draw every figure into ``paths.plots``; ``({figure: path}, [{"key", "reason"} of figures that failed])``."""
     from walkvae.analysis.encoding import decode
 
     out_dir = paths.plots
@@ -153,6 +154,7 @@ def make_figures(
     frames = [int(f) for f in plot_cfg.get("strip_frames", [0, 15, 30, 45, 60])]
     k = sliders.n_sliders
     written: dict[str, str] = {}
+    errors: list[dict[str, str]] = []
 
     def positions_of(settings: np.ndarray) -> np.ndarray:
         feats = normalizer.invert(decode(model, sliders_to_latent(sliders, settings)))
@@ -164,6 +166,7 @@ def make_figures(
             written[key] = str(out_dir / FIGURES[key])
         except Exception as err:  # noqa: BLE001 — one figure failing must not lose the metrics
             log(f"evaluate: figure {FIGURES[key]} failed: {type(err).__name__}: {err}")
+            errors.append({"key": f"figures.{FIGURES[key]}", "reason": f"{type(err).__name__}: {err}"})
 
     history_file = paths.model_dir / "history.json"
 
@@ -248,4 +251,4 @@ def make_figures(
     ):
         attempt(key, fn)
     log(f"evaluate: {len(written)} of {len(FIGURES)} figures in {out_dir}")
-    return written
+    return written, errors
