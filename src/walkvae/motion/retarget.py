@@ -71,14 +71,9 @@ class CommonSkeleton:
     @property
     def leg_length(self) -> float:
         """Mean hip→knee→ankle chain length of both legs (m)."""
-        sk = self.skeleton
+        lengths = np.linalg.norm(self.skeleton.offsets, axis=-1)
         return float(
-            np.mean(
-                [
-                    np.linalg.norm(sk.offsets[sk.index(k)]) + np.linalg.norm(sk.offsets[sk.index(a)])
-                    for _, k, a, _ in LEGS
-                ]
-            )
+            np.mean([lengths[self.skeleton.index(k)] + lengths[self.skeleton.index(a)] for _, k, a, _ in LEGS])
         )
 
 
@@ -126,8 +121,8 @@ class Rig:
     joints            common joint -> alternatives (first present in the clip's skeleton wins)
     required          source joints every clip must have
     rest_directions   common joint -> unit direction of the bone *ending* at it (parent -> joint) in this
-                      rig's rest pose (global, Y up,
-                      facing +Z), where it differs from the common skeleton's rest direction
+                      rig's rest pose (global, Y up, facing +Z), where it differs from the common
+                      skeleton's rest direction or the rig's bind layout
     """
 
     name: str
