@@ -1,7 +1,8 @@
 """Benchmark: ingest (+ FK of every frame) on every BVH file of ../shared/mocap/cmu, against the floor
 and peer libraries, in one run.
 
-Timed, each over the same files (best of ``--repeat`` passes; the machine is shared):
+Timed, each over the same files (best of ``--repeat`` rounds that interleave the methods; the
+machine may be shared):
 - floor (loadtxt): read each file and float-parse its MOTION block with ``np.loadtxt`` (numpy's C parser);
 - floor (split):   the same with ``np.array(block.split(), float)``;
 - walkvae read:    ``read_bvh`` (hierarchy, values, Euler → quaternions, metres);
@@ -12,7 +13,7 @@ Timed, each over the same files (best of ``--repeat`` passes; the machine is sha
 Prints frames/s and the ratio to each floor, then peak memory of one ingest pass (tracemalloc, numpy
 included) next to the largest file and the process's peak RSS. Figures only, no assertions.
 
-    .venv/bin/python bench/ingest.py [--mocap ../shared/mocap] [--repeat 2] [--no-peers]
+    .venv/bin/python bench/ingest.py [--mocap ../shared/mocap] [--repeat 3] [--no-peers]
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from __future__ import annotations
 import argparse
 import io
 import resource
+import shutil
 import sys
 import tempfile
 import time
@@ -120,7 +122,7 @@ def peak_traced_mb(fn: Callable[[], object]) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mocap", type=Path, default=PROJECT_ROOT.parent / "shared" / "mocap")
-    parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-peers", action="store_true", help="skip pybvh and bvhio (bvhio takes ~20 s)")
     args = parser.parse_args()
     root = args.mocap / "cmu"
@@ -150,11 +152,16 @@ def main() -> int:
             ("bvhio readAsBvh", lambda: bvhio_read(files)),
         ]
     print(f"{len(files)} files, {total_mb:.1f} MiB in {root}")
-    results = {}
-    for name, fn in runs:
-        seconds, frames = best_time(fn, 1 if name.startswith("bvhio") else args.repeat)
-        results[name] = (seconds, frames)
-        print(f"  {name:36s} {seconds:7.3f} s  {frames:7d} frames  {frames / seconds:9.0f} frames/s", flush=True)
+    results: dict[str, tuple[float, int]] = {}
+    for _ in range(args.repeat):  # rounds interleave the methods, so a busy spell hits them all alike
+        for name, fn in runs:
+            if name.startswith("bvhio") and name in results:
+                continue  # slow: once is enough
+            seconds, frames = best_time(fn, 1)
+            if seconds < results.get(name, (float("inf"), 0))[0]:
+                results[name] = (seconds, frames)
+    for name, (seconds, frames) in results.items():
+        print(f"  {name:36s} {seconds:7.3f} s  {frames:7d} frames  {frames / seconds:9.0f} frames/s")
     floors = {k: v[0] for k, v in results.items() if k.startswith("floor")}
     print("\nratio of time to each floor (1.0 = as fast as numpy parsing the numbers alone; target <= 1.5)")
     print(f"  {'':36s} " + "  ".join(f"{k.split(': ')[1][:18]:>18s}" for k in floors))
@@ -163,16 +170,19 @@ def main() -> int:
             print(f"  {name:36s} " + "  ".join(f"{seconds / f:18.2f}" for f in floors.values()))
 
     ingest_peak = peak_traced_mb(lambda: walkvae_ingest(root, out))
+    alone = tmp / "largest"
+    alone.mkdir()
+    (alone / largest.name).symlink_to(largest)
+    largest_peak = peak_traced_mb(lambda: walkvae_ingest(alone, tmp / "largest.npz"))
     biggest = read_bvh(largest, CMU_UNIT_M)
     arrays_mb = (biggest.rotations.nbytes + biggest.positions.nbytes) / 2**20
-    print(f"\npeak memory of one ingest pass (tracemalloc, numpy included): {ingest_peak:.1f} MiB")
+    print(f"\npeak memory of one ingest pass (tracemalloc, numpy included): {ingest_peak:.1f} MiB over all "
+          f"{len(files)} files, {largest_peak:.1f} MiB ingesting the largest file alone")
     print(f"largest file {largest.name}: {largest.stat().st_size / 2**20:.2f} MiB on disk, {biggest.num_frames} "
           f"frames, {arrays_mb:.1f} MiB as float64 rotations + positions; all files together {total_mb:.1f} MiB")
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"process peak RSS (whole run, peers included): {rss:.0f} MiB")
-    for p in tmp.iterdir():
-        p.unlink()
-    tmp.rmdir()
+    shutil.rmtree(tmp)
     return 0
 
 
