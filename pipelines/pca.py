@@ -60,4 +60,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except (FileNotFoundError, KeyError, ValueError, LookupError, RuntimeError) as err:
+        print(f"pca: {err}", file=sys.stderr)
+        sys.exit(2)

@@ -40,7 +40,7 @@ evaluate:
       num_bins: 20
       lasso_alpha: 0.01
   sliders:
-    proxies: [step_left, step_right, turning_deg, speed, cadence]
+    proxies: [step_left, step_right, turning_deg, speed, cadence, phase]  # phase: +1 left foot leads, -1 right
     consistency:
       base_points: 100  # random settings of the other sliders, N(0, 1) clipped to ±range
       range: 2.0
