@@ -340,3 +340,12 @@ def test_bad_files_report_the_same_line_with_crlf_or_cr(tmp_path, ending):
         with pytest.raises(BVHError) as info:
             read_bvh(path)
         assert (info.value.line, fragment in info.value.message) == (line, True), (name, str(info.value))
+
+
+def test_writer_never_writes_negative_zero():
+    data = mixed_frames(seed=5, frames=2)
+    data[:, 6:9] = [-1e-9, 0.0, -0.0]
+    motion, _ = parse_bvh(mixed_text(data), "m.bvh")
+    text = format_bvh(motion)
+    assert "-0.000000" not in text
+    assert format_bvh(parse_bvh(text, "again.bvh")[0]) == text

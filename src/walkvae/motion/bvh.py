@@ -424,7 +424,8 @@ def read_bvh(path: str | os.PathLike, unit_scale: float = 1.0, fps: float | None
 
 
 def _format_numbers(values: np.ndarray) -> str:
-    return " ".join(f"{v:.6f}" for v in values)
+    """Six decimals, never ``-0.000000`` (so that re-writing a re-read file gives the same text)."""
+    return " ".join(f"{v:.6f}" for v in (np.round(np.asarray(values, dtype=np.float64), 6) + 0.0).tolist())
 
 
 def _hierarchy_lines(skeleton: Skeleton, unit_scale: float) -> list[str]:
@@ -475,7 +476,7 @@ def format_bvh(motion: Motion, unit_scale: float = 1.0) -> str:
     lines = _hierarchy_lines(motion.skeleton, unit_scale)
     lines += ["MOTION", f"Frames: {motion.num_frames}", f"Frame Time: {1.0 / motion.fps:.8f}"]
     data = _pose_to_channels(motion, unit_scale)
-    lines += [" ".join(f"{v:.6f}" for v in row) for row in data]
+    lines += [_format_numbers(row) for row in data]
     return "\n".join(lines) + "\n"
 
 
