@@ -42,7 +42,7 @@ style:
   pelvis_roll_deg: 4.0          # pelvis drop on the swing side
   lean_deg: 4.0                 # chest forward lean
   head_pitch_deg: -4.0          # head up against the lean
-  arm_drop_deg: 78.0            # arms down from the T-pose
+  arm_drop_deg: 84.0            # arms down from the T-pose
   arm_swing_deg_per_m: 30.0     # arm swing amplitude per metre of mean step length
   elbow_deg: 18.0               # elbow bend at rest ...
   elbow_swing: 0.6              # ... plus this fraction of the forward arm swing

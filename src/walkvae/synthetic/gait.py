@@ -62,7 +62,7 @@ class GaitStyle:
     pelvis_roll_deg: float = 4.0
     lean_deg: float = 4.0
     head_pitch_deg: float = -4.0
-    arm_drop_deg: float = 78.0
+    arm_drop_deg: float = 84.0
     arm_swing_deg_per_m: float = 30.0
     elbow_deg: float = 18.0
     elbow_swing: float = 0.6
