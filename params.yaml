@@ -299,6 +299,7 @@ retarget:
     legs: true
     arms: true
     lower_root: true
+    root_smooth_s: 0.1
   plot:
     out: reports/plots/retarget.png
     clips:
@@ -487,6 +488,7 @@ analysis:
       - turning_deg
       - speed
       - cadence
+      - phase
       consistency:
         base_points: 100
         range: 2.0
@@ -595,7 +597,7 @@ synthetic:
     pelvis_roll_deg: 4.0
     lean_deg: 4.0
     head_pitch_deg: -4.0
-    arm_drop_deg: 78.0
+    arm_drop_deg: 84.0
     arm_swing_deg_per_m: 30.0
     elbow_deg: 18.0
     elbow_swing: 0.6

@@ -30,6 +30,7 @@ from walkvae.motion.retarget import (
     retarget,
     retarget_store,
     rig_from_config,
+    smooth_envelope,
     source_points,
 )
 from walkvae.motion.skeleton import Motion, Skeleton
@@ -243,6 +244,15 @@ def test_bandai_feet_bones_facing(mocap_root, common, cfg, name):
     travel_got, travel_src = got[-1, 0] - got[0, 0], src[-1, 0] - src[0, 0]
     assert np.degrees(angle_diff(np.arctan2(*travel_got[[0, 2]]), np.arctan2(*travel_src[[0, 2]]))) < 1.0
     assert 0.9 < report["scale"] < 1.1
+
+
+def test_root_drop_envelope_is_smooth_and_covers_the_need():
+    need = np.zeros(200)
+    need[80:84] = 0.02  # a foot out of reach for four frames
+    drop = smooth_envelope(need, sigma=6.0)
+    assert np.all(drop >= need - 1e-3)  # covers it (to a millimetre)
+    assert np.abs(np.diff(drop)).max() < 0.003  # no pop: < 3 mm per frame
+    assert drop[:40].max() < 1e-6 and drop[-40:].max() < 1e-6  # local
 
 
 # ---------------------------------------------------------------- bad input

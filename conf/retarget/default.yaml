@@ -20,7 +20,8 @@ contact:
 ik:
   legs: true          # two-bone IK of each leg: the ball of the foot onto the source's (mapped) ball
   arms: true          # two-bone IK of each arm: the wrist onto the source's, relative to the shoulder
-  lower_root: true    # lower the hips where a foot target is out of the leg's reach
+  lower_root: true    # lower the hips where a foot target is out of the leg's reach ...
+  root_smooth_s: 0.1  # ... smoothly: running max over ±2σ then a Gaussian of σ (seconds)
 plot:
   out: reports/plots/retarget.png
   # Preferred clip per source for the figure (the first retargeted clip when absent).

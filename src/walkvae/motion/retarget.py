@@ -312,6 +312,7 @@ class RetargetSettings:
     ik_legs: bool = True
     ik_arms: bool = True
     lower_root: bool = True
+    root_smooth_s: float = 0.1
 
     @classmethod
     def from_config(cls, cfg: dict) -> RetargetSettings:
@@ -324,6 +325,7 @@ class RetargetSettings:
             ik_legs=bool(ik.get("legs", True)),
             ik_arms=bool(ik.get("arms", True)),
             lower_root=bool(ik.get("lower_root", True)),
+            root_smooth_s=float(ik.get("root_smooth_s", cls.root_smooth_s)),
         )
 
 
@@ -401,17 +403,18 @@ def map_to_target(points: np.ndarray, common: CommonSkeleton, settings: Retarget
     return mapped, float(scale)
 
 
-def _leg_ik(g_rot, pos, mapped, sk: Skeleton, settings: RetargetSettings):
+def _leg_ik(g_rot, pos, mapped, sk: Skeleton, settings: RetargetSettings, fps: float):
     """Two-bone IK of both legs (in place on ``g_rot``): each ball of the foot onto its mapped source
     position, the foot keeping its transferred orientation. Lowers the root first where a target is out
-    of reach. Returns the root drop ``[F]`` and the ``(toe joint, target [F, 3])`` pairs."""
+    of reach (smoothed over ``settings.root_smooth_s``). Returns the root drop ``[F]`` and the
+    ``(toe joint, target [F, 3])`` pairs."""
     idx = sk.index
     ankle_targets = {
         leg: mapped[:, idx(leg[3])] - quat.rotate(g_rot[:, idx(leg[2])], sk.offsets[idx(leg[3])]) for leg in LEGS
     }
     drop = np.zeros(len(pos))
     if settings.ik_legs and settings.lower_root:
-        drop = root_drop(pos, ankle_targets, sk)
+        drop = smooth_envelope(root_drop(pos, ankle_targets, sk), settings.root_smooth_s * fps)
     pos[..., 1] -= drop[:, None]
     for leg, target in ankle_targets.items():
         h, k, a = idx(leg[0]), idx(leg[1]), idx(leg[2])
@@ -470,7 +473,7 @@ def retarget(
     shift = mapped[:, hips].mean(axis=1) - pos[:, hips].mean(axis=1)
     local_pos[:, 0] += shift
     pos += shift[:, None]
-    drop, foot_targets = _leg_ik(g_rot, pos, mapped, sk, settings)
+    drop, foot_targets = _leg_ik(g_rot, pos, mapped, sk, settings, motion.fps)
     local_pos[:, 0, 1] -= drop
     hand_targets = _arm_ik(g_rot, pos, points, sk, settings)
 
@@ -481,6 +484,16 @@ def retarget(
     toes = [j for j, _ in foot_targets]
     report.update(_residuals(final, mapped, foot_targets, hand_targets, toes, motion.fps, common, settings))
     return out, report
+
+
+def smooth_envelope(x: np.ndarray, sigma: float) -> np.ndarray:
+    """A smooth curve ``[F]`` at or (nearly) above ``x``: a running maximum over ±2σ frames, then a
+    Gaussian of σ frames (σ ≤ 0: ``x`` itself)."""
+    if sigma <= 0 or not np.any(x):
+        return x
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    return gaussian_filter1d(maximum_filter1d(x, size=int(4 * sigma) + 1, mode="nearest"), sigma, mode="nearest")
 
 
 def root_drop(pos: np.ndarray, ankle_targets: dict, sk: Skeleton, reach: float = 0.999) -> np.ndarray:
