@@ -139,7 +139,8 @@ def test_ingest_and_resample_a_few_cmu_files(mocap_root, tmp_path):
     assert meta["subject"] == "02" and meta["category"] == "walk" and meta["rig"] == "cmu_motionbuilder"
     assert meta["description"] == rows["02_01.bvh"]["description"] and meta["index_frames"] == "344"
     assert meta["origin"] == "cgspeed-motionbuilder" and meta["tpose_dropped"] is True
-    assert meta["unit_scale"] == pytest.approx(CMU_UNIT_M) and meta["file"] == "02_01.bvh"
+    assert meta["unit_scale"] == pytest.approx(CMU_UNIT_M) and meta["file"] == "02_01.bvh" and meta["source"] == "cmu"
+    assert m.source == str(mocap_root / "cmu" / "02_01.bvh")  # messages downstream name the file
     original = read_bvh(mocap_root / "cmu" / "02_01.bvh", CMU_UNIT_M)
     np.testing.assert_allclose(m.rotations, original.rotations[1:], atol=1e-6)  # float32 store, T-pose gone
     assert clips["02_01"][0].skeleton.same_as(original.skeleton, atol=1e-6)
@@ -152,6 +153,7 @@ def test_ingest_and_resample_a_few_cmu_files(mocap_root, tmp_path):
     assert r.fps == 60.0 and r.num_frames == (m.num_frames - 1) // 2 + 1
     np.testing.assert_array_equal(r.rotations, m.rotations[::2].astype(np.float32).astype(np.float64))
     assert rmeta["source_fps"] == 120.0 and rmeta["subject"] == "02" and rmeta["description"] == meta["description"]
+    assert rmeta["source"] == "cmu" and r.source == m.source
 
 
 @pytest.mark.mocap

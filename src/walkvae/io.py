@@ -197,8 +197,8 @@ def write_motions(
             out.add(
                 name,
                 {"rotations": motion.rotations.astype(np.float32), "positions": motion.positions.astype(np.float32)},
-                {"fps": motion.fps, "source": motion.source, "frames": motion.num_frames, **clip_meta,
-                 SKELETON_KEY: key},
+                {"source": motion.source, **clip_meta, "fps": motion.fps, "frames": motion.num_frames,
+                 SKELETON_KEY: key},  # a clip's own rate and length win over stale meta passed through
             )
         return out.clips
 
@@ -230,6 +230,6 @@ def read_motions(path: str | os.PathLike) -> Iterator[tuple[str, Motion, dict]]:
                 arrays["rotations"].astype(np.float64),
                 arrays["positions"].astype(np.float64),
                 fps=float(clip_meta["fps"]),
-                source=clip_meta.get("source", name),
+                source=clip_meta.get("path") or clip_meta.get("source", name),
             )
             yield name, motion, clip_meta

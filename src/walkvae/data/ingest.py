@@ -27,7 +27,7 @@ from walkvae.motion.bvh import BVHError, read_bvh
 from walkvae.motion.fk import fk
 from walkvae.motion.skeleton import Motion
 
-RESERVED_META = ("fps", "source", "frames", "skeleton_key")  # written by the clip store itself
+RESERVED_META = ("fps", "source", "frames", "skeleton_key", "path")  # set by the store or by ingest
 
 
 class SourceConfigError(ValueError):
@@ -187,14 +187,15 @@ def _pattern_group(pattern: str | None, text: str) -> str | None:
 
 
 def clip_meta(source: Source, path: Path, row: dict[str, str] | None) -> dict:
-    """Per-clip metadata: subject, category, file, source, rig, unit_scale and every index column
+    """Per-clip metadata: subject, category, file, source (the source's name), rig, unit_scale, path
+    (the file read, which becomes ``Motion.source`` when the store is read back) and every index column
     (index columns that clash with the store's own keys get an ``index_`` prefix)."""
     row = row or {}
     meta = {f"index_{k}" if k in RESERVED_META else k: v for k, v in row.items()}
     subject = row.get("subject") or _pattern_group(source.subject_pattern, path.name) or path.stem
     category = row.get("category") or _pattern_group(source.category_pattern, path.name)
     meta.update(subject=subject, category=category, file=path.name, source=source.name, rig=source.rig,
-                unit_scale=source.unit_scale)
+                unit_scale=source.unit_scale, path=str(path))
     return meta
 
 

@@ -14,7 +14,7 @@ from walkvae.io import ClipReader, read_motions, write_motions
 from walkvae.motion.resample import resample
 from walkvae.motion.skeleton import Motion
 
-STORE_KEYS = ("fps", "source", "frames", "skeleton_key")  # rewritten by the clip store
+STORE_KEYS = ("fps", "frames", "skeleton_key")  # rewritten by the clip store ("source" stays the source name)
 
 
 def resample_clips(clips: Iterator[tuple[str, Motion, dict]], fps: float,
