@@ -18,6 +18,8 @@ from walkvae.features import local_frame as lf
 from walkvae.features import windows as win
 from walkvae.features.normalize import Normalizer
 
+pytestmark = pytest.mark.slow  # the whole evaluation on constructed walks (~30 s)
+
 FPS = 60.0
 SKELETON = yaml.safe_load((Path(__file__).resolve().parents[1] / "conf" / "skeleton" / "common21.yaml").read_text())
 
@@ -81,7 +83,7 @@ def setup(tmp_path_factory):
     return root, model_dir, model, arrays, body
 
 
-def _paths(root, model_dir, out="reports"):
+def _paths(root, model_dir, out="reports", ae_model_dir=None):
     return report.Paths(
         model_dir,
         root / "windows.npz",
@@ -89,6 +91,7 @@ def _paths(root, model_dir, out="reports"):
         model_dir / "sliders.npz",
         root / out / "metrics.json",
         root / out / "plots",
+        ae_model_dir,
     )
 
 
@@ -103,7 +106,10 @@ def metrics(setup):
     cfg = ev.EvalConfig(**SMALL)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr("walkvae.models.load_trained", lambda d: model)
-        out = report.run_evaluation(_paths(root, model_dir), body, cfg, {"grid_values": [-2, 0, 2]}, log=lambda s: None)
+        # The same stand-in as the "autoencoder" baseline: baseline.ae must equal recon.
+        out = report.run_evaluation(
+            _paths(root, model_dir, ae_model_dir=model_dir), body, cfg, {"grid_values": [-2, 0, 2]}, log=lambda s: None
+        )
     return out
 
 
@@ -144,6 +150,7 @@ def test_numbers_are_what_a_pca_autoencoder_gives(metrics):
     # 20 linear components reconstruct better than the 5-component baseline, locally and globally.
     assert metrics["recon"]["mpjpe_local_cm"] < metrics["baseline"]["pca_full_5"]["mpjpe_local_cm"]
     assert metrics["recon"]["mpjpe_cm"] < metrics["baseline"]["pca_full_5"]["mpjpe_cm"]
+    assert metrics["baseline"]["ae"]["mpjpe_cm"] == pytest.approx(metrics["recon"]["mpjpe_cm"])
     assert metrics["latent"]["active_units"] == 20  # unit-variance codes on the train split, ~1 on test
     # The constructed walk's legs stretch a little (the knee is placed, not solved); its swinging foot
     # skims the ground at speed, which a height-only contact counts as skating.
