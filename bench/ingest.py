@@ -8,7 +8,7 @@ machine may be shared):
 - walkvae read:    ``read_bvh`` (hierarchy, values, Euler → quaternions, metres);
 - walkvae ingest:  the ingest library on the whole folder (every file selected, T-pose detection, clip
                    store written to a temporary folder);
-- walkvae ingest + FK: ingest, then global positions of every frame of every stored clip;
+- walkvae ingest + FK: the same with FK (global rotations and positions) of every stored frame in the pass;
 - pybvh read (+ its joint positions), bvhio read.
 Prints frames/s and the ratio to each floor, then peak memory of one ingest pass (tracemalloc, numpy
 included) next to the largest file and the process's peak RSS. Figures only, no assertions.
@@ -34,7 +34,6 @@ import numpy as np
 
 from walkvae.config import PROJECT_ROOT
 from walkvae.data.ingest import Source, TposeSettings, ingest_source
-from walkvae.io import read_motions
 from walkvae.motion.bvh import read_bvh
 from walkvae.motion.conventions import CMU_UNIT_M
 from walkvae.motion.fk import motion_fk
@@ -71,16 +70,14 @@ def all_files_source(root: Path) -> Source:
                   tpose="auto")
 
 
-def walkvae_ingest(root: Path, out: Path) -> int:
-    section = ingest_source(all_files_source(root), out, TposeSettings(), log=io.StringIO())
+def walkvae_ingest(root: Path, out: Path, visit=None) -> int:
+    section = ingest_source(all_files_source(root), out, TposeSettings(), log=io.StringIO(), visit=visit)
     return section["frames"] + sum(e["tpose_dropped"] for e in section["files"] if e["status"] == "ok")
 
 
 def walkvae_ingest_fk(root: Path, out: Path) -> int:
-    frames = walkvae_ingest(root, out)
-    for _, motion, _ in read_motions(out):
-        motion_fk(motion)
-    return frames
+    """Ingest with the global positions of every stored frame computed in the same pass."""
+    return walkvae_ingest(root, out, visit=motion_fk)
 
 
 def pybvh_read(files: list[Path], with_fk: bool) -> int:

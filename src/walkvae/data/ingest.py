@@ -257,7 +257,7 @@ def _entry(path: Path, status: str, **fields) -> dict:
 
 
 def _iter_clips(source: Source, selection: Selection, settings: TposeSettings, entries: list[dict],
-                log: TextIO) -> Iterator[tuple[str, Motion, dict]]:
+                log: TextIO, visit: Callable[[Motion], None] | None = None) -> Iterator[tuple[str, Motion, dict]]:
     """Read the selected files one by one; every outcome is appended to ``entries``."""
     for path in selection.selected:
         meta = clip_meta(source, path, selection.rows.get(path.name))
@@ -276,17 +276,20 @@ def _iter_clips(source: Source, selection: Selection, settings: TposeSettings, e
         entries.append(_entry(path, "ok", frames=motion.num_frames, frames_in_file=frames_in_file,
                               fps=motion.fps, duration=round(motion.duration, 6), tpose_dropped=dropped,
                               subject=meta["subject"], category=meta["category"]))
+        if visit is not None:
+            visit(motion)
         yield path.stem, motion, meta
 
 
 def ingest_source(source: Source, out_path: Path, settings: TposeSettings = TposeSettings(),
-                  log: TextIO | None = None) -> dict:
+                  log: TextIO | None = None, visit: Callable[[Motion], None] | None = None) -> dict:
     """Read one source into the clip store ``out_path`` (written atomically); returns its manifest
-    section: counts and one entry per file of the folder. Problems go to ``log`` (stderr)."""
+    section: counts and one entry per file of the folder. Problems go to ``log`` (stderr); ``visit``
+    is called with every clip that is stored (e.g. to run FK on it in the same pass)."""
     log = sys.stderr if log is None else log
     selection = select_files(source)
     entries: list[dict] = []
-    write_motions(out_path, _iter_clips(source, selection, settings, entries, log),
+    write_motions(out_path, _iter_clips(source, selection, settings, entries, log, visit),
                   meta={"source": source.name, "rig": source.rig, "unit_scale": source.unit_scale})
     for name, reason in selection.missing.items():
         print(reason, file=log)
