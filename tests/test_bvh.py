@@ -349,3 +349,18 @@ def test_writer_never_writes_negative_zero():
     text = format_bvh(motion)
     assert "-0.000000" not in text
     assert format_bvh(parse_bvh(text, "again.bvh")[0]) == text
+
+
+def test_channel_order_within_a_joint_is_respected():
+    """Rotation channels listed before position channels, and a joint's own order, are read as listed."""
+    data = mixed_frames(seed=6, frames=3)
+    text = mixed_text(data)
+    swapped = text.replace("CHANNELS 6 Xposition Yposition Zposition Xrotation Yrotation Zrotation",
+                           "CHANNELS 6 Xrotation Yrotation Zrotation Xposition Yposition Zposition")
+    head, rows = swapped.split("Frame Time: 0.01\n")
+    permuted = data[:, [3, 4, 5, 0, 1, 2, *range(6, 17)]]
+    body = "".join(" ".join(f"{v:.6f}" for v in r) + "\n" for r in permuted)
+    moved, _ = parse_bvh(head + "Frame Time: 0.01\n" + body)
+    reference, _ = parse_bvh(text)
+    np.testing.assert_allclose(moved.rotations, reference.rotations, atol=1e-12)
+    np.testing.assert_allclose(moved.positions, reference.positions, atol=1e-12)

@@ -210,9 +210,11 @@ def test_bad_files_are_skipped_with_file_and_line_and_tpose_forced(mocap_root, t
     ok = entries["03_01.bvh"]
     assert ok["tpose_dropped"] is True and ok["subject"] == "03"  # forced drop; subject from the pattern
     assert ok["frames"] == read_bvh(folder / "03_01.bvh").num_frames - 1
-    source = Source.from_config("mine", {"root": str(folder), "unit_scale": CMU_UNIT_M, "tpose": False})
+    source = Source.from_config("mine", {"root": str(folder), "unit_scale": CMU_UNIT_M, "tpose": False, "fps": 100})
     manifest = ingest([source], tmp_path / "out", tmp_path / "out" / "manifest.json", TposeSettings(), io.StringIO())
-    assert {e["file"]: e for e in manifest["sources"]["mine"]["files"]}["03_01.bvh"]["tpose_dropped"] is False
+    ok = {e["file"]: e for e in manifest["sources"]["mine"]["files"]}["03_01.bvh"]
+    assert ok["tpose_dropped"] is False and ok["fps"] == 100.0  # the source's fps overrides the header
+    assert ok["duration"] == pytest.approx((ok["frames"] - 1) / 100.0)
 
 
 def load_stage(name: str):
