@@ -142,6 +142,26 @@ def test_feet_planted_in_stance_and_clear_in_swing(dataset):
     assert worst_flat * 100 < 0.5  # cm/s: the ankle too while the foot is flat
 
 
+def test_pelvis_bobs_and_arms_swing_against_the_legs():
+    cfg = _config()
+    for index in range(4):
+        clip = generate_clip(cfg, clip_spec(cfg, index))
+        names = clip.motion.skeleton.names
+        pos = motion_fk(clip.motion)[1]
+        fwd = np.stack([np.sin(clip.heading), np.zeros_like(clip.heading), np.cos(clip.heading)], axis=-1)
+        period = 1.0 / clip.factors.cadence
+        contacts = clip.steps.times[(clip.steps.times > 0) & (clip.steps.times < clip.motion.duration - period)]
+        sides = clip.steps.sides[(clip.steps.times > 0) & (clip.steps.times < clip.motion.duration - period)]
+        at = np.round(contacts * FPS).astype(int)
+        mid = np.round((contacts + 0.5 * period) * FPS).astype(int)
+        assert np.all(pos[mid, 0, 1] > pos[at, 0, 1] + 0.005)  # higher in single support than at contacts
+        for frame, side in zip(at, sides, strict=True):
+            ahead = lambda joint: (pos[frame, names.index(joint)] - pos[frame, 0]) @ fwd[frame]  # noqa: B023, E731
+            same, other = ("LeftHand", "RightHand") if side == LEFT else ("RightHand", "LeftHand")
+            leading = "LeftFoot" if side == LEFT else "RightFoot"
+            assert ahead(leading) > 0.1 and ahead(same) < ahead(other)  # the arm opposite the leading leg is ahead
+
+
 def test_step_lengths_turning_and_speed_recovered(dataset):
     out, rows = dataset
     errors_step, errors_turn = [], []
