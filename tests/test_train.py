@@ -276,7 +276,8 @@ def test_tiny_multirun_writes_one_mlflow_run_per_job(synth, tmp_path):
 
     windows, stats = synth
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
-    res = run_cli(["-m", "model.latent_dim=2,3", "model.filter_width=5", "model.channels=[8,8,8]",
+    res = run_cli(["-m", "hydra/launcher=parallel", "train.num_threads=1",  # 2 jobs in parallel processes
+                   "model.latent_dim=2,3", "model.filter_width=5", "model.channels=[8,8,8]",
                    "trainer.max_epochs=1", "train.mlflow.log_model=false", "train.mlflow.experiment=tiny-sweep",
                    f"train.data.windows={windows}", f"train.data.stats={stats}",
                    f"train.ckpt_root={tmp_path / 'ckpt'}", f"hydra.sweep.dir={tmp_path / 'multirun'}"], uri)
@@ -292,6 +293,24 @@ def test_tiny_multirun_writes_one_mlflow_run_per_job(synth, tmp_path):
     for job in ("0", "1"):  # each job's own model directory, not the DVC one
         assert (tmp_path / "multirun" / job / "vae" / "vae.pt").is_file()
         assert (tmp_path / "multirun" / job / "train_metrics.json").is_file()
+
+
+@pytest.mark.slow
+def test_dvc_stage_script_trains_from_params(synth, mlflow_env, tmp_path, monkeypatch, capsys):
+    import importlib.util
+
+    windows, stats = synth
+    params = compose(tiny_overrides(tmp_path, windows, stats, "stage", epochs=1))
+    spec = importlib.util.spec_from_file_location("stage_train", PROJECT_ROOT / "pipelines" / "train.py")
+    stage = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(stage)
+    monkeypatch.setattr(stage, "load_params", lambda: params)
+    assert stage.main() == 0
+    assert "train: 1 epochs" in capsys.readouterr().out
+    assert load_trained(tmp_path / "stage" / "vae").latent_dim == 4
+    params["model"]["latent_dim"] = 0
+    assert stage.main() == 2
+    assert "model.latent_dim" in capsys.readouterr().err
 
 
 REAL_WINDOWS = PROJECT_ROOT / "data" / "normalize" / "windows.npz"

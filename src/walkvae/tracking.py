@@ -7,6 +7,7 @@ runs at a shared server instead. URIs are absolute so Hydra multirun jobs all wr
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import urllib.error
@@ -14,6 +15,8 @@ import urllib.request
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
+
+from filelock import FileLock
 
 from walkvae.config import PROJECT_ROOT
 
@@ -54,16 +57,20 @@ def check_tracking(uri: str, timeout_s: float = 5.0) -> None:
             urllib.request.urlopen(uri.rstrip("/") + "/health", timeout=timeout_s).close()
         except (urllib.error.URLError, OSError, ValueError) as err:
             raise TrackingError(f"MLflow tracking server {uri} does not answer ({err}); {hint}") from None
-    elif uri.startswith("sqlite:///"):
+    lock = contextlib.nullcontext()
+    if uri.startswith("sqlite:///"):
         db = Path(uri[len("sqlite:///") :])
         try:
             db.parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise TrackingError(f"MLflow sqlite backend {uri}: cannot create {db.parent} ({err})") from None
+        # parallel sweep jobs must not create / migrate a fresh database at the same time
+        lock = FileLock(str(db) + ".lock", timeout=120)
     try:
         from mlflow.tracking import MlflowClient
 
-        MlflowClient(tracking_uri=uri).search_experiments(max_results=1)
+        with lock:
+            MlflowClient(tracking_uri=uri).search_experiments(max_results=1)
     except Exception as err:  # noqa: BLE001 - any failure means "does not answer"
         msg = f"MLflow tracking backend {uri} does not answer: {type(err).__name__}: {err}; {hint}"
         raise TrackingError(msg) from None
