@@ -522,6 +522,7 @@ synthesis:
   latent_range: 4.0
   blend_frames: 12
   match_leading_leg: auto
+  rigid_bones: true
   torch_threads: 1
   stats: data/normalize/stats.npz
   export:

@@ -7,7 +7,9 @@ For ``--walks`` random slider settings (uniform in ±2, the same setting for eve
 Printed per mode: the body-local pose jump at the seams *before* blending (mean per-joint distance between
 the previous last pose and the new first pose, cm), the largest joint step across a seam *after*
 blending vs the largest step inside the clips, the root step across seams vs inside, and the BVH
-export's FK error against the walk's positions (cm). Without ``--model`` a freshly initialised model of
+export's FK error against the walk's positions (cm), for walks as decoded (bones free) and projected
+onto the common skeleton's bone lengths (``synthesis.rigid_bones``, the app's default), with how far the
+projection moves the joints. Without ``--model`` a freshly initialised model of
 the default config is used (the figures then say nothing about the method, only that the code runs).
 """
 
@@ -49,23 +51,35 @@ def main(argv=None) -> int:
     options = export.ExportOptions.from_params(syn.get("export") or {})
     settings = np.random.default_rng(args.seed).uniform(-2, 2, size=(args.walks, 3))
     print(f"seam benchmark: {what}; {args.walks} walks x {args.clips} clips, blend {blend} frames")
-    print(f"  {'mode':5s} {'jump before blend cm (mean / median / p90)':42s} {'swapped':8s} "
-          f"{'joint step seam/inside cm':26s} {'root step seam/inside cm':25s} {'BVH FK err cm (mean / max)'}")
+    rigid = export.RigidSkeleton.from_conf(params.get("skeleton"), options.twist_min_sine)
+    print(f"  {'mode':5s} {'seam jump before blend cm':26s} {'swapped':8s} {'joint step seam/inside':23s} "
+          f"{'root step seam/inside':22s} {'BVH FK err free bones':22s} {'rigid: FK err':14s} {'projection moves'}")
+    print(f"  {'':5s} {'mean / median / p90':26s} {'':8s} {'max cm':23s} {'max cm':22s} {'mean / max cm':22s} "
+          f"{'max cm':14s} {'mean / max cm'}")
     for mode in ("none", "swap", "auto"):
-        jumps, swapped, steps, fk_mean, fk_max = [], [], [], [], []
+        jumps, swapped, steps, fk_free, fk_rigid, moved = [], [], [], [], [], []
         for s in settings:
-            walk = sequence.build_walk(synth, np.tile(synth.sliders.to_latent(s), (args.clips, 1)), mode, blend)
+            latents = np.tile(synth.sliders.to_latent(s), (args.clips, 1))
+            walk = sequence.build_walk(synth, latents, mode, blend)
             jumps += [seam.jump * 100 for seam in walk.seams[1:]]
             swapped += [seam.swapped for seam in walk.seams[1:]]
             steps.append(seam_steps(walk.positions, 61, args.clips))
             motion = export.positions_to_motion(walk.positions, synth.fps, params.get("skeleton"), options)
-            err = export.fk_error(motion, walk.positions) * 100
-            fk_mean.append(err.mean())
-            fk_max.append(err.max())
+            fk_free.append(export.fk_error(motion, walk.positions) * 100)
+            if rigid is not None:
+                stiff = sequence.build_walk(synth, latents, mode, blend, rigid)
+                motion = export.positions_to_motion(stiff.positions, synth.fps, params.get("skeleton"), options,
+                                                    offsets=rigid.offsets)
+                fk_rigid.append(export.fk_error(motion, stiff.positions).max() * 100)
+                moved.append(np.linalg.norm(rigid.project(walk.positions) - walk.positions, axis=-1) * 100)
         j, st = np.array(jumps), np.array(steps).max(axis=0)
-        print(f"  {mode:5s} {j.mean():7.2f} / {np.median(j):6.2f} / {np.percentile(j, 90):6.2f}{'':20s} "
-              f"{np.mean(swapped):7.0%}  {st[0]:6.2f} / {st[1]:6.2f}{'':12s} {st[2]:6.2f} / {st[3]:6.2f}{'':11s} "
-              f"{np.mean(fk_mean):.3f} / {np.max(fk_max):.3f}")
+        free = np.concatenate(fk_free)
+        moves = np.concatenate(moved) if moved else np.zeros(1)
+        rigid_txt = (f"{max(fk_rigid):10.4f}    {moves.mean():5.2f} / {moves.max():5.2f}"
+                     if fk_rigid else "  (no skeleton offsets in conf)")
+        print(f"  {mode:5s} {j.mean():6.2f} / {np.median(j):5.2f} / {np.percentile(j, 90):5.2f}{'':6s} "
+              f"{np.mean(swapped):6.0%}   {st[0]:6.2f} / {st[1]:6.2f}{'':8s} {st[2]:6.2f} / {st[3]:6.2f}{'':7s} "
+              f"{free.mean():6.3f} / {free.max():6.3f}{'':6s} {rigid_txt}")
     return 0
 
 

@@ -151,3 +151,21 @@ def test_export_on_the_common_skeleton_conf_keeps_its_rest_directions():
     assert cosine[1:].min() > 0.9  # the fans keep the motion's shape, turned onto the conf's T-pose
     motion2, _ = parse_bvh(export.bvh_text(truth, 60.0, conf))
     assert np.abs(global_positions(motion2) - truth).max() < 0.01
+
+
+def test_rigid_walk_keeps_the_common_bone_lengths_and_exports_exactly(synth):
+    import yaml
+
+    from walkvae.config import CONF_DIR
+
+    conf = yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text())
+    rigid = export.RigidSkeleton.from_conf(conf)
+    latents = np.tile(np.r_[1.0, 0.5, 0.6, np.zeros(17)], (3, 1))
+    loose = sequence.build_walk(synth, latents, "none")  # the double's bones differ from the conf's
+    walk = sequence.build_walk(synth, latents, "none", rigid=rigid)
+    lengths = export.bone_lengths(walk.positions, rigid.parents)[:, 1:]
+    np.testing.assert_allclose(lengths, np.broadcast_to(np.linalg.norm(rigid.offsets[1:], axis=1), lengths.shape),
+                               atol=1e-9)
+    assert np.abs(walk.positions[:, 0] - loose.positions[:, 0]).max() < 1e-9  # the root path is untouched
+    motion, _ = parse_bvh(export.bvh_text(walk.positions, synth.fps, conf, offsets=rigid.offsets))
+    assert np.abs(global_positions(motion) - walk.positions).max() < 1e-4

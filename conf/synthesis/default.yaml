@@ -13,6 +13,9 @@ blend_frames: 12
 # How a new clip's leading leg is chosen: "swap" negates sliders 1 and 2 (the paper's rule), "none" keeps
 # them, "auto" picks whichever of the two gives the smaller pose jump at the seam.
 match_leading_leg: auto
+# Project every generated clip onto the common skeleton's bone lengths (conf/skeleton; the training data
+# has them exactly): bones never stretch, and the BVH export reproduces the shown walk exactly.
+rigid_bones: true
 torch_threads: 1           # intra-op threads for a batch-1 decode (more threads only add overhead)
 # Normaliser stats used when the model directory carries none of its own.
 stats: ${paths.data}/normalize/stats.npz

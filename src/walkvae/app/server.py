@@ -49,6 +49,7 @@ class AppSettings:
     latent_range: float = 4.0
     blend_frames: int = 12
     match: str = "auto"
+    rigid_bones: bool = True
     max_body_bytes: int = 262144
     max_clips: int = 240
     export: export.ExportOptions = export.ExportOptions()
@@ -62,6 +63,7 @@ class AppSettings:
             latent_range=float(syn.get("latent_range", 4.0)),
             blend_frames=int(syn.get("blend_frames", 12)),
             match=str(syn.get("match_leading_leg", "auto")),
+            rigid_bones=bool(syn.get("rigid_bones", True)),
             max_body_bytes=int(app.get("max_body_bytes", 262144)),
             max_clips=int(app.get("max_clips", 240)),
             export=export.ExportOptions.from_params(syn.get("export") or {}),
@@ -119,6 +121,8 @@ class SliderApp:
         if settings.match not in sequence.MATCH_MODES:
             raise ValueError(f"synthesis.match_leading_leg: {settings.match!r} not in {sequence.MATCH_MODES}")
         self.synth, self.settings = synth, settings
+        self.rigid = (export.RigidSkeleton.from_conf(settings.skeleton, settings.export.twist_min_sine)
+                      if settings.rigid_bones else None)
 
     def latent_of(self, spec: ClipSpec) -> np.ndarray:
         s = self.settings
@@ -154,7 +158,7 @@ class SliderApp:
             end = check_vector("prev_end", [v for p in req.prev_end for v in p], 3 * len(body.COMMON21), MAX_COORD)
             end = end.reshape(-1, 3)
         frames, seam = sequence.next_clip(self.synth, latent, end, self.match_of(req.match),
-                                          self.settings.blend_frames, req.prev_swapped)
+                                          self.settings.blend_frames, req.prev_swapped, self.rigid)
         return {
             "num_frames": len(frames),
             "frames": encode_frames(frames),
@@ -171,11 +175,13 @@ class SliderApp:
         if not 1 <= len(req.clips) <= self.settings.max_clips:
             raise refuse(f"clips: expected 1 to {self.settings.max_clips} clips, got {len(req.clips)}")
         latents = np.stack([self.latent_of(c) for c in req.clips])
-        return sequence.build_walk(self.synth, latents, self.match_of(req.match), self.settings.blend_frames)
+        return sequence.build_walk(self.synth, latents, self.match_of(req.match), self.settings.blend_frames,
+                                   self.rigid)
 
     def bvh(self, req: BVHRequest) -> str:
+        offsets = self.rigid.offsets if self.rigid is not None else None
         return export.bvh_text(self.walk(req).positions, self.synth.fps, self.settings.skeleton,
-                               self.settings.export)
+                               self.settings.export, offsets)
 
 
 class BodyLimit:

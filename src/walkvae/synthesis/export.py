@@ -196,6 +196,30 @@ def solve_rotations(positions: np.ndarray, parents: np.ndarray, offsets: np.ndar
     return rot, fk_pos
 
 
+@dataclass(frozen=True)
+class RigidSkeleton:
+    """Fixed bone offsets ``[J, 3]`` to project generated positions onto (no stretching bones).
+
+    The training data has the common skeleton's bone lengths exactly (the retarget scales every rig to
+    them), so projecting a decoded clip onto them only removes decoder error; a BVH on the same offsets
+    then reproduces the projected motion exactly.
+    """
+
+    parents: np.ndarray
+    offsets: np.ndarray
+    min_sine: float = 0.2
+
+    @classmethod
+    def from_conf(cls, skeleton_conf: dict | None, min_sine: float = 0.2) -> RigidSkeleton | None:
+        """From the skeleton conf's offsets, or ``None`` when it has none."""
+        _, parents, offsets = skeleton_conf_parts(skeleton_conf)
+        return None if offsets is None else cls(parents, offsets, min_sine)
+
+    def project(self, positions: np.ndarray) -> np.ndarray:
+        """Positions ``[F, J, 3]`` with every bone at its rest length, aimed as in the input."""
+        return solve_rotations(np.asarray(positions, dtype=np.float64), self.parents, self.offsets, self.min_sine)[1]
+
+
 def local_rotations(global_rot: np.ndarray, parents: np.ndarray) -> np.ndarray:
     """Local rotations ``[F, J, 4]`` from global ones."""
     local = global_rot.copy()
@@ -204,14 +228,19 @@ def local_rotations(global_rot: np.ndarray, parents: np.ndarray) -> np.ndarray:
 
 
 def positions_to_motion(positions: np.ndarray, fps: float, skeleton_conf: dict | None = None,
-                        options: ExportOptions | None = None, source: str = "walkvae") -> Motion:
-    """A rotation-driven :class:`Motion` on the common skeleton reproducing global ``positions [F, 21, 3]``."""
+                        options: ExportOptions | None = None, source: str = "walkvae",
+                        offsets: np.ndarray | None = None) -> Motion:
+    """A rotation-driven :class:`Motion` on the common skeleton reproducing global ``positions [F, 21, 3]``.
+
+    ``offsets [J, 3]`` fixes the rest skeleton (e.g. :class:`RigidSkeleton`'s, for projected positions);
+    by default it is derived as in :func:`rest_offsets`.
+    """
     options = options or ExportOptions()
     positions = np.asarray(positions, dtype=np.float64)
     names, parents, conf_offsets = skeleton_conf_parts(skeleton_conf)
     if positions.ndim != 3 or positions.shape[1:] != (len(names), 3) or not np.all(np.isfinite(positions)):
         raise ValueError(f"positions must be finite [F, {len(names)}, 3], got {positions.shape}")
-    offsets = rest_offsets(positions, parents, conf_offsets)
+    offsets = rest_offsets(positions, parents, conf_offsets) if offsets is None else np.asarray(offsets, float)
     global_rot, _ = solve_rotations(positions, parents, offsets, options.twist_min_sine)
     rotations = local_rotations(global_rot, parents)
     channels = tuple(
@@ -232,15 +261,17 @@ def fk_error(motion: Motion, positions: np.ndarray) -> np.ndarray:
 
 
 def bvh_text(positions: np.ndarray, fps: float, skeleton_conf: dict | None = None,
-             options: ExportOptions | None = None) -> str:
-    """BVH text of generated global positions ``[F, 21, 3]``."""
+             options: ExportOptions | None = None, offsets: np.ndarray | None = None) -> str:
+    """BVH text of generated global positions ``[F, 21, 3]`` (``offsets`` as in :func:`positions_to_motion`)."""
     options = options or ExportOptions()
-    return format_bvh(positions_to_motion(positions, fps, skeleton_conf, options), options.unit_scale)
+    motion = positions_to_motion(positions, fps, skeleton_conf, options, offsets=offsets)
+    return format_bvh(motion, options.unit_scale)
 
 
 def write_bvh_positions(path: str | os.PathLike, positions: np.ndarray, fps: float,
-                        skeleton_conf: dict | None = None, options: ExportOptions | None = None) -> None:
+                        skeleton_conf: dict | None = None, options: ExportOptions | None = None,
+                        offsets: np.ndarray | None = None) -> None:
     """Write :func:`bvh_text` to ``path`` atomically."""
     from walkvae.io import atomic_write_text
 
-    atomic_write_text(path, bvh_text(positions, fps, skeleton_conf, options))
+    atomic_write_text(path, bvh_text(positions, fps, skeleton_conf, options, offsets))

@@ -10,7 +10,10 @@ Each new clip (global positions ``[F, 21, 3]`` from :class:`~walkvae.synthesis.d
    the previous last frame's (root position and heading continue);
 3. **blended**: the body-local pose difference at the seam is added to the clip and faded out with a
    raised cosine over ``blend_frames`` frames, so the pose is continuous at the seam;
-4. appended without its first frame (it coincides with the previous last), adding ``F - 1`` frames.
+4. optionally **made rigid**: projected onto the common skeleton's bone lengths
+   (:class:`~walkvae.synthesis.export.RigidSkeleton`, ``synthesis.rigid_bones``), which the training data
+   has exactly, so decoder error never stretches a bone and the BVH reproduces the walk exactly;
+5. appended without its first frame (it coincides with the previous last), adding ``F - 1`` frames.
 
 The very first clip is placed with its root at the origin facing +Z. Everything is deterministic, so a
 sequence rebuilt from the same list of latents is identical (the app relies on this for BVH export).
@@ -24,6 +27,7 @@ import numpy as np
 
 from walkvae.synthesis import body
 from walkvae.synthesis.decode import Synthesizer
+from walkvae.synthesis.export import RigidSkeleton
 
 MATCH_MODES = ("auto", "swap", "none")
 
@@ -95,22 +99,24 @@ def candidates(synth: Synthesizer, latent: np.ndarray, match: str,
 
 
 def next_clip(synth: Synthesizer, latent: np.ndarray, end_pose: np.ndarray | None, match: str = "auto",
-              blend_frames: int = 12, prev_swapped: bool = False) -> tuple[np.ndarray, Seam]:
+              blend_frames: int = 12, prev_swapped: bool = False,
+              rigid: RigidSkeleton | None = None) -> tuple[np.ndarray, Seam]:
     """The frames to append after ``end_pose [J, 3]`` (``None``: start a walk) for ``latent [c]``.
 
     Returns global positions ``[F - 1, J, 3]`` after a previous end (``[F, J, 3]`` for the first clip)
     and the :class:`Seam`. Leading-leg matching only applies after a previous end; ``prev_swapped`` is
     the previous clip's ``Seam.swapped`` (``"swap"`` alternates from it).
     """
+    project = rigid.project if rigid is not None else (lambda x: x)
     if end_pose is None:
         latent = synth.check_latent(latent)
-        return place_first(synth.clip_from_latent(latent)), Seam(latent, False, 0.0)
+        return project(place_first(synth.clip_from_latent(latent))), Seam(latent, False, 0.0)
     options = candidates(synth, latent, match, prev_swapped)
     clips = synth.positions(np.stack([z for z, _ in options]))
     jumps = [seam_jump(end_pose, c[0]) for c in clips]
     best = int(np.argmin(jumps))
     aligned = align_to(clips[best], end_pose)
-    frames = blend_into(aligned, end_pose, blend_frames)[1:]
+    frames = project(blend_into(aligned, end_pose, blend_frames))[1:]
     return frames, Seam(options[best][0], options[best][1], jumps[best])
 
 
@@ -121,6 +127,7 @@ class Walk:
     synth: Synthesizer
     match: str = "auto"
     blend_frames: int = 12
+    rigid: RigidSkeleton | None = None
     segments: list[np.ndarray] = field(default_factory=list)
     seams: list[Seam] = field(default_factory=list)
 
@@ -135,7 +142,7 @@ class Walk:
     def append(self, latent: np.ndarray) -> Seam:
         end = self.segments[-1][-1] if self.segments else None
         prev_swapped = self.seams[-1].swapped if self.seams else False
-        frames, seam = next_clip(self.synth, latent, end, self.match, self.blend_frames, prev_swapped)
+        frames, seam = next_clip(self.synth, latent, end, self.match, self.blend_frames, prev_swapped, self.rigid)
         self.segments.append(frames)
         self.seams.append(seam)
         return seam
@@ -149,9 +156,10 @@ class Walk:
         return self.append(latent)
 
 
-def build_walk(synth: Synthesizer, latents: np.ndarray, match: str = "auto", blend_frames: int = 12) -> Walk:
+def build_walk(synth: Synthesizer, latents: np.ndarray, match: str = "auto", blend_frames: int = 12,
+               rigid: RigidSkeleton | None = None) -> Walk:
     """The walk made by appending one clip per latent in ``latents [K, c]``."""
-    walk = Walk(synth, match, blend_frames)
+    walk = Walk(synth, match, blend_frames, rigid)
     for z in np.asarray(latents, dtype=np.float64):
         walk.append(z)
     return walk
