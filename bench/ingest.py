@@ -1,8 +1,8 @@
 """Benchmark: ingest (+ FK of every frame) on every BVH file of ../shared/mocap/cmu, against the floor
 and peer libraries, in one run.
 
-Timed, each over the same files (best of ``--repeat`` rounds that interleave the methods; the
-machine may be shared):
+Timed, each over the same files, in CPU seconds of this process and wall seconds (best of ``--repeat``
+rounds that interleave the methods; the machine may be shared, so the ratios use CPU time):
 - floor (loadtxt): read each file and float-parse its MOTION block with ``np.loadtxt`` (numpy's C parser);
 - floor (split):   the same with ``np.array(block.split(), float)``;
 - walkvae read:    ``read_bvh`` (hierarchy, values, Euler → quaternions, metres);
@@ -98,13 +98,12 @@ def bvhio_read(files: list[Path]) -> int:
     return sum(bvhio.readAsBvh(str(f)).FrameCount for f in files)
 
 
-def best_time(fn: Callable[[], int], repeat: int) -> tuple[float, int]:
-    best, frames = float("inf"), 0
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        frames = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, frames
+def timed(fn: Callable[[], int]) -> tuple[float, float, int]:
+    """``(cpu seconds, wall seconds, frames)`` of one call (CPU time of this process: on a shared machine
+    it leaves out the time spent waiting for a core)."""
+    c0, w0 = time.process_time(), time.perf_counter()
+    frames = fn()
+    return time.process_time() - c0, time.perf_counter() - w0, frames
 
 
 def peak_traced_mb(fn: Callable[[], object]) -> float:
@@ -149,20 +148,21 @@ def main() -> int:
             ("bvhio readAsBvh", lambda: bvhio_read(files)),
         ]
     print(f"{len(files)} files, {total_mb:.1f} MiB in {root}")
-    results: dict[str, tuple[float, int]] = {}
+    results: dict[str, tuple[float, float, int]] = {}
     for _ in range(args.repeat):  # rounds interleave the methods, so a busy spell hits them all alike
         for name, fn in runs:
             if name.startswith("bvhio") and name in results:
                 continue  # slow: once is enough
-            seconds, frames = best_time(fn, 1)
-            if seconds < results.get(name, (float("inf"), 0))[0]:
-                results[name] = (seconds, frames)
-    for name, (seconds, frames) in results.items():
-        print(f"  {name:36s} {seconds:7.3f} s  {frames:7d} frames  {frames / seconds:9.0f} frames/s")
+            cpu, wall, frames = timed(fn)
+            best = results.get(name, (float("inf"), float("inf"), 0))
+            results[name] = (min(cpu, best[0]), min(wall, best[1]), frames)
+    print(f"  {'':36s} {'CPU s':>7s} {'wall s':>7s} {'frames':>7s}  {'frames/CPU s':>12s}")
+    for name, (cpu, wall, frames) in results.items():
+        print(f"  {name:36s} {cpu:7.3f} {wall:7.3f} {frames:7d}  {frames / cpu:12.0f}")
     floors = {k: v[0] for k, v in results.items() if k.startswith("floor")}
-    print("\nratio of time to each floor (1.0 = as fast as numpy parsing the numbers alone; target <= 1.5)")
+    print("\nratio of CPU time to each floor (1.0 = as fast as numpy parsing the numbers alone; target <= 1.5)")
     print(f"  {'':36s} " + "  ".join(f"{k.split(': ')[1][:18]:>18s}" for k in floors))
-    for name, (seconds, _) in results.items():
+    for name, (seconds, _, _) in results.items():
         if not name.startswith("floor"):
             print(f"  {name:36s} " + "  ".join(f"{seconds / f:18.2f}" for f in floors.values()))
 
