@@ -19,7 +19,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import model_dir_or_untrained, percentiles, project_params  # noqa: E402
-from walkvae.synthesis import sequence  # noqa: E402
+from walkvae.synthesis import export, sequence  # noqa: E402
 from walkvae.synthesis.decode import load_synthesizer  # noqa: E402
 
 
@@ -65,12 +65,20 @@ def main(argv=None) -> int:
         sequence.next_clip(synth, synth.sliders.to_latent(sliders[next(k) % 64]), end, "auto",
                            int(syn.get("blend_frames", 12)))
 
+    rigid = export.RigidSkeleton.from_conf(params.get("skeleton"))
+
+    def app_request():  # what POST /api/clip computes with the default conf
+        sequence.next_clip(synth, synth.sliders.to_latent(sliders[next(k) % 64]), end,
+                           str(syn.get("match_leading_leg", "auto")), int(syn.get("blend_frames", 12)), False,
+                           rigid if syn.get("rigid_bones", True) else None)
+
     print(f"decode benchmark: {what}; torch {torch.__version__}, {threads} thread(s), batch 1, CPU; "
           f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
     rows = [
         ("network decode z[1,c] -> x[1,61,66]", network),
         ("full clip sliders -> positions [61,21,3]", full_clip),
         ("appended clip (auto match: 2 decodes, align, blend)", appended),
+        ("app request (appended + rigid bones, default conf)", app_request),
     ]
     results = {}
     for name, fn in rows:

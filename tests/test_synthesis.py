@@ -169,3 +169,14 @@ def test_rigid_walk_keeps_the_common_bone_lengths_and_exports_exactly(synth):
     assert np.abs(walk.positions[:, 0] - loose.positions[:, 0]).max() < 1e-9  # the root path is untouched
     motion, _ = parse_bvh(export.bvh_text(walk.positions, synth.fps, conf, offsets=rigid.offsets))
     assert np.abs(global_positions(motion) - walk.positions).max() < 1e-4
+
+
+def test_rigid_projection_equals_the_ik_reconstruction():
+    import yaml
+
+    from walkvae.config import CONF_DIR
+
+    rigid = export.RigidSkeleton.from_conf(yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text()))
+    noisy = doubles.walker_positions(0.2, 0.4, 0.3) + np.random.default_rng(0).normal(scale=0.01, size=(61, 21, 3))
+    _, reconstructed = export.solve_rotations(noisy, rigid.parents, rigid.offsets)
+    np.testing.assert_allclose(rigid.project(noisy), reconstructed, atol=1e-9)

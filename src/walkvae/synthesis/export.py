@@ -129,15 +129,19 @@ def procrustes_mean(vectors: np.ndarray) -> np.ndarray:
     return quat.rotate(quat.conjugate(to_first)[:, None], vectors).mean(axis=0)
 
 
-def kabsch(rest: np.ndarray, observed: np.ndarray) -> np.ndarray:
-    """Rotations ``[F, 4]`` best mapping rest vectors ``[K, 3]`` onto observed ``[F, K, 3]`` (least squares)."""
+def kabsch_matrix(rest: np.ndarray, observed: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``[F, 3, 3]`` best mapping rest vectors ``[K, 3]`` onto observed ``[F, K, 3]``."""
     h = np.einsum("ki,fkj->fij", rest, observed)
     u, _, vt = np.linalg.svd(h)
     d = np.sign(np.linalg.det(np.swapaxes(vt, -1, -2) @ np.swapaxes(u, -1, -2)))
     fix = np.ones(u.shape[:-1])
     fix[:, -1] = d
-    r = np.swapaxes(vt, -1, -2) @ (fix[:, :, None] * np.swapaxes(u, -1, -2))
-    return quat.from_matrix(r)
+    return np.swapaxes(vt, -1, -2) @ (fix[:, :, None] * np.swapaxes(u, -1, -2))
+
+
+def kabsch(rest: np.ndarray, observed: np.ndarray) -> np.ndarray:
+    """Rotations ``[F, 4]`` best mapping rest vectors ``[K, 3]`` onto observed ``[F, K, 3]`` (least squares)."""
+    return quat.from_matrix(kabsch_matrix(rest, observed))
 
 
 def frame_from(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
@@ -216,8 +220,27 @@ class RigidSkeleton:
         return None if offsets is None else cls(parents, offsets, min_sine)
 
     def project(self, positions: np.ndarray) -> np.ndarray:
-        """Positions ``[F, J, 3]`` with every bone at its rest length, aimed as in the input."""
-        return solve_rotations(np.asarray(positions, dtype=np.float64), self.parents, self.offsets, self.min_sine)[1]
+        """Positions ``[F, J, 3]`` with every bone at its rest length, aimed as in the input.
+
+        The positions :func:`solve_rotations` reconstructs, without solving the rotations: a fan of
+        children (pelvis, chest) is the rest fan turned by the Kabsch rotation, any other bone points from
+        its reconstructed parent at the input child.
+        """
+        positions = np.asarray(positions, dtype=np.float64)
+        out = np.empty_like(positions)
+        out[:, 0] = positions[:, 0]
+        lengths = np.linalg.norm(self.offsets, axis=-1)
+        for j in range(len(self.parents)):
+            kids = np.flatnonzero(self.parents == j)
+            if len(kids) > 1:
+                rot = kabsch_matrix(self.offsets[kids], positions[:, kids] - out[:, j, None])
+                out[:, kids] = out[:, j, None] + np.einsum("fij,kj->fki", rot, self.offsets[kids])
+            elif len(kids) == 1:
+                c = kids[0]
+                bone = positions[:, c] - out[:, j]
+                norm = np.maximum(np.linalg.norm(bone, axis=-1, keepdims=True), 1e-12)
+                out[:, c] = out[:, j] + lengths[c] * bone / norm
+        return out
 
 
 def local_rotations(global_rot: np.ndarray, parents: np.ndarray) -> np.ndarray:
