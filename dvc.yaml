@@ -7,6 +7,7 @@ stages:
       - src/walkvae/synthetic/gait.py
       - src/walkvae/synthetic/walker.py
       - src/walkvae/synthetic/rig.py
+      - src/walkvae/synthetic/plot.py
       - src/walkvae/synthetic/cmu_motionbuilder_rig.yaml
       - src/walkvae/motion/ik.py
       - src/walkvae/motion/bvh.py
@@ -14,6 +15,8 @@ stages:
       - synthetic
     outs:
       - data/synthetic
+    plots:
+      - reports/plots/synthetic.png
   ingest:
     cmd: .venv/bin/python pipelines/ingest.py
     deps:

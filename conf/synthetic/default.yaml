@@ -2,6 +2,7 @@
 # Motionbuilder rig with known factors, written as BVH + INDEX.tsv like a CMU download. Select it as the
 # pipeline's data with `data=synthetic` (conf/data/synthetic.yaml).
 out_dir: ${paths.data}/synthetic
+plot: ${paths.reports}/plots/synthetic.png   # stick figures of one turning clip (side and top view)
 seed: 0
 clips: 240
 fps: 120.0

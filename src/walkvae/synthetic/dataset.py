@@ -71,7 +71,7 @@ class SyntheticConfig:
 
     @classmethod
     def from_config(cls, cfg: Mapping, where: str = "synthetic") -> SyntheticConfig:
-        known = {"out_dir", "seed", "clips", "fps", "duration_s", "unit_scale", "subjects", "factors", "style",
+        known = {"out_dir", "plot", "seed", "clips", "fps", "duration_s", "unit_scale", "subjects", "factors", "style",
                  "style_jitter"}  # fmt: skip
         unknown = set(cfg) - known
         if unknown:
