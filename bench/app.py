@@ -5,9 +5,10 @@
 1. Browser: Debian's Chromium (Playwright) opens the page, pauses playback, then moves a main slider
    ``--moves`` times; the page times each move from the slider's ``input`` event to the new pose drawn
    on the canvas (and to the next animation frame, when the browser composites it). Target p95 <= 50 ms.
-2. Load: ``--clients`` concurrent clients POST /api/clip (random sliders, appended after a previous end,
-   the app's usual request) back to back for ``--duration`` seconds on 127.0.0.1: requests/s, latency
-   percentiles, errors (target 0). Each request times out after 30 s; the run stops by itself.
+2. Load: ``--clients`` concurrent clients (one keep-alive connection each, a minimal asyncio HTTP/1.1
+   client) POST /api/clip (random sliders, appended after a previous end, the app's usual request) back
+   to back for ``--duration`` seconds on 127.0.0.1: requests/s, latency percentiles, errors (target 0).
+   Each request times out after 30 s; the run stops by itself.
 
 The server is ``walkvae app`` in its own process; without ``--model`` it serves a freshly initialised
 model of the default config. The clients share this machine's cores with the server.
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import json
 import os
 import sys
 import time
@@ -56,36 +58,59 @@ def browser_latency(url: str, moves: int, chromium: str) -> tuple[dict, dict]:
     return percentiles(drawn), percentiles(frames)
 
 
-async def load_run(url: str, clients: int, duration: float, end_pose: list) -> dict:
-    import httpx
+async def post_json(reader: asyncio.StreamReader, writer: asyncio.StreamWriter, host: str, path: str,
+                    body: bytes) -> tuple[int, bytes]:
+    """One HTTP/1.1 keep-alive POST on an open connection: ``(status, body)``.
 
+    A minimal client on purpose: the load generator shares the machine with the server, and a full HTTP
+    client library costs more CPU per request than the server does, so it would measure itself.
+    """
+    writer.write(b"POST %s HTTP/1.1\r\nHost: %s\r\nContent-Type: application/json\r\nContent-Length: %d\r\n\r\n%s"
+                 % (path.encode(), host.encode(), len(body), body))
+    await writer.drain()
+    head = await reader.readuntil(b"\r\n\r\n")
+    status = int(head.split(b" ", 2)[1])
+    lines = head.lower().split(b"\r\n")
+    length = next(int(line.split(b":", 1)[1]) for line in lines if line.startswith(b"content-length:"))
+    return status, await reader.readexactly(length)
+
+
+async def load_run(url: str, clients: int, duration: float, end_pose: list) -> dict:
+    host, port = url.removeprefix("http://").split(":")
     latencies, errors, kinds = [], 0, {}
     stop_at = time.monotonic() + duration
-    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
-    async with httpx.AsyncClient(base_url=url, limits=limits, timeout=30.0, trust_env=False) as http:
 
-        async def client(seed: int):
-            nonlocal errors
-            rng = np.random.default_rng(seed)
-            while time.monotonic() < stop_at:
-                payload = {"sliders": rng.uniform(-2.5, 2.5, size=3).round(3).tolist(), "prev_end": end_pose}
-                t0 = time.perf_counter()
-                try:
-                    res = await http.post("/api/clip", json=payload)
-                    ok = res.status_code == 200 and res.json()["num_frames"] > 0
-                    if not ok:
-                        kinds[res.status_code] = kinds.get(res.status_code, 0) + 1
-                except (httpx.HTTPError, ValueError) as err:
-                    ok = False
-                    kinds[type(err).__name__] = kinds.get(type(err).__name__, 0) + 1
-                if ok:
+    def failed(kind: str) -> None:
+        nonlocal errors
+        errors += 1
+        kinds[kind] = kinds.get(kind, 0) + 1
+
+    async def client(seed: int):
+        rng = np.random.default_rng(seed)
+        conn = None
+        while time.monotonic() < stop_at:
+            body = json.dumps({"sliders": rng.uniform(-2.5, 2.5, size=3).round(3).tolist(),
+                               "prev_end": end_pose}).encode()
+            t0 = time.perf_counter()
+            try:
+                if conn is None:
+                    conn = await asyncio.wait_for(asyncio.open_connection(host, int(port)), timeout=30)
+                status, payload = await asyncio.wait_for(post_json(*conn, f"{host}:{port}", "/api/clip", body), 30)
+                if status == 200 and b'"num_frames"' in payload:
                     latencies.append((time.perf_counter() - t0) * 1e3)
                 else:
-                    errors += 1
+                    failed(f"HTTP {status}")
+            except (TimeoutError, OSError, asyncio.IncompleteReadError, ValueError) as err:
+                failed(type(err).__name__)
+                if conn is not None:
+                    conn[1].close()
+                conn = None
+        if conn is not None:
+            conn[1].close()
 
-        t0 = time.monotonic()
-        await asyncio.wait_for(asyncio.gather(*(client(i) for i in range(clients))), timeout=duration + 60)
-        elapsed = time.monotonic() - t0
+    t0 = time.monotonic()
+    await asyncio.wait_for(asyncio.gather(*(client(i) for i in range(clients))), timeout=duration + 60)
+    elapsed = time.monotonic() - t0
     return {"requests": len(latencies), "errors": errors, "error_kinds": kinds, "elapsed": elapsed,
             "rps": len(latencies) / elapsed, **(percentiles(latencies) if latencies else {})}
 
