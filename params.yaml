@@ -535,6 +535,7 @@ synthesis:
     twist_min_sine: 0.2
 synthetic:
   out_dir: data/synthetic
+  plot: reports/plots/synthetic.png
   seed: 0
   clips: 240
   fps: 120.0
