@@ -2,9 +2,11 @@
 
     .venv/bin/python bench/app.py [--model models/vae] [--moves 200] [--clients 200] [--duration 60]
 
-1. Browser: Debian's Chromium (Playwright) opens the page, pauses playback, then moves a main slider
-   ``--moves`` times; the page times each move from the slider's ``input`` event to the new pose drawn
-   on the canvas (and to the next animation frame, when the browser composites it). Target p95 <= 50 ms.
+1. Browser: Debian's Chromium (Playwright) opens the page, pauses playback, then a script in the page
+   moves a main slider ``--moves`` times, each move once the previous pose is on screen; the page times
+   each from the slider's ``input`` event to the new pose drawn on the canvas (and to the next animation
+   frame, when the browser composites it), split into request (fetch + server + parse) and draw.
+   Target p95 <= 50 ms.
 2. Load: ``--clients`` concurrent clients (one keep-alive connection each, a minimal asyncio HTTP/1.1
    client) POST /api/clip (random sliders, appended after a previous end, the app's usual request) back
    to back for ``--duration`` seconds on 127.0.0.1: requests/s, latency percentiles, errors (target 0).
@@ -30,6 +32,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import free_port, model_dir_or_untrained, percentiles, project_params, start_server, stop_server  # noqa: E402
 from walkvae.app.server import decode_frames  # noqa: E402
 
+# Moves slider 1 to each value in turn, the next one 10 ms after the previous pose reached the screen: the
+# moves come from inside the page, so Playwright's own round trips to the page are not in the figures.
+MOVE_SLIDER = """async (values) => {
+  const W = window.walkvae, slider = document.getElementById('slider-0');
+  const sleep = (ms) => new Promise((resolve) => setTimeout(resolve, ms));
+  for (const v of values) {
+    const n = W.frameLatencies.length;
+    slider.value = v;
+    slider.dispatchEvent(new Event('input', { bubbles: true }));
+    for (let t = 0; W.frameLatencies.length === n; t++) {
+      if (t > 30000) throw new Error('no pose drawn within 30 s');
+      await sleep(1);
+    }
+    await sleep(10);
+  }
+}"""
+
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run"]
 
@@ -43,18 +62,18 @@ def browser_latency(url: str, moves: int, chromium: str) -> tuple[dict, dict]:
         page.goto(url)
         page.wait_for_function("window.walkvae && window.walkvae.ready", timeout=60000)
         page.click("#play")
-        rng = np.random.default_rng(1)
-        for i in range(moves):
-            value = float(rng.uniform(-2.5, 2.5))
-            page.evaluate("([v]) => { const s = document.getElementById('slider-0'); s.value = v;"
-                          " s.dispatchEvent(new Event('input', {bubbles: true})); }", [value])
-            page.wait_for_function(f"window.walkvae.frameLatencies.length > {i}", timeout=30000)
+        values = np.random.default_rng(1).uniform(-2.5, 2.5, size=moves).round(2).tolist()
+        page.evaluate(MOVE_SLIDER, values)
         drawn = page.evaluate("window.walkvae.latencies")
         frames = page.evaluate("window.walkvae.frameLatencies")
         errors = page.evaluate("window.walkvae.errors")
+        parts = page.evaluate("window.walkvae.breakdown")
         browser.close()
     if errors:
         print(f"  page reported {errors} failed request(s)")
+    for key in ("queued", "request", "server", "draw"):
+        st = percentiles([p[key] for p in parts])
+        print(f"    of which {key:8s} p50 {st['p50']:.1f} ms  p95 {st['p95']:.1f} ms")
     return percentiles(drawn), percentiles(frames)
 
 

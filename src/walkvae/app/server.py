@@ -23,6 +23,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -207,8 +208,17 @@ class BodyLimit:
             if seen > self.limit:
                 return await self.too_large(send)
             more = message.get("more_body", False)
+        started = time.perf_counter()
+
+        async def timed_send(message):  # Server-Timing: the time from the whole body read to the response
+            if message["type"] == "http.response.start":
+                took = (time.perf_counter() - started) * 1e3
+                message = {**message, "headers": [*message.get("headers", []),
+                                                  (b"server-timing", f"app;dur={took:.2f}".encode())]}
+            await send(message)
+
         await self.app(scope, _replay([{"type": "http.request", "body": b"".join(chunks), "more_body": False}],
-                                      receive), send)
+                                      receive), timed_send)
 
     async def too_large(self, send):
         body_bytes = json.dumps({"detail": f"request body larger than {self.limit} bytes"}).encode()

@@ -4,7 +4,7 @@
 
 const W = {
   info: null, clips: [], playing: true, frame: 0, drawCount: 0, drawnChecksum: 0,
-  latencies: [], frameLatencies: [], errors: 0, ready: false, busy: false,
+  latencies: [], frameLatencies: [], breakdown: [], errors: 0, ready: false, busy: false,
 };
 window.walkvae = W;
 
@@ -80,8 +80,10 @@ function decodeFrames(text) {
 async function decode(spec, prev) {
   const payload = { ...spec };
   if (prev) { payload.prev_end = lastFrame(prev); payload.prev_swapped = prev.swapped; }
-  const resp = await (await api("/api/clip", payload)).json();
-  return { ...resp, spec, frames: decodeFrames(resp.frames) };
+  const res = await api("/api/clip", payload);
+  const resp = await res.json();
+  const timing = /dur=([0-9.]+)/.exec(res.headers.get("server-timing") || "");
+  return { ...resp, spec, frames: decodeFrames(resp.frames), serverMs: timing ? Number(timing[1]) : NaN };
 }
 
 // One operation at a time; a newer slider edit replaces a queued one (drags never pile up).
@@ -103,15 +105,19 @@ async function pump() {
 
 function edit(spec, t0) {
   enqueue({ kind: "edit", run: async () => {
-    const n = W.clips.length;
+    const n = W.clips.length, tRequest = performance.now();
     const clip = await decode(spec, n > 1 ? W.clips[n - 2] : null);
+    const tResponse = performance.now();
     W.clips[Math.max(n - 1, 0)] = clip;
     showSpec(clip);
     const start = offsets()[W.clips.length - 1];
     if (!W.playing && W.frame < start) W.frame = start + Math.floor(clip.num_frames / 2);
     updateTimeline(clip);
     draw();
-    W.latencies.push(performance.now() - t0);
+    const tDrawn = performance.now();
+    W.latencies.push(tDrawn - t0);
+    W.breakdown.push({ queued: tRequest - t0, request: tResponse - tRequest, server: clip.serverMs,
+      draw: tDrawn - tResponse });
     requestAnimationFrame(() => W.frameLatencies.push(performance.now() - t0));
   } });
 }
