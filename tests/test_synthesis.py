@@ -180,3 +180,10 @@ def test_rigid_projection_equals_the_ik_reconstruction():
     noisy = doubles.walker_positions(0.2, 0.4, 0.3) + np.random.default_rng(0).normal(scale=0.01, size=(61, 21, 3))
     _, reconstructed = export.solve_rotations(noisy, rigid.parents, rigid.offsets)
     np.testing.assert_allclose(rigid.project(noisy), reconstructed, atol=1e-9)
+
+
+def test_vectorised_unroll_matches_the_reference():
+    from walkvae.motion import quat
+
+    q = quat.normalize(np.random.default_rng(1).normal(size=(50, 3, 4)))
+    np.testing.assert_allclose(export.unroll(q), quat.unroll(q))

@@ -171,6 +171,13 @@ def aim_single(parent_rot: np.ndarray, rest_bone: np.ndarray, bone: np.ndarray, 
     return quat.slerp(swing, plane, weight)
 
 
+def unroll(q: np.ndarray) -> np.ndarray:
+    """``quat.unroll`` vectorised: a series ``[F, ..., 4]`` made continuous by sign flips (cumulative)."""
+    dots = np.sum(q[1:] * q[:-1], axis=-1, keepdims=True)
+    signs = np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)
+    return np.concatenate([q[:1], q[1:] * signs], axis=0)
+
+
 def solve_rotations(positions: np.ndarray, parents: np.ndarray, offsets: np.ndarray,
                     min_sine: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
     """Global rotations ``[F, J, 4]`` and reconstructed positions ``[F, J, 3]`` for positions ``[F, J, 3]``."""
@@ -196,7 +203,7 @@ def solve_rotations(positions: np.ndarray, parents: np.ndarray, offsets: np.ndar
             rest_next = offsets[grand] if grand is not None else None
             next_bone = positions[:, grand] - positions[:, c] if grand is not None else None
             rot[:, j] = aim_single(parent_rot, offsets[c], bone, rest_next, next_bone, min_sine)
-        rot[:, j] = quat.unroll(rot[:, j])
+        rot[:, j] = unroll(rot[:, j])
     return rot, fk_pos
 
 
@@ -247,7 +254,7 @@ def local_rotations(global_rot: np.ndarray, parents: np.ndarray) -> np.ndarray:
     """Local rotations ``[F, J, 4]`` from global ones."""
     local = global_rot.copy()
     local[:, 1:] = quat.mul(quat.conjugate(global_rot[:, parents[1:]]), global_rot[:, 1:])
-    return quat.unroll(quat.normalize(local))
+    return unroll(quat.normalize(local))
 
 
 def positions_to_motion(positions: np.ndarray, fps: float, skeleton_conf: dict | None = None,
