@@ -85,3 +85,22 @@ def test_cli_reports_a_missing_model(tmp_path):
     from walkvae.cli import main
 
     assert main(["app", "--model", str(tmp_path / "missing")]) == 2
+
+
+def test_sliders_written_by_the_pca_stage_map_as_the_pca_stage_does(model_dir, tmp_path):
+    import shutil
+
+    from walkvae.analysis import pca
+
+    rng = np.random.default_rng(3)
+    basis = np.linalg.qr(rng.normal(size=(20, 3)))[0].T
+    sliders = pca.Sliders(basis, rng.normal(size=20), np.array([2.0, 1.0, 0.5]), np.array([4.0, 1.0, 0.25]),
+                          np.array([0.4, 0.1, 0.05]))
+    target = tmp_path / "vae"
+    shutil.copytree(model_dir, target)
+    pca.save_sliders(sliders, target / "sliders.npz")
+    synth = load_synthesizer(target, threads=None)
+    values = np.array([0.5, -1.5, 2.0])
+    np.testing.assert_allclose(synth.sliders.to_latent(values), pca.sliders_to_latent(sliders, values), atol=1e-5)
+    z = rng.normal(size=20)
+    np.testing.assert_allclose(synth.sliders.from_latent(z), pca.latent_to_sliders(sliders, z), atol=1e-4)
