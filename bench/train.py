@@ -60,15 +60,16 @@ def plain_epochs(cfg: dict, dm: WindowsDataModule, epochs: int, seed: int) -> li
     lit = make_module(cfg, seed)
     opt = lit.configure_optimizers()
     beta = BetaSigmoid(**cfg["train"]["beta"])
+    dm.trainer = None  # detach from an earlier Lightning run: the sampler then follows set_epoch
     train_dl, val_dl = dm.train_dataloader(), dm.val_dataloader()
     n = len(train_dl)
     times = []
     for epoch in range(epochs):
         t0 = clocks()
         train_dl.sampler.set_epoch(epoch)
-        torch.manual_seed(seed * 100_003 + epoch)
         lit.train()
         for i, (x,) in enumerate(train_dl):
+            torch.manual_seed(seed * 1_000_003 + epoch * n + i)  # as EpochSeed does per step
             lit.beta.fill_(sigmoid_beta(epoch + i / n, beta.max, beta.midpoint, beta.steepness))
             opt.zero_grad(set_to_none=True)
             loss = lit.losses(x)["total"]

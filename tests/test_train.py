@@ -252,11 +252,12 @@ def test_kill9_then_same_command_resumes_to_the_same_result(tmp_path):
     deadline = time.time() + 240
     while time.time() < deadline and proc.poll() is None and not any((tmp_path / "kill" / "ckpt").glob("*/last.ckpt")):
         time.sleep(0.05)
-    time.sleep(0.3)
     assert proc.poll() is None, "training ended before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(30)
     assert not (tmp_path / "kill" / "m.json").exists()
+    (last,) = (tmp_path / "kill" / "ckpt").glob("*/last.ckpt")
+    assert torch.load(last, map_location="cpu", weights_only=False)["epoch"] < 3  # killed mid-training
 
     again = run_cli(args("kill"), uri)
     assert again.returncode == 0, again.stderr[-3000:]

@@ -249,12 +249,11 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
     import lightning as L
     import torch
     from hydra.utils import instantiate
-    from lightning.pytorch.callbacks import ModelCheckpoint
     from mlflow.tracking import MlflowClient
 
     from walkvae.data.datamodule import WindowsDataModule
     from walkvae.models.beta_schedule import BetaSigmoid
-    from walkvae.models.callbacks import EpochHistory, EpochSeed
+    from walkvae.models.callbacks import EpochHistory, EpochSeed, ResumeCheckpoint
     from walkvae.models.lit_vae import LitVAE
 
     tc, mc = cfg["train"], cfg["model"]
@@ -295,8 +294,7 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
         BetaSigmoid(**tc["beta"]),
         EpochSeed(tc["seed"]),
         history,
-        ModelCheckpoint(dirpath=ckpt_dir, save_top_k=0, save_last=True, save_on_train_epoch_end=True,
-                        enable_version_counter=False),
+        ResumeCheckpoint(ckpt_dir),
     ]
     trainer = instantiate(cfg["trainer"], callbacks=callbacks, logger=False, default_root_dir=str(ckpt_dir))
     t0 = time.perf_counter()

@@ -7,7 +7,7 @@ as an uninterrupted one.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import lightning as L
@@ -43,16 +43,24 @@ def load_windows(path: str | Path, n_frames: int = 61, n_channels: int = 66) -> 
 
 
 class EpochShuffleSampler(Sampler[int]):
-    """Random permutation of range(n) drawn from ``seed + epoch``."""
+    """Random permutation of range(n) drawn from ``seed + epoch``.
 
-    def __init__(self, n: int, seed: int = 0) -> None:
-        self.n, self.seed, self.epoch = int(n), int(seed), 0
+    ``epoch_fn`` (e.g. the trainer's ``current_epoch``) overrides ``set_epoch``: Lightning passes its
+    processed-epoch counter, which lags by one right after a restart from an epoch-end checkpoint.
+    """
+
+    def __init__(self, n: int, seed: int = 0, epoch_fn: Callable[[], int | None] | None = None) -> None:
+        self.n, self.seed, self.epoch, self.epoch_fn = int(n), int(seed), 0, epoch_fn
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = int(epoch)
 
+    def current_epoch(self) -> int:
+        epoch = self.epoch_fn() if self.epoch_fn is not None else None
+        return self.epoch if epoch is None else int(epoch)
+
     def __iter__(self) -> Iterator[int]:
-        g = torch.Generator().manual_seed(self.seed + self.epoch)
+        g = torch.Generator().manual_seed(self.seed + self.current_epoch())
         return iter(torch.randperm(self.n, generator=g).tolist())
 
     def __len__(self) -> int:
@@ -103,9 +111,13 @@ class WindowsDataModule(L.LightningDataModule):
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         ds = TensorDataset(self.data[split])
-        sampler = EpochShuffleSampler(len(ds), self.seed) if shuffle else None
+        sampler = EpochShuffleSampler(len(ds), self.seed, self._trainer_epoch) if shuffle else None
         return DataLoader(ds, batch_size=self.batch_size, sampler=sampler, num_workers=self.num_workers,
                           persistent_workers=self.num_workers > 0)
+
+    def _trainer_epoch(self) -> int | None:
+        trainer = getattr(self, "trainer", None)
+        return None if trainer is None else int(trainer.current_epoch)
 
     def train_dataloader(self) -> DataLoader:
         return self._loader("train", shuffle=True)

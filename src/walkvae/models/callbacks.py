@@ -2,24 +2,27 @@
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 
 import lightning as L
 import torch
+from lightning.pytorch.callbacks import ModelCheckpoint
 
 METRIC_KEYS = ("recon", "kl", "l1", "beta", "total")
 
 
 class EpochSeed(L.Callback):
-    """Reseed torch's RNG (dropout, reparameterisation noise) at each epoch start from ``seed`` and the
-    epoch, so a run resumed from an epoch-end checkpoint continues exactly as an uninterrupted one."""
+    """Reseed torch's RNG (dropout, reparameterisation noise) before every training batch from ``seed`` and
+    the global step, so a run resumed from a checkpoint draws exactly the noise an uninterrupted one does
+    (independent of which epoch hooks Lightning replays on restart)."""
 
     def __init__(self, seed: int) -> None:
         self.seed = int(seed)
 
-    def on_train_epoch_start(self, trainer, pl_module) -> None:
-        torch.manual_seed(self.seed * 100_003 + trainer.current_epoch)
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx: int) -> None:
+        torch.manual_seed(self.seed * 1_000_003 + trainer.global_step)
 
 
 class EpochHistory(L.Callback):
@@ -30,6 +33,9 @@ class EpochHistory(L.Callback):
         self.on_epoch = on_epoch
         self.history: list[dict] = []
         self._t0 = 0.0
+
+    def on_train_start(self, trainer, pl_module) -> None:  # a restart may skip the first epoch-start hook
+        self._t0 = time.perf_counter()
 
     def on_train_epoch_start(self, trainer, pl_module) -> None:
         self._t0 = time.perf_counter()
@@ -49,3 +55,20 @@ class EpochHistory(L.Callback):
 
     def load_state_dict(self, state_dict: dict) -> None:
         self.history = list(state_dict.get("history", []))
+
+
+class ResumeCheckpoint(ModelCheckpoint):
+    """``<dirpath>/last.ckpt`` after every training epoch, written to a temporary file and renamed, so a
+    ``kill -9`` mid-write leaves the previous checkpoint intact. (Lightning ≥ 2.6 writes ``save_last``
+    only when a top-k checkpoint was saved, so this is a top-1 checkpoint named ``last`` instead.)"""
+
+    def __init__(self, dirpath: str | os.PathLike) -> None:
+        super().__init__(dirpath=dirpath, filename="last", save_top_k=1, save_last=False,
+                         save_on_train_epoch_end=True, enable_version_counter=False)
+
+    def _save_checkpoint(self, trainer: L.Trainer, filepath: str) -> None:
+        tmp = f"{filepath}.tmp"
+        super()._save_checkpoint(trainer, tmp)
+        if trainer.is_global_zero and os.path.exists(tmp):
+            os.replace(tmp, filepath)
+        self._last_checkpoint_saved = filepath
