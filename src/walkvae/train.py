@@ -281,9 +281,15 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
             ckpt_path = str(last)
         except Exception as err:  # noqa: BLE001 - a checkpoint cut short by a kill: start over
             print(f"walkvae.train: ignoring unreadable checkpoint {last} ({err}); training from scratch")
-    if ckpt_path is None and ckpt_dir.exists():
-        shutil.rmtree(ckpt_dir)
     client = MlflowClient(uri)
+    if ckpt_path is None and ckpt_dir.exists():
+        stale = ckpt_dir / "mlflow_run_id"
+        if stale.is_file():  # the run of a killed attempt that left no usable checkpoint
+            try:
+                client.set_terminated(stale.read_text().strip(), "KILLED")
+            except Exception:  # noqa: BLE001 - deleted or foreign run: nothing to close
+                pass
+        shutil.rmtree(ckpt_dir)
     exp_id, run_id = _start_mlflow_run(client, cfg, uri, ckpt_dir, ckpt_path is not None, hctx)
     if ckpt_path:
         print(f"walkvae.train: resuming from {ckpt_path} (MLflow run {run_id})")
