@@ -213,3 +213,14 @@ def test_bone_length_deviation_acceleration_and_jerk():
     assert quality.mean_jerk(falling, fps) == pytest.approx(0.0, abs=1e-6)
     summary = quality.quality_summary(still, fps, PARENTS, [2], [0.05])
     assert set(summary) >= {"foot_skating_cm_s", "bone_length_std_cm", "acceleration_m_s2", "jerk_m_s3"}
+
+
+def test_dci_fitted_on_one_set_scored_on_another(independent):
+    cfg = disentanglement.DCIConfig(n_estimators=20)
+    codes, f = independent
+    good = disentanglement.all_scores(codes[1000:1300], f[1000:1300], dci_config=cfg, dci_train=(codes[:600], f[:600]))
+    assert good["dci"]["disentanglement"] > 0.7 and good["dci"]["informativeness"] > 0.5
+    # Predictors fitted on shuffled pairs of codes and factors predict nothing on the held-out set.
+    shuffled = f[:600][np.random.default_rng(0).permutation(600)]
+    bad = disentanglement.all_scores(codes[1000:1300], f[1000:1300], dci_config=cfg, dci_train=(codes[:600], shuffled))
+    assert bad["dci"]["informativeness"] < good["dci"]["informativeness"] - 0.3

@@ -31,7 +31,8 @@ evaluate:
   disentanglement:
     factors: [step_left, step_right, turning_deg, speed]
     num_bins: 20
-    train_fraction: 0.8
+    train_fraction: 0.8  # DCI's own split of the evaluated windows when dci_fit_on = split
+    dci_fit_on: train  # train: DCI's predictors fitted on the train split, informativeness on the evaluated split
     max_points: 3000
     dci:
       model: gbt_regressor  # gbt_regressor | gbt_classifier | lasso

@@ -253,18 +253,45 @@ def dci(
     }
 
 
+def dci_train_test(
+    codes_train: np.ndarray,
+    factors_train: np.ndarray,
+    codes_test: np.ndarray,
+    factors_test: np.ndarray,
+    config: DCIConfig = DCIConfig(),
+) -> dict:
+    """DCI with the predictors fitted on one set and informativeness measured on another (same keys as :func:`dci`)."""
+    importance, info_train, info_test = dci_importance(codes_train, factors_train, codes_test, factors_test, config)
+    return {
+        "disentanglement": dci_disentanglement(importance),
+        "completeness": dci_completeness(importance),
+        "informativeness": info_test,
+        "informativeness_train": info_train,
+        "importance": importance.tolist(),
+    }
+
+
 def all_scores(
     codes: np.ndarray,
     factors: np.ndarray,
     num_bins: int = 20,
     train_fraction: float = 0.8,
     dci_config: DCIConfig = DCIConfig(),
+    dci_train: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict:
-    """MIG, SAP and DCI of ``codes [N, C]`` against ``factors [N, K]`` in one nested dict."""
+    """MIG, SAP and DCI of ``codes [N, C]`` against ``factors [N, K]`` in one nested dict.
+
+    ``dci_train`` = (codes, factors) of another set (e.g. the training split) to fit DCI's predictors on,
+    ``codes`` / ``factors`` then being the held-out set; without it DCI splits ``codes`` by ``train_fraction``.
+    """
+    if dci_train is None:
+        scores = dci(codes, factors, train_fraction, dci_config)
+    else:
+        scores = dci_train_test(dci_train[0], dci_train[1], codes, factors, dci_config)
     return {
         "mig": mig(codes, factors, num_bins)["mig"],
         "sap": sap(codes, factors)["sap"],
-        "dci": {k: v for k, v in dci(codes, factors, train_fraction, dci_config).items() if k != "importance"},
+        "dci": {k: v for k, v in scores.items() if k != "importance"},
     }
 
 

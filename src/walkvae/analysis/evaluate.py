@@ -17,6 +17,8 @@ Keys (nested; the first evaluated split, normally ``test``, at the top level, ea
 informativeness_train}}``
     :mod:`walkvae.analysis.disentanglement` of the 20 latent means, the 3 slider coordinates of μ and the
     first 5 full-space PCA coefficients, against the windows' gait proxies (``disentanglement.factors``).
+    DCI's predictors are fitted on (up to ``max_train_windows`` of) the train split and scored on the
+    evaluated split (``dci_fit_on: train``; test has only ~100 windows), or on a split of it (``split``).
 ``sliders.explained_variance_ratio``, ``sliders.spearman.{slider_k, abs_slider_k}.<proxy>``
     Spearman ρ over the split's windows between each slider coordinate of μ (and its magnitude) and each
     measured proxy.
@@ -89,6 +91,7 @@ class EvalConfig:
     factors: Sequence[str] = ("step_left", "step_right", "turning_deg", "speed")
     num_bins: int = 20
     train_fraction: float = 0.8
+    dci_fit_on: str = "train"  # "train": DCI predictors fitted on the train split; "split": on part of each split
     max_points: int | None = 3000
     dci: dis.DCIConfig = field(default_factory=dis.DCIConfig)
     proxies: Sequence[str] = ("step_left", "step_right", "turning_deg", "speed", "cadence")
@@ -118,6 +121,7 @@ class EvalConfig:
             factors=tuple(dcfg.get("factors", defaults.factors)),
             num_bins=int(dcfg.get("num_bins", defaults.num_bins)),
             train_fraction=float(dcfg.get("train_fraction", defaults.train_fraction)),
+            dci_fit_on=str(dcfg.get("dci_fit_on", defaults.dci_fit_on)),
             max_points=dcfg.get("max_points", defaults.max_points),
             dci=dis.DCIConfig(
                 model=str(d.get("model", "gbt_regressor")),
@@ -350,6 +354,17 @@ def evaluate(
         if fitted is not None:
             baselines[k] = fitted
 
+    dci_train = None
+    if cfg.dci_fit_on == "train":
+        mu_train = encode(model, x_all[train_rows], cfg.batch_size)[0]
+        dci_train = {"latents": mu_train, "sliders": latent_to_sliders(sliders, mu_train)}
+        if 5 in baselines:
+            dci_train["pca5"] = bl.encode_full(baselines[5], x_all[train_rows])[0]
+        f_train = _factor_matrix(windows, train_rows, list(cfg.factors))
+        dci_train = {k: (v, f_train) for k, v in dci_train.items()}
+    elif cfg.dci_fit_on != "split":
+        raise ValueError(f"analysis.evaluate.disentanglement.dci_fit_on must be train or split, not {cfg.dci_fit_on!r}")
+
     result = EvalResult(metrics={})
     for i, name in enumerate(cfg.splits):
         rows = np.flatnonzero(split == name)
@@ -359,7 +374,18 @@ def evaluate(
         rows = rows[subset(len(rows), cfg.max_windows, cfg.seed)]
         log(f"evaluate: split {name}, {len(rows)} windows")
         block, extras = _evaluate_split(
-            model, normalizer, sliders, windows, rows, body, cfg, baselines, ae_model, failures, full=(i == 0)
+            model,
+            normalizer,
+            sliders,
+            windows,
+            rows,
+            body,
+            cfg,
+            baselines,
+            ae_model,
+            failures,
+            dci_train,
+            full=(i == 0),
         )
         if i == 0:
             result.metrics.update(block)
@@ -377,7 +403,9 @@ def evaluate(
     return result
 
 
-def _evaluate_split(model, normalizer, sliders, windows, rows, body, cfg, baselines, ae_model, failures, full):
+def _evaluate_split(
+    model, normalizer, sliders, windows, rows, body, cfg, baselines, ae_model, failures, dci_train, full
+):
     run = failures.run
     x = np.asarray(windows["X"][rows], dtype=np.float64)
     feats = normalizer.invert(x)
@@ -425,7 +453,9 @@ def _evaluate_split(model, normalizer, sliders, windows, rows, body, cfg, baseli
     for code_name, c in codes.items():
         dis_out[code_name] = run(
             f"disentanglement.{code_name}",
-            lambda c=c: dis.all_scores(c[pick], factors[pick], cfg.num_bins, cfg.train_fraction, cfg.dci),
+            lambda c=c, n=code_name: dis.all_scores(
+                c[pick], factors[pick], cfg.num_bins, cfg.train_fraction, cfg.dci, (dci_train or {}).get(n)
+            ),
         )
     out["disentanglement"] = dis_out
 
