@@ -474,6 +474,7 @@ analysis:
       - speed
       num_bins: 20
       train_fraction: 0.8
+      dci_fit_on: train
       max_points: 3000
       dci:
         model: gbt_regressor
