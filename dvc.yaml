@@ -27,7 +27,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/fk.py
       - src/walkvae/io.py
-      - ${paths.mocap_root}
+      - ${data.ingest_dep}
     params:
       - data.sources
       - ingest.out_dir
@@ -109,6 +109,41 @@ stages:
     outs:
       - data/normalize/stats.npz
       - data/normalize/windows.npz
+  train:
+    cmd: .venv/bin/python pipelines/train.py
+    deps:
+      - pipelines/train.py
+      - src/walkvae/train.py
+      - src/walkvae/tracking.py
+      - src/walkvae/models/conv_vae.py
+      - src/walkvae/models/lit_vae.py
+      - src/walkvae/models/beta_schedule.py
+      - src/walkvae/models/callbacks.py
+      - src/walkvae/data/datamodule.py
+      - data/normalize/windows.npz
+      - data/normalize/stats.npz
+    params:
+      - model
+      - trainer
+      - train
+    outs:
+      # files, not the folder: the pca stage writes models/vae/sliders.npz beside them
+      - models/vae/vae.pt
+      - models/vae/decoder.pt
+      - models/vae/model.ckpt
+      - models/vae/stats.npz
+      - models/vae/config.json:
+          cache: false
+      - models/vae/mlflow_run.json:
+          cache: false
+      - models/vae/history.json:
+          cache: false
+    metrics:
+      - reports/train_metrics.json:
+          cache: false
+    plots:
+      - models/vae/loss_curves.png:
+          cache: false
   pca:
     cmd: .venv/bin/python pipelines/pca.py
     deps:
@@ -177,39 +212,4 @@ stages:
       - reports/plots/slider_proxy_spearman.png:
           cache: false
       - reports/plots/slider_extremes.gif:
-          cache: false
-  train:
-    cmd: .venv/bin/python pipelines/train.py
-    deps:
-      - pipelines/train.py
-      - src/walkvae/train.py
-      - src/walkvae/tracking.py
-      - src/walkvae/models/conv_vae.py
-      - src/walkvae/models/lit_vae.py
-      - src/walkvae/models/beta_schedule.py
-      - src/walkvae/models/callbacks.py
-      - src/walkvae/data/datamodule.py
-      - data/normalize/windows.npz
-      - data/normalize/stats.npz
-    params:
-      - model
-      - trainer
-      - train
-    outs:
-      # files, not the folder: the pca stage writes models/vae/sliders.npz beside them
-      - models/vae/vae.pt
-      - models/vae/decoder.pt
-      - models/vae/model.ckpt
-      - models/vae/stats.npz
-      - models/vae/config.json:
-          cache: false
-      - models/vae/mlflow_run.json:
-          cache: false
-      - models/vae/history.json:
-          cache: false
-    metrics:
-      - reports/train_metrics.json:
-          cache: false
-    plots:
-      - models/vae/loss_curves.png:
           cache: false

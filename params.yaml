@@ -1,24 +1,94 @@
 # Generated from conf/ by `python -m walkvae.config` (or dvc exp run -S). Do not edit by hand.
 data:
-  name: cmu
+  name: synthetic
+  ingest_dep: data/synthetic
   sources:
-    cmu:
-      root: ../shared/mocap/cmu
+    synthetic:
+      root: data/synthetic
       glob: '*.bvh'
       rig: cmu_motionbuilder
       unit_scale: 0.056444
       fps: null
-      tpose: auto
-      index: ../shared/mocap/cmu/INDEX.tsv
+      tpose: false
+      index: data/synthetic/INDEX.tsv
       categories:
       - walk
       - walk_turn
-      - walk_uneven
-      - walk_mixed_fwd_back_side
-      - walk_to_run
       clips: null
-      subject_pattern: ^(\d+)_
-      category_pattern: null
+      subject_pattern: ^(syn\d+)_
+features:
+  splits:
+    sources:
+      synthetic:
+        train:
+        - syn01
+        - syn02
+        - syn04
+        - syn05
+        - syn07
+        - syn08
+        val:
+        - syn03
+        test:
+        - syn06
+      cmu:
+        train:
+        - '02'
+        - '03'
+        - '06'
+        - '07'
+        - 09
+        - '10'
+        - '127'
+        - '16'
+        - '17'
+        - '26'
+        - '27'
+        - '35'
+        val:
+        - '12'
+        - '32'
+        test:
+        - '05'
+        - '29'
+        - '49'
+    unlisted: hash
+    hash_fractions:
+      val: 0.15
+      test: 0.15
+  in_dir: data/retarget
+  out_dir: data/features
+  fps: 60.0
+  facing_sigma_s: 0.333
+  ground_percentile: 5.0
+  joints:
+    root: Hips
+    left_shoulder: LeftArm
+    right_shoulder: RightArm
+    left_hip: LeftUpLeg
+    right_hip: RightUpLeg
+    left_foot:
+    - LeftFoot
+    - LeftToeBase
+    right_foot:
+    - RightFoot
+    - RightToeBase
+  contacts:
+    heights:
+    - 0.06
+    - 0.04
+    speed: 0.5
+    local_ground_s: 1.0
+    min_contact_s: 0.05
+    min_gap_s: 0.05
+  window:
+    length: 61
+    stride: 10
+  normalize:
+    in_path: data/features/windows.npz
+    out_dir: data/normalize
+    fit_split: train
+    std_floor: 0.001
 skeleton:
   name: common21
   joints:
@@ -318,67 +388,6 @@ retarget:
         skip_frames: 0
     frames: 6
     seconds: 1.2
-features:
-  in_dir: data/retarget
-  out_dir: data/features
-  fps: 60.0
-  facing_sigma_s: 0.333
-  ground_percentile: 5.0
-  joints:
-    root: Hips
-    left_shoulder: LeftArm
-    right_shoulder: RightArm
-    left_hip: LeftUpLeg
-    right_hip: RightUpLeg
-    left_foot:
-    - LeftFoot
-    - LeftToeBase
-    right_foot:
-    - RightFoot
-    - RightToeBase
-  contacts:
-    heights:
-    - 0.06
-    - 0.04
-    speed: 0.5
-    local_ground_s: 1.0
-    min_contact_s: 0.05
-    min_gap_s: 0.05
-  window:
-    length: 61
-    stride: 10
-  splits:
-    unlisted: hash
-    hash_fractions:
-      val: 0.15
-      test: 0.15
-    sources:
-      cmu:
-        train:
-        - '02'
-        - '03'
-        - '06'
-        - '07'
-        - 09
-        - '10'
-        - '127'
-        - '16'
-        - '17'
-        - '26'
-        - '27'
-        - '35'
-        val:
-        - '12'
-        - '32'
-        test:
-        - '05'
-        - '29'
-        - '49'
-  normalize:
-    in_path: data/features/windows.npz
-    out_dir: data/normalize
-    fit_split: train
-    std_floor: 0.001
 model:
   _target_: walkvae.models.conv_vae.ConvVAE
   n_frames: 61

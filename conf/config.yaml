@@ -1,6 +1,6 @@
 # walkvae configuration root (Hydra). params.yaml is composed from this file; never edit params.yaml.
 defaults:
-  - data: cmu
+  - data: synthetic   # needs no mocap files; data=cmu for the CMU walking set
   - skeleton: common21
   - retarget: default
   - features: default

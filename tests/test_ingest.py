@@ -44,7 +44,10 @@ def _composed(overrides: tuple[str, ...]) -> dict:
 
 
 def params_with(overrides: list[str]) -> dict:
-    """The composed conf/ (Hydra is slow to start: composed once per override set)."""
+    """The composed conf/ on the CMU source unless ``overrides`` picks the data (Hydra is slow to start:
+    composed once per override set)."""
+    if not any(o.startswith("data=") for o in overrides):
+        overrides = ["data=cmu", *overrides]
     return copy.deepcopy(_composed(tuple(overrides)))
 
 
@@ -66,8 +69,10 @@ def test_params_yaml_is_fresh():
 
 
 def test_default_sources_compose():
-    p = params_with([])
-    sources = sources_from_params(p, base=PROJECT_ROOT)
+    p = copy.deepcopy(_composed(()))  # the project's default: the synthetic set, no mocap files needed
+    default = sources_from_params(p, base=PROJECT_ROOT)
+    assert [s.name for s in default] == ["synthetic"] and default[0].unit_scale == pytest.approx(CMU_UNIT_M)
+    sources = sources_from_params(params_with(["data=cmu"]), base=PROJECT_ROOT)
     assert [s.name for s in sources] == ["cmu"] and sources[0].unit_scale == pytest.approx(CMU_UNIT_M)
     both = sources_from_params(params_with(["data=cmu_bandai"]), base=PROJECT_ROOT)
     assert [s.name for s in both] == ["cmu", "bandai"] and both[1].unit_scale == 0.01 and both[1].tpose == "false"

@@ -1,6 +1,7 @@
 # @package _global_
 data:
   name: bandai
+  ingest_dep: ${paths.mocap_root}/bandai
   sources:
     bandai:
       root: ${paths.mocap_root}/bandai

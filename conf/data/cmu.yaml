@@ -2,6 +2,8 @@
 # CMU walking set (cgspeed Motionbuilder rig) from ../shared/mocap/cmu, chosen by category in INDEX.tsv.
 data:
   name: cmu
+  # what the ingest stage depends on (one path: DVC interpolates no lists there)
+  ingest_dep: ${paths.mocap_root}/cmu
   sources:
     cmu:
       root: ${paths.mocap_root}/cmu

@@ -4,3 +4,4 @@ defaults:
   - bandai
 data:
   name: cmu_bandai
+  ingest_dep: ${paths.mocap_root}

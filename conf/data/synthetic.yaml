@@ -4,6 +4,7 @@
 # true_speed), which ingest keeps in every clip's meta. Needs no motion capture files.
 data:
   name: synthetic
+  ingest_dep: ${synthetic.out_dir}   # written by the synthesize stage, so DVC runs it first
   sources:
     synthetic:
       root: ${synthetic.out_dir}

@@ -3,17 +3,21 @@
 ``conf/`` is the one source of truth. ``python -m walkvae.config`` rewrites ``params.yaml`` from it
 (DVC does the same on ``dvc exp run -S key=value``), and ``python -m walkvae.config --check`` fails when
 ``params.yaml`` is stale. Stage scripts read ``params.yaml`` through :func:`load_params`.
+
+The project root is the checkout this package lives in, or ``$WALKVAE_PROJECT_ROOT`` when set (a copy of
+the project run with this installation, as the end-to-end tests do).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 import yaml
 
-PROJECT_ROOT = Path(__file__).resolve().parents[2]
+PROJECT_ROOT = Path(os.environ.get("WALKVAE_PROJECT_ROOT") or Path(__file__).resolve().parents[2]).resolve()
 CONF_DIR = PROJECT_ROOT / "conf"
 PARAMS_FILE = PROJECT_ROOT / "params.yaml"
 HEADER = "# Generated from conf/ by `python -m walkvae.config` (or dvc exp run -S). Do not edit by hand.\n"
