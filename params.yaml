@@ -415,7 +415,7 @@ trainer:
   gradient_clip_val: null
 train:
   seed: 0
-  num_threads: null
+  num_threads: 1
   data:
     windows: data/normalize/windows.npz
     stats: data/normalize/stats.npz

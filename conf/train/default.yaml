@@ -1,6 +1,6 @@
 # Training settings for the train DVC stage and `python -m walkvae.train` (relative paths: project root).
 seed: 0
-num_threads: null          # torch CPU threads (null = torch's default)
+num_threads: 1             # torch CPU threads (null = torch's default); 1 is fastest on a shared 2-core CPU
 data:
   windows: ${paths.data}/normalize/windows.npz
   stats: ${paths.data}/normalize/stats.npz
