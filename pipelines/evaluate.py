@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from walkvae.analysis.evaluate import EvalConfig
+from walkvae.analysis.ground_truth import source_true_factors
 from walkvae.analysis.report import Paths, body_from_params, run_evaluation
 from walkvae.config import load_params, section
 
@@ -30,6 +31,7 @@ def main() -> int:
         ecfg.get("plots_cfg") or {},
         fail_on_nan=bool(ecfg.get("fail_on_nan", False)),
         tracking_uri=cfg.get("tracking_uri"),
+        true_factors=source_true_factors(section(params, "data.sources")),
     )
     return 0
 

@@ -231,3 +231,30 @@ def test_parents_from_the_skeleton_config():
     assert parents[:5] == [-1, 0, 1, 2, 3] and parents[lf.COMMON21.index("LeftArm")] == lf.COMMON21.index("Spine1")
     with pytest.raises(KeyError, match="skeleton.joints"):
         report.parents_from_skeleton({})
+
+
+def test_true_factors_add_a_ground_truth_block(setup):
+    _, _, model, arrays, body = setup
+    # Each clip's true factors: the mean of its windows' measured proxies (turning as a per-second rate).
+    table = {"cmu": {}}
+    for clip in np.unique(arrays["clip"]):
+        rows = arrays["clip"] == clip
+        table["cmu"][str(clip)] = {
+            "true_step_left": float(arrays["step_left"][rows].mean()),
+            "true_step_right": float(arrays["step_right"][rows].mean()),
+            "true_turning_deg_s": float(arrays["turning_deg"][rows].mean()),
+            "true_speed": float(arrays["speed"][rows].mean()),
+            "true_cadence": float(arrays["cadence"][rows].mean()),
+        }
+    sl = pca.fit_sliders(encoding.encode(model, arrays["X"])[0], 3)
+    cfg = ev.EvalConfig(**{**SMALL, "splits": ("train",), "quality_samples": 5, "base_points": 3})
+    normalizer = Normalizer.load(setup[0] / "stats.npz")
+    result = ev.evaluate(model, normalizer, sl, arrays, body, cfg, log=lambda s: None, true_factors=table)
+    block = result.metrics["disentanglement_true"]
+    assert block["factors"] == ["true_step_left", "true_step_right", "true_turning_deg_s", "true_speed"]
+    for code in ("latents", "sliders", "pca5"):
+        assert 0.0 <= block[code]["mig"] <= 1.0 and "dci" in block[code]
+    assert block["proxy_vs_true"]["step_left"]["pearson"] > 0.5
+    assert block["proxy_vs_true"]["cadence"]["n"] == block["n_windows"]
+    without = ev.evaluate(model, normalizer, sl, arrays, body, cfg, log=lambda s: None)
+    assert "disentanglement_true" not in without.metrics

@@ -19,6 +19,10 @@ informativeness_train}}``
     first 5 full-space PCA coefficients, against the windows' gait proxies (``disentanglement.factors``).
     DCI's predictors are fitted on (up to ``max_train_windows`` of) the train split and scored on the
     evaluated split (``dci_fit_on: train``; test has only ~100 windows), or on a split of it (``split``).
+``disentanglement_true.*``
+    only for sources with true factors (the synthetic set): the same scores against the true factors, for
+    the latents, sliders, PCA-5 and the AE, and how the measured proxies agree with the true factors
+    (:mod:`walkvae.analysis.ground_truth`).
 ``sliders.explained_variance_ratio``, ``sliders.spearman.{slider_k, abs_slider_k}.<proxy>``
     Spearman ρ over the split's windows between each slider coordinate of μ (and its magnitude) and each
     measured proxy.
@@ -47,6 +51,7 @@ import scipy.stats
 
 from walkvae.analysis import baseline as bl
 from walkvae.analysis import disentanglement as dis
+from walkvae.analysis import ground_truth as gt
 from walkvae.analysis import latent as lat
 from walkvae.analysis import quality as qual
 from walkvae.analysis.encoding import decode, encode
@@ -335,8 +340,14 @@ def evaluate(
     cfg: EvalConfig,
     ae_model=None,
     log: Callable[[str], None] = print,
+    true_factors: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
 ) -> EvalResult:
-    """All metrics of ``model`` + ``sliders`` on the windows' splits ``cfg.splits`` (normalised ``X``)."""
+    """All metrics of ``model`` + ``sliders`` on the windows' splits ``cfg.splits`` (normalised ``X``).
+
+    ``true_factors`` (``source -> clip -> true_* value``, :func:`walkvae.analysis.ground_truth.source_true_factors`)
+    adds the ``disentanglement_true`` block for windows whose clip has them (needs ``source`` and ``clip``
+    arrays in ``windows``).
+    """
     failures = MetricFailures()
     split = np.asarray(windows["split"]).astype(str)
     x_all = np.asarray(windows["X"])
@@ -386,6 +397,7 @@ def evaluate(
             failures,
             dci_train,
             full=(i == 0),
+            true_factors=true_factors,
         )
         if i == 0:
             result.metrics.update(block)
@@ -403,8 +415,34 @@ def evaluate(
     return result
 
 
+def _ground_truth(windows, rows, codes, factor_names, proxies, proxy_names, table, x, body, cfg) -> dict:
+    """``disentanglement_true``: the codes scored against the windows' true factors, and the proxies'
+    agreement with them (:func:`walkvae.analysis.ground_truth.ground_truth_block`)."""
+    names = gt.true_names(factor_names)
+    sources, clips = np.asarray(windows["source"])[rows], np.asarray(windows["clip"])[rows]
+    true = gt.window_true_factors(table, sources, clips, names)
+    extra = [gt.TRUE_OF_PROXY[p] for p in proxy_names if p in gt.TRUE_OF_PROXY and gt.TRUE_OF_PROXY[p] not in names]
+    truths = {n: gt.window_true_factors(table, sources, clips, [n])[:, 0] for n in extra}
+    measured = {p: proxies[:, j] for j, p in enumerate(proxy_names) if p in gt.TRUE_OF_PROXY}
+    return gt.ground_truth_block(
+        codes, true, names, measured, truths, (x.shape[1] - 1) / body.fps, cfg.num_bins, cfg.train_fraction, cfg.dci
+    )
+
+
 def _evaluate_split(
-    model, normalizer, sliders, windows, rows, body, cfg, baselines, ae_model, failures, dci_train, full
+    model,
+    normalizer,
+    sliders,
+    windows,
+    rows,
+    body,
+    cfg,
+    baselines,
+    ae_model,
+    failures,
+    dci_train,
+    full,
+    true_factors=None,
 ):
     run = failures.run
     x = np.asarray(windows["X"][rows], dtype=np.float64)
@@ -435,10 +473,11 @@ def _evaluate_split(
         base_out[f"pca_full_{k}"] = entry
         if k == 5:
             pca5 = coeffs
+    ae_mu = encode(ae_model, x, cfg.batch_size)[0] if ae_model is not None else None
     if ae_model is not None:
 
         def ae_block():
-            ae_rec = decode(ae_model, encode(ae_model, x, cfg.batch_size)[0], cfg.batch_size)
+            ae_rec = decode(ae_model, ae_mu, cfg.batch_size)
             return reconstruction(feats, normalizer.invert(ae_rec), body.fps, x, ae_rec)
 
         base_out["ae"] = run("baseline.ae", ae_block)
@@ -458,6 +497,14 @@ def _evaluate_split(
             ),
         )
     out["disentanglement"] = dis_out
+    if true_factors:
+        true_codes = codes if ae_mu is None else {**codes, "ae": ae_mu}
+        out["disentanglement_true"] = run(
+            "disentanglement_true",
+            lambda: _ground_truth(
+                windows, rows, true_codes, factor_names, proxies, proxy_names, true_factors, x, body, cfg
+            ),
+        )
 
     if not full:
         return out, None

@@ -88,6 +88,7 @@ def run_evaluation(
     artifact_path: str | None = None,
     tracking_uri: str | None = None,
     log: Callable[[str], None] = print,
+    true_factors: Mapping | None = None,
 ) -> dict:
     """Evaluate, write ``metrics.json`` and the figures, log both to the model's MLflow run; the metrics."""
     from walkvae.features.normalize import Normalizer
@@ -101,9 +102,9 @@ def run_evaluation(
             f"{paths.sliders}: sliders are for a {sliders.latent_dim}-d latent, "
             f"the model in {paths.model_dir} has {model.latent_dim}: rerun the pca stage"
         )
-    keys = ["X", "split", *dict.fromkeys([*cfg.factors, *cfg.proxies])]
+    keys = ["X", "split", *dict.fromkeys([*cfg.factors, *cfg.proxies]), *(["source", "clip"] if true_factors else [])]
     windows = load_windows(paths.windows, keys)
-    result = evaluate(model, normalizer, sliders, windows, body, cfg, ae_model=ae, log=log)
+    result = evaluate(model, normalizer, sliders, windows, body, cfg, ae_model=ae, log=log, true_factors=true_factors)
     _, figure_errors = make_figures(result, model, normalizer, sliders, body, paths, plot_cfg, log)
     result.metrics["failed_metrics"] += figure_errors
     atomic_write_json(paths.metrics, result.metrics)
