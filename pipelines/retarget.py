@@ -72,11 +72,13 @@ def main(argv: list[str] | None = None) -> int:
     plot = cfg["plot"]
     panels = figure_panels(out_dir, list(sources), plot.get("clips") or {})
     fps = float(section(params, "resample.fps"))
-    panels += [
-        extra_panel(name, spec, common, rigs, settings, fps)
-        for name, spec in (plot.get("extra") or {}).items()
-        if name not in sources
-    ]
+    for name, spec in (plot.get("extra") or {}).items():
+        if name in sources:
+            continue
+        if not Path(spec["file"]).is_file():
+            print(f"retarget: figure leaves out {name}: {spec['file']} not found")
+            continue
+        panels.append(extra_panel(name, spec, common, rigs, settings, fps))
     if panels:
         with atomic_path(plot["out"], suffix=".png") as tmp:
             retarget_figure(

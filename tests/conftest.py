@@ -12,3 +12,48 @@ def mocap_root() -> Path:
     if not (MOCAP_ROOT / "cmu").is_dir():
         pytest.fail(f"real motion capture expected at {MOCAP_ROOT} (../shared/mocap beside the checkout)")
     return MOCAP_ROOT
+
+
+CMU_SMOKE_CLIPS = ["02_01.bvh", "16_11.bvh", "35_01.bvh", "07_01.bvh", "12_01.bvh", "05_01.bvh", "29_01.bvh", "49_01.bvh"]
+
+
+def run_pipeline_copy(dest: Path, overrides: list[str]) -> Path:
+    """A copy of the project (tracked files) at ``dest``, its params composed with ``overrides`` and the
+    whole DVC pipeline run there by ``dvc repro``, as a newcomer would; returns the copy's root."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    files = subprocess.run(["git", "ls-files", "-z"], cwd=PROJECT_ROOT, capture_output=True, check=True).stdout
+    for name in filter(None, files.decode().split("\0")):
+        src = PROJECT_ROOT / name
+        if src.is_file():
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / name)
+    (dest / ".venv").symlink_to(Path(sys.prefix), target_is_directory=True)  # the venv running the tests
+    env = {**os.environ, "WALKVAE_PROJECT_ROOT": str(dest), "MLFLOW_TRACKING_URI": f"sqlite:///{dest / 'mlflow.db'}",
+           "GIT_AUTHOR_NAME": "walkvae", "GIT_AUTHOR_EMAIL": "walkvae@localhost",
+           "GIT_COMMITTER_NAME": "walkvae", "GIT_COMMITTER_EMAIL": "walkvae@localhost"}
+
+    def run(*cmd):
+        out = subprocess.run(cmd, cwd=dest, env=env, capture_output=True, text=True, timeout=1500)
+        assert out.returncode == 0, f"{' '.join(cmd)} failed:\n{out.stdout[-4000:]}\n{out.stderr[-4000:]}"
+        return out.stdout
+
+    run("git", "init", "-q")
+    run(sys.executable, "-m", "walkvae.config", *overrides)
+    run("git", "add", "-A")
+    run("git", "commit", "-qm", "copy")
+    run(str(dest / ".venv" / "bin" / "dvc"), "repro")
+    return dest
+
+
+@pytest.fixture(scope="session")
+def cmu_pipeline(tmp_path_factory, mocap_root) -> Path:
+    """The pipeline at smoke size on eight real CMU walks (train, val and test subjects)."""
+    clips = "[" + ",".join(CMU_SMOKE_CLIPS) + "]"
+    return run_pipeline_copy(
+        tmp_path_factory.mktemp("cmu_pipeline"),
+        ["data=cmu", "experiment=smoke", f"paths.mocap_root={mocap_root}", f"data.sources.cmu.clips={clips}"],
+    )

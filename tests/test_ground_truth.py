@@ -104,3 +104,11 @@ def test_scores_high_for_a_disentangled_code_and_low_for_noise():
     assert block["good"]["dci"]["disentanglement"] > 0.8 > block["noise"]["dci"]["disentanglement"]
     with pytest.raises(ValueError, match="no window has true factors"):
         ground_truth_block({"good": good}, np.full((1500, 4), np.nan), ["a", "b", "c", "d"])
+
+
+def test_an_index_without_factor_columns_has_no_true_factors(tmp_path):
+    # CMU's index has a `true_fps` column: a frame rate, not a gait factor
+    index = tmp_path / "INDEX.tsv"
+    index.write_text("file\tsubject\tclip\ttrue_fps\n02_01.bvh\t02\t02_01\t120\n")
+    assert read_true_factors(index) == {}
+    assert source_true_factors({"cmu": {"index": str(index)}}) == {}

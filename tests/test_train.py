@@ -314,19 +314,17 @@ def test_dvc_stage_script_trains_from_params(synth, mlflow_env, tmp_path, monkey
     assert "model.latent_dim" in capsys.readouterr().err
 
 
-REAL_WINDOWS = PROJECT_ROOT / "data" / "normalize" / "windows.npz"
-
-
 @pytest.mark.slow
-@pytest.mark.skipif(not REAL_WINDOWS.is_file(), reason="data/normalize/windows.npz not built (dvc repro normalize)")
-def test_fast_dev_run_on_real_windows():
+@pytest.mark.mocap
+def test_fast_dev_run_on_real_windows(cmu_pipeline):
+    """A fast_dev_run on normalised windows of real CMU walks (built by the pipeline, tests/conftest.py)."""
     import lightning as L
 
     from walkvae.data.datamodule import WindowsDataModule
     from walkvae.models.beta_schedule import BetaSigmoid
 
     cfg = compose()
-    dm = WindowsDataModule(REAL_WINDOWS, batch_size=64, max_train_windows=512)
+    dm = WindowsDataModule(cmu_pipeline / "data" / "normalize" / "windows.npz", batch_size=64, max_train_windows=512)
     lit = LitVAE(net=cfg["model"], optimizer=cfg["train"]["optimizer"], gamma=cfg["train"]["loss"]["gamma"])
     trainer = L.Trainer(fast_dev_run=2, accelerator="cpu", logger=False, enable_progress_bar=False,
                         callbacks=[BetaSigmoid(**cfg["train"]["beta"])])

@@ -42,12 +42,13 @@ PER_SECOND = {"true_turning_deg_s"}
 
 
 def read_true_factors(index: str | Path) -> dict[str, dict[str, float]]:
-    """``clip -> {true_* column: value}`` from an index TSV (``clip`` column, else the file name's stem).
-    Empty when the index has no ``true_*`` column."""
+    """``clip -> {true factor column: value}`` from an index TSV (``clip`` column, else the file name's
+    stem), for the columns of :data:`TRUE_OF_PROXY`. Empty when the index has none of them."""
     index = Path(index)
     with open(index, newline="") as fh:
         reader = csv.DictReader(fh, delimiter="\t")
-        columns = [c for c in reader.fieldnames or [] if c.startswith("true_")]
+        # only the generator's factor columns: CMU's INDEX.tsv has a `true_fps` column, which is no factor
+        columns = [c for c in reader.fieldnames or [] if c in TRUE_OF_PROXY.values()]
         if not columns:
             return {}
         out = {}

@@ -1,0 +1,76 @@
+"""The whole DVC pipeline, end to end, in a copy of the project: on the synthetic set (no mocap files, the
+README's main job at smoke size) and on real CMU walks."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import run_pipeline_copy
+from walkvae.models import load_trained
+
+pytestmark = pytest.mark.slow
+
+REQUIRED_KEYS = [
+    "recon.mpjpe_cm",
+    "recon.mpjpe_local_cm",
+    "baseline.pca_full_5.mpjpe_cm",
+    "baseline.pca_full_20.mpjpe_cm",
+    "latent.active_units",
+    "latent.total_correlation",
+    "latent.mean_abs_offdiag_corr",
+    "disentanglement.latents.mig",
+    "disentanglement.sliders.sap",
+    "disentanglement.pca5.dci.disentanglement",
+    "quality.generated.foot_skating_cm_s",
+]
+
+
+def lookup(tree: dict, dotted: str):
+    for part in dotted.split("."):
+        tree = tree[part]
+    return tree
+
+
+def check_pipeline_outputs(root) -> dict:
+    metrics = json.loads((root / "reports" / "metrics.json").read_text())
+    for key in REQUIRED_KEYS:
+        value = lookup(metrics, key)
+        assert isinstance(value, (int, float)) and math.isfinite(value), (key, value)
+    assert len(metrics["latent"]["kl_per_dim"]) == 20
+    vae = load_trained(root / "models" / "vae")
+    sliders = np.load(root / "models" / "vae" / "sliders.npz")
+    assert sliders["basis"].shape == (3, vae.latent_dim)
+    for name in ("loss_curves.png", "slider_grid_first_pose.png", "retarget.png"):
+        assert (root / "reports" / "plots" / name).stat().st_size > 10_000, name
+    dvc = str(root / ".venv" / "bin" / "dvc")
+    shown = subprocess.run([dvc, "metrics", "show", "--json"], cwd=root, capture_output=True, text=True, check=True)
+    assert "recon" in shown.stdout
+    status = subprocess.run([dvc, "status"], cwd=root, capture_output=True, text=True, check=True)
+    assert "changed" not in status.stdout, status.stdout  # every stage is up to date after one repro
+    return metrics
+
+
+def test_pipeline_on_the_synthetic_set(tmp_path):
+    root = run_pipeline_copy(tmp_path, ["experiment=smoke"])
+    metrics = check_pipeline_outputs(root)
+    truth = metrics["disentanglement_true"]
+    assert truth["factors"][0] == "true_step_left"
+    assert {"latents", "sliders", "pca5"} <= set(truth)
+    # The proxies measured from the motion recover the generator's factors.
+    assert truth["proxy_vs_true"]["step_left"]["pearson"] > 0.95
+    assert truth["proxy_vs_true"]["step_left"]["mae"] < 0.02
+    manifest = json.loads((root / "data" / "ingest" / "manifest.json").read_text())
+    assert manifest["totals"]["ok"] == 32
+
+
+@pytest.mark.mocap
+def test_pipeline_on_real_cmu_walks(cmu_pipeline):
+    metrics = check_pipeline_outputs(cmu_pipeline)
+    assert "disentanglement_true" not in metrics  # CMU has no true factors
+    manifest = json.loads((cmu_pipeline / "data" / "ingest" / "manifest.json").read_text())
+    assert manifest["totals"]["ok"] == 8
