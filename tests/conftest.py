@@ -14,7 +14,10 @@ def mocap_root() -> Path:
     return MOCAP_ROOT
 
 
-CMU_SMOKE_CLIPS = ["02_01.bvh", "16_11.bvh", "35_01.bvh", "07_01.bvh", "12_01.bvh", "05_01.bvh", "29_01.bvh", "49_01.bvh"]
+# two clips of the val subject 12 and test subjects 05, 29, 49 besides four train subjects
+CMU_SMOKE_CLIPS = [
+    "02_01.bvh", "16_11.bvh", "35_01.bvh", "07_01.bvh", "12_01.bvh", "05_01.bvh", "29_01.bvh", "49_01.bvh",
+]
 
 
 def run_pipeline_copy(dest: Path, overrides: list[str]) -> Path:
