@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from walkvae.analysis.evaluate import EvalConfig
 from walkvae.analysis.ground_truth import source_true_factors
 from walkvae.analysis.report import Paths, body_from_params, run_evaluation
-from walkvae.config import load_params, section
+from walkvae.config import load_params, run_stage, section
 
 
 def main() -> int:
@@ -37,8 +36,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except (FileNotFoundError, KeyError, ValueError, LookupError, RuntimeError) as err:
-        print(f"evaluate: {err}", file=sys.stderr)
-        sys.exit(2)
+    run_stage("evaluate", main)

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from walkvae.analysis import encoding, pca, tracking
 from walkvae.analysis.windows import load_windows, split_rows
-from walkvae.config import load_params, section
+from walkvae.config import load_params, run_stage, section
 
 
 def main() -> int:
@@ -60,8 +59,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except (FileNotFoundError, KeyError, ValueError, LookupError, RuntimeError) as err:
-        print(f"pca: {err}", file=sys.stderr)
-        sys.exit(2)
+    run_stage("pca", main)

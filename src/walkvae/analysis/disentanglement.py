@@ -243,14 +243,7 @@ def dci(
     if n_train < 2 or len(codes) - n_train < 2:
         raise ValueError(f"DCI needs at least 2 train and 2 test points, got {len(codes)} points")
     tr, te = order[:n_train], order[n_train:]
-    importance, info_train, info_test = dci_importance(codes[tr], factors[tr], codes[te], factors[te], config)
-    return {
-        "disentanglement": dci_disentanglement(importance),
-        "completeness": dci_completeness(importance),
-        "informativeness": info_test,
-        "informativeness_train": info_train,
-        "importance": importance.tolist(),
-    }
+    return dci_train_test(codes[tr], factors[tr], codes[te], factors[te], config)
 
 
 def dci_train_test(

@@ -385,20 +385,9 @@ def evaluate(
         rows = rows[subset(len(rows), cfg.max_windows, cfg.seed)]
         log(f"evaluate: split {name}, {len(rows)} windows")
         block, extras = _evaluate_split(
-            model,
-            normalizer,
-            sliders,
-            windows,
-            rows,
-            body,
-            cfg,
-            baselines,
-            ae_model,
-            failures,
-            dci_train,
-            full=(i == 0),
-            true_factors=true_factors,
-        )
+            model, normalizer, sliders, windows, rows, body, cfg, baselines, ae_model, failures, dci_train,
+            full=(i == 0), true_factors=true_factors,
+        )  # fmt: skip
         if i == 0:
             result.metrics.update(block)
             result.mu, result.slider_values, result.factors, result.pca5_codes = extras
@@ -430,18 +419,7 @@ def _ground_truth(windows, rows, codes, factor_names, proxies, proxy_names, tabl
 
 
 def _evaluate_split(
-    model,
-    normalizer,
-    sliders,
-    windows,
-    rows,
-    body,
-    cfg,
-    baselines,
-    ae_model,
-    failures,
-    dci_train,
-    full,
+    model, normalizer, sliders, windows, rows, body, cfg, baselines, ae_model, failures, dci_train, full,
     true_factors=None,
 ):
     run = failures.run
