@@ -2,7 +2,7 @@
 
 Skeletons are drawn from global positions ``[..., 21, 3]`` (metres) in a side view: horizontal = the
 forward axis (+Z, bent by ``azim_deg`` towards +X for some depth), vertical = up (+Y). Left limbs are
-blue, right limbs red, the trunk black.
+red, right limbs blue, the trunk grey (the colours of walkvae.motion.stickfig).
 """
 
 from __future__ import annotations
@@ -17,8 +17,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from walkvae.io import atomic_path  # noqa: E402
+from walkvae.motion.stickfig import LEFT_COLOUR, MID_COLOUR, RIGHT_COLOUR
 
-LEFT, RIGHT, TRUNK = "tab:blue", "tab:red", "0.15"
+LEFT, RIGHT, TRUNK = LEFT_COLOUR, RIGHT_COLOUR, MID_COLOUR  # one colour convention for every stick figure
 
 
 def _save(fig, path: str | Path, **kwargs) -> Path:
@@ -127,7 +128,7 @@ def pose_grid(
                 ax.set_xlabel(f"s1 = {values[c]:+.0f}")
             if c == 0:
                 ax.set_ylabel(f"s2 = {values[r]:+.0f}")
-    fig.suptitle("First pose over sliders 1 × 2\n(slider 3 = 0; blue = left, red = right)", fontsize=10)
+    fig.suptitle("First pose over sliders 1 × 2\n(slider 3 = 0; red = left, blue = right)", fontsize=10)
     fig.tight_layout()
     return _save(fig, path, dpi=100)
 
