@@ -59,6 +59,7 @@ stages:
       - src/walkvae/motion/retarget.py
       - src/walkvae/motion/ik.py
       - src/walkvae/motion/stickfig.py
+      - src/walkvae/motion/retarget_figure.py
       - src/walkvae/motion/fk.py
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
