@@ -152,7 +152,7 @@ stages:
       - src/walkvae/analysis/pca.py
       - src/walkvae/analysis/encoding.py
       - src/walkvae/analysis/windows.py
-      - src/walkvae/analysis/tracking.py
+      - src/walkvae/tracking.py
       - data/normalize/windows.npz
       - data/normalize/stats.npz
       - models/vae/vae.pt
@@ -175,6 +175,7 @@ stages:
       - pipelines/evaluate.py
       - src/walkvae/analysis/evaluate.py
       - src/walkvae/analysis/report.py
+      - src/walkvae/tracking.py
       - src/walkvae/analysis/plots.py
       - src/walkvae/analysis/baseline.py
       - src/walkvae/analysis/disentanglement.py

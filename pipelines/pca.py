@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from walkvae.analysis import encoding, pca, tracking
+from walkvae import tracking
+from walkvae.analysis import encoding, pca
 from walkvae.analysis.windows import load_windows, split_rows
 from walkvae.config import load_params, run_stage, section
 

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from walkvae import compare
-from walkvae.analysis import tracking
+from walkvae import compare, tracking
 
 pytestmark = pytest.mark.slow  # an sqlite MLflow store
 

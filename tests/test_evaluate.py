@@ -12,7 +12,8 @@ import yaml
 from PIL import Image
 
 from features_helpers import constructed_walk
-from walkvae.analysis import encoding, pca, report, tracking
+from walkvae import tracking
+from walkvae.analysis import encoding, pca, report
 from walkvae.analysis import evaluate as ev
 from walkvae.features import local_frame as lf
 from walkvae.features import windows as win
@@ -166,7 +167,7 @@ def test_numbers_are_what_a_pca_autoencoder_gives(metrics):
 
 def test_failed_metrics_are_listed_not_silently_written(metrics):
     listed = [f["key"].split("[")[0] for f in metrics["failed_metrics"]]
-    flat = tracking.flatten({k: v for k, v in metrics.items() if k != "failed_metrics"})
+    flat = tracking.flatten_metrics({k: v for k, v in metrics.items() if k != "failed_metrics"})
     nulls = [k for k, v in flat.items() if v is None]
     assert all(any(n == f or n.startswith(f + ".") for f in listed) for n in nulls), (nulls, listed)
 

@@ -17,13 +17,11 @@ def project_params() -> dict:
     return load_params() if PARAMS_FILE.is_file() else compose()
 
 
-def default_tracking_uri(params: dict) -> str | None:
-    import os
+def default_tracking_uri(params: dict) -> str:
+    """``train.mlflow.tracking_uri``, else ``$MLFLOW_TRACKING_URI``, else the project's sqlite db."""
+    from walkvae.tracking import tracking_uri
 
-    from walkvae.config import PROJECT_ROOT
-
-    uri = ((params.get("train") or {}).get("mlflow") or {}).get("tracking_uri")
-    return uri or os.environ.get("MLFLOW_TRACKING_URI") or f"sqlite:///{PROJECT_ROOT / 'mlflow.db'}"
+    return tracking_uri(((params.get("train") or {}).get("mlflow") or {}).get("tracking_uri"))
 
 
 def run_app(args: argparse.Namespace) -> int:

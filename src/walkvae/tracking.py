@@ -1,4 +1,5 @@
-"""MLflow plumbing for training: the tracking URI, a liveness check, experiments, runs, params.
+"""MLflow plumbing: the tracking URI, a liveness check, experiments, runs, params, and logging analysis
+results to a model's run.
 
 Default backend: ``sqlite:///<project root>/mlflow.db`` (MLflow 3's file store refuses to start), with
 artifacts in ``<project root>/mlruns``; ``MLFLOW_TRACKING_URI`` (or ``train.mlflow.tracking_uri``) points
@@ -8,11 +9,12 @@ runs at a shared server instead. URIs are absolute so Hydra multirun jobs all wr
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import re
 import urllib.error
 import urllib.request
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -90,12 +92,12 @@ def get_or_create_experiment(client, name: str, artifact_location: str | None) -
         return exp.experiment_id
 
 
-def flatten(cfg: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, str]]:
+def flatten_params(cfg: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, str]]:
     """``("a.b.c", "value")`` for every leaf of a nested mapping; lists become their repr, keys are sanitised."""
     for key, value in cfg.items():
         name = f"{prefix}{_BAD_KEY_CHARS.sub('_', str(key))}"
         if isinstance(value, Mapping) and value:
-            yield from flatten(value, name + ".")
+            yield from flatten_params(value, name + ".")
         else:
             yield name, str(value)[:PARAM_VALUE_MAX]
 
@@ -104,7 +106,69 @@ def log_params(client, run_id: str, cfg: Mapping[str, Any], batch: int = 100) ->
     """Log the whole (resolved) config as params, in batches of ``batch``; returns how many."""
     from mlflow.entities import Param
 
-    params = [Param(k, v) for k, v in flatten(cfg)]
+    params = [Param(k, v) for k, v in flatten_params(cfg)]
     for i in range(0, len(params), batch):
         client.log_batch(run_id, params=params[i : i + batch])
     return len(params)
+
+
+def flatten_metrics(tree: Mapping, prefix: str = "", sep: str = ".") -> dict[str, object]:
+    """Nested dict → ``{"a.b.c": leaf}``; list leaves of numbers become ``a.b.0``, ``a.b.1`` ..."""
+    out: dict[str, object] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{sep}{key}" if prefix else str(key)
+        if isinstance(value, Mapping):
+            out.update(flatten_metrics(value, name, sep))
+        elif isinstance(value, list | tuple) and all(isinstance(v, int | float) or v is None for v in value):
+            for i, v in enumerate(value):
+                out[f"{name}{sep}{i:02d}"] = v
+        else:
+            out[name] = value
+    return out
+
+
+def numeric_metrics(tree: Mapping, prefix: str = "") -> dict[str, float]:
+    """The finite numbers of a nested metrics dict, keyed ``prefix/a/b/c`` (MLflow metric names)."""
+    out = {}
+    for key, value in flatten_metrics(tree, sep="/").items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            continue
+        if math.isfinite(value):
+            out[f"{prefix}{key}"] = float(value)
+    return out
+
+
+def log_to_run(
+    run_id: str,
+    tracking_uri: str | None = None,
+    metrics: Mapping[str, float] | None = None,
+    tags: Mapping[str, object] | None = None,
+    artifacts: Iterable[str | Path] = (),
+    artifact_path: str | None = None,
+) -> None:
+    """Log metrics, tags and artifact files to an existing MLflow run.
+
+    Settings go in as tags, not params: MLflow refuses to change a logged param, and the analysis may be
+    rerun with other settings on the same model.
+    """
+    import mlflow
+    from mlflow.exceptions import MlflowException
+
+    client = mlflow.MlflowClient(tracking_uri=tracking_uri)
+    try:
+        client.get_run(run_id)
+    except MlflowException as err:
+        raise LookupError(
+            f"MLflow run {run_id!r} recorded in the model directory is not in the tracking store "
+            f"{tracking_uri or mlflow.get_tracking_uri()}: {err.message if hasattr(err, 'message') else err}"
+        ) from None
+    for key, value in (metrics or {}).items():
+        client.log_metric(run_id, key, float(value))
+    for key, value in (tags or {}).items():
+        client.set_tag(run_id, key, str(value))
+    for path in artifacts:
+        path = Path(path)
+        if path.is_dir():
+            client.log_artifacts(run_id, str(path), artifact_path)
+        elif path.is_file():
+            client.log_artifact(run_id, str(path), artifact_path)

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from walkvae.analysis import encoding, plots, tracking
+from walkvae import tracking
+from walkvae.analysis import encoding, plots
 from walkvae.analysis.evaluate import Body, EvalConfig, EvalResult, evaluate, integrate_all
 from walkvae.analysis.latent import correlation_matrix
 from walkvae.analysis.pca import Sliders, load_sliders, sliders_to_latent
