@@ -120,6 +120,12 @@ def ground_height(positions: np.ndarray, foot_joints: Sequence[int], percentile:
     return float(np.percentile(lowest, percentile))
 
 
+def yaw_of_across(across: np.ndarray) -> np.ndarray:
+    """Facing angle ``[...]`` (radians, + = left, 0 = facing +Z) of ``across [..., 3]`` (left minus right):
+    forward = across x up = (-across_z, 0, across_x), yaw = atan2(forward_x, forward_z)."""
+    return np.arctan2(-across[..., 2], across[..., 0])
+
+
 def facing_yaw(positions: np.ndarray, roles: JointRoles, sigma_frames: float = 0.0) -> np.ndarray:
     """Unwrapped facing angle ``[F]`` (radians) from ``across x up``, ``across`` smoothed by a Gaussian."""
     p = positions
@@ -128,11 +134,10 @@ def facing_yaw(positions: np.ndarray, roles: JointRoles, sigma_frames: float = 0
     across[:, UP_AXIS] = 0.0
     if sigma_frames > 0:
         across = gaussian_filter1d(across, sigma_frames, axis=0, mode="nearest")
-    # forward = across x up = (-across_z, 0, across_x); yaw = atan2(forward_x, forward_z)
     norm = np.linalg.norm(across, axis=-1)
     if np.any(norm < 1e-9):
         raise ValueError(f"facing undefined: shoulders and hips coincide in {int(np.sum(norm < 1e-9))} frame(s)")
-    return np.unwrap(np.arctan2(-across[:, 2], across[:, 0]))
+    return np.unwrap(yaw_of_across(across))
 
 
 def body_frame(

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from walkvae.features.local_frame import COMMON21
-from walkvae.motion import quat
+from walkvae.features.local_frame import COMMON21, rotate_y, yaw_of_across
 
 __all__ = ["COMMON21", "J"]
 
@@ -29,26 +28,22 @@ def heading(positions: np.ndarray) -> np.ndarray:
     across = (positions[..., J["LeftArm"], :] - positions[..., J["RightArm"], :]) + (
         positions[..., J["LeftUpLeg"], :] - positions[..., J["RightUpLeg"], :]
     )
-    # forward = across x up = (-across_z, 0, across_x); yaw = atan2(forward_x, forward_z)
-    return np.arctan2(-across[..., 2], across[..., 0])
+    return yaw_of_across(across)
 
 
 def to_local(positions: np.ndarray, root: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """Positions ``[..., J, 3]`` relative to ``root [..., 3]`` with the heading ``yaw [...]`` removed."""
-    inv = quat.from_yaw(-np.asarray(yaw))[..., None, :]
-    return quat.rotate(inv, positions - root[..., None, :])
+    return rotate_y(positions - root[..., None, :], -np.asarray(yaw)[..., None])
 
 
 def from_local(local: np.ndarray, root: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """Inverse of :func:`to_local`."""
-    rot = quat.from_yaw(np.asarray(yaw))[..., None, :]
-    return quat.rotate(rot, local) + root[..., None, :]
+    return rotate_y(local, np.asarray(yaw)[..., None]) + root[..., None, :]
 
 
 def ground_transform(positions: np.ndarray, yaw: float, offset: np.ndarray) -> np.ndarray:
     """Rotate ``[..., J, 3]`` by ``yaw`` about +Y through the origin, then translate by ``offset [3]``."""
-    rot = quat.from_yaw(np.asarray(yaw, dtype=np.float64))
-    return quat.rotate(rot, positions) + np.asarray(offset)
+    return rotate_y(positions, np.asarray(yaw, dtype=np.float64)) + np.asarray(offset)
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
