@@ -130,7 +130,7 @@ class SliderApp:
         if (spec.sliders is None) == (spec.latents is None):
             raise refuse("give exactly one of 'sliders' and 'latents'")
         if spec.sliders is not None:
-            sliders = check_vector("sliders", spec.sliders, self.synth.sliders.num_sliders, s.slider_range)
+            sliders = check_vector("sliders", spec.sliders, self.synth.sliders.n_sliders, s.slider_range)
             return self.synth.sliders.to_latent(sliders)
         return check_vector("latents", spec.latents, self.synth.latent_dim, s.latent_range)
 
@@ -144,7 +144,7 @@ class SliderApp:
         s, sl = self.settings, self.synth.sliders
         names, parents, _ = export.skeleton_conf_parts(s.skeleton)
         return {
-            "num_sliders": sl.num_sliders, "latent_dim": sl.latent_dim, "slider_range": s.slider_range,
+            "num_sliders": sl.n_sliders, "latent_dim": sl.latent_dim, "slider_range": s.slider_range,
             "latent_range": s.latent_range, "fps": self.synth.fps, "blend_frames": s.blend_frames,
             "match": s.match, "max_clips": s.max_clips, "joints": list(names), "parents": parents.tolist(),
             "basis": sl.basis.tolist(), "mean": sl.mean.tolist(), "scale": sl.scale.tolist(),

@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from walkvae.analysis.pca import latent_to_sliders, sliders_to_latent
+
 SLIDERS_FILE = "sliders.npz"
 # Where a model directory may carry its own normaliser statistics (first match wins).
 STATS_FILES = ("stats.npz", "normalize_stats.npz", "normalizer.npz")
@@ -45,7 +47,7 @@ class SliderBasis:
             raise ValueError("sliders: basis/mean must be finite and scale positive")
 
     @property
-    def num_sliders(self) -> int:
+    def n_sliders(self) -> int:
         return self.basis.shape[0]
 
     @property
@@ -63,12 +65,12 @@ class SliderBasis:
             raise FileNotFoundError(f"{path}: cannot read slider basis ({err})") from None
 
     def to_latent(self, sliders: np.ndarray) -> np.ndarray:
-        """Latents ``[..., c]`` for sliders ``[..., k]``."""
-        return self.mean + (np.asarray(sliders) * self.scale) @ self.basis
+        """Latents ``[..., c]`` for sliders ``[..., k]`` (:func:`walkvae.analysis.pca.sliders_to_latent`)."""
+        return sliders_to_latent(self, sliders)
 
     def from_latent(self, latent: np.ndarray) -> np.ndarray:
-        """Slider coordinates ``[..., k]`` of latents ``[..., c]`` (their projection on the basis)."""
-        return ((np.asarray(latent) - self.mean) @ self.basis.T) / self.scale
+        """Slider coordinates ``[..., k]`` of latents ``[..., c]`` (:func:`walkvae.analysis.pca.latent_to_sliders`)."""
+        return latent_to_sliders(self, latent)
 
     def swap_leading_leg(self, latent: np.ndarray) -> np.ndarray:
         """Latents ``[..., c]`` with the sign of sliders 1 and 2 (the step lengths, sign = phase) negated.
@@ -140,8 +142,8 @@ class Synthesizer:
     def clip_from_sliders(self, sliders: np.ndarray) -> np.ndarray:
         """Global joint positions ``[F, 21, 3]`` of one clip from the sliders ``[k]``."""
         sliders = np.asarray(sliders, dtype=np.float64)
-        if sliders.shape != (self.sliders.num_sliders,) or not np.all(np.isfinite(sliders)):
-            raise ValueError(f"sliders must be {self.sliders.num_sliders} finite numbers, got shape {sliders.shape}")
+        if sliders.shape != (self.sliders.n_sliders,) or not np.all(np.isfinite(sliders)):
+            raise ValueError(f"sliders must be {self.sliders.n_sliders} finite numbers, got shape {sliders.shape}")
         return self.clip_from_latent(self.sliders.to_latent(sliders))
 
 
