@@ -40,7 +40,6 @@ features:
         - 09
         - '10'
         - '127'
-        - '16'
         - '17'
         - '26'
         - '27'
@@ -50,6 +49,7 @@ features:
         - '32'
         test:
         - '05'
+        - '16'
         - '29'
         - '49'
     unlisted: hash
@@ -463,6 +463,7 @@ analysis:
     - test
     - val
     metrics: reports/metrics.json
+    claims_table: reports/claims.md
     plots: reports/plots
     ae_model_dir: null
     max_windows: 4000
@@ -476,14 +477,9 @@ analysis:
     latent:
       active_threshold: 0.01
     disentanglement:
-      factors:
-      - step_left
-      - step_right
-      - turning_deg
-      - speed
       num_bins: 20
-      train_fraction: 0.8
-      dci_fit_on: train
+      binning: quantile
+      null_permutations: 50
       max_points: 3000
       dci:
         model: gbt_regressor
@@ -491,19 +487,42 @@ analysis:
         max_depth: 3
         num_bins: 20
         lasso_alpha: 0.01
-    sliders:
-      proxies:
-      - step_left
-      - step_right
-      - turning_deg
-      - speed
-      - cadence
-      - phase
-      consistency:
-        base_points: 100
-        range: 2.0
-        at: 1.0
-        delta: 0.5
+    claims:
+      base_points: 100
+      base_range: 2.0
+      sweep_values:
+      - -2.0
+      - -1.5
+      - -1.0
+      - -0.5
+      - 0.0
+      - 0.5
+      - 1.0
+      - 1.5
+      - 2.0
+      monotone_tol_sd: 0.02
+      bootstrap: 200
+      null_permutations: 50
+      thresholds:
+        change_sd: 1.0
+        sign_agreement: 0.95
+        monotone: 0.9
+        off_target_sd: 0.25
+        turning_rho: 0.7
+        leg_ratio: 3.0
+        lead_flip: 0.9
+        partial_rho_own: 0.5
+        partial_rho_other: 0.2
+        identifiable_r: 0.5
+        cv: 0.5
+        vae_over_ae_mpjpe: 1.5
+        recon_r: 0.8
+        recon_sd_ratio:
+        - 0.8
+        - 1.25
+        skating_over_real: 1.2
+        bone_std_cm: 0.5
+        acceleration_rel: 0.3
     quality:
       samples: 500
       range: 2.0

@@ -22,6 +22,7 @@ def main() -> int:
         metrics=Path(ecfg["metrics"]),
         plots=Path(ecfg["plots"]),
         ae_model_dir=Path(ecfg["ae_model_dir"]) if ecfg.get("ae_model_dir") else None,
+        claims_table=Path(ecfg["claims_table"]),
     )
     run_evaluation(
         paths,

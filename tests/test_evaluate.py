@@ -93,11 +93,17 @@ def _paths(root, model_dir, out="reports", ae_model_dir=None):
         root / out / "metrics.json",
         root / out / "plots",
         ae_model_dir,
+        root / out / "claims.md",
     )
 
 
 SMALL = dict(
-    max_windows=None, base_points=20, quality_samples=40, max_train_windows=None, dci=ev.dis.DCIConfig(n_estimators=10)
+    max_windows=None,
+    quality_samples=40,
+    max_train_windows=None,
+    null_permutations=10,
+    dci=ev.dis.DCIConfig(n_estimators=10),
+    claims=ev.cl.ClaimsConfig(base_points=12, bootstrap=20, sweep_values=(-2.0, -1.0, 0.0, 1.0, 2.0)),
 )
 
 
@@ -127,17 +133,32 @@ def test_metrics_file_holds_every_key(setup, metrics):
         "latent.total_correlation",
         "latent.mean_abs_offdiag_corr",
         "disentanglement.latents.mig",
-        "disentanglement.sliders.sap",
+        "disentanglement.latents.mig_excess",
+        "disentanglement.vae_sliders.sap_null95",
         "disentanglement.pca5.dci.disentanglement",
         "disentanglement.latents.dci.informativeness",
-        "sliders.spearman.slider_1.step_left",
-        "sliders.spearman.abs_slider_1.step_left",
-        "sliders.consistency.slider_3.turning_deg.sign_agreement",
+        "factors.observed.step_left",
+        "factors.sd.turning",
+        "codes.vae_sliders.roles.turning",
+        "codes.vae_sliders.encoding.slider_1.partial_step_left",
+        "codes.pca5.generation",
+        "codes.ae_sliders.encoding",
+        "claims.identifiability.r_left_right",
+        "claims.C1.tests.gen_change_sd.ci",
+        "claims.C3.tests.enc_abs_rho.value",
+        "claims.C4.status",
+        "claims.C5.status",
+        "claims.C6.tests.vae_over_ae_mpjpe_local.pass",
+        "claims.R.tests",
+        "claims.Q.status",
+        "claims.by_code.pca5.C3.status",
+        "claims.summary.status.C1",
+        "stability.pca_halves_angles_deg",
         "quality.generated.foot_skating_cm_s",
         "quality.real.bone_length_std_cm",
         "quality.generated.jerk_m_s3",
         "val.recon.mpjpe_cm",
-        "val.disentanglement.sliders.mig",
+        "val.latent.active_units",
     ):
         node = on_disk
         for part in key.split("."):
@@ -161,8 +182,11 @@ def test_numbers_are_what_a_pca_autoencoder_gives(metrics):
     assert real["bone_length_std_cm"] < 2.0
     assert rec["bone_length_std_cm"] == pytest.approx(real["bone_length_std_cm"], abs=0.5)
     assert 0.0 <= metrics["disentanglement"]["latents"]["mig"] <= 1.0
-    for value in metrics["sliders"]["consistency"]["slider_1"]["speed"].values():
-        assert value is None or np.isfinite(value)
+    # The stand-in autoencoder is the VAE itself: C6's ratio is exactly 1.
+    assert metrics["claims"]["C6"]["tests"]["vae_over_ae_mpjpe_local"]["value"] == pytest.approx(1.0)
+    # Every claim has a verdict, and the claims table says the same.
+    statuses = metrics["claims"]["summary"]["status"]
+    assert set(statuses.values()) <= {"pass", "fail", "not_identifiable", "not_measured"}
 
 
 def test_failed_metrics_are_listed_not_silently_written(metrics):
@@ -178,14 +202,11 @@ def test_a_nan_metric_is_a_reported_failure():
     assert [f["key"] for f in failures] == ["a.b", "d[1]"]
 
 
-def test_constant_proxy_gives_a_failed_spearman(setup):
-    _, _, model, arrays, body = setup
-    windows = {**arrays, "cadence": np.zeros(len(arrays["X"]))}
-    sl = pca.fit_sliders(encoding.encode(model, arrays["X"])[0], 3)
-    cfg = ev.EvalConfig(**{**SMALL, "splits": ("test",), "quality_samples": 5, "base_points": 3})
-    result = ev.evaluate(model, Normalizer.load(setup[0] / "stats.npz"), sl, windows, body, cfg, log=lambda s: None)
-    assert result.metrics["sliders"]["spearman"]["slider_1"]["cadence"] is None
-    assert "sliders.spearman.slider_1.cadence" in {f["key"] for f in result.metrics["failed_metrics"]}
+def test_claims_table_is_written(setup, metrics):
+    table = (setup[0] / "reports" / "claims.md").read_text()
+    for claim in ("C1", "C2", "C3", "C4", "C5", "C6", "R", "Q"):
+        assert f"| {claim} |" in table
+    assert table.split("| C3 | ")[1].startswith(metrics["claims"]["C3"]["status"])
 
 
 def test_figures_are_written_and_not_blank(setup, metrics):
@@ -217,16 +238,6 @@ def test_run_id_is_read_from_the_model_dir(tmp_path):
     assert encoding.find_tracking_uri(tmp_path) == "sqlite:///x.db"
 
 
-def test_consistency_of_a_slider_that_drives_speed_alone(setup):
-    _, _, model, arrays, body = setup
-    sl = pca.fit_sliders(encoding.encode(model, arrays["X"])[0], 3)
-    cfg = ev.EvalConfig(base_points=10, delta=0.5)
-    out = ev.consistency(model, Normalizer.load(setup[0] / "stats.npz"), sl, body, cfg, ["speed"])
-    for k in range(3):
-        entry = out[f"slider_{k + 1}"]["speed"]
-        assert 0.5 <= entry["sign_agreement"] <= 1.0
-
-
 def test_parents_from_the_skeleton_config():
     parents = report.parents_from_skeleton(SKELETON)
     assert parents[:5] == [-1, 0, 1, 2, 3] and parents[lf.COMMON21.index("LeftArm")] == lf.COMMON21.index("Spine1")
@@ -236,7 +247,7 @@ def test_parents_from_the_skeleton_config():
 
 def test_true_factors_add_a_ground_truth_block(setup):
     _, _, model, arrays, body = setup
-    # Each clip's true factors: the mean of its windows' measured proxies (turning as a per-second rate).
+    # Each clip's true factors: the mean of its windows' proxies (turning as a per-second rate).
     table = {"cmu": {}}
     for clip in np.unique(arrays["clip"]):
         rows = arrays["clip"] == clip
@@ -248,14 +259,14 @@ def test_true_factors_add_a_ground_truth_block(setup):
             "true_cadence": float(arrays["cadence"][rows].mean()),
         }
     sl = pca.fit_sliders(encoding.encode(model, arrays["X"])[0], 3)
-    cfg = ev.EvalConfig(**{**SMALL, "splits": ("train",), "quality_samples": 5, "base_points": 3})
+    cfg = ev.EvalConfig(**{**SMALL, "splits": ("train",), "quality_samples": 5})
     normalizer = Normalizer.load(setup[0] / "stats.npz")
     result = ev.evaluate(model, normalizer, sl, arrays, body, cfg, log=lambda s: None, true_factors=table)
     block = result.metrics["disentanglement_true"]
-    assert block["factors"] == ["true_step_left", "true_step_right", "true_turning_deg_s", "true_speed"]
-    for code in ("latents", "sliders", "pca5"):
-        assert 0.0 <= block[code]["mig"] <= 1.0 and "dci" in block[code]
-    assert block["proxy_vs_true"]["step_left"]["pearson"] > 0.5
-    assert block["proxy_vs_true"]["cadence"]["n"] == block["n_windows"]
+    assert block["vae_sliders"]["factors"] == ["true_step_left", "true_step_right", "true_turning_deg_s"]
+    assert block["latents"]["factors"][-1] == "true_cadence"
+    for code in ("latents", "vae_sliders", "pca5"):
+        assert 0.0 <= block[code]["mig"] <= 1.0 and "dci" in block[code] and "mig_excess" in block[code]
+    assert block["measured_vs_true"]["step_left"]["pearson"] > 0.5
     without = ev.evaluate(model, normalizer, sl, arrays, body, cfg, log=lambda s: None)
     assert "disentanglement_true" not in without.metrics

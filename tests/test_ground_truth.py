@@ -16,7 +16,7 @@ from walkvae.analysis.ground_truth import (
 from walkvae.config import CONF_DIR, compose
 from walkvae.synthetic.dataset import SyntheticConfig, generate_dataset
 
-FACTORS = ["step_left", "step_right", "turning_deg", "speed"]
+FACTORS = ["step_left", "step_right", "turning", "speed"]
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +42,7 @@ def pipeline_windows(synthetic):
     common = common_skeleton(cfg["skeleton"])
     settings = RetargetSettings.from_config(cfg["retarget"])
     fcfg = FeatureConfig.from_config(cfg["features"])
-    clips, factors = [], {k: [] for k in FACTORS + ["cadence"]}
+    clips, factors = [], {k: [] for k in ("step_left", "step_right", "turning_deg", "speed", "cadence")}
     for path in sorted(synthetic.glob("*.bvh")):
         motion = resample(read_bvh(path, 0.056444), 60.0)
         moved, _ = retarget_clip(motion, "cmu_motionbuilder", common, settings, cfg["retarget"].get("rigs"))
@@ -81,13 +81,22 @@ def test_proxies_through_the_pipeline_recover_the_true_factors(synthetic, pipeli
     assert np.abs(proxies["step_right"] - true[:, 1]).max() < 0.02
     turn_err = np.abs(proxies["turning_deg"] - true[:, 2] * seconds)
     assert np.median(turn_err / np.maximum(np.abs(true[:, 2] * seconds), 1.0)) < 0.05
+    measured = {
+        "step_left": proxies["step_left"],
+        "step_right": proxies["step_right"],
+        "turning": proxies["turning_deg"] / seconds,
+        "speed": proxies["speed"],
+        "cadence": proxies["cadence"],
+    }
+    truths = {n: true[:, j] for j, n in enumerate(names)}
     block = ground_truth_block(
-        {"oracle": true[:, :4]}, true[:, :4], names[:4], proxies, {"true_cadence": true[:, 4]}, seconds
+        {"oracle": true[:, :3]}, {"oracle": names[:3]}, truths, np.asarray(clips), measured, permutations=5
     )
-    agree = block["proxy_vs_true"]
+    agree = block["measured_vs_true"]
     assert agree["step_left"]["pearson"] > 0.98 and agree["step_right"]["pearson"] > 0.98
-    assert agree["turning_deg"]["pearson"] > 0.98 and agree["speed"]["pearson"] > 0.9
+    assert agree["turning"]["pearson"] > 0.98 and agree["speed"]["pearson"] > 0.9
     assert agree["cadence"]["mae"] < 0.1 and agree["step_left"]["mae"] < 0.01
+    assert block["oracle"]["mig_excess"] > 0.15  # few clips: the plug-in MI of unrelated codes is biased up
 
 
 def test_scores_high_for_a_disentangled_code_and_low_for_noise():
@@ -97,13 +106,18 @@ def test_scores_high_for_a_disentangled_code_and_low_for_noise():
     order = [2, 0, 3, 1]
     good = np.nan_to_num(true[:, order]) * [2.0, -1.0, 0.5, 3.0] + 0.01 * rng.standard_normal((1500, 4))
     noise = rng.standard_normal((1500, 4))
-    block = ground_truth_block({"good": good, "noise": noise}, true, [f"f{i}" for i in range(4)])
-    assert block["n_windows"] == 1350 and block["factors"] == ["f0", "f1", "f2", "f3"]
+    names = [f"f{i}" for i in range(4)]
+    truths = {n: true[:, j] for j, n in enumerate(names)}
+    groups = np.repeat(np.arange(150), 10)
+    block = ground_truth_block({"good": good, "noise": noise}, {"good": names, "noise": names}, truths, groups)
+    assert block["good"]["n"] == 1350 and block["good"]["factors"] == names
     assert block["good"]["mig"] > 0.5 and block["noise"]["mig"] < 0.1
+    assert block["good"]["mig_excess"] > 0.4 and block["noise"]["mig_excess"] < 0.01
     assert block["good"]["sap"] > 0.5 and block["noise"]["sap"] < 0.1
     assert block["good"]["dci"]["disentanglement"] > 0.8 > block["noise"]["dci"]["disentanglement"]
+    nothing = {n: np.full(1500, np.nan) for n in names}
     with pytest.raises(ValueError, match="no window has true factors"):
-        ground_truth_block({"good": good}, np.full((1500, 4), np.nan), ["a", "b", "c", "d"])
+        ground_truth_block({"good": good}, {"good": names}, nothing, groups)
 
 
 def test_an_index_without_factor_columns_has_no_true_factors(tmp_path):

@@ -18,35 +18,53 @@ pca:
 evaluate:
   splits: [test, val]  # the first one gives the top-level keys of metrics.json; the others go under <split>.*
   metrics: ${paths.reports}/metrics.json
+  claims_table: ${paths.reports}/claims.md  # the claims as a table a person reads
   plots: ${paths.reports}/plots
-  ae_model_dir: null  # a plain-autoencoder model dir (baseline.ae.*), null = none
+  ae_model_dir: null  # a plain-autoencoder model dir (baseline.ae.*, code ae_sliders, claim C6), null = none
   max_windows: 4000  # per split, random subset (null = all)
   fail_on_nan: false  # true: exit non-zero when any metric is NaN (always listed under failed_metrics)
   baseline:
-    components: [5, 20]  # full-space PCA baselines (baseline.pca_full_<k>)
+    components: [5, 20]  # full-space PCA baselines (baseline.pca_full_<k>); 5 is also the code pca5
     clip_mean: scalar  # per-clip mean removed before the PCA: scalar | pose | none
-    max_train_windows: 8000
+    max_train_windows: 8000  # also the training windows the slider roles and DCI are fitted on
   latent:
     active_threshold: 0.01
   disentanglement:
-    factors: [step_left, step_right, turning_deg, speed]
     num_bins: 20
-    train_fraction: 0.8  # DCI's own split of the evaluated windows when dci_fit_on = split
-    dci_fit_on: train  # train: DCI's predictors fitted on the train split, informativeness on the evaluated split
+    binning: quantile  # MIG's bins: quantile (equal-count) | histogram (equal-width, disentanglement_lib)
+    null_permutations: 50  # shuffles of the code rows for the null (95th percentile -> <score>_excess)
     max_points: 3000
-    dci:
+    dci:  # fitted on the training windows, scored on the evaluated (held-out) ones
       model: gbt_regressor  # gbt_regressor | gbt_classifier | lasso
       n_estimators: 50
       max_depth: 3
       num_bins: 20
       lasso_alpha: 0.01
-  sliders:
-    proxies: [step_left, step_right, turning_deg, speed, cadence, phase]  # phase: +1 left foot leads, -1 right
-    consistency:
-      base_points: 100  # random settings of the other sliders, N(0, 1) clipped to ±range
-      range: 2.0
-      at: 1.0  # the stepped slider's base value (away from 0: sliders 1-2 switch the leading leg at 0)
-      delta: 0.5
+  claims:  # ../shared/EVALUATION.md as tests (walkvae.analysis.claims)
+    base_points: 100  # random settings of the other sliders, N(0, 1) clipped to ±base_range
+    base_range: 2.0
+    sweep_values: [-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0]  # the swept slider, crossing zero
+    monotone_tol_sd: 0.02  # a step against the trend smaller than this (factor SDs) still counts as monotone
+    bootstrap: 200  # resamples (clips for encoding, base settings for generation) for the 95% intervals
+    null_permutations: 50
+    thresholds:  # the project's goals (EVALUATION.md): never loosen one to make a run pass
+      change_sd: 1.0  # |change| of the target factor from -2 to +2 (paper reading: over |slider|), factor SDs
+      sign_agreement: 0.95
+      monotone: 0.9
+      off_target_sd: 0.25  # turning slider: mean |change| of each step length, factor SDs
+      turning_rho: 0.7  # |Spearman| of the turning slider with turning on held-out windows
+      leg_ratio: 3.0  # |change of own leg| / |change of the other leg|
+      lead_flip: 0.9  # paper reading: flipping the sign changes the leading foot
+      partial_rho_own: 0.5  # partial Spearman of a step slider with its leg, controlling for the other
+      partial_rho_other: 0.2  # ... and with the other leg, controlling for its own
+      identifiable_r: 0.5  # |r(left, right)| at or above this: C1 / C2 are not identifiable on the set
+      cv: 0.5  # C4: coefficient of variation of the target's change over base settings
+      vae_over_ae_mpjpe: 1.5  # C6
+      recon_r: 0.8  # R: factor on reconstructions vs originals
+      recon_sd_ratio: [0.8, 1.25]
+      skating_over_real: 1.2  # Q
+      bone_std_cm: 0.5
+      acceleration_rel: 0.3
   quality:
     samples: 500  # random slider settings N(0, 1) clipped to ±range
     range: 2.0

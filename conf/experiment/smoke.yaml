@@ -23,7 +23,11 @@ analysis:
       max_train_windows: 600
     disentanglement:
       max_points: 300
+      null_permutations: 10
       dci:
         n_estimators: 10
+    claims:
+      base_points: 20
+      bootstrap: 30
     quality:
       samples: 100

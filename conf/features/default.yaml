@@ -31,15 +31,17 @@ window:
 # Splits by subject, never by window. Subjects named nowhere follow `unlisted`:
 #   hash  -> val / test / train by a stable CRC-32 of "<source>/<subject>" with the probabilities below
 #   train | val | test -> all of them in that split.
-# CMU: val and test hold out whole performers, each with straight walks and some turning.
+# CMU: val and test hold out whole performers. Nearly all of CMU's turning walks (16 clips, both ways) are
+# subject 16's, so 16 is a test subject: a test split that can carry the turning claim needs >= 10 clips
+# turning each way (../shared/EVALUATION.md). Training keeps turns from 03, 17, 26 and 27 (mostly left).
 splits:
   unlisted: hash
   hash_fractions: {val: 0.15, test: 0.15}
   sources:
     cmu:
-      train: ["02", "03", "06", "07", "09", "10", "127", "16", "17", "26", "27", "35"]
+      train: ["02", "03", "06", "07", "09", "10", "127", "17", "26", "27", "35"]
       val: ["12", "32"]
-      test: ["05", "29", "49"]
+      test: ["05", "16", "29", "49"]
 
 normalize:
   in_path: ${paths.data}/features/windows.npz

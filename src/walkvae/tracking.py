@@ -127,11 +127,16 @@ def flatten_metrics(tree: Mapping, prefix: str = "", sep: str = ".") -> dict[str
     return out
 
 
-def numeric_metrics(tree: Mapping, prefix: str = "") -> dict[str, float]:
-    """The finite numbers of a nested metrics dict, keyed ``prefix/a/b/c`` (MLflow metric names)."""
+def numeric_metrics(tree: Mapping, prefix: str = "", bools: bool = False) -> dict[str, float]:
+    """The finite numbers of a nested metrics dict, keyed ``prefix/a/b/c`` (MLflow metric names); with
+    ``bools`` a ``True`` / ``False`` (a claim's pass) is logged as 1 / 0."""
     out = {}
     for key, value in flatten_metrics(tree, sep="/").items():
-        if isinstance(value, bool) or not isinstance(value, int | float):
+        if isinstance(value, bool):
+            if bools:
+                out[f"{prefix}{key}"] = float(value)
+            continue
+        if not isinstance(value, int | float):
             continue
         if math.isfinite(value):
             out[f"{prefix}{key}"] = float(value)

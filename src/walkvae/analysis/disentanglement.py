@@ -46,6 +46,29 @@ def histogram_discretize(values: np.ndarray, num_bins: int = 20) -> np.ndarray:
     return out
 
 
+def quantile_discretize(values: np.ndarray, num_bins: int = 20) -> np.ndarray:
+    """Equal-count (quantile) discretisation per column: ``[N, C]`` → int bin labels in ``0..num_bins-1``.
+
+    Ties share a bin, so a column with fewer distinct values than bins gets fewer bins. Unlike equal-width
+    bins, a few outliers cannot squeeze the bulk of a column into one or two bins.
+    """
+    values = _as_2d(values, "values")
+    out = np.zeros(values.shape, dtype=np.int64)
+    for c in range(values.shape[1]):
+        ranks = scipy.stats.rankdata(values[:, c], method="min") - 1
+        out[:, c] = np.minimum((ranks * num_bins) // len(values), num_bins - 1)
+    return out
+
+
+def discretize(values: np.ndarray, num_bins: int = 20, binning: str = "histogram") -> np.ndarray:
+    """:func:`histogram_discretize` (``binning="histogram"``) or :func:`quantile_discretize` (``"quantile"``)."""
+    if binning == "histogram":
+        return histogram_discretize(values, num_bins)
+    if binning == "quantile":
+        return quantile_discretize(values, num_bins)
+    raise ValueError(f"binning must be histogram or quantile, not {binning!r}")
+
+
 def discrete_mutual_info(codes: np.ndarray, factors: np.ndarray) -> np.ndarray:
     """Mutual information (nats) ``[C, K]`` between discrete codes ``[N, C]`` and discrete factors ``[N, K]``."""
     codes, factors = _as_2d(codes, "codes"), _as_2d(factors, "factors")
@@ -63,7 +86,13 @@ def discrete_entropy(factors: np.ndarray) -> np.ndarray:
     return np.array([mutual_info_score(factors[:, j], factors[:, j]) for j in range(factors.shape[1])])
 
 
-def mig(codes: np.ndarray, factors: np.ndarray, num_bins: int = 20, discretize_factors: bool = True) -> dict:
+def mig(
+    codes: np.ndarray,
+    factors: np.ndarray,
+    num_bins: int = 20,
+    discretize_factors: bool = True,
+    binning: str = "histogram",
+) -> dict:
     """Mutual Information Gap (disentanglement_lib ``mig._compute_mig``).
 
     Codes ``[N, C]`` are histogram-discretised into ``num_bins``; continuous factors ``[N, K]`` too when
@@ -75,8 +104,8 @@ def mig(codes: np.ndarray, factors: np.ndarray, num_bins: int = 20, discretize_f
     _same_length(codes, factors)
     if codes.shape[1] < 2:
         raise ValueError(f"MIG needs at least 2 codes, got {codes.shape[1]}")
-    ys = histogram_discretize(factors, num_bins) if discretize_factors else factors.astype(np.int64)
-    mi = discrete_mutual_info(histogram_discretize(codes, num_bins), ys)
+    ys = discretize(factors, num_bins, binning) if discretize_factors else factors.astype(np.int64)
+    mi = discrete_mutual_info(discretize(codes, num_bins, binning), ys)
     entropy = discrete_entropy(ys)
     top = np.sort(mi, axis=0)[::-1]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -302,3 +331,54 @@ def _as_2d(values, name: str) -> np.ndarray:
 def _same_length(a: np.ndarray, b: np.ndarray) -> None:
     if len(a) != len(b):
         raise ValueError(f"codes and factors differ in length: {len(a)} vs {len(b)}")
+
+
+def bins_for(n: int, num_bins: int, per_bin: int = 25) -> int:
+    """At most ``num_bins`` bins, and at least ``per_bin`` points per bin on average: with fewer points
+    the plug-in mutual information saturates at the bins' entropy for every code and MIG's gap goes to 0."""
+    return int(max(2, min(num_bins, n // per_bin)))
+
+
+def scores_with_null(
+    codes: np.ndarray,
+    factors: np.ndarray,
+    num_bins: int = 20,
+    permutations: int = 50,
+    seed: int = 0,
+    binning: str = "quantile",
+) -> dict:
+    """MIG and SAP of ``codes [N, C]`` against ``factors [N, K]`` with a permutation null.
+
+    The null shuffles the code rows across windows (breaking any relation to the factors while keeping
+    each code's distribution); ``num_bins`` is capped by :func:`bins_for`; ``<score>_null95`` is the 95th percentile of the score over
+    ``permutations`` shuffles and ``<score>_excess = score − null95``: a code carries no more than noise
+    where the excess is ≤ 0. MIG uses ``binning`` (quantile bins by default).
+    """
+    codes, factors = _as_2d(codes, "codes"), _as_2d(factors, "factors")
+    rng = np.random.default_rng(seed)
+    num_bins = bins_for(len(codes), num_bins)
+
+    def both(c):
+        return mig(c, factors, num_bins, binning=binning)["mig"], sap(c, factors)["sap"]
+
+    mig_value, sap_value = both(codes)
+    null = np.array([both(codes[rng.permutation(len(codes))]) for _ in range(permutations)])
+    out = {"mig": mig_value, "sap": sap_value, "n": int(len(codes)), "bins": int(num_bins)}
+    for j, name in enumerate(("mig", "sap")):
+        q = float(np.percentile(null[:, j], 95)) if permutations else float("nan")
+        out[f"{name}_null95"] = q
+        out[f"{name}_excess"] = out[name] - q
+    return out
+
+
+def grouped_split(groups: np.ndarray, train_fraction: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Row indices (train, test) of a split that keeps every group (clip) on one side."""
+    groups = np.asarray(groups)
+    names = np.unique(groups)
+    order = np.random.default_rng(seed).permutation(len(names))
+    n_train = int(round(train_fraction * len(names)))
+    if n_train < 1 or n_train >= len(names):
+        raise ValueError(f"a grouped split needs at least 2 groups on the two sides, got {len(names)} group(s)")
+    train_names = set(names[order[:n_train]].tolist())
+    in_train = np.array([g in train_names for g in groups.tolist()])
+    return np.flatnonzero(in_train), np.flatnonzero(~in_train)

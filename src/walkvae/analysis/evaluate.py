@@ -1,39 +1,41 @@
 """Evaluation of a trained VAE and its sliders: the numbers of ``reports/metrics.json``.
 
 Keys (nested; the first evaluated split, normally ``test``, at the top level, each further split under
-``<split>.``):
+``<split>.``, which gets the reconstruction, baseline and latent blocks only):
 
 ``recon.{mpjpe_cm, mpjpe_local_cm, mse_normalised}``
     Decode μ, de-normalise, compare joint positions with the input window: globally after integrating the
     root velocities from the window's first frame (``mpjpe_cm``, drift included), and in the body-local
     frame (``mpjpe_local_cm``); cm, mean over windows, frames and joints.
-``baseline.pca_full_<k>.{mpjpe_cm, mpjpe_local_cm, mse_normalised, spearman}`` and ``baseline.ae.*``
+``baseline.pca_full_<k>.*`` and ``baseline.ae.*``
     The same for the full-space PCA baselines (:mod:`walkvae.analysis.baseline`, fitted on training
-    windows) and an optional plain autoencoder. ``spearman`` (PCA baselines, top-level split only): the
-    Spearman ρ of each baseline component with each proxy, as for the sliders.
+    windows) and an optional plain autoencoder.
 ``latent.{kl_per_dim, kl_total, active_units, total_correlation, mean_abs_offdiag_corr}``
     :mod:`walkvae.analysis.latent` on the μ / log σ² of the split.
-``disentanglement.{latents, sliders, pca5}.{mig, sap, dci.{disentanglement, completeness, informativeness,
-informativeness_train}}``
-    :mod:`walkvae.analysis.disentanglement` of the 20 latent means, the 3 slider coordinates of μ and the
-    first 5 full-space PCA coefficients, against the windows' gait proxies (``disentanglement.factors``).
-    DCI's predictors are fitted on (up to ``max_train_windows`` of) the train split and scored on the
-    evaluated split (``dci_fit_on: train``; test has only ~100 windows), or on a split of it (``split``).
-``disentanglement_true.*``
-    only for sources with true factors (the synthetic set): the same scores against the true factors, for
-    the latents, sliders, PCA-5 and the AE, and how the measured proxies agree with the true factors
-    (:mod:`walkvae.analysis.ground_truth`).
-``sliders.explained_variance_ratio``, ``sliders.spearman.{slider_k, abs_slider_k}.<proxy>``
-    Spearman ρ over the split's windows between each slider coordinate of μ (and its magnitude) and each
-    measured proxy.
-``sliders.consistency.slider_k.<proxy>.{mean_change_per_unit, sign_agreement, cv}``
-    From ``base_points`` random settings of the other sliders, slider k is set to ``at`` ± ``delta``; both
-    are decoded and the proxies measured on the decoded clips. ``sign_agreement`` = the fraction of base
-    points whose change has the majority sign, ``cv`` = std / |mean| of the change.
-``quality.{generated, reconstructed, real}.{foot_skating_cm_s, contact_fraction, bone_length_std_cm,
-acceleration_m_s2, jerk_m_s3}``
-    :mod:`walkvae.analysis.quality` of ``samples`` decoded random slider settings, of the reconstructions,
-    and of the real windows.
+``factors.{n_windows, n_clips, observed.<factor>, sd.<factor>}``
+    The gait factors of the evaluated windows (:mod:`walkvae.analysis.gait`: measured on each window alone,
+    the same function as for decoded clips): the fraction of windows where each is observed and its SD
+    (the unit of every ``change_sd``).
+``codes.<code>.{roles, encoding, generation}``
+    Per code (:mod:`walkvae.analysis.codes`: ``vae_sliders``, ``latents``, ``pca5``, ``ae_sliders``): which
+    slider takes which role (chosen on the training windows), the encoding block (Spearman / partial ρ of
+    each slider with the factors) and the generation block (each role slider swept from random bases,
+    :mod:`walkvae.analysis.claims`).
+``disentanglement.<code>.{factors, mig, mig_null95, mig_excess, sap, sap_null95, sap_excess, dci.*}``
+    MIG (quantile bins) and SAP with a permutation null; DCI fitted on the training windows and scored on
+    the evaluated (held-out) ones. ``latents`` over the six factors of
+    :data:`walkvae.analysis.gait.SCORED_FACTORS`, the slider codes over the three they claim.
+``disentanglement_true``
+    Only for sources with true factors (the synthetic set): the same scores against the true factors, and
+    how the measured factors agree with them.
+``stability.pca_halves_angles_deg``
+    Principal angles between the PCA slider subspaces fitted on the latent means of two halves of the
+    training clips (the slider directions' sensitivity to the data).
+``quality.{generated, reconstructed, real}.*``
+    :mod:`walkvae.analysis.quality` of decoded random slider settings, of the reconstructions, of the real windows.
+``claims``
+    The verdict of every claim of ``../shared/EVALUATION.md`` (C1–C6, R, Q) with numbers, bootstrap
+    intervals, thresholds and pass / fail; ``claims.by_code`` holds C1–C4 of every code (C5 compares them).
 ``failed_metrics``
     ``[{"key", "reason"}]`` for every metric that came out NaN / infinite (written as null) or raised.
 """
@@ -42,43 +44,26 @@ from __future__ import annotations
 
 import math
 import traceback
-import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.stats
 
 from walkvae.analysis import baseline as bl
+from walkvae.analysis import claims as cl
+from walkvae.analysis import codes as cd
 from walkvae.analysis import disentanglement as dis
+from walkvae.analysis import gait
 from walkvae.analysis import ground_truth as gt
 from walkvae.analysis import latent as lat
 from walkvae.analysis import quality as qual
+from walkvae.analysis import stats as st
 from walkvae.analysis.encoding import decode, encode
-from walkvae.analysis.pca import Sliders, latent_to_sliders, sliders_to_latent, subset
-from walkvae.features import factors as fac
+from walkvae.analysis.gait import Body
+from walkvae.analysis.pca import Sliders, fit_sliders, sliders_to_latent, subset
 from walkvae.features import local_frame as lf
 
-Integrator = Callable[[np.ndarray], np.ndarray]
-
-
-@dataclass(frozen=True)
-class Body:
-    """What the metrics need to know of the skeleton and the motion features."""
-
-    fps: float
-    parents: Sequence[int]
-    roles: lf.JointRoles
-    contacts: fac.ContactParams
-
-    @property
-    def feet(self) -> list[int]:
-        return list(self.roles.feet)
-
-    @property
-    def contact_heights(self) -> list[float]:
-        per_foot = list(self.contacts.heights)
-        return per_foot[: len(self.roles.left_foot)] + per_foot[: len(self.roles.right_foot)]
+__all__ = ["Body", "EvalConfig", "EvalResult", "evaluate"]
 
 
 @dataclass(frozen=True)
@@ -93,56 +78,62 @@ class EvalConfig:
     clip_mean: str = "scalar"
     max_train_windows: int | None = 8000
     active_threshold: float = 0.01
-    factors: Sequence[str] = ("step_left", "step_right", "turning_deg", "speed")
     num_bins: int = 20
-    train_fraction: float = 0.8
-    dci_fit_on: str = "train"  # "train": DCI predictors fitted on the train split; "split": on part of each split
+    binning: str = "quantile"
+    null_permutations: int = 50
     max_points: int | None = 3000
     dci: dis.DCIConfig = field(default_factory=dis.DCIConfig)
-    proxies: Sequence[str] = ("step_left", "step_right", "turning_deg", "speed", "cadence")
-    base_points: int = 100
-    consistency_range: float = 2.0
-    consistency_at: float = 1.0
-    delta: float = 0.5
+    claims: cl.ClaimsConfig = field(default_factory=cl.ClaimsConfig)
     quality_samples: int = 500
     quality_range: float = 2.0
     contact_heights: Sequence[float] | None = None  # per foot joint (ankle, toe); None = the features' own
 
     @classmethod
     def from_config(cls, cfg: Mapping, batch_size: int = 512, seed: int = 0) -> EvalConfig:
-        base, dcfg, sl = cfg.get("baseline", {}), cfg.get("disentanglement", {}), cfg.get("sliders", {})
-        cons, qcfg = sl.get("consistency", {}), cfg.get("quality", {})
-        d = dcfg.get("dci", {})
-        defaults = cls()
+        known = {
+            "splits",
+            "metrics",
+            "claims_table",
+            "plots",
+            "ae_model_dir",
+            "max_windows",
+            "fail_on_nan",
+            "baseline",
+            "latent",
+            "disentanglement",
+            "claims",
+            "quality",
+            "plots_cfg",
+        }
+        unknown = set(cfg) - known
+        if unknown:
+            raise KeyError(f"analysis.evaluate: unknown key(s) {sorted(unknown)} (known: {sorted(known)})")
+        base, dcfg, qcfg = cfg["baseline"], cfg["disentanglement"], cfg["quality"]
+        d = dcfg["dci"]
         return cls(
-            splits=tuple(cfg.get("splits", defaults.splits)),
-            max_windows=cfg.get("max_windows", defaults.max_windows),
+            splits=tuple(cfg["splits"]),
+            max_windows=cfg["max_windows"],
             batch_size=int(batch_size),
             seed=int(seed),
-            baseline_components=tuple(int(k) for k in base.get("components", defaults.baseline_components)),
-            clip_mean=str(base.get("clip_mean", defaults.clip_mean)),
-            max_train_windows=base.get("max_train_windows", defaults.max_train_windows),
-            active_threshold=float(cfg.get("latent", {}).get("active_threshold", defaults.active_threshold)),
-            factors=tuple(dcfg.get("factors", defaults.factors)),
-            num_bins=int(dcfg.get("num_bins", defaults.num_bins)),
-            train_fraction=float(dcfg.get("train_fraction", defaults.train_fraction)),
-            dci_fit_on=str(dcfg.get("dci_fit_on", defaults.dci_fit_on)),
-            max_points=dcfg.get("max_points", defaults.max_points),
+            baseline_components=tuple(int(k) for k in base["components"]),
+            clip_mean=str(base["clip_mean"]),
+            max_train_windows=base["max_train_windows"],
+            active_threshold=float(cfg["latent"]["active_threshold"]),
+            num_bins=int(dcfg["num_bins"]),
+            binning=str(dcfg["binning"]),
+            null_permutations=int(dcfg["null_permutations"]),
+            max_points=dcfg["max_points"],
             dci=dis.DCIConfig(
-                model=str(d.get("model", "gbt_regressor")),
-                n_estimators=int(d.get("n_estimators", 50)),
-                max_depth=int(d.get("max_depth", 3)),
-                num_bins=int(d.get("num_bins", 20)),
-                lasso_alpha=float(d.get("lasso_alpha", 0.01)),
+                model=str(d["model"]),
+                n_estimators=int(d["n_estimators"]),
+                max_depth=int(d["max_depth"]),
+                num_bins=int(d["num_bins"]),
+                lasso_alpha=float(d["lasso_alpha"]),
                 seed=int(seed),
             ),
-            proxies=tuple(sl.get("proxies", defaults.proxies)),
-            base_points=int(cons.get("base_points", defaults.base_points)),
-            consistency_range=float(cons.get("range", defaults.consistency_range)),
-            consistency_at=float(cons.get("at", defaults.consistency_at)),
-            delta=float(cons.get("delta", defaults.delta)),
-            quality_samples=int(qcfg.get("samples", defaults.quality_samples)),
-            quality_range=float(qcfg.get("range", defaults.quality_range)),
+            claims=cl.ClaimsConfig.from_config(cfg["claims"], seed=int(seed)),
+            quality_samples=int(qcfg["samples"]),
+            quality_range=float(qcfg["range"]),
             contact_heights=tuple(float(h) for h in qcfg["contact_heights"]) if qcfg.get("contact_heights") else None,
         )
 
@@ -162,39 +153,6 @@ def local_positions(feats: np.ndarray) -> np.ndarray:
     return feats[..., : 3 * lf.NUM_JOINTS].reshape(*feats.shape[:-1], lf.NUM_JOINTS, 3)
 
 
-def clip_proxies(feats: np.ndarray, body: Body) -> dict[str, float]:
-    """Gait proxies (:data:`walkvae.features.factors.FACTOR_KEYS`) of one decoded clip ``[T, 66]``.
-
-    The clip is integrated from the origin on the ground (the features' local heights are above the
-    ground, so the ground is at 0) and its facing is the integrated yaw rate, as the features define it.
-    A decoded clip has no frames around it, so a foot that makes no step inside it (in contact from
-    frame 0 on, about 4 clips in 10 at 1.6 steps/s) would get step length 0: for the step lengths only,
-    such a foot's contact at frame 0 counts as a step measured at frame 0 (on the CMU test windows this
-    raises the correlation with the windows' own step proxies from 0.47 to 0.71 (left) and 0.76 (right)).
-    """
-    feats = np.asarray(feats, dtype=np.float64)
-    positions = lf.integrate(feats, body.fps)
-    yaw = np.concatenate([[0.0], np.cumsum(feats[:-1, lf.YAW_RATE] / body.fps)])
-    origin = positions[:, body.roles.root].copy()
-    origin[:, 1] = 0.0
-    frame = lf.BodyFrame(origin=origin, yaw=yaw, ground=0.0)
-    gait = fac.clip_gait(positions, feats, frame, body.roles, body.contacts, body.fps)
-    out = fac.window_factors(gait, 0, len(feats))
-    ankle_l, ankle_r = positions[:, body.roles.left_foot[0]], positions[:, body.roles.right_foot[0]]
-    for key, onsets, contacts, a, b in (
-        ("step_left", gait.onsets_left, gait.contacts_left, ankle_l, ankle_r),
-        ("step_right", gait.onsets_right, gait.contacts_right, ankle_r, ankle_l),
-    ):
-        if len(onsets) == 0 and contacts[0]:
-            out[key] = float(fac.planar_distance(a[0], b[0]))
-    return out
-
-
-def decoded_proxies(feats: np.ndarray, body: Body, keys: Sequence[str]) -> np.ndarray:
-    """Proxies ``[N, len(keys)]`` of decoded clips ``[N, T, 66]``."""
-    return np.array([[clip_proxies(f, body)[k] for k in keys] for f in feats], dtype=np.float64)
-
-
 # ----------------------------------------------------------------------------------------------------------
 # Metric blocks
 
@@ -206,53 +164,6 @@ def reconstruction(true_feats: np.ndarray, rec_feats: np.ndarray, fps: float, x_
     out = {"mpjpe_cm": float(glob.mean() * 100.0), "mpjpe_local_cm": float(loc.mean() * 100.0)}
     if x_true is not None and x_rec is not None:
         out["mse_normalised"] = float(np.mean((np.asarray(x_true) - np.asarray(x_rec)) ** 2))
-    return out
-
-
-def spearman_table(
-    codes: np.ndarray, factors: np.ndarray, factor_names: Sequence[str], prefix: str, with_abs: bool = True
-) -> dict:
-    """``{prefix_k: {factor: ρ}}`` (and ``abs_prefix_k`` for |code|) of codes ``[N, K]`` vs factors ``[N, P]``."""
-    out: dict[str, dict[str, float]] = {}
-    variants = [("", codes)] + ([("abs_", np.abs(codes))] if with_abs else [])
-    for tag, values in variants:
-        for k in range(values.shape[1]):
-            row = {}
-            for j, name in enumerate(factor_names):
-                with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
-                    warnings.simplefilter("ignore", scipy.stats.ConstantInputWarning)  # NaN → a listed failure
-                    rho = scipy.stats.spearmanr(values[:, k], factors[:, j]).statistic
-                row[name] = float(rho)
-            out[f"{tag}{prefix}_{k + 1}"] = row
-    return out
-
-
-def consistency(model, normalizer, sliders: Sliders, body: Body, cfg: EvalConfig, proxies: Sequence[str]) -> dict:
-    """Per slider and proxy: how the proxy changes when that slider moves, over random other sliders."""
-    rng = np.random.default_rng(cfg.seed + 1)
-    k_all = sliders.n_sliders
-    out = {}
-    for k in range(k_all):
-        base = np.clip(rng.normal(size=(cfg.base_points, k_all)), -cfg.consistency_range, cfg.consistency_range)
-        base[:, k] = cfg.consistency_at
-        plus, minus = base.copy(), base.copy()
-        plus[:, k] += cfg.delta
-        minus[:, k] -= cfg.delta
-        settings = np.concatenate([plus, minus])
-        feats = normalizer.invert(decode(model, sliders_to_latent(sliders, settings), cfg.batch_size))
-        values = decoded_proxies(feats, body, proxies)
-        change = values[: cfg.base_points] - values[cfg.base_points :]
-        per = {}
-        for j, name in enumerate(proxies):
-            d = change[:, j]
-            mean = float(d.mean())
-            agree = float(max(np.mean(d > 0), np.mean(d < 0)))
-            per[name] = {
-                "mean_change_per_unit": mean / (2 * cfg.delta),
-                "sign_agreement": agree,
-                "cv": float(d.std() / abs(mean)) if mean != 0 else float("nan"),
-            }
-        out[f"slider_{k + 1}"] = per
     return out
 
 
@@ -321,14 +232,99 @@ class EvalResult:
     mu: np.ndarray | None = None
     slider_values: np.ndarray | None = None
     factors: dict[str, np.ndarray] = field(default_factory=dict)
-    pca5_codes: np.ndarray | None = None
+    evidence: dict[str, cl.CodeEvidence] = field(default_factory=dict)
+    sweep_values: tuple[float, ...] = ()
 
 
-def _factor_matrix(windows: Mapping[str, np.ndarray], rows: np.ndarray, names: Sequence[str]) -> np.ndarray:
-    missing = [n for n in names if n not in windows]
-    if missing:
-        raise KeyError(f"windows lack proxy factor array(s) {missing}")
-    return np.stack([np.asarray(windows[n], dtype=np.float64)[rows] for n in names], axis=1)
+def clip_groups(windows: Mapping[str, np.ndarray], rows: np.ndarray) -> np.ndarray:
+    """``"<source>/<clip>"`` of each window: the unit a bootstrap or a grouped split resamples."""
+    sources = np.asarray(windows["source"]).astype(str)[rows] if "source" in windows else np.full(len(rows), "")
+    return np.char.add(np.char.add(sources, "/"), np.asarray(windows["clip"]).astype(str)[rows])
+
+
+def build_codes(model, normalizer, sliders: Sliders, x_train, baselines, ae_model, cfg: EvalConfig) -> dict:
+    """The codes every claim is tested on (:mod:`walkvae.analysis.codes`), by name."""
+    out = {
+        "vae_sliders": cd.slider_code("vae_sliders", model, normalizer, sliders, cfg.batch_size),
+        "latents": cd.latent_axes_code("latents", model, normalizer, x_train, cfg.batch_size),
+    }
+    if 5 in baselines:
+        out["pca5"] = cd.clip_pca_code("pca5", baselines[5], normalizer, x_train)
+    if ae_model is not None:
+        out["ae_sliders"] = cd.pca_sliders_code(
+            "ae_sliders", ae_model, normalizer, x_train, sliders.n_sliders, cfg.seed, cfg.batch_size
+        )
+    return out
+
+
+def factors_block(factors: Mapping[str, np.ndarray], groups: np.ndarray) -> dict:
+    """How many windows observe each factor, and its SD over them."""
+    return {
+        "n_windows": int(len(groups)),
+        "n_clips": int(len(np.unique(groups))),
+        "observed": {k: float(np.mean(np.isfinite(v))) for k, v in factors.items()},
+        "sd": cl.data_sds(factors),
+    }
+
+
+def disentanglement_block(code_values, train_values, factors, train_factors, names, cfg: EvalConfig) -> dict:
+    """MIG / SAP with their null on the evaluated windows, DCI fitted on the training windows."""
+    f_eval, f_train = gait.factor_matrix(factors, names), gait.factor_matrix(train_factors, names)
+    keep = st.finite_rows(*f_eval.T) & st.finite_rows(*code_values.T)
+    keep_train = st.finite_rows(*f_train.T)
+    pick = np.flatnonzero(keep)[subset(int(keep.sum()), cfg.max_points, cfg.seed)]
+    out = {"factors": list(names)}
+    out.update(
+        dis.scores_with_null(
+            code_values[pick], f_eval[pick], cfg.num_bins, cfg.null_permutations, cfg.seed, cfg.binning
+        )
+    )
+    scores = dis.dci_train_test(train_values[keep_train], f_train[keep_train], code_values[keep], f_eval[keep], cfg.dci)
+    out["dci"] = {k: v for k, v in scores.items() if k != "importance"}
+    return out
+
+
+def pca_halves_angles(model, x_train: np.ndarray, groups: np.ndarray, k: int, cfg: EvalConfig) -> dict:
+    """Principal angles between the k-slider PCA subspaces of the latent means of two halves of the clips."""
+    a, b = dis.grouped_split(groups, 0.5, cfg.seed)
+    mu = encode(model, x_train, cfg.batch_size)[0]
+    angles = st.principal_angles_deg(fit_sliders(mu[a], k, cfg.seed).basis, fit_sliders(mu[b], k, cfg.seed).basis)
+    return {"pca_halves_angles_deg": angles, "max_angle_deg": max(angles)}
+
+
+def code_blocks(ev: cl.CodeEvidence, factors, sds, cfg: EvalConfig) -> dict:
+    """``codes.<code>``: roles, encoding of the evaluated windows, generation of each swept slider."""
+    values = np.asarray(cfg.claims.sweep_values)
+    return {
+        "reading": ev.code.reading,
+        "roles": {role: k + 1 for role, k in ev.roles.items()},
+        "encoding": cl.encoding_block(ev.enc_values, factors, ev.code.reading),
+        "generation": {
+            f"slider_{k + 1}": cl.generation_block(sw, values, sds, ev.code.reading, cfg.claims.monotone_tol_sd)
+            for k, sw in ev.sweeps.items()
+        },
+    }
+
+
+def _ground_truth(windows, rows, code_values, factors, groups, table, cfg) -> dict:
+    sources, clips = np.asarray(windows["source"])[rows], np.asarray(windows["clip"])[rows]
+    claimed = [gt.TRUE_OF_PROXY[f] for f in gait.CLAIMED_FACTORS]
+    every = [*claimed, gt.TRUE_OF_PROXY["cadence"], gt.TRUE_OF_PROXY["speed"]]
+    truths = {n: gt.window_true_factors(table, sources, clips, [n])[:, 0] for n in every}
+    code_factors = {name: (every[:4] if name == "latents" else claimed) for name in code_values}
+    measured = {k: v for k, v in factors.items() if k in gt.TRUE_OF_PROXY}
+    return gt.ground_truth_block(
+        code_values,
+        code_factors,
+        truths,
+        groups,
+        measured,
+        cfg.num_bins,
+        cfg.null_permutations,
+        cfg.dci,
+        cfg.seed,
+        cfg.binning,
+    )
 
 
 def evaluate(
@@ -344,9 +340,8 @@ def evaluate(
 ) -> EvalResult:
     """All metrics of ``model`` + ``sliders`` on the windows' splits ``cfg.splits`` (normalised ``X``).
 
-    ``true_factors`` (``source -> clip -> true_* value``, :func:`walkvae.analysis.ground_truth.source_true_factors`)
-    adds the ``disentanglement_true`` block for windows whose clip has them (needs ``source`` and ``clip``
-    arrays in ``windows``).
+    ``windows`` needs ``X``, ``split``, ``clip`` (and ``source``). ``true_factors`` (``source -> clip ->
+    true_* value``, :func:`walkvae.analysis.ground_truth.source_true_factors`) adds ``disentanglement_true``.
     """
     failures = MetricFailures()
     split = np.asarray(windows["split"]).astype(str)
@@ -354,27 +349,24 @@ def evaluate(
 
     train_rows = np.flatnonzero(split == "train")
     if len(train_rows) == 0:
-        raise ValueError("windows have no 'train' split to fit the PCA baselines on")
+        raise ValueError("windows have no 'train' split to fit the baselines and choose the slider roles on")
     train_rows = train_rows[subset(len(train_rows), cfg.max_train_windows, cfg.seed)]
+    x_train = x_all[train_rows]
     baselines = {}
     for k in cfg.baseline_components:
         log(f"evaluate: fitting the full-space PCA baseline with {k} components on {len(train_rows)} windows")
         fitted = failures.run(
-            f"baseline.pca_full_{k}", lambda k=k: bl.fit_full_pca(x_all[train_rows], k, cfg.clip_mean, cfg.seed)
+            f"baseline.pca_full_{k}", lambda k=k: bl.fit_full_pca(x_train, k, cfg.clip_mean, cfg.seed)
         )
         if fitted is not None:
             baselines[k] = fitted
-
-    dci_train = None
-    if cfg.dci_fit_on == "train":
-        mu_train = encode(model, x_all[train_rows], cfg.batch_size)[0]
-        dci_train = {"latents": mu_train, "sliders": latent_to_sliders(sliders, mu_train)}
-        if 5 in baselines:
-            dci_train["pca5"] = bl.encode_full(baselines[5], x_all[train_rows])[0]
-        f_train = _factor_matrix(windows, train_rows, list(cfg.factors))
-        dci_train = {k: (v, f_train) for k, v in dci_train.items()}
-    elif cfg.dci_fit_on != "split":
-        raise ValueError(f"analysis.evaluate.disentanglement.dci_fit_on must be train or split, not {cfg.dci_fit_on!r}")
+    log(f"evaluate: measuring the gait factors of {len(train_rows)} training windows")
+    train = {
+        "x": x_train,
+        "factors": cl.with_derived(gait.measure(normalizer.invert(x_train), body)),
+        "groups": clip_groups(windows, train_rows),
+    }
+    codes = build_codes(model, normalizer, sliders, x_train, baselines, ae_model, cfg)
 
     result = EvalResult(metrics={})
     for i, name in enumerate(cfg.splits):
@@ -384,43 +376,51 @@ def evaluate(
             continue
         rows = rows[subset(len(rows), cfg.max_windows, cfg.seed)]
         log(f"evaluate: split {name}, {len(rows)} windows")
-        block, extras = _evaluate_split(
-            model, normalizer, sliders, windows, rows, body, cfg, baselines, ae_model, failures, dci_train,
-            full=(i == 0), true_factors=true_factors,
-        )  # fmt: skip
+        block = _evaluate_split(
+            model,
+            normalizer,
+            sliders,
+            windows,
+            rows,
+            body,
+            cfg,
+            baselines,
+            ae_model,
+            failures,
+            codes,
+            train,
+            result if i == 0 else None,
+            true_factors,
+            log,
+        )
         if i == 0:
             result.metrics.update(block)
-            result.mu, result.slider_values, result.factors, result.pca5_codes = extras
         else:
             result.metrics[name] = block
 
-    result.metrics["sliders"] = {
-        "explained_variance_ratio": sliders.explained_variance_ratio.tolist(),
-        **result.metrics.get("sliders", {}),
-    }
+    result.metrics["sliders"] = {"explained_variance_ratio": sliders.explained_variance_ratio.tolist()}
     scrubbed, nan_failures = scrub_non_finite(result.metrics)
     result.metrics = scrubbed
     result.metrics["failed_metrics"] = failures.errors + nan_failures
     return result
 
 
-def _ground_truth(windows, rows, codes, factor_names, proxies, proxy_names, table, x, body, cfg) -> dict:
-    """``disentanglement_true``: the codes scored against the windows' true factors, and the proxies'
-    agreement with them (:func:`walkvae.analysis.ground_truth.ground_truth_block`)."""
-    names = gt.true_names(factor_names)
-    sources, clips = np.asarray(windows["source"])[rows], np.asarray(windows["clip"])[rows]
-    true = gt.window_true_factors(table, sources, clips, names)
-    extra = [gt.TRUE_OF_PROXY[p] for p in proxy_names if p in gt.TRUE_OF_PROXY and gt.TRUE_OF_PROXY[p] not in names]
-    truths = {n: gt.window_true_factors(table, sources, clips, [n])[:, 0] for n in extra}
-    measured = {p: proxies[:, j] for j, p in enumerate(proxy_names) if p in gt.TRUE_OF_PROXY}
-    return gt.ground_truth_block(
-        codes, true, names, measured, truths, (x.shape[1] - 1) / body.fps, cfg.num_bins, cfg.train_fraction, cfg.dci
-    )
-
-
 def _evaluate_split(
-    model, normalizer, sliders, windows, rows, body, cfg, baselines, ae_model, failures, dci_train, full,
+    model,
+    normalizer,
+    sliders,
+    windows,
+    rows,
+    body,
+    cfg,
+    baselines,
+    ae_model,
+    failures,
+    codes,
+    train,
+    result: EvalResult | None,
     true_factors=None,
+    log: Callable[[str], None] = print,
 ):
     run = failures.run
     x = np.asarray(windows["X"][rows], dtype=np.float64)
@@ -431,67 +431,60 @@ def _evaluate_split(
     out: dict = {"n_windows": int(len(rows))}
     out["recon"] = run("recon", lambda: reconstruction(feats, rec_feats, body.fps, x, x_rec))
 
-    factor_names = list(cfg.factors)
-    proxy_names = list(cfg.proxies)
-    factors = _factor_matrix(windows, rows, factor_names)
-    proxies = _factor_matrix(windows, rows, proxy_names)
-    values = latent_to_sliders(sliders, mu)
-
-    base_out, pca5 = {}, None
+    base_out = {}
     for k, fitted in baselines.items():
-        coeffs, offsets = bl.encode_full(fitted, x)
-        rec = bl.decode_full(fitted, coeffs, offsets)
-        entry = run(
+        rec = bl.reconstruct_full(fitted, x)
+        base_out[f"pca_full_{k}"] = run(
             f"baseline.pca_full_{k}", lambda rec=rec: reconstruction(feats, normalizer.invert(rec), body.fps, x, rec)
         )
-        if entry is not None and full and k == 5:
-            entry["spearman"] = spearman_table(
-                coeffs[:, : min(k, 5)], proxies, proxy_names, "component", with_abs=False
-            )
-        base_out[f"pca_full_{k}"] = entry
-        if k == 5:
-            pca5 = coeffs
-    ae_mu = encode(ae_model, x, cfg.batch_size)[0] if ae_model is not None else None
     if ae_model is not None:
 
         def ae_block():
-            ae_rec = decode(ae_model, ae_mu, cfg.batch_size)
+            ae_rec = decode(ae_model, encode(ae_model, x, cfg.batch_size)[0], cfg.batch_size)
             return reconstruction(feats, normalizer.invert(ae_rec), body.fps, x, ae_rec)
 
         base_out["ae"] = run("baseline.ae", ae_block)
     out["baseline"] = base_out
     out["latent"] = run("latent", lambda: lat.latent_summary(mu, logvar, cfg.active_threshold))
+    if result is None:
+        return out
 
-    pick = subset(len(rows), cfg.max_points, cfg.seed)
-    codes = {"latents": mu, "sliders": values}
-    if pca5 is not None:
-        codes["pca5"] = pca5
-    dis_out = {"factors": factor_names}
-    for code_name, c in codes.items():
-        dis_out[code_name] = run(
-            f"disentanglement.{code_name}",
-            lambda c=c, n=code_name: dis.all_scores(
-                c[pick], factors[pick], cfg.num_bins, cfg.train_fraction, cfg.dci, (dci_train or {}).get(n)
+    groups = clip_groups(windows, rows)
+    factors = cl.with_derived(gait.measure(feats, body))
+    sds = cl.data_sds(factors)
+    out["factors"] = factors_block(factors, groups)
+    identifiable = cl.identifiability(factors, groups, cfg.claims)
+
+    evidence, by_code, code_out, dis_out, enc_values = {}, {}, {}, {}, {}
+    for name, code in codes.items():
+        ev = run(
+            f"codes.{name}",
+            lambda code=code: cl.gather_evidence(code, body, cfg.claims, x, train["x"], train["factors"], log=log),
+        )
+        if ev is None:
+            continue
+        evidence[name], enc_values[name] = ev, ev.enc_values
+        code_out[name] = run(f"codes.{name}", lambda ev=ev: code_blocks(ev, factors, sds, cfg))
+        by_code[name] = run(
+            f"claims.by_code.{name}",
+            lambda ev=ev: cl.code_claims(ev, factors, groups, sds, cfg.claims, identifiable["identifiable"]),
+        )
+        names = gait.SCORED_FACTORS if name == "latents" else gait.CLAIMED_FACTORS
+        dis_out[name] = run(
+            f"disentanglement.{name}",
+            lambda code=code, ev=ev, names=names: disentanglement_block(
+                ev.enc_values, code.encode(train["x"]), factors, train["factors"], names, cfg
             ),
         )
+    out["codes"] = code_out
     out["disentanglement"] = dis_out
     if true_factors:
-        true_codes = codes if ae_mu is None else {**codes, "ae": ae_mu}
         out["disentanglement_true"] = run(
-            "disentanglement_true",
-            lambda: _ground_truth(
-                windows, rows, true_codes, factor_names, proxies, proxy_names, true_factors, x, body, cfg
-            ),
+            "disentanglement_true", lambda: _ground_truth(windows, rows, enc_values, factors, groups, true_factors, cfg)
         )
-
-    if not full:
-        return out, None
-    out["sliders"] = {
-        "spearman": run("sliders.spearman", lambda: spearman_table(values, proxies, proxy_names, "slider")),
-        "consistency": run(
-            "sliders.consistency", lambda: consistency(model, normalizer, sliders, body, cfg, proxy_names)
-        ),
-    }
+    out["stability"] = run(
+        "stability", lambda: pca_halves_angles(model, train["x"], train["groups"], sliders.n_sliders, cfg)
+    )
 
     def quality():
         settings = random_slider_settings(cfg.quality_samples, sliders.n_sliders, cfg.quality_range, cfg.seed + 2)
@@ -504,5 +497,37 @@ def _evaluate_split(
         }
 
     out["quality"] = run("quality", quality)
-    fdict = {n: proxies[:, j] for j, n in enumerate(proxy_names)}
-    return out, (mu, values, fdict, pca5)
+
+    def claims():
+        thr = cfg.claims.thresholds
+        rec_factors = gait.measure(rec_feats, body)
+        product = by_code.get("vae_sliders") or {}
+        ae_local = (base_out.get("ae") or {}).get("mpjpe_local_cm")
+        return {
+            "code": "vae_sliders",
+            "identifiability": identifiable,
+            **{c: product[c] for c in ("C1", "C2", "C3", "C4") if c in product},
+            "C5": cl.comparison_claims(by_code),
+            "C6": cl.autoencoder_claim((out["recon"] or {}).get("mpjpe_local_cm"), ae_local, thr),
+            "R": cl.reconstruction_claims(factors, rec_factors, groups, cfg.claims),
+            "Q": cl.quality_claims(out["quality"], thr),
+            "by_code": by_code,
+        }
+
+    out["claims"] = run("claims", claims)
+    if out["claims"]:
+        out["claims"]["summary"] = claims_summary(out["claims"])
+    result.mu, result.factors = mu, factors
+    result.slider_values = enc_values.get("vae_sliders")
+    result.evidence, result.sweep_values = evidence, tuple(cfg.claims.sweep_values)
+    return out
+
+
+CLAIM_IDS = ("C1", "C2", "C3", "C4", "C5", "C6", "R", "Q")
+
+
+def claims_summary(claims: Mapping) -> dict:
+    """``{claim: status}`` and the counts of each status."""
+    statuses = {c: (claims.get(c) or {}).get("status", "not_measured") for c in CLAIM_IDS}
+    counts = {s: sum(v == s for v in statuses.values()) for s in ("pass", "fail", "not_identifiable", "not_measured")}
+    return {"status": statuses, **{f"n_{k}": v for k, v in counts.items()}}

@@ -2,19 +2,17 @@
 
 A source's index (``INDEX.tsv``) may carry ``true_*`` columns (``walkvae.synthetic``: ``true_step_left``,
 ``true_step_right``, ``true_turning_deg_s``, ``true_cadence``, ``true_speed``), one value per clip. Every
-window of a clip gets its clip's values. Then, with the same scores as the proxy metrics
-(:func:`walkvae.analysis.disentanglement.all_scores`):
+window of a clip gets its clip's values. Then, with the same scores as against the measured factors
+(:func:`walkvae.analysis.disentanglement.scores_with_null`, DCI on a split grouped by clip):
 
-``disentanglement_true.factors``
-    the true factor names, in the order of the proxy factors they stand for
-``disentanglement_true.<code>.{mig, sap, dci.{disentanglement, completeness, informativeness, ...}}``
-    for each code (``latents``, ``sliders``, ``pca5``, ``ae`` ...), over the windows that have true factors
-``disentanglement_true.proxy_vs_true.<proxy>.{pearson, spearman, mae, bias, n}``
-    how well each measured proxy (``walkvae.features.factors``) agrees with its true factor: correlation
-    over windows, and the mean absolute error and mean signed error in the proxy's unit (a true turning rate
-    in deg/s is compared as degrees over the window)
+``disentanglement_true.<code>.{factors, mig, mig_null95, mig_excess, sap, ..., dci.*}``
+    for each code (``latents`` over every true factor, the slider codes over the three they claim), over
+    the windows that have true factors
+``disentanglement_true.measured_vs_true.<factor>.{pearson, spearman, mae, bias, n}``
+    how well each factor measured on a window alone (:mod:`walkvae.analysis.gait`) agrees with its true
+    factor: correlation over windows, and the mean absolute and mean signed error in the factor's unit
 
-which validates the proxy extraction used on real data, where no true factors exist.
+which validates the factor measurement used on real data, where no true factors exist.
 """
 
 from __future__ import annotations
@@ -29,16 +27,14 @@ import scipy.stats
 
 from walkvae.analysis import disentanglement as dis
 
-#: proxy window factor (``walkvae.features``) -> the true factor column it measures
+#: measured factor (``walkvae.analysis.gait``, same units) -> the true factor column it measures
 TRUE_OF_PROXY = {
     "step_left": "true_step_left",
     "step_right": "true_step_right",
-    "turning_deg": "true_turning_deg_s",
+    "turning": "true_turning_deg_s",
     "speed": "true_speed",
     "cadence": "true_cadence",
 }
-#: true factors given per second whose proxy is per window: multiply by the window's duration
-PER_SECOND = {"true_turning_deg_s"}
 
 
 def read_true_factors(index: str | Path) -> dict[str, dict[str, float]]:
@@ -114,58 +110,54 @@ def proxy_agreement(proxy: np.ndarray, true: np.ndarray) -> dict[str, float]:
     }
 
 
-def proxy_vs_true(
-    proxies: Mapping[str, np.ndarray], truths: Mapping[str, np.ndarray], window_seconds: float = 1.0
-) -> dict[str, dict[str, float]]:
-    """:func:`proxy_agreement` of each proxy ``[N]`` whose true factor (:data:`TRUE_OF_PROXY`) is in
-    ``truths`` (true column -> ``[N]``); per-second true factors scaled by ``window_seconds``."""
+def proxy_vs_true(proxies: Mapping[str, np.ndarray], truths: Mapping[str, np.ndarray]) -> dict[str, dict[str, float]]:
+    """:func:`proxy_agreement` of each measured factor ``[N]`` whose true factor (:data:`TRUE_OF_PROXY`) is in
+    ``truths`` (true column -> ``[N]``)."""
     out = {}
     for proxy, values in proxies.items():
         column = TRUE_OF_PROXY.get(proxy)
         if column in truths:
-            scale = window_seconds if column in PER_SECOND else 1.0
-            out[proxy] = proxy_agreement(values, np.asarray(truths[column], dtype=np.float64) * scale)
+            out[proxy] = proxy_agreement(values, np.asarray(truths[column], dtype=np.float64))
     return out
 
 
 def ground_truth_block(
     codes: Mapping[str, np.ndarray],
-    true: np.ndarray,
-    factor_names: Sequence[str],
-    proxies: Mapping[str, np.ndarray] | None = None,
-    truths: Mapping[str, np.ndarray] | None = None,
-    window_seconds: float = 1.0,
+    code_factors: Mapping[str, Sequence[str]],
+    truths: Mapping[str, np.ndarray],
+    groups: np.ndarray,
+    measured: Mapping[str, np.ndarray] | None = None,
     num_bins: int = 20,
-    train_fraction: float = 0.8,
+    permutations: int = 50,
     dci_config: dis.DCIConfig | None = None,
+    seed: int = 0,
+    binning: str = "quantile",
 ) -> dict:
     """The ``disentanglement_true`` block (see the module docstring).
 
-    codes           ``name -> [N, C]`` codes of the windows (latent means, slider values, PCA coefficients ...)
-    true            ``[N, K]`` true factors of the same windows (:func:`window_true_factors`); windows with a
-                    NaN are left out
-    factor_names    the ``K`` true factor names
-    proxies         ``proxy name -> [N]`` measured proxies of the windows, for ``proxy_vs_true``
-    truths          further true factors ``column -> [N]`` for ``proxy_vs_true`` (e.g. ``true_cadence``)
-    window_seconds  a window's duration ``(length - 1) / fps``, to compare per-second true factors
+    codes         ``name -> [N, C]`` codes of the windows
+    code_factors  ``name -> true factor columns`` each code is scored against
+    truths        ``true column -> [N]`` (:func:`window_true_factors`); windows with a NaN are left out
+    groups        ``[N]`` clip of each window (DCI's split keeps a clip on one side)
+    measured      ``factor -> [N]`` measured factors, for ``measured_vs_true``
     """
-    true = np.asarray(true, dtype=np.float64)
-    if true.ndim != 2 or true.shape[1] != len(factor_names):
-        raise ValueError(f"true factors must be [N, {len(factor_names)}], got {true.shape}")
-    rows = np.flatnonzero(np.all(np.isfinite(true), axis=1))
-    if len(rows) == 0:
-        raise ValueError("no window has true factors")
-    out: dict = {"factors": list(factor_names), "n_windows": int(len(rows))}
+    out: dict = {}
     for name, c in codes.items():
+        names = list(code_factors[name])
+        true = np.stack([np.asarray(truths[n], dtype=np.float64) for n in names], axis=1)
+        rows = np.flatnonzero(np.all(np.isfinite(true), axis=1))
+        if len(rows) == 0:
+            raise ValueError("no window has true factors")
         c = np.asarray(c, dtype=np.float64)
         if len(c) != len(true):
             raise ValueError(f"code {name!r} has {len(c)} rows for {len(true)} windows")
-        out[name] = dis.all_scores(c[rows], true[rows], num_bins, train_fraction, dci_config or dis.DCIConfig())
-    if proxies:
-        columns = {n: true[:, j] for j, n in enumerate(factor_names)} | dict(truths or {})
-        out["proxy_vs_true"] = proxy_vs_true(
-            {k: np.asarray(v, dtype=np.float64)[rows] for k, v in proxies.items()},
-            {k: np.asarray(v, dtype=np.float64)[rows] for k, v in columns.items()},
-            window_seconds,
+        entry = {"factors": names, **dis.scores_with_null(c[rows], true[rows], num_bins, permutations, seed, binning)}
+        tr, te = dis.grouped_split(np.asarray(groups)[rows], 0.8, seed)
+        scores = dis.dci_train_test(
+            c[rows][tr], true[rows][tr], c[rows][te], true[rows][te], dci_config or dis.DCIConfig()
         )
+        entry["dci"] = {k: v for k, v in scores.items() if k != "importance"}
+        out[name] = entry
+    if measured:
+        out["measured_vs_true"] = proxy_vs_true(measured, truths)
     return out

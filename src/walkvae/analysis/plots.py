@@ -7,6 +7,7 @@ red, right limbs blue, the trunk grey (the colours of walkvae.motion.stickfig).
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -292,3 +293,56 @@ def clip_gif(
             tmp, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / gif_fps * 1), loop=0
         )
     return path
+
+
+def slider_sweeps(
+    sweeps: Mapping[str, Mapping[str, np.ndarray]],
+    values: Sequence[float],
+    factors: Sequence[str],
+    units: Mapping[str, str],
+    path: str | Path,
+    title: str,
+) -> Path:
+    """Per swept slider (rows) and factor (columns): the decoded factor against the slider value over the
+    random base settings — the median, the 25–75 % and 10–90 % bands, and a few single bases."""
+    values = np.asarray(values, dtype=float)
+    rows = list(sweeps)
+    fig, axes = plt.subplots(len(rows), len(factors), figsize=(3.0 * len(factors), 2.5 * len(rows)), squeeze=False)
+    for i, label in enumerate(rows):
+        for j, name in enumerate(factors):
+            ax = axes[i, j]
+            y = np.asarray(sweeps[label][name], dtype=float)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # a value no base setting observes stays NaN
+                q = np.nanpercentile(y, [10, 25, 50, 75, 90], axis=0)
+            ax.fill_between(values, q[0], q[4], color="tab:purple", alpha=0.15, lw=0)
+            ax.fill_between(values, q[1], q[3], color="tab:purple", alpha=0.3, lw=0)
+            for row in y[:5]:
+                ax.plot(values, row, color="0.4", lw=0.6, alpha=0.6)
+            ax.plot(values, q[2], color="tab:purple", lw=2)
+            ax.axvline(0.0, color="0.7", lw=0.8)
+            ax.set_xlabel(label, fontsize=8)
+            ax.set_ylabel(f"{name} ({units.get(name, '')})", fontsize=8)
+            ax.tick_params(labelsize=7)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path, dpi=90)
+
+
+def phase_circle(values: np.ndarray, phase: np.ndarray, path: str | Path, title: str) -> Path:
+    """Sliders 1 and 2 of the encoded windows, coloured by the stride phase φ at their first frame."""
+    values, phase = np.asarray(values, dtype=float), np.asarray(phase, dtype=float)
+    fig, ax = plt.subplots(figsize=(5.2, 4.4))
+    known = np.isfinite(phase)
+    ax.scatter(values[~known, 0], values[~known, 1], s=6, color="0.8", label="φ unknown (< 2 steps)")
+    sc = ax.scatter(values[known, 0], values[known, 1], c=phase[known], cmap="twilight", vmin=0, vmax=2 * np.pi, s=8)
+    fig.colorbar(sc, ax=ax, label="stride phase φ (rad, 0 = left heel strike)")
+    ax.axhline(0, color="0.7", lw=0.8)
+    ax.axvline(0, color="0.7", lw=0.8)
+    ax.set_xlabel("slider 1")
+    ax.set_ylabel("slider 2")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path, dpi=90)

@@ -18,7 +18,7 @@ from walkvae.analysis.pca import Sliders, load_sliders, sliders_to_latent
 from walkvae.analysis.windows import load_windows
 from walkvae.features import local_frame as lf
 from walkvae.features.windows import FeatureConfig
-from walkvae.io import atomic_write_json
+from walkvae.io import atomic_write_json, atomic_write_text
 
 #: Figures written into the plots folder (DVC plots; also MLflow artifacts).
 FIGURES = {
@@ -29,6 +29,19 @@ FIGURES = {
     "corr": "latent_correlation.png",
     "spearman": "slider_proxy_spearman.png",
     "gif": "slider_extremes.gif",
+    "sweeps": "slider_sweeps.png",
+    "pca5_sweeps": "pca5_sweeps.png",
+    "phase": "phase_circle.png",
+}
+#: Units of the factors in the figures.
+UNITS = {
+    "step_left": "m",
+    "step_right": "m",
+    "turning": "deg/s",
+    "cadence": "steps/s",
+    "speed": "m/s",
+    "step_mean": "m",
+    "step_asym": "m",
 }
 
 
@@ -70,6 +83,7 @@ class Paths:
     metrics: Path
     plots: Path
     ae_model_dir: Path | None = None
+    claims_table: Path | None = None
 
 
 def load_model(model_dir: Path, stats: Path):
@@ -103,13 +117,15 @@ def run_evaluation(
             f"{paths.sliders}: sliders are for a {sliders.latent_dim}-d latent, "
             f"the model in {paths.model_dir} has {model.latent_dim}: rerun the pca stage"
         )
-    keys = ["X", "split", *dict.fromkeys([*cfg.factors, *cfg.proxies]), *(["source", "clip"] if true_factors else [])]
-    windows = load_windows(paths.windows, keys)
+    windows = load_windows(paths.windows, ["X", "split", "source", "clip"])
     result = evaluate(model, normalizer, sliders, windows, body, cfg, ae_model=ae, log=log, true_factors=true_factors)
     _, figure_errors = make_figures(result, model, normalizer, sliders, body, paths, plot_cfg, log)
     result.metrics["failed_metrics"] += figure_errors
     atomic_write_json(paths.metrics, result.metrics)
     log(f"evaluate: wrote {paths.metrics}")
+    if paths.claims_table is not None and result.metrics.get("claims"):
+        atomic_write_text(paths.claims_table, claims_markdown(result.metrics["claims"], result.metrics))
+        log(f"evaluate: wrote {paths.claims_table}")
     for failure in result.metrics["failed_metrics"]:
         print(f"evaluate: metric FAILED {failure['key']}: {failure['reason']}", file=sys.stderr)
 
@@ -117,7 +133,7 @@ def run_evaluation(
     if run_id:
         split_names = set(cfg.splits[1:])
         top = {k: v for k, v in result.metrics.items() if k not in split_names}
-        metrics = tracking.numeric_metrics(top, f"eval/{cfg.splits[0]}/")
+        metrics = tracking.numeric_metrics(top, f"eval/{cfg.splits[0]}/", bools=True)
         for name in split_names & set(result.metrics):
             metrics.update(tracking.numeric_metrics(result.metrics[name], f"eval/{name}/"))
         tracking.log_to_run(
@@ -125,7 +141,7 @@ def run_evaluation(
             encoding.find_tracking_uri(paths.model_dir) or tracking_uri,
             metrics,
             {"eval.failed_metrics": len(result.metrics["failed_metrics"])},
-            [paths.metrics, paths.plots],
+            [p for p in (paths.metrics, paths.claims_table, paths.plots) if p is not None and p.exists()],
             artifact_path="evaluation",
         )
         log(f"evaluate: logged {len(metrics)} metrics and the figures to MLflow run {run_id}")
@@ -134,6 +150,85 @@ def run_evaluation(
     if fail_on_nan and result.metrics["failed_metrics"]:
         raise RuntimeError(f"{len(result.metrics['failed_metrics'])} metric(s) failed (see {paths.metrics})")
     return result.metrics
+
+
+def _encoding(result: EvalResult, code: str) -> dict:
+    return (((result.metrics.get("codes") or {}).get(code) or {}).get("encoding")) or {}
+
+
+def _fmt(value) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, float):
+        return f"{value:.3g}"
+    return str(value)
+
+
+def claims_markdown(claims: Mapping, metrics: Mapping | None = None) -> str:
+    """``reports/claims.md``: every claim's verdict and each of its tests (value, 95% interval, threshold)."""
+    idf = claims.get("identifiability") or {}
+    lines = [
+        "# The paper's claims on the held-out windows",
+        "",
+        f"Code under test: `{claims.get('code')}`; thresholds from `../shared/EVALUATION.md`"
+        " (`analysis.evaluate.claims.thresholds`). Intervals: 95% bootstrap (clips for encoding, base settings"
+        " for generation).",
+        "",
+        f"Left/right identifiability: r(step_left, step_right) = {_fmt(idf.get('r_left_right'))} "
+        f"(CI {_fmt((idf.get('ci') or [None])[0])} … {_fmt((idf.get('ci') or [None, None])[1])}) over "
+        f"{idf.get('n_windows')} windows: {'identifiable' if idf.get('identifiable') else 'NOT identifiable'}.",
+        "",
+        "| claim | status | test | value | 95% CI | threshold | pass |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for claim in ("C1", "C2", "C3", "C4", "C5", "C6", "R", "Q"):
+        entry = claims.get(claim) or {"status": "not_measured"}
+        tests = entry.get("tests") or {}
+        status = entry["status"] + (f" (slider {entry['slider']})" if "slider" in entry else "")
+        if not tests:
+            extra = entry.get("reason") or ", ".join(
+                f"{c}: {r.get(claims.get('code'))} vs pca5 {r.get('pca5')}"
+                for c, r in (entry.get("per_claim") or {}).items()
+            )
+            lines.append(f"| {claim} | {status} | {extra} | | | | |")
+        for i, (name, t) in enumerate(tests.items()):
+            ci = t.get("ci") or [None, None]
+            lines.append(
+                f"| {claim if i == 0 else ''} | {status if i == 0 else ''} | {name} | {_fmt(t['value'])} | "
+                f"{_fmt(ci[0])} … {_fmt(ci[1])} | {t['threshold']} | {'yes' if t['pass'] else 'no'} |"
+            )
+    lines += [
+        "",
+        "## C1–C4 for every code",
+        "",
+        "| code | reading | roles (left, right, turning) | C1 | C2 | C3 | C4 |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for code, entry in (claims.get("by_code") or {}).items():
+        if not entry:
+            continue
+        roles = entry.get("roles") or {}
+        lines.append(
+            f"| {code} | {entry.get('reading')} | {roles.get('left')}, {roles.get('right')}, "
+            f"{roles.get('turning')} | " + " | ".join(entry[c]["status"] for c in ("C1", "C2", "C3", "C4")) + " |"
+        )
+    if metrics and metrics.get("disentanglement"):
+        lines += [
+            "",
+            "## Disentanglement against the measured factors (held out)",
+            "",
+            "| code | factors | MIG | MIG null95 | MIG excess | SAP | SAP excess | DCI D | DCI I |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for code, d in metrics["disentanglement"].items():
+            if d:
+                dci = d.get("dci") or {}
+                lines.append(
+                    f"| {code} | {len(d['factors'])} | {_fmt(d['mig'])} | {_fmt(d['mig_null95'])} | "
+                    f"{_fmt(d['mig_excess'])} | {_fmt(d['sap'])} | {_fmt(d['sap_excess'])} | "
+                    f"{_fmt(dci.get('disentanglement'))} | {_fmt(dci.get('informativeness'))} |"
+                )
+    return "\n".join(lines) + "\n"
 
 
 def make_figures(
@@ -194,8 +289,9 @@ def make_figures(
         plots.slider_strips(pos.reshape(k, len(values), *pos.shape[1:]), values, frames, body.parents, names, path)
 
     def scatter(path):
-        rho = (result.metrics.get("sliders") or {}).get("spearman") or {}
-        plots.slider_proxy_scatter(result.slider_values, result.factors, path, rho)
+        rho = {k: {f: v.get(f"rho_{f}") for f in UNITS} for k, v in _encoding(result, "vae_sliders").items()}
+        shown = {f: result.factors[f] for f in ("step_left", "step_right", "turning", "cadence", "speed")}
+        plots.slider_proxy_scatter(result.slider_values, shown, path, rho)
 
     def corr(path):
         c = result.mu.shape[1]
@@ -208,18 +304,45 @@ def make_figures(
         )
 
     def spearman(path):
-        rho = (result.metrics.get("sliders") or {}).get("spearman") or {}
-        base = ((result.metrics.get("baseline") or {}).get("pca_full_5") or {}).get("spearman") or {}
-        proxies = list(result.factors)
-        rows = [r for r in rho if not r.startswith("abs_")] + [r for r in rho if r.startswith("abs_")]
-        rows += list(base)
-        matrix = [[(rho.get(r) or base.get(r) or {}).get(p, np.nan) for p in proxies] for r in rows]
-        matrix = np.array([[np.nan if v is None else v for v in row] for row in matrix], dtype=float)
-        labels = [
-            r.replace("abs_slider_", "|slider| ").replace("slider_", "slider ").replace("component_", "PCA-5 #")
-            for r in rows
-        ]
-        plots.heatmap(matrix, path, labels, proxies, "Spearman ρ with the gait proxies (test windows)", annotate=True)
+        factors = ["step_left", "step_right", "turning", "cadence", "speed", "step_mean", "step_asym"]
+        rows, labels = [], []
+        for code, tag in (("vae_sliders", "slider"), ("pca5", "PCA-5 #")):
+            for name, entry in _encoding(result, code).items():
+                rows.append([entry.get(f"rho_{f}") for f in factors] + [entry.get("rho_signed_lead")])
+                labels.append(f"{tag} {name.split('_')[-1]}" if code == "pca5" else name.replace("_", " "))
+        matrix = np.array([[np.nan if v is None else v for v in row] for row in rows], dtype=float)
+        plots.heatmap(
+            matrix,
+            path,
+            labels,
+            [*factors, "lead (signed)"],
+            "Spearman ρ of each slider (|slider| for steps, paper reading) with the factors (held out)",
+            annotate=True,
+        )
+
+    def sweeps(path, code="vae_sliders"):
+        ev = result.evidence.get(code)
+        if ev is None:
+            raise ValueError(f"no generation sweeps of {code} (see failed_metrics)")
+        role_of = {k: role for role, k in ev.roles.items()}
+        labelled = {f"{code} slider {k + 1} ({role_of[k]})": sw for k, sw in ev.sweeps.items()}
+        bases = len(next(iter(ev.sweeps.values()))["turning"])
+        plots.slider_sweeps(
+            labelled,
+            result.sweep_values,
+            ["step_left", "step_right", "turning", "cadence"],
+            UNITS,
+            path,
+            f"{code}: decoded factors against each slider, {bases} random settings of the others",
+        )
+
+    def phase(path):
+        plots.phase_circle(
+            result.slider_values,
+            result.factors["phase"],
+            path,
+            "VAE sliders 1-2 of the held-out windows, coloured by the stride phase",
+        )
 
     def gif(path):
         ext = float(plot_cfg.get("gif_extreme", 2.0))
@@ -250,6 +373,9 @@ def make_figures(
         ("corr", corr),
         ("spearman", spearman),
         ("gif", gif),
+        ("sweeps", sweeps),
+        ("pca5_sweeps", lambda path: sweeps(path, "pca5")),
+        ("phase", phase),
     ):
         attempt(key, fn)
     log(f"evaluate: {len(written)} of {len(FIGURES)} figures in {out_dir}")

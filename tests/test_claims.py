@@ -1,0 +1,150 @@
+"""The claims tests on codes whose answer is known: the synthetic walker decodes slider values to clips
+with exactly known factors (tests/gait_oracle.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gait_oracle import BODY, OracleCode, walker_features
+from walkvae.analysis import claims as cl
+from walkvae.analysis import disentanglement as dis
+from walkvae.analysis import gait
+from walkvae.analysis import stats as st
+from walkvae.analysis.codes import Code
+
+CFG = cl.ClaimsConfig(base_points=16, bootstrap=30, sweep_values=(-2.0, -1.0, 0.0, 1.0, 2.0))
+ROLES = {"left": 0, "right": 1, "turning": 2}
+N_WINDOWS = 120
+
+
+@pytest.fixture(scope="module")
+def windows():
+    """'Real' windows: the walker at random factors, measured as every window is."""
+    values = np.random.default_rng(1).normal(size=(N_WINDOWS, 3))
+    factors = cl.with_derived(gait.measure(OracleCode().decode_features(values), BODY))
+    clips = np.array([f"clip{i // 3}" for i in range(N_WINDOWS)])  # three windows per clip
+    return values, factors, clips
+
+
+def claims_of(mix, values, factors, clips, encoded=None):
+    oracle = OracleCode(mix)
+    code = Code("oracle", 3, "monotone", encode=lambda x: x, decode=oracle.decode_features)
+    sweeps = {k: cl.sweep(code, k, BODY, CFG) for k in range(3)}
+    evidence = cl.CodeEvidence(code, ROLES, sweeps, values if encoded is None else encoded)
+    identifiable = cl.identifiability(factors, clips, CFG)
+    return cl.code_claims(evidence, factors, clips, cl.data_sds(factors), CFG, identifiable["identifiable"])
+
+
+@pytest.mark.slow
+def test_a_code_equal_to_the_true_factors_passes_every_claim(windows):
+    values, factors, clips = windows
+    out = claims_of(None, values, factors, clips)
+    for claim in ("C1", "C2", "C3", "C4"):
+        assert out[claim]["status"] == "pass", (claim, out[claim]["tests"])
+    ci = out["C3"]["tests"]["gen_change_sd"]["ci"]
+    assert ci[0] <= out["C3"]["tests"]["gen_change_sd"]["value"] <= ci[1]
+
+
+@pytest.mark.slow
+def test_a_code_that_mixes_the_legs_fails_the_per_leg_test(windows):
+    values, factors, clips = windows
+    mix = [[1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 0.0, 1.0]]  # slider 1 = both legs, slider 2 = asymmetry
+    encoded = values @ np.linalg.inv(np.asarray(mix)).T  # the code's own values of the windows
+    out = claims_of(mix, encoded, factors, clips)
+    assert out["C1"]["status"] == "fail" and not out["C1"]["tests"]["gen_leg_ratio"]["pass"]
+    assert out["C2"]["status"] == "fail"
+    assert out["C3"]["status"] == "pass"  # turning is not mixed
+
+
+@pytest.mark.slow
+def test_a_code_that_mixes_turning_into_a_step_fails_c3(windows):
+    values, factors, clips = windows
+    mix = [[1.0, 0.0, 1.5], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # the turning slider also lengthens the left step
+    out = claims_of(mix, values, factors, clips)
+    assert out["C3"]["status"] == "fail"
+    assert not out["C3"]["tests"]["gen_off_step_left_sd"]["pass"]
+
+
+@pytest.mark.slow
+def test_a_shuffled_code_fails_encoding_and_scores_within_its_null(windows):
+    values, factors, clips = windows
+    shuffled = values[np.random.default_rng(5).permutation(len(values))]
+    out = claims_of(None, values, factors, clips, encoded=shuffled)
+    assert not out["C3"]["tests"]["enc_abs_rho"]["pass"]
+    assert not out["C1"]["tests"]["enc_partial_own"]["pass"]
+    true = gait.factor_matrix(factors, gait.CLAIMED_FACTORS)
+    keep = st.finite_rows(*true.T)
+    noise = dis.scores_with_null(shuffled[keep], true[keep], 20, 30, seed=0)
+    good = dis.scores_with_null(values[keep], true[keep], 20, 30, seed=0)
+    assert noise["mig_excess"] <= 0.02 and noise["sap_excess"] <= 0.02
+    assert good["mig_excess"] > 0.2 and good["sap_excess"] > 0.5
+
+
+def test_a_decoded_clip_gets_the_factors_of_the_real_clip_it_came_from():
+    real = walker_features(0.62, 0.48, 20.0)
+    decoded = (real.astype(np.float32) * 1.0).astype(np.float64)  # a lossless round trip through float32
+    a, b = gait.clip_factors(real, BODY), gait.clip_factors(decoded, BODY)
+    for key in gait.FACTORS:
+        assert a[key] == pytest.approx(b[key], abs=1e-4, nan_ok=True), key
+    assert a["step_left"] == pytest.approx(0.62, abs=0.005) and a["step_right"] == pytest.approx(0.48, abs=0.005)
+    assert a["turning"] == pytest.approx(20.0, abs=0.5)
+
+
+def test_a_foot_that_takes_no_step_is_nan_for_real_and_decoded_alike():
+    feats = walker_features(0.6, 0.6, 0.0, cadence=1.0, phase=0.0)[:25]  # 0.4 s at one step per second
+    f = gait.clip_factors(feats, BODY)
+    stepped = [k for k in ("step_left", "step_right") if np.isfinite(f[k])]
+    assert len(stepped) <= 1
+    assert np.isnan(f["phase"]) and np.isnan(f["cadence"])
+
+
+def test_phase_is_zero_at_a_left_onset_and_advances_half_a_cycle_per_step():
+    assert gait.stride_phase(np.array([0]), np.array([30])) == pytest.approx(0.0)
+    assert gait.stride_phase(np.array([30]), np.array([0])) == pytest.approx(np.pi)
+    assert gait.stride_phase(np.array([15]), np.array([45])) == pytest.approx(2 * np.pi - np.pi / 2)
+    assert np.isnan(gait.stride_phase(np.array([10]), np.array([])))
+
+
+def test_the_grouped_split_never_puts_a_clip_on_both_sides():
+    groups = np.repeat([f"c{i}" for i in range(40)], 7)
+    train, test = dis.grouped_split(groups, 0.8, seed=3)
+    assert set(groups[train]).isdisjoint(groups[test])
+    assert len(train) + len(test) == len(groups) and len(set(groups[train])) == 32
+
+
+def test_the_clip_bootstrap_resamples_whole_clips():
+    groups = np.repeat(["a", "b", "c"], [2, 3, 4])
+    for rows in st.group_bootstrap_indices(groups, 20, seed=0):
+        counts = {g: int(np.sum(groups[rows] == g)) for g in "abc"}
+        assert all(counts[g] % size == 0 for g, size in zip("abc", (2, 3, 4), strict=True))
+
+
+def test_partial_spearman_separates_collinear_legs():
+    rng = np.random.default_rng(0)
+    left = rng.normal(size=2000)
+    right = 0.7 * left + 0.7 * rng.normal(size=2000)
+    slider = left + 0.1 * rng.normal(size=2000)
+    assert st.spearman(slider, right) > 0.5  # marginal ρ says nothing about left vs right
+    assert st.partial_spearman(slider, left, right) > 0.9
+    assert abs(st.partial_spearman(slider, right, left)) < 0.1
+
+
+def test_principal_angles_of_the_same_and_of_orthogonal_subspaces():
+    basis = np.eye(3, 20)
+    assert max(st.principal_angles_deg(basis, basis)) == pytest.approx(0.0, abs=1e-6)
+    assert st.principal_angles_deg(basis, np.eye(3, 20, k=3)) == pytest.approx([90.0] * 3)
+
+
+def test_quantile_bins_hold_equal_counts():
+    values = np.concatenate([np.random.default_rng(0).normal(size=990), [1e6] * 10])
+    bins = dis.quantile_discretize(values[:, None], 10)[:, 0]
+    assert np.bincount(bins).tolist() == [100] * 10
+    assert np.bincount(dis.histogram_discretize(values[:, None], 10)[:, 0]).max() == 990  # equal width lumps them
+
+
+def test_bad_claims_config_names_the_key():
+    with pytest.raises(KeyError, match="analysis.evaluate.claims: unknown"):
+        cl.ClaimsConfig.from_config({"base_pionts": 10})
+    with pytest.raises(ValueError, match="crossing zero"):
+        cl.ClaimsConfig.from_config({"sweep_values": [0.5, 1.0, 1.5, 2.0, 2.5]})
