@@ -149,7 +149,10 @@ stages:
     cmd: .venv/bin/python pipelines/pca.py
     deps:
       - pipelines/pca.py
+      - src/walkvae/analysis/stage.py
       - src/walkvae/analysis/pca.py
+      - src/walkvae/models/conv_vae.py
+      - src/walkvae/models/__init__.py
       - src/walkvae/analysis/encoding.py
       - src/walkvae/analysis/windows.py
       - src/walkvae/tracking.py
@@ -174,6 +177,19 @@ stages:
     deps:
       - pipelines/evaluate.py
       - src/walkvae/analysis/evaluate.py
+      - src/walkvae/analysis/stage.py
+      - src/walkvae/analysis/gait.py
+      - src/walkvae/analysis/codes.py
+      - src/walkvae/analysis/claims.py
+      - src/walkvae/analysis/stats.py
+      - src/walkvae/analysis/pca.py
+      - src/walkvae/analysis/ground_truth.py
+      - src/walkvae/analysis/windows.py
+      - src/walkvae/features/windows.py
+      - src/walkvae/features/normalize.py
+      - src/walkvae/models/conv_vae.py
+      - src/walkvae/models/__init__.py
+      - src/walkvae/motion/quat.py
       - src/walkvae/analysis/report.py
       - src/walkvae/tracking.py
       - src/walkvae/analysis/plots.py
@@ -193,12 +209,16 @@ stages:
       - models/vae/sliders.npz
     params:
       - analysis
+      - data.sources
       - features.fps
       - features.joints
       - features.contacts
       - skeleton.joints
     metrics:
       - reports/metrics.json:
+          cache: false
+    outs:
+      - reports/claims.md:
           cache: false
     plots:
       - reports/plots/loss_curves.png:
@@ -214,4 +234,10 @@ stages:
       - reports/plots/slider_proxy_spearman.png:
           cache: false
       - reports/plots/slider_extremes.gif:
+          cache: false
+      - reports/plots/slider_sweeps.png:
+          cache: false
+      - reports/plots/pca5_sweeps.png:
+          cache: false
+      - reports/plots/phase_circle.png:
           cache: false

@@ -24,9 +24,14 @@ REQUIRED_KEYS = [
     "latent.total_correlation",
     "latent.mean_abs_offdiag_corr",
     "disentanglement.latents.mig",
-    "disentanglement.sliders.sap",
+    "disentanglement.latents.mig_null95",
+    "disentanglement.vae_sliders.sap_excess",
     "disentanglement.pca5.dci.disentanglement",
     "quality.generated.foot_skating_cm_s",
+    "claims.identifiability.r_left_right",
+    "claims.C3.tests.gen_change_sd.value",
+    "claims.C3.tests.enc_abs_rho.value",
+    "claims.summary.n_pass",
 ]
 
 
@@ -45,8 +50,11 @@ def check_pipeline_outputs(root) -> dict:
     vae = load_trained(root / "models" / "vae")
     sliders = np.load(root / "models" / "vae" / "sliders.npz")
     assert sliders["basis"].shape == (3, vae.latent_dim)
-    for name in ("loss_curves.png", "slider_grid_first_pose.png", "retarget.png"):
+    for name in ("loss_curves.png", "slider_grid_first_pose.png", "retarget.png", "slider_sweeps.png"):
         assert (root / "reports" / "plots" / name).stat().st_size > 10_000, name
+    claims = (root / "reports" / "claims.md").read_text()
+    for claim in ("C1", "C2", "C3", "C4", "C5", "C6", "R", "Q"):
+        assert f"| {claim} | {metrics['claims']['summary']['status'][claim]}" in claims, claim
     dvc = str(root / ".venv" / "bin" / "dvc")
     shown = subprocess.run([dvc, "metrics", "show", "--json"], cwd=root, capture_output=True, text=True, check=True)
     assert "recon" in shown.stdout
@@ -59,11 +67,12 @@ def test_pipeline_on_the_synthetic_set(tmp_path):
     root = run_pipeline_copy(tmp_path, ["experiment=smoke"])
     metrics = check_pipeline_outputs(root)
     truth = metrics["disentanglement_true"]
-    assert truth["factors"][0] == "true_step_left"
-    assert {"latents", "sliders", "pca5"} <= set(truth)
-    # The proxies measured from the motion recover the generator's factors.
-    assert truth["proxy_vs_true"]["step_left"]["pearson"] > 0.95
-    assert truth["proxy_vs_true"]["step_left"]["mae"] < 0.02
+    assert truth["vae_sliders"]["factors"][0] == "true_step_left"
+    assert {"latents", "vae_sliders", "pca5"} <= set(truth)
+    # The factors measured on each window alone recover the generator's factors.
+    assert truth["measured_vs_true"]["step_left"]["pearson"] > 0.95
+    assert truth["measured_vs_true"]["step_left"]["mae"] < 0.02
+    assert truth["measured_vs_true"]["turning"]["pearson"] > 0.95
     manifest = json.loads((root / "data" / "ingest" / "manifest.json").read_text())
     assert manifest["totals"]["ok"] == 32
 

@@ -194,6 +194,14 @@ def fetch_runs(
     return rows
 
 
+def metric_key(metric: str, split: str = "test") -> str:
+    """The MLflow metric name of ``metric``: an MLflow name (``val/recon``) as it is, a dotted key of
+    ``reports/metrics.json`` (``claims.C3.tests.enc_abs_rho.value``) as the evaluate stage logs it for ``split``."""
+    if "/" in metric or "." not in metric:
+        return metric
+    return f"eval/{split}/" + metric.replace(".", "/")
+
+
 def compare(
     experiment: str,
     metric: str,
@@ -221,7 +229,12 @@ def compare(
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--experiment", required=True, help="MLflow experiment name")
-    parser.add_argument("--metric", default="val/recon", help="metric key (default: val/recon)")
+    parser.add_argument(
+        "--metric",
+        default="val/recon",
+        help="MLflow metric (default: val/recon) or a dotted metrics.json key, e.g. claims.C3.tests.enc_abs_rho.value",
+    )
+    parser.add_argument("--split", default="test", help="evaluated split of a dotted metrics.json key (default: test)")
     parser.add_argument("--rows", default="model.latent_dim", help="param for the heatmap rows")
     parser.add_argument("--cols", default="model.filter_width", help="param for the heatmap columns")
     parser.add_argument("--stat", default="last", choices=["last", "min", "max"], help="value per run")
@@ -235,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         paths = compare(
             args.experiment,
-            args.metric,
+            metric_key(args.metric, args.split),
             tracking_uri(args.tracking_uri),
             Path(args.out),
             args.rows,

@@ -350,7 +350,8 @@ def scores_with_null(
     """MIG and SAP of ``codes [N, C]`` against ``factors [N, K]`` with a permutation null.
 
     The null shuffles the code rows across windows (breaking any relation to the factors while keeping
-    each code's distribution); ``num_bins`` is capped by :func:`bins_for`; ``<score>_null95`` is the 95th percentile of the score over
+    each code's distribution); ``num_bins`` is capped by :func:`bins_for`; ``<score>_null95`` is the 95th
+    percentile of the score over
     ``permutations`` shuffles and ``<score>_excess = score − null95``: a code carries no more than noise
     where the excess is ≤ 0. MIG uses ``binning`` (quantile bins by default).
     """

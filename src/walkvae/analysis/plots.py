@@ -334,7 +334,7 @@ def phase_circle(values: np.ndarray, phase: np.ndarray, path: str | Path, title:
     values, phase = np.asarray(values, dtype=float), np.asarray(phase, dtype=float)
     fig, ax = plt.subplots(figsize=(5.2, 4.4))
     known = np.isfinite(phase)
-    ax.scatter(values[~known, 0], values[~known, 1], s=6, color="0.8", label="φ unknown (< 2 steps)")
+    ax.scatter(values[~known, 0], values[~known, 1], s=10, marker="x", color="tab:green", label="φ unknown (< 2 steps)")
     sc = ax.scatter(values[known, 0], values[known, 1], c=phase[known], cmap="twilight", vmin=0, vmax=2 * np.pi, s=8)
     fig.colorbar(sc, ax=ax, label="stride phase φ (rad, 0 = left heel strike)")
     ax.axhline(0, color="0.7", lw=0.8)

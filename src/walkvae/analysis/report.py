@@ -316,7 +316,7 @@ def make_figures(
             path,
             labels,
             [*factors, "lead (signed)"],
-            "Spearman ρ of each slider (|slider| for steps, paper reading) with the factors (held out)",
+            "Spearman ρ with the factors, held-out windows (|slider| for steps)",
             annotate=True,
         )
 

@@ -1,0 +1,80 @@
+"""The pca and evaluate stages as library calls, for one model directory: the DVC stages (``pipelines/``)
+and :mod:`walkvae.runs` (every job of a sweep or a seeds experiment) run the same code."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from walkvae import tracking
+from walkvae.analysis import encoding, pca
+from walkvae.analysis.evaluate import EvalConfig
+from walkvae.analysis.ground_truth import source_true_factors
+from walkvae.analysis.report import Paths, body_from_params, load_model, run_evaluation
+from walkvae.analysis.windows import load_windows, split_rows
+from walkvae.config import section
+
+
+def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable[[str], None] = print) -> pca.Sliders:
+    """Encode the ``analysis.pca`` split of the windows, fit the sliders, write ``out``, log them to MLflow."""
+    cfg, pcfg = section(params, "analysis"), section(params, "analysis.pca")
+    model = load_model(model_dir, Path(cfg["stats"]))
+    windows = load_windows(cfg["windows"], keys=("X", "split"))
+    rows = split_rows(windows, pcfg["split"], cfg["windows"])
+    sliders, used = pca.fit_model_sliders(
+        model, windows["X"][rows], int(pcfg["n_components"]), pcfg["max_windows"], int(cfg["seed"]),
+        int(cfg["batch_size"]),
+    )  # fmt: skip
+    pca.save_sliders(sliders, out, windows_used=np.asarray(rows[used], dtype=np.int64))
+    ratio = ", ".join(f"{r:.3f}" for r in sliders.explained_variance_ratio)
+    log(f"pca: {len(used)} {pcfg['split']} windows, {sliders.latent_dim} → {sliders.n_sliders}; "
+        f"explained variance ratio {ratio} → {out}")  # fmt: skip
+    run_id = encoding.find_run_id(model_dir)
+    if run_id:
+        metrics = {
+            f"pca/explained_variance_ratio/{i + 1}": float(r) for i, r in enumerate(sliders.explained_variance_ratio)
+        }
+        metrics.update({f"pca/scale/{i + 1}": float(s) for i, s in enumerate(sliders.scale)})
+        tags = {f"analysis.pca.{k}": v for k, v in pcfg.items()}
+        uri = encoding.find_tracking_uri(model_dir) or cfg["tracking_uri"]
+        tracking.log_to_run(run_id, uri, metrics, tags, [out], artifact_path=cfg["artifact_path"])
+        log(f"pca: logged to MLflow run {run_id}")
+    return sliders
+
+
+def evaluation_paths(params: Mapping, model_dir: Path | None = None, reports: Path | None = None) -> Paths:
+    """The evaluate stage's paths; ``model_dir`` / ``reports`` put the model and every output elsewhere."""
+    cfg, ecfg = section(params, "analysis"), section(params, "analysis.evaluate")
+    model_dir = Path(cfg["model_dir"]) if model_dir is None else Path(model_dir)
+    sliders = Path(section(params, "analysis.pca.out")) if reports is None else model_dir / "sliders.npz"
+
+    def out(key: str, name: str) -> Path:
+        return Path(ecfg[key]) if reports is None else Path(reports) / name
+
+    return Paths(
+        model_dir=model_dir,
+        windows=Path(cfg["windows"]),
+        stats=Path(cfg["stats"]),
+        sliders=sliders,
+        metrics=out("metrics", "metrics.json"),
+        plots=out("plots", "plots"),
+        ae_model_dir=Path(ecfg["ae_model_dir"]) if ecfg["ae_model_dir"] else None,
+        claims_table=out("claims_table", "claims.md"),
+    )
+
+
+def evaluate_stage(params: Mapping, paths: Paths, log: Callable[[str], None] = print) -> dict:
+    """The evaluate stage on ``paths`` with the params' settings; the metrics."""
+    cfg, ecfg = section(params, "analysis"), section(params, "analysis.evaluate")
+    return run_evaluation(
+        paths,
+        body_from_params(params),
+        EvalConfig.from_config(ecfg, batch_size=cfg["batch_size"], seed=cfg["seed"]),
+        ecfg["plots_cfg"],
+        fail_on_nan=bool(ecfg["fail_on_nan"]),
+        tracking_uri=cfg["tracking_uri"],
+        log=log,
+        true_factors=source_true_factors(section(params, "data.sources")),
+    )
