@@ -454,6 +454,7 @@ analysis:
   tracking_uri: null
   artifact_path: model_dir
   pca:
+    method: pca
     n_components: 3
     split: train
     max_windows: 20000

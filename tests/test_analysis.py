@@ -224,3 +224,32 @@ def test_dci_fitted_on_one_set_scored_on_another(independent):
     shuffled = f[:600][np.random.default_rng(0).permutation(600)]
     bad = disentanglement.all_scores(codes[1000:1300], f[1000:1300], dci_config=cfg, dci_train=(codes[:600], shuffled))
     assert bad["dci"]["informativeness"] < good["dci"]["informativeness"] - 0.3
+
+
+def test_regression_sliders_recover_the_latent_direction_of_each_factor():
+    rng = np.random.default_rng(0)
+    n = 3000
+    factors = rng.normal(size=(n, 3)) * [0.05, 0.05, 20.0] + [0.6, 0.6, 0.0]
+    phase = rng.uniform(0, 2 * np.pi, size=n)
+    nuisance = np.stack([np.cos(phase), np.sin(phase)], axis=1)
+    directions = rng.normal(size=(5, 20))  # 3 factor directions (not orthogonal) + 2 phase directions
+    z_factors = (factors - factors.mean(0)) / factors.std(0)
+    mu = np.concatenate([z_factors, nuisance], axis=1) @ directions + 0.01 * rng.normal(size=(n, 20))
+    sl = pca.fit_regression_sliders(mu, factors, nuisance, ("step_left", "step_right", "turning"))
+    assert sl.method == "regression" and sl.reading == "monotone"
+    for k in range(3):
+        cos = abs(sl.basis[k] @ directions[k]) / np.linalg.norm(directions[k])
+        assert cos > 0.999 and sl.scale[k] == pytest.approx(np.linalg.norm(directions[k]), rel=0.01)
+    values = rng.normal(size=(10, 3))
+    assert np.allclose(pca.latent_to_sliders(sl, pca.sliders_to_latent(sl, values)), values)
+    np.testing.assert_allclose(sl.factor_sd, factors.std(0), rtol=1e-6)
+
+
+def test_regression_sliders_survive_a_save_and_load(tmp_path):
+    rng = np.random.default_rng(1)
+    mu, factors, nuisance = rng.normal(size=(500, 20)), rng.normal(size=(500, 3)), rng.normal(size=(500, 2))
+    sl = pca.fit_regression_sliders(mu, factors, nuisance, ("step_left", "step_right", "turning"))
+    pca.save_sliders(sl, tmp_path / "sliders.npz")
+    back = pca.load_sliders(tmp_path / "sliders.npz")
+    assert back.method == "regression" and back.reading == "monotone" and back.factors == sl.factors
+    np.testing.assert_allclose(back.basis, sl.basis, rtol=1e-5)

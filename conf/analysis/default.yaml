@@ -9,7 +9,10 @@ tracking_uri: null
 artifact_path: model_dir  # where sliders.npz goes among the run's artifacts (beside the model files)
 
 pca:
-  # PCA of the latent means μ of (a random subset of) the training windows.
+  # The sliders from the latent means μ of (a random subset of) the training windows (walkvae.analysis.pca):
+  # pca = the paper's PCA (n_components); regression = the latent change per SD of left step, right step and
+  # turning, holding the others and the stride phase fixed (3 sliders, in factor SDs).
+  method: pca
   n_components: 3
   split: train
   max_windows: 20000  # null = every window of the split

@@ -45,11 +45,13 @@ class Code:
 
 
 def affine_latent_code(name, model, normalizer, mean, scale, basis, reading="paper", batch_size=512) -> Code:
-    """A code ``z = mean + (values · scale) @ basis`` in a model's latent space (``basis [K, C]`` orthonormal rows)."""
+    """A code ``z = mean + (values · scale) @ basis`` in a model's latent space (``basis [K, C]`` unit rows)."""
     mean, scale, basis = (np.asarray(v, dtype=np.float64) for v in (mean, scale, basis))
 
+    inverse = np.linalg.pinv(scale[:, None] * basis)  # for orthonormal rows: the projection / scale
+
     def enc(x):
-        return ((encode(model, x, batch_size)[0] - mean) @ basis.T) / scale
+        return (encode(model, x, batch_size)[0] - mean) @ inverse
 
     def dec(values):
         z = mean + (np.atleast_2d(values) * scale) @ basis
@@ -60,7 +62,9 @@ def affine_latent_code(name, model, normalizer, mean, scale, basis, reading="pap
 
 def slider_code(name: str, model, normalizer, sliders: Sliders, batch_size: int = 512) -> Code:
     """The code of a sliders file (``z = mean + (s · scale) @ basis``)."""
-    return affine_latent_code(name, model, normalizer, sliders.mean, sliders.scale, sliders.basis, "paper", batch_size)
+    return affine_latent_code(
+        name, model, normalizer, sliders.mean, sliders.scale, sliders.basis, sliders.reading, batch_size
+    )
 
 
 def latent_axes_code(name: str, model, normalizer, x_train: np.ndarray, batch_size: int = 512) -> Code:

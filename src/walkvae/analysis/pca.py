@@ -1,7 +1,16 @@
-"""PCA of the latent means to a few sliders (paper: 20 → 3) and the mappings between them.
+"""Sliders of the latent space: the paper's PCA of the latent means (20 → 3), or directions regressed on the
+measured gait factors, and the mappings between slider values and latents.
 
-A slider value of ±1 moves the latent by ±1 standard deviation of that principal component over the
-encoded windows, so ``z = mean + (s * scale) @ basis``.
+Either way ``z = mean + (s * scale) @ basis`` with unit-length basis rows:
+
+``pca`` (the paper's, :func:`fit_sliders`)
+    the principal directions of the encoded windows' means; a slider of ±1 moves the latent by ±1 standard
+    deviation of that component. Reading: |slider| = a leg's step length, its sign the phase.
+``regression`` (:func:`fit_regression_sliders`)
+    the latent change per standard deviation of each claimed factor (left step, right step, turning), from
+    a multiple regression of the means on those factors *and* the stride phase (cos φ, sin φ), so each
+    direction holds the other factors and the phase fixed. A slider of +1 asks for one SD more of its
+    factor (``factor_mean + s · factor_sd`` in the factor's unit, m or deg/s). Reading: monotone.
 """
 
 from __future__ import annotations
@@ -28,6 +37,11 @@ class Sliders:
     scale: np.ndarray
     explained_variance: np.ndarray
     explained_variance_ratio: np.ndarray
+    method: str = "pca"
+    reading: str = "paper"
+    factors: tuple[str, ...] = ()
+    factor_mean: np.ndarray | None = None
+    factor_sd: np.ndarray | None = None
 
     @property
     def n_sliders(self) -> int:
@@ -67,6 +81,38 @@ def fit_sliders(mu: np.ndarray, n_components: int = 3, seed: int = 0) -> Sliders
     )
 
 
+def fit_regression_sliders(
+    mu: np.ndarray, factors: np.ndarray, nuisance: np.ndarray, names: tuple[str, ...]
+) -> Sliders:
+    """Regression sliders (see the module docstring) from latent means ``mu [N, C]``, factors ``[N, K]``
+    and nuisance covariates ``[N, M]`` (the phase's cos / sin) of the same windows (finite rows only)."""
+    mu, factors, nuisance = (np.asarray(a, dtype=np.float64) for a in (mu, factors, nuisance))
+    keep = (
+        np.all(np.isfinite(factors), axis=1) & np.all(np.isfinite(nuisance), axis=1) & np.all(np.isfinite(mu), axis=1)
+    )
+    if keep.sum() < 10 * (factors.shape[1] + nuisance.shape[1] + 1):
+        raise ValueError(f"regression sliders need more windows with every factor observed, got {int(keep.sum())}")
+    mu, factors, nuisance = mu[keep], factors[keep], nuisance[keep]
+    f_mean, f_sd = factors.mean(axis=0), np.maximum(factors.std(axis=0), 1e-12)
+    design = np.concatenate([(factors - f_mean) / f_sd, nuisance - nuisance.mean(axis=0), np.ones((len(mu), 1))], 1)
+    coef = np.linalg.lstsq(design, mu, rcond=None)[0]
+    directions = coef[: factors.shape[1]]
+    scale = np.linalg.norm(directions, axis=1)
+    var = scale**2
+    return Sliders(
+        basis=directions / np.maximum(scale, 1e-12)[:, None],
+        mean=mu.mean(axis=0),
+        scale=np.maximum(scale, 1e-12),
+        explained_variance=var,
+        explained_variance_ratio=var / mu.var(axis=0).sum(),
+        method="regression",
+        reading="monotone",
+        factors=tuple(names),
+        factor_mean=f_mean,
+        factor_sd=f_sd,
+    )
+
+
 def sliders_to_latent(sliders: Sliders, values: np.ndarray) -> np.ndarray:
     """Latent vectors ``[..., C]`` for slider values ``[..., K]``: mean + (values · scale) @ basis."""
     values = np.asarray(values, dtype=np.float64)
@@ -80,7 +126,8 @@ def latent_to_sliders(sliders: Sliders, z: np.ndarray) -> np.ndarray:
     z = np.asarray(z, dtype=np.float64)
     if z.shape[-1] != sliders.latent_dim:
         raise ValueError(f"expected latents of size {sliders.latent_dim} in the last axis, got shape {z.shape}")
-    return ((z - sliders.mean) @ sliders.basis.T) / sliders.scale
+    # z - mean = s @ (scale * basis): the least-squares s (for orthonormal rows, the projection / scale)
+    return (z - sliders.mean) @ np.linalg.pinv(sliders.scale[:, None] * sliders.basis)
 
 
 def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> None:
@@ -92,6 +139,11 @@ def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> Non
         "explained_variance": sliders.explained_variance.astype(np.float32),
         "explained_variance_ratio": sliders.explained_variance_ratio.astype(np.float32),
     }
+    arrays["method"], arrays["reading"] = np.array(sliders.method), np.array(sliders.reading)
+    if sliders.factors:
+        arrays["factors"] = np.array(sliders.factors)
+        arrays["factor_mean"] = np.asarray(sliders.factor_mean, dtype=np.float32)
+        arrays["factor_sd"] = np.asarray(sliders.factor_sd, dtype=np.float32)
     arrays.update({k: np.asarray(v) for k, v in extra.items()})
     with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as fh:
         np.savez(fh, **arrays)
@@ -109,7 +161,16 @@ def load_sliders(path: str | Path) -> Sliders:
         basis = data["basis"].astype(np.float64)
         ev = data["explained_variance"].astype(np.float64)
         ratio = data["explained_variance_ratio"].astype(np.float64) if "explained_variance_ratio" in data else ev * 0
-        sliders = Sliders(basis, data["mean"].astype(np.float64), data["scale"].astype(np.float64), ev, ratio)
+        described = {
+            "method": str(data["method"]) if "method" in data else "pca",
+            "reading": str(data["reading"]) if "reading" in data else "paper",
+        }
+        if "factors" in data:
+            described.update(factors=tuple(str(f) for f in data["factors"]),
+                             factor_mean=data["factor_mean"].astype(np.float64),
+                             factor_sd=data["factor_sd"].astype(np.float64))  # fmt: skip
+        sliders = Sliders(basis, data["mean"].astype(np.float64), data["scale"].astype(np.float64), ev, ratio,
+                          **described)  # fmt: skip
     if sliders.mean.shape != (sliders.latent_dim,) or sliders.scale.shape != (sliders.n_sliders,):
         raise ValueError(
             f"{path}: inconsistent shapes basis {basis.shape}, mean {sliders.mean.shape}, scale {sliders.scale.shape}"

@@ -9,27 +9,52 @@ from pathlib import Path
 import numpy as np
 
 from walkvae import tracking
-from walkvae.analysis import encoding, pca
+from walkvae.analysis import encoding, gait, pca
+from walkvae.analysis.encoding import encode
 from walkvae.analysis.evaluate import EvalConfig
 from walkvae.analysis.ground_truth import source_true_factors
 from walkvae.analysis.report import Paths, body_from_params, load_model, run_evaluation
 from walkvae.analysis.windows import load_windows, split_rows
 from walkvae.config import section
 
+METHODS = ("pca", "regression")
+
+
+def fit_regression(model, normalizer, x: np.ndarray, body, batch_size: int) -> pca.Sliders:
+    """Regression sliders of ``model`` from training windows ``x``: the claimed factors measured on them."""
+    measured = gait.measure(normalizer.invert(x), body)
+    mu = encode(model, x, batch_size)[0]
+    factors = gait.factor_matrix(measured, gait.CLAIMED_FACTORS)
+    phase = gait.factor_matrix(measured, ("cos_phase", "sin_phase"))
+    return pca.fit_regression_sliders(mu, factors, phase, gait.CLAIMED_FACTORS)
+
 
 def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable[[str], None] = print) -> pca.Sliders:
-    """Encode the ``analysis.pca`` split of the windows, fit the sliders, write ``out``, log them to MLflow."""
+    """Encode the ``analysis.pca`` split of the windows, fit the sliders (``analysis.pca.method``), write
+    ``out``, log them to MLflow."""
+    from walkvae.features.normalize import Normalizer
+
     cfg, pcfg = section(params, "analysis"), section(params, "analysis.pca")
+    method = pcfg["method"]
+    if method not in METHODS:
+        raise ValueError(f"analysis.pca.method must be one of {METHODS}, not {method!r}")
     model = load_model(model_dir, Path(cfg["stats"]))
     windows = load_windows(cfg["windows"], keys=("X", "split"))
     rows = split_rows(windows, pcfg["split"], cfg["windows"])
-    sliders, used = pca.fit_model_sliders(
-        model, windows["X"][rows], int(pcfg["n_components"]), pcfg["max_windows"], int(cfg["seed"]),
-        int(cfg["batch_size"]),
-    )  # fmt: skip
+    used = pca.subset(len(rows), pcfg["max_windows"], int(cfg["seed"]))
+    x = windows["X"][rows[used]]
+    if method == "pca":
+        sliders = pca.fit_sliders(
+            encode(model, x, int(cfg["batch_size"]))[0], int(pcfg["n_components"]), int(cfg["seed"])
+        )
+    else:
+        log(f"pca: measuring the gait factors of {len(used)} {pcfg['split']} windows for the regression sliders")
+        sliders = fit_regression(
+            model, Normalizer.load(cfg["stats"]), x, body_from_params(params), int(cfg["batch_size"])
+        )
     pca.save_sliders(sliders, out, windows_used=np.asarray(rows[used], dtype=np.int64))
     ratio = ", ".join(f"{r:.3f}" for r in sliders.explained_variance_ratio)
-    log(f"pca: {len(used)} {pcfg['split']} windows, {sliders.latent_dim} → {sliders.n_sliders}; "
+    log(f"pca: {method} sliders from {len(used)} {pcfg['split']} windows, {sliders.latent_dim} → {sliders.n_sliders}; "
         f"explained variance ratio {ratio} → {out}")  # fmt: skip
     run_id = encoding.find_run_id(model_dir)
     if run_id:
