@@ -22,6 +22,7 @@ stages:
     deps:
       - pipelines/ingest.py
       - src/walkvae/data/ingest.py
+      - src/walkvae/data/tpose.py
       - src/walkvae/motion/bvh.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/quat.py
@@ -34,6 +35,8 @@ stages:
       - ingest.manifest
       - ingest.tpose_arm_max_elevation_deg
       - ingest.tpose_jump_deg
+      - ingest.tpose_blend_growth
+      - ingest.tpose_blend_max_s
     outs:
       - data/ingest
   resample:

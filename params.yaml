@@ -632,6 +632,8 @@ ingest:
   manifest: data/ingest/manifest.json
   tpose_arm_max_elevation_deg: 20.0
   tpose_jump_deg: 15.0
+  tpose_blend_growth: 0.05
+  tpose_blend_max_s: 0.1
 resample:
   fps: 60.0
   out_dir: data/resample

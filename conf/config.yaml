@@ -29,6 +29,12 @@ ingest:
   # than this many degrees on some joint (a source may also force tpose: true / false).
   tpose_arm_max_elevation_deg: 20.0
   tpose_jump_deg: 15.0
+  # The motion after such a T-pose starts where the pose stops moving away from it: the first frame
+  # after which the joints' mean distance from the T-pose grows by less than tpose_blend_growth (a
+  # fraction) per frame (cgspeed's Daz-style files blend out of the T-pose over five frames; the
+  # Motionbuilder ones start at frame 1), at most tpose_blend_max_s seconds in.
+  tpose_blend_growth: 0.05
+  tpose_blend_max_s: 0.1
 
 resample:
   fps: 60.0

@@ -22,6 +22,7 @@ from typing import TextIO
 
 import numpy as np
 
+from walkvae.data.tpose import blend_end
 from walkvae.io import atomic_write_json, write_motions
 from walkvae.motion.bvh import BVHError, read_bvh
 from walkvae.motion.fk import fk
@@ -107,10 +108,14 @@ class Source:
 @dataclass(frozen=True)
 class TposeSettings:
     """``ingest.tpose_*``: frame 0 is a T-pose when both arms are within ``max_elevation_deg`` of
-    horizontal and some joint turns by more than ``jump_deg`` between frames 0 and 1."""
+    horizontal and some joint turns by more than ``jump_deg`` between frames 0 and 1. The blend out of
+    it lasts while the pose moves away from the T-pose by more than ``blend_growth`` (a fraction of its
+    distance) per frame, at most ``blend_max_s`` seconds (``walkvae.data.tpose``)."""
 
     max_elevation_deg: float = 20.0
     jump_deg: float = 15.0
+    blend_growth: float = 0.05
+    blend_max_s: float = 0.1
 
 
 @dataclass
@@ -246,10 +251,14 @@ def detect_tpose(motion: Motion, settings: TposeSettings) -> bool:
     return bool(jump > settings.jump_deg and arm_elevation_deg(motion, 0) < settings.max_elevation_deg)
 
 
-def drop_tpose(motion: Motion, source: Source, settings: TposeSettings) -> tuple[Motion, bool]:
-    """The motion without its T-pose frame 0 (per ``source.tpose``), and whether one was dropped."""
+def drop_tpose(motion: Motion, source: Source, settings: TposeSettings) -> tuple[Motion, int]:
+    """The motion without its T-pose frame 0 and the blend out of it (per ``source.tpose``), and how
+    many frames were dropped (0: none)."""
     drop = source.tpose == "true" or (source.tpose == "auto" and detect_tpose(motion, settings))
-    return (motion.frames(1), True) if drop else (motion, False)
+    if not drop:
+        return motion, 0
+    frames = blend_end(motion, settings.blend_growth, round(settings.blend_max_s * motion.fps))
+    return motion.frames(frames), frames
 
 
 def _entry(path: Path, status: str, **fields) -> dict:
@@ -272,9 +281,10 @@ def _iter_clips(source: Source, selection: Selection, settings: TposeSettings, e
             print(str(err), file=log)
             entries.append(_entry(path, "skipped", reason=str(err), subject=meta["subject"], category=meta["category"]))
             continue
-        meta["tpose_dropped"] = dropped
+        meta["tpose_dropped"], meta["tpose_frames"] = dropped > 0, dropped
         entries.append(_entry(path, "ok", frames=motion.num_frames, frames_in_file=frames_in_file,
-                              fps=motion.fps, duration=round(motion.duration, 6), tpose_dropped=dropped,
+                              fps=motion.fps, duration=round(motion.duration, 6), tpose_dropped=dropped > 0,
+                              tpose_frames=dropped,
                               subject=meta["subject"], category=meta["category"]))
         if visit is not None:
             visit(motion)
@@ -315,7 +325,9 @@ def sources_from_params(params: dict, base: Path = Path(".")) -> list[Source]:
 
 
 def tpose_settings(ingest_cfg: dict) -> TposeSettings:
-    return TposeSettings(float(ingest_cfg["tpose_arm_max_elevation_deg"]), float(ingest_cfg["tpose_jump_deg"]))
+    return TposeSettings(float(ingest_cfg["tpose_arm_max_elevation_deg"]), float(ingest_cfg["tpose_jump_deg"]),
+                         float(ingest_cfg.get("tpose_blend_growth", TposeSettings.blend_growth)),
+                         float(ingest_cfg.get("tpose_blend_max_s", TposeSettings.blend_max_s)))
 
 
 def ingest(sources: list[Source], out_dir: Path, manifest_path: Path, settings: TposeSettings = TposeSettings(),

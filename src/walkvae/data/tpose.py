@@ -1,0 +1,40 @@
+"""How many leading frames of a clip are its T-pose and the blend out of it.
+
+cgspeed's BVH conversions start with a T-pose frame. On the Motionbuilder rig the motion starts at
+frame 1; on the Daz-style rig the pose blends from the T-pose into the motion over a few more frames
+(at 120 fps: four frames in which the arms come down), which are no motion either. During the blend
+the body moves steadily away from the T-pose; once the motion has started its distance from the
+T-pose levels off. So the motion starts at the first frame ``k >= 1`` after which the mean distance
+of the joints from their T-pose places (relative to the root, metres) grows by less than ``growth``
+(a fraction) per frame.
+
+Pure functions (forward kinematics only): rig-agnostic, any joints, any rotation orders.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from walkvae.motion.fk import fk
+from walkvae.motion.skeleton import Motion
+
+
+def distance_from_first_pose(motion: Motion, frames: int) -> np.ndarray:
+    """Mean distance ``[frames]`` (metres) of the joints from where they are in frame 0, each joint
+    taken relative to the root (so travel does not count)."""
+    frames = min(frames, motion.num_frames)
+    _, pos = fk(motion.rotations[:frames], motion.positions[:frames], motion.skeleton.parents)
+    relative = pos - pos[:, :1]
+    return np.linalg.norm(relative - relative[:1], axis=-1).mean(axis=-1)
+
+
+def blend_end(motion: Motion, growth: float, max_frames: int) -> int:
+    """The first motion frame after a T-pose at frame 0 (the number of frames to drop): the first frame
+    ``k >= 1`` whose next frame is less than ``1 + growth`` times as far from the T-pose, at most
+    ``max_frames`` (and never the whole clip). 1 for a T-pose followed directly by the motion."""
+    last = max(1, min(int(max_frames), motion.num_frames - 1))
+    distance = distance_from_first_pose(motion, last + 1)
+    for k in range(1, last):
+        if distance[k + 1] <= (1.0 + growth) * distance[k]:
+            return k
+    return last
