@@ -357,6 +357,70 @@ retarget:
         - -0.634
         - 0.7732
         - -0.016
+    cmu_daz:
+      joints:
+        Hips: hip
+        LeftUpLeg: lThigh
+        LeftLeg: lShin
+        LeftFoot: lFoot
+        LeftToeBase:
+          end_site: lFoot
+        RightUpLeg: rThigh
+        RightLeg: rShin
+        RightFoot: rFoot
+        RightToeBase:
+          end_site: rFoot
+        Spine: abdomen
+        Spine1: chest
+        Neck1: neck
+        Head: head
+        LeftArm: lShldr
+        LeftForeArm: lForeArm
+        LeftHand: lHand
+        LeftHandIndex1: lIndex1
+        RightArm: rShldr
+        RightForeArm: rForeArm
+        RightHand: rHand
+        RightHandIndex1: rIndex1
+      required:
+      - hip
+      - abdomen
+      - chest
+      - neck
+      - head
+      - lShldr
+      - lForeArm
+      - lHand
+      - rShldr
+      - rForeArm
+      - rHand
+      - lThigh
+      - lShin
+      - lFoot
+      - rThigh
+      - rShin
+      - rFoot
+      rest_directions:
+        Head:
+        - 0.0
+        - 0.9855
+        - 0.1699
+        LeftHand:
+        - 0.9538
+        - 0.0327
+        - 0.2986
+        RightHand:
+        - -0.9538
+        - 0.0327
+        - 0.2986
+        LeftHandIndex1:
+        - 0.8066
+        - 0.0975
+        - 0.583
+        RightHandIndex1:
+        - -0.8066
+        - 0.0975
+        - 0.583
   in_dir: data/resample
   out_dir: data/retarget
   report: data/retarget/report.json

@@ -4,6 +4,7 @@
 defaults:
   - /rig@rigs.cmu_motionbuilder: cmu_motionbuilder
   - /rig@rigs.bandai: bandai
+  - /rig@rigs.cmu_daz: cmu_daz
   - _self_
 
 in_dir: ${paths.data}/resample

@@ -250,6 +250,7 @@ class RestPose:
                (in the common rest frame): where the rig's hips / chest put them
     widen      per joint whose bone to its child has a rig-specific rest direction, how much wider
                (radians) the angle between its parent bone and that bone is in the common rest
+               (in the plane of the two bones: a bind pose's joint frames need not mean anything)
     """
 
     rotations: np.ndarray
@@ -288,15 +289,31 @@ def rest_pose(rig: Rig, source: Skeleton, bound: BoundMap, common: CommonSkeleto
             rest_dir = given.get(kids[0], _unit(sk.offsets[kids[0]]))
             rotations[j] = quat.between(bind_dirs[0], rest_dir)
             if kids[0] in given and j > 0:
-                parent_bone, bone = _unit(sk.offsets[j]), _unit(sk.offsets[kids[0]])
-                widen[j] = float(
-                    np.arccos(np.clip(parent_bone @ bone, -1, 1)) - np.arccos(np.clip(parent_bone @ rest_dir, -1, 1))
-                )
+                common_bones = (_unit(sk.offsets[j]), _unit(sk.offsets[kids[0]]))
+                widen[j] = bend_difference(common_bones, (given.get(j, common_bones[0]), rest_dir))
         else:
             rotations[j] = procrustes(_unit(bind_dirs), _unit(sk.offsets[kids]))
             layout = quat.rotate(rotations[j], _unit(bind_dirs))
             layouts[j] = np.array([given.get(c, d) for c, d in zip(kids, layout, strict=True)])
     return RestPose(rotations, layouts, widen)
+
+
+def bend_difference(common_bones: tuple[np.ndarray, np.ndarray], rig_bones: tuple[np.ndarray, np.ndarray]) -> float:
+    """How much wider (radians) the angle between a parent bone and its child bone is in the common rest
+    than in the rig's rest, each given as unit ``(parent bone, bone)`` directions.
+
+    Signed by side: the rig's bone bends away from its parent towards one side; where the common bone
+    bends to the other side of its parent (a head tilted forward on the rig, back on the common
+    skeleton), the common angle counts as negative, so the correction swings the bone across its parent
+    instead of opening it further on the rig's side.
+    """
+    (p_c, c), (p_r, r) = common_bones, rig_bones
+    angle_c = float(np.arccos(np.clip(p_c @ c, -1.0, 1.0)))
+    angle_r = float(np.arccos(np.clip(p_r @ r, -1.0, 1.0)))
+    side_c, side_r = c - (c @ p_c) * p_c, r - (r @ p_r) * p_r
+    if min(np.linalg.norm(side_c), np.linalg.norm(side_r)) > 1e-6 and side_c @ side_r < 0:
+        angle_c = -angle_c
+    return angle_c - angle_r
 
 
 # -------------------------------------------------------------------------------------------- retarget
@@ -335,25 +352,39 @@ def _chain_length(points: np.ndarray, ids: list[int]) -> float:
     return float(np.median(np.sum(segments, axis=0)))
 
 
-def _rotations(points: np.ndarray, src_rot: np.ndarray, rest: RestPose, sk: Skeleton) -> np.ndarray:
+def rest_relative(src_rot: np.ndarray, rest: RestPose) -> np.ndarray:
+    """Each mapped source joint's global rotation ``[F, 21, 4]`` relative to the rig's rest, applied to
+    the common rest (identity): ``G_src · R⁻¹``."""
+    return quat.normalize(quat.mul(src_rot, quat.conjugate(rest.rotations)[None]))
+
+
+def transferred_bones(points: np.ndarray, rest: RestPose, sk: Skeleton) -> np.ndarray:
+    """The source's bone vectors ``[F, 21, 3]`` (parent point -> point; zero at the root), each bone below
+    a joint in ``rest.widen`` opened by that angle in the plane of its parent bone and itself (the rig's
+    rest bend taken out). These are the directions the common bones take, and the arm chains the hands
+    are placed along."""
+    bones = np.zeros_like(points)
+    bones[:, 1:] = points[:, 1:] - points[:, sk.parents[1:]]
+    for j, angle in rest.widen.items():
+        child = sk.children(j)[0]
+        axis = _unit(np.cross(bones[:, j], bones[:, child]))
+        bones[:, child] = quat.rotate(quat.from_axis_angle(axis, np.full(len(points), angle)), bones[:, child])
+    return bones
+
+
+def _rotations(points: np.ndarray, bones: np.ndarray, relative: np.ndarray, rest: RestPose, sk: Skeleton) -> np.ndarray:
     """Global rotations ``[F, 21, 4]`` of the common joints.
 
-    Each starts as its source joint's global rotation relative to the rig's rest, applied to the common
-    rest (identity): ``G_src · R⁻¹``. A joint with one child then swings so its bone points along the
-    source bone (which also absorbs folded-away source joints, e.g. CMU's LeftFingerBase), opened by
-    ``rest.widen[j]`` in the plane of the parent bone and the bone where the rig's rest differs. A joint
-    with several children (hips, chest) takes the Procrustes rotation from its rest layout of children
-    to the source's current one.
+    Each starts as its source joint's rotation relative to the rig's rest (``relative``). A joint with
+    one child then swings so its bone points along the transferred source bone (``bones``, which also
+    absorbs folded-away source joints, e.g. CMU's LeftFingerBase). A joint with several children (hips,
+    chest) takes the Procrustes rotation from its rest layout of children to the source's current one.
     """
-    q = quat.normalize(quat.mul(src_rot, quat.conjugate(rest.rotations)[None]))
+    q = relative.copy()
     for j in range(sk.num_joints):
         kids = sk.children(j)
         if len(kids) == 1:
-            want = points[:, kids[0]] - points[:, j]
-            if j in rest.widen:
-                axis = _unit(np.cross(points[:, j] - points[:, sk.parents[j]], want))
-                want = quat.rotate(quat.from_axis_angle(axis, np.full(len(want), rest.widen[j])), want)
-            q[:, j] = quat.mul(quat.between(quat.rotate(q[:, j], sk.offsets[kids[0]]), want), q[:, j])
+            q[:, j] = quat.mul(quat.between(quat.rotate(q[:, j], sk.offsets[kids[0]]), bones[:, kids[0]]), q[:, j])
         elif len(kids) > 1:
             current = _unit(points[:, kids] - points[:, j : j + 1])
             q[:, j] = procrustes(np.broadcast_to(rest.layouts[j], current.shape), current)
@@ -426,14 +457,15 @@ def _leg_ik(g_rot, pos, mapped, sk: Skeleton, settings: RetargetSettings, fps: f
     return drop, [(idx(leg[3]), mapped[:, idx(leg[3])]) for leg in LEGS]
 
 
-def _arm_ik(g_rot, pos, points, sk: Skeleton, settings: RetargetSettings):
-    """Two-bone IK of both arms (in place on ``g_rot``): each wrist onto the source's wrist relative to
-    the shoulder, scaled by the arm-length ratio. Returns the ``(wrist joint, target [F, 3])`` pairs."""
+def _arm_ik(g_rot, pos, points, bones, sk: Skeleton, settings: RetargetSettings):
+    """Two-bone IK of both arms (in place on ``g_rot``): each wrist onto the end of the source's
+    transferred arm chain (upper arm + forearm of ``bones``, so a rig's bent-elbow rest is taken out)
+    from the shoulder, scaled by the arm-length ratio. Returns the ``(wrist joint, target [F, 3])`` pairs."""
     targets = []
     for arm, fore, hand in ARMS:
         s, e, w = sk.index(arm), sk.index(fore), sk.index(hand)
         ratio = (np.linalg.norm(sk.offsets[e]) + np.linalg.norm(sk.offsets[w])) / _chain_length(points, [s, e, w])
-        target = pos[:, s] + (points[:, w] - points[:, s]) * ratio
+        target = pos[:, s] + (bones[:, e] + bones[:, w]) * ratio
         targets.append((w, target))
         if settings.ik_arms:
             back = quat.rotate(g_rot[:, s], np.array([0.0, 0.0, -1.0]))  # elbows bend backward
@@ -463,7 +495,9 @@ def retarget(
     points = source_points(src_grot, src_gpos, bound)  # [F, 21, 3]
     mapped, scale = map_to_target(points, common, settings)
 
-    g_rot = _rotations(points, src_grot[:, bound.joint], rest, sk)
+    relative = rest_relative(src_grot[:, bound.joint], rest)
+    bones = transferred_bones(points, rest, sk)
+    g_rot = _rotations(points, bones, relative, rest, sk)
     local_pos = _child_offsets(points, g_rot, rest, sk)
     local_pos[:, 0] = mapped[:, 0]
     pos = fk(_local(g_rot, sk.parents), local_pos, sk.parents)[1]
@@ -475,7 +509,7 @@ def retarget(
     pos += shift[:, None]
     drop, foot_targets = _leg_ik(g_rot, pos, mapped, sk, settings, motion.fps)
     local_pos[:, 0, 1] -= drop
-    hand_targets = _arm_ik(g_rot, pos, points, sk, settings)
+    hand_targets = _arm_ik(g_rot, pos, points, bones, sk, settings)
 
     local_rot = quat.unroll(_local(g_rot, sk.parents))
     out = Motion(sk, local_rot, local_pos, motion.fps, motion.source)

@@ -1,0 +1,189 @@
+"""Benchmark: the same CMU clips on two rigs (Motionbuilder and Daz-style) after retargeting.
+
+For every clip of ../shared/mocap/cmu_daz that is also in ../shared/mocap/cmu: read both files, drop
+the T-pose (and its blend) as ingest does, align them on the file frames (a Daz-style file always has
+a T-pose frame 0, a CMU file converted from ASF/AMC has none), resample to the working rate, retarget
+each with its rig map (conf/rig/cmu_motionbuilder.yaml, conf/rig/cmu_daz.yaml), then compare
+
+- the body-local joint positions of the features (``walkvae.features.local_frame``), per joint group
+  and over all 21 joints: mean and 95th percentile of the distance, frame by frame;
+- the gait factors of the 1-second windows: step length per leg and turning per window.
+
+Also prints each rig's retarget report figures (mean over clips). ``--save FILE`` stores the features
+of every Motionbuilder, Daz-style and (``--bandai N``) Bandai clip; ``--baseline FILE`` compares this
+run's features with such a file (e.g. one saved by an earlier version of the code) per rig and joint
+group. One run, figures measured in it printed; no assertions.
+
+    .venv/bin/python bench/retarget.py [--clips 02_01 07_01] [--bandai 40] [--save F] [--baseline F]
+
+Targets (issue 12): Motionbuilder vs Daz-style ≤ 2 cm mean and ≤ 4 cm p95 over all joints, step
+lengths within 2 cm, turning within 1° per window.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from walkvae.config import PROJECT_ROOT, compose
+from walkvae.data.ingest import Source, drop_tpose, tpose_settings
+from walkvae.features import local_frame as lf
+from walkvae.features.windows import ClipInput, FeatureConfig, clip_windows
+from walkvae.motion import retarget as rt
+from walkvae.motion.bvh import read_bvh
+from walkvae.motion.fk import global_positions
+from walkvae.motion.resample import resample
+
+GROUPS = {
+    "hips+spine+head": ("Hips", "Spine", "Spine1", "Neck1", "Head"),
+    "legs": ("LeftUpLeg", "LeftLeg", "RightUpLeg", "RightLeg"),
+    "feet": ("LeftFoot", "LeftToeBase", "RightFoot", "RightToeBase"),
+    "arms": ("LeftArm", "LeftForeArm", "RightArm", "RightForeArm"),
+    "hands": ("LeftHand", "LeftHandIndex1", "RightHand", "RightHandIndex1"),
+    "all 21": lf.COMMON21,
+}
+RIGS = {"cmu": "cmu_motionbuilder", "cmu_daz": "cmu_daz", "bandai": "bandai"}
+
+
+def source(params: dict, name: str) -> tuple[Source, Path]:
+    cfg = dict(params["data"]["sources"][name])
+    src = Source.from_config(name, cfg, PROJECT_ROOT)
+    return src, src.root
+
+
+def read_clip(path: Path, src: Source, settings) -> tuple[object, int]:
+    """The motion after its T-pose (and blend), and how many file frames that dropped."""
+    motion = read_bvh(path, src.unit_scale, fps=src.fps)
+    motion, dropped = drop_tpose(motion, src, settings)
+    return motion, int(dropped)
+
+
+def retarget_features(motion, rig: str, common, settings, fcfg: FeatureConfig, clip: str):
+    """Body-local features ``[F, 66]``, window factors and the retarget report of one clip."""
+    out, report = rt.retarget(motion, rt.load_rig(rig, common), common, settings, clip)
+    positions = global_positions(out)
+    roles = lf.JointRoles.from_names(lf.COMMON21, fcfg.roles)
+    feats, _ = lf.features(positions, out.fps, roles, fcfg.facing_sigma_s, fcfg.ground_percentile)
+    _, _, factors = clip_windows(ClipInput("bench", clip, "s", positions, out.fps), fcfg)
+    return feats, factors, report
+
+
+def joint_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per frame and joint, the distance ``[F, 21]`` between the body-local positions of two feature sets."""
+    n = min(len(a), len(b))
+    pa = a[:n, : 3 * lf.NUM_JOINTS].reshape(n, lf.NUM_JOINTS, 3)
+    pb = b[:n, : 3 * lf.NUM_JOINTS].reshape(n, lf.NUM_JOINTS, 3)
+    return np.linalg.norm(pa - pb, axis=-1)
+
+
+def group_table(distances: np.ndarray) -> dict[str, tuple[float, float]]:
+    """Mean and p95 (cm) per joint group of distances ``[F, 21]``."""
+    index = lf.COMMON21.index
+    return {
+        g: (100 * float(np.mean(distances[:, [index(j) for j in js]])),
+            100 * float(np.percentile(distances[:, [index(j) for j in js]], 95)))
+        for g, js in GROUPS.items()
+    }  # fmt: skip
+
+
+def print_table(title: str, rows: dict[str, dict[str, tuple[float, float]]]) -> None:
+    print(f"\n{title} (cm, mean / p95 over frames)")
+    print(f"{'':28s}" + "".join(f"{g:>18s}" for g in GROUPS))
+    for name, table in rows.items():
+        print(f"{name:28s}" + "".join(f"{m:>9.2f} / {p:<6.2f}" for m, p in table.values()))
+
+
+def report_means(reports: list[dict]) -> str:
+    keys = ("scale", "feet_residual_mean_m", "hands_residual_mean_m", "contact_toe_height_mean_m", "sliding_mps")
+    return ", ".join(f"{k} {np.nanmean([r[k] for r in reports]):.4f}" for k in keys)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--clips", nargs="*", help="clip names (default: every clip on both rigs)")
+    parser.add_argument("--bandai", type=int, default=40, help="Bandai walks for --save / --baseline")
+    parser.add_argument("--save", type=Path, help="store every clip's features here (npz)")
+    parser.add_argument("--baseline", type=Path, help="compare with the features stored by --save")
+    args = parser.parse_args()
+    params = compose(["data=cmu_bandai"])
+    both = compose(["data=cmu_daz"])
+    params["data"]["sources"].update(both["data"]["sources"])
+    common = rt.common_skeleton(params["skeleton"])
+    settings = rt.RetargetSettings.from_config(params["retarget"])
+    fcfg = FeatureConfig.from_config(params["features"])
+    tpose = tpose_settings(params["ingest"])
+    fps = float(params["resample"]["fps"])
+    (mb_src, mb_root), (dz_src, dz_root) = source(params, "cmu"), source(params, "cmu_daz")
+    names = args.clips or sorted(p.stem for p in dz_root.glob("*.bvh") if (mb_root / p.name).is_file())
+
+    saved: dict[str, np.ndarray] = {}
+    distances, steps, turns, reports = [], [], [], {"cmu": [], "cmu_daz": []}
+    started = time.perf_counter()
+    for name in names:
+        mb, mb_drop = read_clip(mb_root / f"{name}.bvh", mb_src, tpose)
+        dz, dz_drop = read_clip(dz_root / f"{name}.bvh", dz_src, tpose)
+        # File frame i of the CMU file is frame i + offset of the Daz-style file.
+        offset = (dz.num_frames + dz_drop) - (mb.num_frames + mb_drop)
+        start = max(mb_drop + offset, dz_drop)
+        mb = mb.frames(start - offset - mb_drop)
+        dz = dz.frames(start - dz_drop)
+        n = min(mb.num_frames, dz.num_frames)
+        results = {}
+        for key, motion in (("cmu", mb.frames(0, n)), ("cmu_daz", dz.frames(0, n))):
+            feats, factors, report = retarget_features(resample(motion, fps), RIGS[key], common, settings, fcfg, name)
+            results[key] = (feats, factors)
+            reports[key].append(report)
+            saved[f"{key}/{name}"] = feats
+        (fa, ka), (fb, kb) = results["cmu"], results["cmu_daz"]
+        distances.append(joint_distances(fa, fb))
+        w = min(len(ka["step_left"]), len(kb["step_left"]))
+        steps.append(np.abs(np.concatenate([ka[s][:w] - kb[s][:w] for s in ("step_left", "step_right")])))
+        turns.append(np.abs(ka["turning_deg"][:w] - kb["turning_deg"][:w]))
+    seconds = time.perf_counter() - started
+
+    bandai_files = sorted(Path(source(params, "bandai")[1]).glob("dataset-*_walk*.bvh"))
+    bandai_src = source(params, "bandai")[0]
+    if args.save or args.baseline:
+        # Each CMU clip as ingest gives it (its own T-pose dropped), for comparing versions of the code.
+        for name in names:
+            motion, _ = read_clip(mb_root / f"{name}.bvh", mb_src, tpose)
+            saved[f"cmu_alone/{name}"] = retarget_features(resample(motion, fps), RIGS["cmu"], common, settings,
+                                                           fcfg, name)[0]
+        for path in bandai_files[:: max(1, len(bandai_files) // max(args.bandai, 1))][: args.bandai]:
+            motion, _ = read_clip(path, bandai_src, tpose)
+            feats, _, report = retarget_features(resample(motion, fps), "bandai", common, settings, fcfg, path.stem)
+            saved[f"bandai/{path.stem}"] = feats
+            reports.setdefault("bandai", []).append(report)
+
+    d = np.concatenate(distances)
+    print(f"{len(names)} clips on both rigs, {len(d)} frames at {fps:g} fps; retarget + features of both in {seconds:.1f} s")
+    print_table("Motionbuilder vs Daz-style rig, body-local joint positions", {"cmu vs cmu_daz": group_table(d)})
+    s, t = np.concatenate(steps), np.concatenate(turns)
+    print(f"\nstep length per window |cmu - cmu_daz|: mean {100 * s.mean():.2f} cm, p95 {100 * np.percentile(s, 95):.2f} cm, "
+          f"max {100 * s.max():.2f} cm ({len(s)} window-legs)")
+    print(f"turning per window |cmu - cmu_daz|: mean {t.mean():.2f}°, p95 {np.percentile(t, 95):.2f}°, max {t.max():.2f}°")
+    worst = sorted(zip(names, [x.mean() for x in distances], strict=True), key=lambda x: -x[1])[:5]
+    print("worst clips (mean cm): " + ", ".join(f"{c} {100 * m:.1f}" for c, m in worst))
+    print("\nretarget report, mean over clips:")
+    for key, rows in reports.items():
+        print(f"  {key:8s} ({len(rows)} clips): {report_means(rows)}")
+    if args.save:
+        np.savez(args.save, **saved)
+        print(f"\nfeatures saved to {args.save}")
+    if args.baseline:
+        base = np.load(args.baseline)
+        rows = {}
+        for rig in ("cmu_alone", "cmu_daz", "bandai"):
+            keys = [k for k in saved if k.startswith(f"{rig}/") and k in base.files]
+            if keys:
+                rows[f"{rig} now vs baseline ({len(keys)})"] = group_table(
+                    np.concatenate([joint_distances(saved[k], base[k]) for k in keys])
+                )
+        print_table(f"this run vs {args.baseline}", rows)
+
+
+if __name__ == "__main__":
+    main()
