@@ -159,12 +159,14 @@ def main() -> None:
             reports.setdefault("bandai", []).append(report)
 
     d = np.concatenate(distances)
-    print(f"{len(names)} clips on both rigs, {len(d)} frames at {fps:g} fps; retarget + features of both in {seconds:.1f} s")
+    print(f"{len(names)} clips on both rigs, {len(d)} frames at {fps:g} fps; "
+          f"retarget + features of both in {seconds:.1f} s")
     print_table("Motionbuilder vs Daz-style rig, body-local joint positions", {"cmu vs cmu_daz": group_table(d)})
     s, t = np.concatenate(steps), np.concatenate(turns)
-    print(f"\nstep length per window |cmu - cmu_daz|: mean {100 * s.mean():.2f} cm, p95 {100 * np.percentile(s, 95):.2f} cm, "
-          f"max {100 * s.max():.2f} cm ({len(s)} window-legs)")
-    print(f"turning per window |cmu - cmu_daz|: mean {t.mean():.2f}°, p95 {np.percentile(t, 95):.2f}°, max {t.max():.2f}°")
+    print(f"\nstep length per window |cmu - cmu_daz|: mean {100 * s.mean():.2f} cm, "
+          f"p95 {100 * np.percentile(s, 95):.2f} cm, max {100 * s.max():.2f} cm ({len(s)} window-legs)")
+    print(f"turning per window |cmu - cmu_daz|: mean {t.mean():.2f}°, p95 {np.percentile(t, 95):.2f}°, "
+          f"max {t.max():.2f}°")
     worst = sorted(zip(names, [x.mean() for x in distances], strict=True), key=lambda x: -x[1])[:5]
     print("worst clips (mean cm): " + ", ".join(f"{c} {100 * m:.1f}" for c, m in worst))
     print("\nretarget report, mean over clips:")
