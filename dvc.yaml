@@ -98,6 +98,7 @@ stages:
       - features.contacts
       - features.window
       - features.splits
+      - retarget.report
     outs:
       - data/features/windows.npz
       - data/features/manifest.json:

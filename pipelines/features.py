@@ -2,12 +2,14 @@
 
 Reads ``<features.in_dir>/<source>.npz`` for every source in ``data.sources``, writes
 ``<features.out_dir>/windows.npz`` and ``manifest.json`` (every clip: windows or why it was skipped,
-plus counts per split and the factor ranges).
+including the clips the retarget stage left out, from ``retarget.report``; plus counts per split and the
+factor ranges).
 """
 
 from __future__ import annotations
 
 import itertools
+import json
 import resource
 import sys
 from pathlib import Path
@@ -15,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from walkvae.config import load_params, section
-from walkvae.features.windows import FeatureConfig, build_windows, store_clips, summarize
+from walkvae.features.windows import FeatureConfig, build_windows, retarget_left_out, store_clips, summarize
 from walkvae.io import atomic_path, atomic_write_json
 
 
@@ -26,6 +28,9 @@ def main() -> int:
     in_dir, out_dir = Path(cfg["in_dir"]), Path(cfg["out_dir"])
     clips = itertools.chain.from_iterable(store_clips(in_dir / f"{s}.npz", s) for s in sources)
     arrays, manifest = build_windows(clips, FeatureConfig.from_config(cfg))
+    report = Path(str((params.get("retarget") or {}).get("report") or ""))
+    if report.name and report.is_file():
+        manifest += retarget_left_out(json.loads(report.read_text()), sources)
     with atomic_path(out_dir / "windows.npz", suffix=".npz") as tmp:
         np.savez(tmp, **arrays)
     summary = summarize(arrays, manifest)

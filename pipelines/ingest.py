@@ -12,6 +12,18 @@ from pathlib import Path
 
 from walkvae.config import load_params, section
 from walkvae.data.ingest import SourceConfigError, ingest, sources_from_params, tpose_settings
+from walkvae.motion.retarget import RetargetError, RigCache, check_source_rigs, common_skeleton
+
+
+def check_rigs(params: dict) -> None:
+    """Every source names a rig that loads (the retarget stage needs it): checked before reading a file
+    (params without a retarget stage have nothing to check)."""
+    if "retarget" not in params or "skeleton" not in params:
+        return
+    retarget = section(params, "retarget")
+    common = common_skeleton(section(params, "skeleton"))
+    rigs = RigCache(common, retarget.get("rigs"), Path(retarget["rig_dir"]))
+    check_source_rigs(section(params, "data.sources"), rigs)
 
 
 def main() -> int:
@@ -19,8 +31,9 @@ def main() -> int:
     cfg = section(params, "ingest")
     try:
         sources = sources_from_params(params)
+        check_rigs(params)
         manifest = ingest(sources, Path(cfg["out_dir"]), Path(cfg["manifest"]), tpose_settings(cfg))
-    except SourceConfigError as err:
+    except (SourceConfigError, RetargetError) as err:
         print(f"ingest: {err}", file=sys.stderr)
         return 2
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

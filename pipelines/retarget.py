@@ -13,7 +13,15 @@ from pathlib import Path
 
 from walkvae.config import load_params, section
 from walkvae.io import atomic_write_json
-from walkvae.motion.retarget import RetargetSettings, RigCache, common_skeleton, retarget_store, summarize
+from walkvae.motion.retarget import (
+    RetargetError,
+    RetargetSettings,
+    RigCache,
+    check_source_rigs,
+    common_skeleton,
+    retarget_store,
+    summarize,
+)
 from walkvae.motion.retarget_figure import write_figure
 
 
@@ -29,6 +37,11 @@ def main(argv: list[str] | None = None) -> int:
     common = common_skeleton(section(params, "skeleton"))
     settings = RetargetSettings.from_config(cfg)
     rigs = RigCache(common, cfg.get("rigs"), Path(cfg["rig_dir"]))
+    try:
+        check_source_rigs(sources, rigs)
+    except RetargetError as err:
+        print(f"retarget: {err}", file=sys.stderr)
+        return 2
     in_dir, out_dir = Path(cfg["in_dir"]), Path(cfg["out_dir"])
     entries = []
     for source, source_cfg in sources.items():
@@ -47,7 +60,11 @@ def main(argv: list[str] | None = None) -> int:
     for e in entries:
         if e["status"] != "ok":
             print(f"retarget: failed {e['error']}", file=sys.stderr)
-    return 0
+    empty = [source for source, row in summary.items() if row["ok"] == 0]
+    for source in empty:
+        print(f"retarget: source {source!r}: all {summary[source]['clips']} clip(s) failed (see {cfg['report']})",
+              file=sys.stderr)
+    return 1 if empty else 0
 
 
 if __name__ == "__main__":

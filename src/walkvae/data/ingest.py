@@ -252,12 +252,13 @@ def detect_tpose(motion: Motion, settings: TposeSettings) -> bool:
 
 
 def drop_tpose(motion: Motion, source: Source, settings: TposeSettings) -> tuple[Motion, int]:
-    """The motion without its T-pose frame 0 and the blend out of it (per ``source.tpose``), and how
-    many frames were dropped (0: none)."""
-    drop = source.tpose == "true" or (source.tpose == "auto" and detect_tpose(motion, settings))
-    if not drop:
+    """The motion without its T-pose frame 0 (per ``source.tpose``) and, where frame 0 looks like one,
+    the blend out of it; and how many frames were dropped (0: none)."""
+    looks_like_tpose = source.tpose != "false" and detect_tpose(motion, settings)
+    if not (looks_like_tpose or source.tpose == "true"):
         return motion, 0
-    frames = blend_end(motion, settings.blend_growth, round(settings.blend_max_s * motion.fps))
+    max_frames = round(settings.blend_max_s * motion.fps)
+    frames = blend_end(motion, settings.blend_growth, max_frames) if looks_like_tpose else 1
     return motion.frames(frames), frames
 
 

@@ -221,6 +221,17 @@ def build_windows(clips: Iterable[ClipInput], cfg: FeatureConfig) -> tuple[dict[
     return windows.arrays(), manifest
 
 
+def retarget_left_out(report: Mapping, sources: Sequence[str]) -> list[dict]:
+    """Manifest entries (status ``skipped``) for the clips of ``sources`` that the retarget stage left
+    out, from its ``report.json``: they never reach the features, but the manifest accounts for them."""
+    return [
+        {"source": e["source"], "clip": e["clip"], "subject": str(e.get("subject") or ""), "split": None,
+         "frames": 0, "status": "skipped", "windows": 0, "stage": "retarget", "reason": e.get("error", "failed")}
+        for e in report.get("clips", [])
+        if e.get("status") != "ok" and e.get("source") in sources
+    ]  # fmt: skip
+
+
 def summarize(arrays: Mapping[str, np.ndarray], manifest: Sequence[Mapping]) -> dict:
     """Counts per split and source, and the range of every factor (for the manifest and the report)."""
     split = arrays["split"]

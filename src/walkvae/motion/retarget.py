@@ -597,6 +597,29 @@ class RigCache:
         return rig
 
 
+def check_source_rigs(sources: dict, rig_cache: RigCache) -> dict[str, Rig]:
+    """Each source's rig (``data.sources.<name>.rig``), loaded before any work: a source without a rig
+    or with one that does not load is a :class:`RetargetError` naming the source, the key and why."""
+    rigs = {}
+    for name, cfg in sources.items():
+        rig = (cfg or {}).get("rig") if isinstance(cfg, dict) else None
+        if not rig:
+            raise RetargetError(
+                f"data.sources.{name}.rig: missing; name the source's rig map (conf/rig/<rig>.yaml, "
+                f"known: {', '.join(known_rigs(rig_cache))})"
+            )
+        try:
+            rigs[name] = rig_cache.get(str(rig))
+        except RetargetError as err:
+            raise RetargetError(f"data.sources.{name}.rig: {err} (known: {', '.join(known_rigs(rig_cache))})") from None
+    return rigs
+
+
+def known_rigs(rig_cache: RigCache) -> list[str]:
+    """The rig names a source may use: ``retarget.rigs`` and the files of the rig folder."""
+    return sorted(set(rig_cache.rigs or ()) | {p.stem for p in rig_cache.rig_dir.glob("*.yaml")})
+
+
 def retarget_clip(
     motion: Motion,
     rig: str | Rig,
