@@ -486,6 +486,8 @@ train:
     batch_size: 64
     num_workers: 0
     max_train_windows: null
+  augment:
+    mirror: false
   loss:
     alpha: 1.0
     gamma: 1.0e-07

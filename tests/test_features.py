@@ -249,3 +249,26 @@ def test_integrate_recovers_retargeted_fk_positions_to_1mm(mocap_root):
     assert -110 < turn < -70  # a right turn is negative
     assert len(gait.onsets_left) >= 2 and len(gait.onsets_right) >= 2
     assert 0.3 < np.median(np.concatenate([gait.steps_left, gait.steps_right])) < 0.9
+
+
+def test_the_mirror_swaps_the_legs_and_the_turning_direction():
+    from walkvae.analysis.gait import clip_factors
+    from walkvae.analysis.report import body_from_params
+    from walkvae.config import compose
+    from walkvae.features.mirror import mirror_features, mirror_normalised, mirror_permutation
+
+    from gait_oracle import walker_features
+
+    body = body_from_params(compose())
+    feats = walker_features(0.65, 0.45, 25.0)
+    mirrored = mirror_features(feats)
+    a, b = clip_factors(feats, body), clip_factors(mirrored, body)
+    assert b["step_left"] == pytest.approx(a["step_right"], abs=1e-6)
+    assert b["step_right"] == pytest.approx(a["step_left"], abs=1e-6)
+    assert b["turning"] == pytest.approx(-a["turning"], abs=1e-6) and b["lead"] == -a["lead"]
+    np.testing.assert_allclose(mirror_features(mirrored), feats)  # a mirror of a mirror is the walk itself
+    perm = mirror_permutation()
+    assert (perm[perm] == np.arange(len(perm))).all()
+    mean, std = feats.mean(axis=0), feats.std(axis=0) + 0.1
+    x = (feats - mean) / std
+    np.testing.assert_allclose(mirror_normalised(x, mean, std), (mirrored - mean) / std, atol=1e-9)

@@ -331,3 +331,20 @@ def test_fast_dev_run_on_real_windows(cmu_pipeline):
     trainer.fit(lit, datamodule=dm)
     assert math.isfinite(float(trainer.callback_metrics["train/total"]))
     assert dm.summary["n_train"] > 0 and dm.summary["n_val"] > 0
+
+
+def test_mirror_augmentation_doubles_the_train_windows_only(synth):
+    from walkvae.data.datamodule import WindowsDataModule
+    from walkvae.features.mirror import mirror_normalised
+    from walkvae.features.normalize import Normalizer
+
+    windows, stats = synth
+    plain = WindowsDataModule(windows)
+    plain.setup()
+    mirrored = WindowsDataModule(windows, mirror_stats=stats)
+    mirrored.setup()
+    n = len(plain.data["train"])
+    assert len(mirrored.data["train"]) == 2 * n and len(mirrored.data["val"]) == len(plain.data["val"])
+    norm = Normalizer.load(stats)
+    expected = mirror_normalised(plain.data["train"].numpy(), norm.mean, norm.std)
+    np.testing.assert_allclose(mirrored.data["train"][n:].numpy(), expected, atol=1e-5)

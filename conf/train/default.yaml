@@ -7,6 +7,8 @@ data:
   batch_size: 64
   num_workers: 0
   max_train_windows: null  # keep a fixed random subset of the train split (CPU-sized sweeps)
+augment:
+  mirror: false            # add the left-right mirror of every train window (walkvae.features.mirror)
 loss:                      # total = alpha·recon(MSE) + beta·KL + gamma·L1(weights)
   alpha: 1.0
   gamma: 1.0e-7

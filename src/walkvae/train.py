@@ -268,8 +268,9 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
         torch.set_num_threads(int(tc["num_threads"]))
     L.seed_everything(int(tc["seed"]), workers=True, verbose=False)
 
+    mirror = project_path(tc["data"]["stats"]) if tc["augment"]["mirror"] else None
     dm = WindowsDataModule(project_path(tc["data"]["windows"]), tc["data"]["batch_size"], tc["data"]["num_workers"],
-                           tc["data"]["max_train_windows"], tc["seed"], mc["n_frames"], mc["n_channels"])
+                           tc["data"]["max_train_windows"], tc["seed"], mc["n_frames"], mc["n_channels"], mirror)
     dm.setup("fit")
 
     ckpt_dir = project_path(tc["ckpt_root"]) / run_key(cfg)

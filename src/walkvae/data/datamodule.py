@@ -71,7 +71,9 @@ class WindowsDataModule(L.LightningDataModule):
     """Train/val/test loaders of normalised clips; batches are ``(x [B, T, D],)``.
 
     ``max_train_windows`` keeps a fixed random subset of the train split (CPU-sized sweeps); val/test are
-    used whole. An empty val split falls back to 10% of train (with a warning in ``summary``).
+    used whole. ``mirror_stats`` (the normaliser stats file) adds the left-right mirror of every train
+    window (:mod:`walkvae.features.mirror`). An empty val split falls back to 10% of train (with a warning
+    in ``summary``).
     """
 
     def __init__(
@@ -83,8 +85,10 @@ class WindowsDataModule(L.LightningDataModule):
         seed: int = 0,
         n_frames: int = 61,
         n_channels: int = 66,
+        mirror_stats: str | Path | None = None,
     ) -> None:
         super().__init__()
+        self.mirror_stats = Path(mirror_stats) if mirror_stats else None
         self.windows, self.batch_size, self.num_workers = Path(windows), int(batch_size), int(num_workers)
         self.max_train_windows, self.seed = max_train_windows, int(seed)
         self.n_frames, self.n_channels = int(n_frames), int(n_channels)
@@ -106,8 +110,17 @@ class WindowsDataModule(L.LightningDataModule):
             raise WindowsFileError(f"{self.windows}: no windows with split == 'train'")
         if self.max_train_windows and len(idx["train"]) > self.max_train_windows:
             idx["train"] = np.sort(rng.choice(idx["train"], int(self.max_train_windows), replace=False))
-        self.data = {s: torch.from_numpy(np.ascontiguousarray(d["X"][i])) for s, i in idx.items()}
-        self.summary.update({f"n_{s}": int(len(i)) for s, i in idx.items()})
+        arrays = {s: d["X"][i] for s, i in idx.items()}
+        if self.mirror_stats is not None:  # train.augment.mirror: every train window also mirrored left <-> right
+            from walkvae.features.mirror import mirror_normalised
+            from walkvae.features.normalize import Normalizer
+
+            stats = Normalizer.load(self.mirror_stats)
+            mirrored = mirror_normalised(arrays["train"], stats.mean, stats.std)
+            arrays["train"] = np.concatenate([arrays["train"], mirrored])
+            self.summary["mirrored"] = int(len(idx["train"]))
+        self.data = {s: torch.from_numpy(np.ascontiguousarray(a)) for s, a in arrays.items()}
+        self.summary.update({f"n_{s}": int(len(a)) for s, a in arrays.items()})
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         ds = TensorDataset(self.data[split])
