@@ -252,12 +252,11 @@ def test_integrate_recovers_retargeted_fk_positions_to_1mm(mocap_root):
 
 
 def test_the_mirror_swaps_the_legs_and_the_turning_direction():
+    from gait_oracle import walker_features
     from walkvae.analysis.gait import clip_factors
     from walkvae.analysis.report import body_from_params
     from walkvae.config import compose
     from walkvae.features.mirror import mirror_features, mirror_normalised, mirror_permutation
-
-    from gait_oracle import walker_features
 
     body = body_from_params(compose())
     feats = walker_features(0.65, 0.45, 25.0)
