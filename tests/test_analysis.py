@@ -253,3 +253,19 @@ def test_regression_sliders_survive_a_save_and_load(tmp_path):
     back = pca.load_sliders(tmp_path / "sliders.npz")
     assert back.method == "regression" and back.reading == "monotone" and back.factors == sl.factors
     np.testing.assert_allclose(back.basis, sl.basis, rtol=1e-5)
+
+
+def test_dephased_sliders_ignore_the_phase_directions():
+    rng = np.random.default_rng(2)
+    n = 2000
+    phase = rng.uniform(0, 2 * np.pi, size=n)
+    nuisance = np.stack([np.cos(phase), np.sin(phase)], axis=1)
+    mu = np.zeros((n, 20))
+    mu[:, :2] = 3.0 * nuisance  # the largest variance: the phase circle
+    mu[:, 2:5] = rng.normal(size=(n, 3)) * [1.5, 1.0, 0.8]
+    plain = pca.fit_sliders(mu, 3)
+    dephased = pca.fit_dephased_sliders(mu, nuisance, 3)
+    assert np.linalg.norm(plain.basis[:2, :2], axis=1).min() > 0.99  # the paper's PCA picks the phase circle
+    assert np.abs(dephased.basis[:, :2]).max() < 0.05
+    assert np.linalg.norm(dephased.basis[:, 2:5], axis=1).min() > 0.99
+    assert dephased.method == "pca_dephased" and dephased.reading == "monotone"

@@ -10,8 +10,9 @@ artifact_path: model_dir  # where sliders.npz goes among the run's artifacts (be
 
 pca:
   # The sliders from the latent means μ of (a random subset of) the training windows (walkvae.analysis.pca):
-  # pca = the paper's PCA (n_components); regression = the latent change per SD of left step, right step and
-  # turning, holding the others and the stride phase fixed (3 sliders, in factor SDs).
+  # pca = the paper's PCA (n_components); pca_dephased = the same PCA after the stride phase is regressed out;
+  # regression = the latent change per SD of left step, right step and turning, holding the others and the
+  # stride phase fixed (3 sliders, in factor SDs).
   method: pca
   n_components: 3
   split: train

@@ -6,6 +6,9 @@ Either way ``z = mean + (s * scale) @ basis`` with unit-length basis rows:
 ``pca`` (the paper's, :func:`fit_sliders`)
     the principal directions of the encoded windows' means; a slider of ±1 moves the latent by ±1 standard
     deviation of that component. Reading: |slider| = a leg's step length, its sign the phase.
+``pca_dephased`` (:func:`fit_dephased_sliders`)
+    the same PCA after the stride phase (cos φ, sin φ) is regressed out of the means: phase explains much of
+    the windows' variance, so the paper's PCA spends its first components on it. Reading: monotone.
 ``regression`` (:func:`fit_regression_sliders`)
     the latent change per standard deviation of each claimed factor (left step, right step, turning), from
     a multiple regression of the means on those factors *and* the stride phase (cos φ, sin φ), so each
@@ -15,7 +18,7 @@ Either way ``z = mean + (s * scale) @ basis`` with unit-length basis rows:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -79,6 +82,18 @@ def fit_sliders(mu: np.ndarray, n_components: int = 3, seed: int = 0) -> Sliders
         explained_variance=var,
         explained_variance_ratio=pca.explained_variance_ratio_.copy(),
     )
+
+
+def fit_dephased_sliders(mu: np.ndarray, nuisance: np.ndarray, n_components: int = 3, seed: int = 0) -> Sliders:
+    """PCA of the latent means ``mu [N, C]`` after a linear fit on ``nuisance [N, M]`` (the phase's cos / sin)
+    is subtracted; windows with a non-finite nuisance are left out."""
+    mu, nuisance = np.asarray(mu, dtype=np.float64), np.asarray(nuisance, dtype=np.float64)
+    keep = np.all(np.isfinite(nuisance), axis=1)
+    mu, nuisance = mu[keep], nuisance[keep]
+    design = np.concatenate([nuisance - nuisance.mean(axis=0), np.ones((len(mu), 1))], axis=1)
+    residual = mu - design[:, :-1] @ np.linalg.lstsq(design, mu, rcond=None)[0][:-1]
+    fitted = fit_sliders(residual, n_components, seed)
+    return replace(fitted, method="pca_dephased", reading="monotone")
 
 
 def fit_regression_sliders(

@@ -17,15 +17,18 @@ from walkvae.analysis.report import Paths, body_from_params, load_model, run_eva
 from walkvae.analysis.windows import load_windows, split_rows
 from walkvae.config import section
 
-METHODS = ("pca", "regression")
+METHODS = ("pca", "pca_dephased", "regression")
 
 
-def fit_regression(model, normalizer, x: np.ndarray, body, batch_size: int) -> pca.Sliders:
-    """Regression sliders of ``model`` from training windows ``x``: the claimed factors measured on them."""
+def fit_measured(method: str, model, normalizer, x: np.ndarray, body, n_components: int, seed: int,
+                 batch_size: int) -> pca.Sliders:  # fmt: skip
+    """The sliders of a method that needs the gait factors of the training windows ``x`` (measured here)."""
     measured = gait.measure(normalizer.invert(x), body)
     mu = encode(model, x, batch_size)[0]
-    factors = gait.factor_matrix(measured, gait.CLAIMED_FACTORS)
     phase = gait.factor_matrix(measured, ("cos_phase", "sin_phase"))
+    if method == "pca_dephased":
+        return pca.fit_dephased_sliders(mu, phase, n_components, seed)
+    factors = gait.factor_matrix(measured, gait.CLAIMED_FACTORS)
     return pca.fit_regression_sliders(mu, factors, phase, gait.CLAIMED_FACTORS)
 
 
@@ -48,10 +51,10 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
             encode(model, x, int(cfg["batch_size"]))[0], int(pcfg["n_components"]), int(cfg["seed"])
         )
     else:
-        log(f"pca: measuring the gait factors of {len(used)} {pcfg['split']} windows for the regression sliders")
-        sliders = fit_regression(
-            model, Normalizer.load(cfg["stats"]), x, body_from_params(params), int(cfg["batch_size"])
-        )
+        log(f"pca: measuring the gait factors of {len(used)} {pcfg['split']} windows for the {method} sliders")
+        normalizer, body = Normalizer.load(cfg["stats"]), body_from_params(params)
+        sliders = fit_measured(method, model, normalizer, x, body, int(pcfg["n_components"]), int(cfg["seed"]),
+                               int(cfg["batch_size"]))  # fmt: skip
     pca.save_sliders(sliders, out, windows_used=np.asarray(rows[used], dtype=np.int64))
     ratio = ", ".join(f"{r:.3f}" for r in sliders.explained_variance_ratio)
     log(f"pca: {method} sliders from {len(used)} {pcfg['split']} windows, {sliders.latent_dim} → {sliders.n_sliders}; "
