@@ -1,9 +1,11 @@
+import os
 from pathlib import Path
 
 import pytest
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
-MOCAP_ROOT = PROJECT_ROOT.parent / "shared" / "mocap"
+# ../shared/mocap beside the checkout, or $WALKVAE_MOCAP_ROOT (a checkout elsewhere, e.g. a git worktree)
+MOCAP_ROOT = Path(os.environ.get("WALKVAE_MOCAP_ROOT") or PROJECT_ROOT.parent / "shared" / "mocap")
 DATA_DIR = Path(__file__).resolve().parent / "data"
 
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from walkvae.motion import quat
-from walkvae.motion.bvh import BVHError, format_bvh, parse_bvh, read_bvh, write_bvh
+from walkvae.motion import bvh, quat
+from walkvae.motion.bvh import BVHError, BVHLimits, format_bvh, parse_bvh, parse_bvh_bytes, read_bvh, write_bvh
 from walkvae.motion.conventions import CM_M, CMU_UNIT_M
 from walkvae.motion.fk import motion_fk
 
@@ -302,6 +302,17 @@ BAD_FILES = {
     "zero_channels.bvh": (9, "no channels"),
     "end_site_without_offset.bvh": (12, "expected 'OFFSET', found '}'"),
     "two_end_sites.bvh": (14, "two End Sites"),
+    # inputs that once escaped as other exceptions or loaded although impossible
+    "superscript_channel_count.bvh": (9, "channel count '³' is not a non-negative integer"),
+    "superscript_frame_count.bvh": (17, "frame count '¹' is not a non-negative integer"),
+    "huge_frame_count.bvh": (17, "frame count 9999999999999999999999999999999999999999... is too large"),
+    "huge_channel_count.bvh": (9, "channel count 3333333333333333333333333333333333333333 is more than the 6"),
+    "frame_time_underflow.bvh": (18, "frame time 1e-310 s is inf fps, outside 1 to 1000 fps"),
+    "frame_time_too_long.bvh": (18, "frame time 1000 s is 0.001 fps, outside 1 to 1000 fps"),
+    "huge_rotation.bvh": (20, "frame 1: Xrotation of joint 'Hips' is 1e308, beyond ±100000 degrees"),
+    "huge_offset.bvh": (8, "OFFSET of 'Spine': 1e+300 is beyond ±1e+06 file units"),
+    "deep_hierarchy.bvh": (258, "joint 'J64' is nested deeper than 64 joints"),
+    "too_many_joints.bvh": (5001, "more than 1000 joints"),
 }
 
 
@@ -364,3 +375,110 @@ def test_channel_order_within_a_joint_is_respected():
     reference, _ = parse_bvh(text)
     np.testing.assert_allclose(moved.rotations, reference.rotations, atol=1e-12)
     np.testing.assert_allclose(moved.positions, reference.positions, atol=1e-12)
+
+
+@pytest.mark.parametrize("name, limits", [
+    ("deep_hierarchy.bvh", BVHLimits(max_depth=1000, max_joints=1000)),
+    ("too_many_joints.bvh", BVHLimits(max_joints=1001)),
+    ("frame_time_too_long.bvh", BVHLimits(min_fps=0.001)),
+    ("huge_rotation.bvh", BVHLimits(max_abs_rotation_deg=1e308)),
+    ("huge_offset.bvh", BVHLimits(max_abs_length=1e300)),
+])
+def test_limits_are_settings_not_parser_limits(name, limits):
+    """Each limit is the only reason its file is refused: raised, the file reads (1,000 levels deep
+    included: the hierarchy is parsed without recursion)."""
+    motion = read_bvh(BAD_DIR / name, limits=limits)
+    assert motion.num_frames == 2 and np.isfinite(motion.rotations).all() and np.isfinite(motion.positions).all()
+    if name == "deep_hierarchy.bvh":
+        assert motion.skeleton.num_joints == 1000 and list(motion.skeleton.parents[1:]) == list(range(999))
+
+
+def sibling_rig(joints: int) -> str:
+    """A root with ``joints - 1`` sibling children and one frame of zeros."""
+    joint = "JOINT J{}\n{{\nOFFSET 0 1 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n}}\n"
+    body = "".join(joint.format(k) for k in range(1, joints))
+    zeros = " ".join(["0"] * (6 + 3 * (joints - 1)))
+    return (f"HIERARCHY\nROOT Hips\n{{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation "
+            f"Xrotation\n{body}}}\nMOTION\nFrames: 1\nFrame Time: 0.01\n{zeros}\n")
+
+
+def test_twenty_thousand_sibling_joints_read_and_a_late_duplicate_is_named():
+    """The duplicate-name check is one set lookup per joint (it once compared every pair: 11 s here;
+    bench/fuzz.py prints the time)."""
+    text = sibling_rig(20_000)
+    motion, _ = parse_bvh(text, "wide.bvh", limits=BVHLimits(max_joints=20_000))
+    assert motion.skeleton.num_joints == 20_000 and set(motion.skeleton.parents[1:]) == {0}
+    twin = text.replace("JOINT J19999\n", "JOINT J3\n")
+    with pytest.raises(BVHError, match=r"wide\.bvh:\d+: duplicate joint name 'J3'"):
+        parse_bvh(twin, "wide.bvh", limits=BVHLimits(max_joints=20_000))
+
+
+@pytest.mark.parametrize("change, key", [({"max_depth": 0}, "max_depth"), ({"max_joints": 2.5}, "max_joints"),
+                                         ({"min_fps": float("nan")}, "min_fps"), ({"max_fps": float("inf")}, "max_fps"),
+                                         ({"max_abs_length": True}, "max_abs_length"),
+                                         ({"min_fps": 10, "max_fps": 5}, "min_fps"), ({"max_fsp": 5}, "max_fsp")])
+def test_bad_limits_name_the_setting(change, key):
+    with pytest.raises(ValueError, match=rf"^{key}"):
+        BVHLimits.from_config(change)
+
+
+def test_bad_arguments_are_refused():
+    good = (BAD_DIR / "frame_count_too_low.bvh")
+    for kwargs in ({"fps": 1e-9}, {"fps": float("nan")}, {"unit_scale": float("inf")}, {"unit_scale": 0}):
+        with pytest.raises(ValueError, match="fps|unit_scale"):
+            read_bvh(good, **kwargs)
+
+
+def test_every_chunk_boundary_reads_the_same_and_reports_the_right_line(monkeypatch):
+    """The MOTION block is parsed in pieces: tiny pieces give the same motion and the same error lines."""
+    data = mixed_frames(seed=7, frames=40)
+    text = mixed_text(data)
+    reference, _ = parse_bvh(text, "whole.bvh")
+    lines = text.split("\n")
+    first = lines.index("Frame Time: 0.01") + 1
+    bad = lines.copy()
+    bad[first + 33] = bad[first + 33].replace(" ", " x ", 1)
+    for variant in (text, text.replace("\n", "\r\n"), text.replace("\n", "\r")):
+        for size in (1, 7, 64, 1000):
+            monkeypatch.setattr(bvh, "CHUNK_BYTES", size)
+            motion, _ = parse_bvh(variant, "pieces.bvh")
+            np.testing.assert_array_equal(motion.rotations, reference.rotations)
+            np.testing.assert_array_equal(motion.positions, reference.positions)
+    for size in (1, 64, 1000):
+        monkeypatch.setattr(bvh, "CHUNK_BYTES", size)
+        with pytest.raises(BVHError, match=rf"^bad\.bvh:{first + 34}: frame 33 has 18 values, expected 17$"):
+            parse_bvh("\n".join(bad), "bad.bvh")
+
+
+def test_frame_lines_beyond_ascii_or_with_inner_carriage_returns_are_refused():
+    good = (BAD_DIR / "frame_count_too_low.bvh").read_text().replace("Frames: 1", "Frames: 2")
+    cases = {"0 1 0.1 0 5 0 11 21 3\u0663": "non-ASCII character", "0 1 0.1 0 5 0 11 21\r31": "carriage return",
+             "0 1 0.1 0 5 0 11 21 3\u00a01": "non-ASCII character", "0 1 0.1 0 5 0 11 21 1_0": "'1_0' is not a number"}
+    for line, fragment in cases.items():
+        with pytest.raises(BVHError, match=rf"^x\.bvh:20: frame 1: .*{fragment}"):
+            parse_bvh(good.replace("0 1 0.1 0 5 0 11 21 31", line), "x.bvh")
+    with pytest.raises(BVHError, match=r"^x\.bvh:20: binary data"):
+        parse_bvh_bytes(good.replace("0 1 0.1 0 5 0 11 21 31", "0 1 0.1 0 5 0 11 21 3\x001").encode(), "x.bvh")
+
+
+def test_peak_memory_is_within_three_times_the_file_size(tmp_path):
+    """A 20 MB clip (30 joints of CMU-like values) reads with a peak of at most 3x its size: the
+    MOTION block is parsed and converted in pieces (bench/fuzz.py prints the figures of a 50 MB file)."""
+    import tracemalloc
+
+    data = mixed_frames(seed=8, frames=1)
+    rng = np.random.default_rng(8)
+    rows = rng.uniform(-170, 170, size=(60_000, 17))
+    rows[:, [4, 7, 13, 16]] = np.clip(rows[:, [4, 7, 13, 16]], -80, 80)
+    path = tmp_path / "long.bvh"
+    path.write_text(mixed_text(np.round(rows, 4)))
+    size = path.stat().st_size
+    assert size > 6e6 and data.shape == (1, 17)
+    tracemalloc.start()
+    try:
+        motion = read_bvh(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert motion.num_frames == 60_000
+    assert peak <= 3 * size, f"peak {peak / 2**20:.1f} MiB for a {size / 2**20:.1f} MiB file"

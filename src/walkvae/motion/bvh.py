@@ -1,9 +1,12 @@
 """BVH reading and writing: the file boundary where units and angles are converted.
 
-Reading accepts any hierarchy depth, End Sites, any subset of position and rotation channels per
-joint (so 6-channel joints such as the Bandai rig's), any rotation order per joint (rigs that mix
-orders included), tabs, CRLF, blank lines, scientific notation and trailing spaces. Every problem is a
-:class:`BVHError` that names the file, the line and what is wrong.
+Reading accepts any hierarchy depth up to ``BVHLimits.max_depth``, End Sites, any subset of position and
+rotation channels per joint (so 6-channel joints such as the Bandai rig's), any rotation order per joint
+(rigs that mix orders included), tabs, CRLF, lone CR, blank lines, scientific notation and trailing
+spaces. Every problem with a file, whatever its bytes, is a :class:`BVHError` that names the file, the
+line and what is wrong; a file beyond the :class:`BVHLimits` (depth, joints, frame rate, magnitude of
+rotations and lengths) is refused the same way. The MOTION block is read from the file in chunks and
+converted chunk by chunk, so peak memory is the clip's arrays plus one chunk.
 
 Writing produces the standard layout (tabs, ``HIERARCHY`` / ``MOTION``) that Blender's importer reads.
 """
@@ -12,12 +15,15 @@ from __future__ import annotations
 
 import functools
 import io
+import math
 import os
 import re
+import stat
 import warnings
-from dataclasses import dataclass
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import NamedTuple
+from typing import BinaryIO, NamedTuple
 
 import numpy as np
 
@@ -27,6 +33,10 @@ from walkvae.motion.skeleton import Motion, Skeleton
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 _CHANNEL_CASE = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
+CHUNK_BYTES = 1 << 18  # the MOTION block is parsed and converted this many bytes at a time
+_HEADER_LINES = 8  # lines after MOTION read with the hierarchy: Frames, Frame Time and a few blank ones
+_MAX_COUNT_DIGITS = 18  # a frame or channel count longer than this is refused before int() sees it
+_TOO_MANY = 10**_MAX_COUNT_DIGITS
 
 
 class BVHError(ValueError):
@@ -37,47 +47,108 @@ class BVHError(ValueError):
         super().__init__(f"{path}:{line}: {message}")
 
 
+@dataclass(frozen=True)
+class BVHLimits:
+    """What a readable file may hold (``ingest.bvh`` in conf/config.yaml); beyond any limit, a file is
+    a :class:`BVHError`. Lengths are in file units, before ``unit_scale``."""
+
+    max_depth: int = 64  # joints from the root to the deepest joint, root included
+    max_joints: int = 1000
+    min_fps: float = 1.0  # the header's Frame Time (or an fps override) must give a rate in this range
+    max_fps: float = 1000.0
+    max_abs_rotation_deg: float = 1.0e5  # |rotation channel|
+    max_abs_length: float = 1.0e6  # |OFFSET| and |position channel|
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            integral = f.type == "int"
+            if isinstance(value, bool) or not isinstance(value, int if integral else int | float):
+                raise ValueError(f"{f.name}: expected {'an integer' if integral else 'a number'}, got {value!r}")
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{f.name}: must be a finite positive number, got {value!r}")
+        if self.min_fps > self.max_fps:
+            raise ValueError(f"min_fps {self.min_fps:g} is above max_fps {self.max_fps:g}")
+
+    @classmethod
+    def from_config(cls, cfg: Mapping | None) -> BVHLimits:
+        """Limits from a conf/ mapping (missing keys keep their defaults; unknown keys are refused)."""
+        cfg = dict(cfg or {})
+        unknown = sorted(set(cfg) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ValueError(f"{unknown[0]}: unknown BVH limit (known: {', '.join(f.name for f in fields(cls))})")
+        return cls(**cfg)
+
+    def check_fps(self, fps: float) -> bool:
+        return self.min_fps <= fps <= self.max_fps
+
+    def fps_range(self) -> str:
+        return f"{self.min_fps:g} to {self.max_fps:g} fps"
+
+
+DEFAULT_LIMITS = BVHLimits()
+
+
 class _Token(NamedTuple):
     text: str
     line: int
 
 
-_MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE | re.IGNORECASE)
-_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)", re.IGNORECASE)
+_MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE | re.IGNORECASE | re.ASCII)
+_MOTION_LINE_BYTES = re.compile(rb"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE | re.IGNORECASE)
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)", re.IGNORECASE | re.ASCII)
+_COUNT = re.compile(r"\d+", re.ASCII)
+_WORD = re.compile(r"\S+")
+
+
+def _parse_float(text: str) -> float | None:
+    """The number a token spells in the BVH syntax (ASCII decimal or scientific notation, nan, inf),
+    or ``None``; Python's ``float`` alone also takes ``1_0`` and non-ASCII digits."""
+    return float(text) if _NUMBER.fullmatch(text) else None
+
+
+def _parse_count(text: str) -> int | None:
+    """A count written in ASCII digits, or ``None`` (``str.isdigit`` also takes ``³``, which ``int``
+    refuses); a count of more digits than ``_MAX_COUNT_DIGITS`` is ``_TOO_MANY``, beyond every limit
+    (``int`` refuses 4,300 digits)."""
+    if not _COUNT.fullmatch(text):
+        return None
+    digits = text.lstrip("0") or "0"
+    return int(digits) if len(digits) <= _MAX_COUNT_DIGITS else _TOO_MANY
 
 
 class _Tokens:
-    def __init__(self, tokens: list[_Token], path: str, last_line: int):
-        self.tokens, self.pos, self.path, self.last_line = tokens, 0, path, last_line
+    """The words of the hierarchy lines, produced lazily, with one word of lookahead."""
+
+    def __init__(self, lines: list[str], stop: int, path: str, last_line: int):
+        self.path, self.last_line = path, last_line
+        self._words = (_Token(m.group(), i + 1) for i in range(stop) for m in _WORD.finditer(lines[i]))
+        self.ahead: _Token | None = next(self._words, None)
 
     def error(self, message: str, line: int | None = None) -> BVHError:
         if line is None:
-            line = self.tokens[self.pos].line if self.pos < len(self.tokens) else self.last_line
+            line = self.ahead.line if self.ahead is not None else self.last_line
         return BVHError(self.path, line, message)
 
     def next(self, what: str) -> _Token:
-        if self.pos >= len(self.tokens):
+        token = self.ahead
+        if token is None:
             raise self.error(f"unexpected end of hierarchy, expected {what}")
-        token = self.tokens[self.pos]
-        self.pos += 1
+        self.ahead = next(self._words, None)
         return token
-
-    def peek(self) -> str | None:
-        return self.tokens[self.pos].text if self.pos < len(self.tokens) else None
 
     def expect(self, text: str) -> _Token:
         token = self.next(repr(text))
         if token.text.upper() != text.upper():
-            raise self.error(f"expected {text!r}, found {token.text!r}", token.line)
+            raise self.error(f"expected {text!r}, found {token.text[:40]!r}", token.line)
         return token
 
     def number(self, what: str) -> float:
         token = self.next(what)
-        try:
-            value = float(token.text)
-        except ValueError:
-            raise self.error(f"{what}: {token.text!r} is not a number", token.line) from None
-        if not np.isfinite(value):
+        value = _parse_float(token.text)
+        if value is None:
+            raise self.error(f"{what}: {token.text[:40]!r} is not a number", token.line)
+        if not math.isfinite(value):
             raise self.error(f"{what}: {token.text!r} is not finite", token.line)
         return value
 
@@ -91,22 +162,17 @@ class _Joint:
     end_site: list[float] | None = None
 
 
-def _decode(data: bytes, path: str) -> str:
+def _decode(data: bytes, path: str, first_line: int = 1) -> str:
+    """Text of ``data`` (whose first line is line ``first_line`` of the file): UTF-8 without NUL bytes."""
     nul = data.find(b"\x00")
     if nul >= 0:
-        raise BVHError(path, data.count(b"\n", 0, nul) + 1, "binary data (NUL bytes), not a text BVH file")
+        line = first_line + data.count(b"\n", 0, nul)
+        raise BVHError(path, line, "binary data (NUL bytes), not a text BVH file")
     try:
-        return data.decode("utf-8-sig")  # a byte-order mark is not part of the text
+        return data.decode("utf-8-sig") if first_line == 1 else data.decode("utf-8")  # a BOM is not text
     except UnicodeDecodeError as err:
-        line = data[: err.start].count(b"\n") + 1
+        line = first_line + data.count(b"\n", 0, err.start)
         raise BVHError(path, line, "not UTF-8/ASCII text (binary data?)") from None
-
-
-def _normalize_newlines(text: str) -> str:
-    """Lone-CR line ends (old Mac files) as ``\\n``, so that line numbers are counts of ``\\n``. CRLF
-    stays: a trailing ``\\r`` is whitespace to every step of the parser (and copying the frames of a
-    large file only to drop it would cost as much as parsing them)."""
-    return text.replace("\r", "\n") if "\r" in text and "\n" not in text else text
 
 
 def _split_sections(text: str, path: str) -> tuple[list[str], int, str | None]:
@@ -133,25 +199,25 @@ def _split_sections(text: str, path: str) -> tuple[list[str], int, str | None]:
     return lines, len(lines), rest[1:] if rest.startswith("\n") else rest
 
 
-def _tokenize(lines: list[str], start: int, stop: int) -> list[_Token]:
-    return [_Token(t, i + 1) for i in range(start, stop) if lines[i] for t in lines[i].split()]
-
-
 def _parse_channels(tokens: _Tokens, joint_name: str) -> tuple[str, ...]:
     keyword = tokens.expect("CHANNELS")
     count_token = tokens.next("channel count")
-    if not count_token.text.isdigit():
-        message = f"joint {joint_name!r}: channel count {count_token.text!r} is not a non-negative integer"
+    count = _parse_count(count_token.text)
+    if count is None:
+        message = f"joint {joint_name!r}: channel count {count_token.text[:40]!r} is not a non-negative integer"
+        raise tokens.error(message, count_token.line)
+    if count > len(_CHANNEL_CASE):
+        message = f"joint {joint_name!r}: channel count {count_token.text[:40]} is more than the 6 there are"
         raise tokens.error(message, count_token.line)
     channels = []
-    for listed in range(int(count_token.text)):
+    for listed in range(count):
         token = tokens.next(f"channel name of joint {joint_name!r}")
         if token.text in ("{", "}") or token.text.upper() in ("JOINT", "END", "OFFSET", "CHANNELS"):
             message = f"joint {joint_name!r}: CHANNELS {count_token.text} but {listed} channel names follow"
             raise tokens.error(message, count_token.line)
         name = _CHANNEL_CASE.get(token.text.lower())
         if name is None:
-            raise tokens.error(f"joint {joint_name!r}: unknown channel {token.text!r}", token.line)
+            raise tokens.error(f"joint {joint_name!r}: unknown channel {token.text[:40]!r}", token.line)
         if name in channels:
             raise tokens.error(f"joint {joint_name!r}: channel {name} listed twice", token.line)
         channels.append(name)
@@ -160,61 +226,81 @@ def _parse_channels(tokens: _Tokens, joint_name: str) -> tuple[str, ...]:
     return tuple(channels)
 
 
-def _parse_offset(tokens: _Tokens, owner: str) -> list[float]:
+def _parse_offset(tokens: _Tokens, owner: str, limits: BVHLimits) -> list[float]:
     keyword = tokens.expect("OFFSET")
     values = []
     for k in range(3):
-        if tokens.pos < len(tokens.tokens) and tokens.tokens[tokens.pos].line != keyword.line:
+        if tokens.ahead is not None and tokens.ahead.line != keyword.line:
             raise tokens.error(f"OFFSET of {owner!r} has {k} numbers, expected 3", keyword.line)
-        values.append(tokens.number(f"OFFSET of {owner!r}"))
+        value = tokens.number(f"OFFSET of {owner!r}")
+        if abs(value) > limits.max_abs_length:
+            message = f"OFFSET of {owner!r}: {value:g} is beyond ±{limits.max_abs_length:g} file units"
+            raise tokens.error(message, keyword.line)
+        values.append(value)
     return values
 
 
-def _parse_joint(tokens: _Tokens, joints: list[_Joint], parent: int, name_token: _Token) -> None:
-    name = name_token.text
-    if any(j.name == name for j in joints):
-        raise tokens.error(f"duplicate joint name {name!r}", name_token.line)
-    tokens.expect("{")
-    offset = _parse_offset(tokens, name)
-    channels = _parse_channels(tokens, name)
-    index = len(joints)
-    joints.append(_Joint(name, parent, offset, channels))
-    while True:
-        token = tokens.next(f"'}}' closing joint {name!r}")
+def _parse_joints(tokens: _Tokens, root_name: _Token, limits: BVHLimits) -> list[_Joint]:
+    """Every joint below ``ROOT <root_name>``, depth first (an explicit stack: no recursion, so depth
+    is a limit with a message, never a RecursionError)."""
+    joints: list[_Joint] = []
+    names: set[str] = set()
+    open_joints: list[int] = []  # the joints whose '{' is not closed yet, outermost first
+
+    def open_joint(name_token: _Token, parent: int) -> None:
+        name = name_token.text
+        if name in names:
+            raise tokens.error(f"duplicate joint name {name!r}", name_token.line)
+        if len(joints) == limits.max_joints:
+            raise tokens.error(f"more than {limits.max_joints} joints", name_token.line)
+        if len(open_joints) == limits.max_depth:
+            raise tokens.error(f"joint {name[:40]!r} is nested deeper than {limits.max_depth} joints", name_token.line)
+        tokens.expect("{")
+        offset = _parse_offset(tokens, name, limits)
+        channels = _parse_channels(tokens, name)
+        names.add(name)
+        open_joints.append(len(joints))
+        joints.append(_Joint(name, parent, offset, channels))
+
+    open_joint(root_name, -1)
+    while open_joints:
+        joint = joints[open_joints[-1]]
+        token = tokens.next(f"'}}' closing joint {joint.name!r}")
         keyword = token.text.upper()
         if keyword == "}":
-            return
-        if keyword == "JOINT":
-            _parse_joint(tokens, joints, index, tokens.next("joint name"))
+            open_joints.pop()
+        elif keyword == "JOINT":
+            open_joint(tokens.next("joint name"), open_joints[-1])
         elif keyword == "END":
             tokens.expect("Site")
             tokens.expect("{")
-            if joints[index].end_site is not None:
-                raise tokens.error(f"joint {name!r} has two End Sites", token.line)
-            joints[index].end_site = _parse_offset(tokens, f"End Site of {name}")
+            if joint.end_site is not None:
+                raise tokens.error(f"joint {joint.name!r} has two End Sites", token.line)
+            joint.end_site = _parse_offset(tokens, f"End Site of {joint.name}", limits)
             tokens.expect("}")
         else:
-            raise tokens.error(f"unexpected {token.text!r} in joint {name!r} (unbalanced braces?)", token.line)
+            message = f"unexpected {token.text[:40]!r} in joint {joint.name!r} (unbalanced braces?)"
+            raise tokens.error(message, token.line)
+    return joints
 
 
-def _parse_hierarchy(lines: list[str], motion_line: int, path: str, has_motion: bool = True) -> list[_Joint]:
+def _parse_hierarchy(lines: list[str], motion_line: int, path: str, has_motion: bool,
+                     limits: BVHLimits) -> list[_Joint]:
     """Joints of the hierarchy in ``lines[:motion_line]``; ``has_motion`` says whether a ``MOTION``
     line follows (without one, a complete hierarchy is reported as missing its motion)."""
     end_line = motion_line + 1 if has_motion else max(motion_line, 1)  # where the hierarchy stops
-    tokens = _Tokens(_tokenize(lines, 0, motion_line), path, end_line)
+    tokens = _Tokens(lines, motion_line, path, end_line)
     tokens.expect("HIERARCHY")
     tokens.expect("ROOT")
-    joints: list[_Joint] = []
-    _parse_joint(tokens, joints, -1, tokens.next("root joint name"))
-    extra = tokens.peek()
+    joints = _parse_joints(tokens, tokens.next("root joint name"), limits)
     if not has_motion:
-        if extra is None:
+        if tokens.ahead is None:
             raise BVHError(path, max(motion_line, 1), "no 'MOTION' section after the hierarchy")
         token = tokens.next("")
         raise tokens.error(f"expected 'MOTION' after the hierarchy, found {token.text[:40]!r}", token.line)
-    if extra is not None:
+    if tokens.ahead is not None:
         token = tokens.next("")
-        message = f"unexpected {token.text!r} after the root joint (unbalanced braces or a second ROOT)"
+        message = f"unexpected {token.text[:40]!r} after the root joint (unbalanced braces or a second ROOT)"
         raise tokens.error(message, token.line)
     root = joints[0]
     if not all(c in root.channels for c in POSITION_CHANNELS):
@@ -247,83 +333,127 @@ def _header_value(lines: list[str], index: int, key: str, path: str) -> str:
     return value
 
 
-def _parse_motion_header(rest: str, motion_line: int, path: str) -> tuple[int, float, int, str]:
+def _parse_motion_header(rest: str, motion_line: int, path: str, limits: BVHLimits) -> tuple[int, float, int]:
     """``Frames`` and ``Frame Time`` from the text after the ``MOTION`` line (1-based line
-    ``motion_line + 1``). Returns frames, frame time, the 0-based line index of the first data line
-    and the text from there on."""
-    head = rest.split("\n", 8)  # the two header lines, allowing a few blank lines between
-    lines = [""] * (motion_line + 1) + head[:-1] if len(head) > 8 else [""] * (motion_line + 1) + head
+    ``motion_line + 1``). Returns frames, frame time and the 0-based line index of the first data line."""
+    head = rest.split("\n", _HEADER_LINES)  # the two header lines, allowing a few blank lines between
+    lines = [""] * (motion_line + 1) + (head[:-1] if len(head) > _HEADER_LINES else head)
     i = motion_line + 1
     while i < len(lines) and not lines[i].strip():
         i += 1
     frames_text = _header_value(lines, i, "Frames", path)
-    if not frames_text.isdigit():
-        raise BVHError(path, i + 1, f"frame count {frames_text!r} is not a non-negative integer")
-    frames = int(frames_text)
+    frames = _parse_count(frames_text)
+    if frames is None:
+        raise BVHError(path, i + 1, f"frame count {frames_text[:40]!r} is not a non-negative integer")
+    if frames == _TOO_MANY:
+        raise BVHError(path, i + 1, f"frame count {frames_text[:40]}... is too large")
     if frames == 0:
         raise BVHError(path, i + 1, "zero frames")
     j = i + 1
     while j < len(lines) and not lines[j].strip():
         j += 1
     time_text = _header_value(lines, j, "Frame Time", path)
-    try:
-        frame_time = float(time_text)
-    except ValueError:
-        raise BVHError(path, j + 1, f"frame time {time_text!r} is not a number") from None
-    if not np.isfinite(frame_time) or frame_time <= 0:
-        raise BVHError(path, j + 1, f"frame time must be positive, got {time_text}")
-    consumed = j - motion_line  # lines of ``rest`` up to and including Frame Time
-    block = rest.split("\n", consumed)
-    return frames, frame_time, j + 1, block[consumed] if len(block) > consumed else ""
+    frame_time = _parse_float(time_text)
+    if frame_time is None:
+        raise BVHError(path, j + 1, f"frame time {time_text[:40]!r} is not a number")
+    if not (math.isfinite(frame_time) and frame_time > 0):
+        raise BVHError(path, j + 1, f"frame time must be positive, got {time_text[:40]}")
+    fps = fps_from_frame_time(frame_time)
+    if not limits.check_fps(fps):
+        raise BVHError(path, j + 1, f"frame time {time_text[:40]} s is {fps:.4g} fps, outside {limits.fps_range()}")
+    return frames, frame_time, j + 1
 
 
-def _locate_bad_line(block: str, first: int, num_channels: int, frames: int, path: str) -> BVHError:
-    """Slow path: find the first data line that is wrong and say why (``first``: 0-based index of
-    the block's first line in the file)."""
-    frame = 0
-    lines = block.split("\n")
+@functools.lru_cache(maxsize=256)
+def _columns(channels: tuple[tuple[str, ...], ...]) -> tuple[tuple[int, str], ...]:
+    """``(joint, channel)`` of each value of a frame line."""
+    return tuple((j, c) for j, names in enumerate(channels) for c in names)
+
+
+@functools.lru_cache(maxsize=256)
+def _column_bounds(channels: tuple[tuple[str, ...], ...], limits: BVHLimits) -> np.ndarray:
+    """The largest magnitude each value of a frame line may have ``[C]`` (degrees or file units)."""
+    bounds = [limits.max_abs_length if c in POSITION_CHANNELS else limits.max_abs_rotation_deg
+              for _, c in _columns(channels)]
+    return np.array(bounds)
+
+
+def _value_error(path: str, line: int, frame: int, text: str, column: int, bound: float,
+                 skeleton: Skeleton) -> BVHError | None:
+    """What is wrong with one value of a frame line (``None`` if nothing)."""
+    value = _parse_float(text)
+    if value is None:
+        return BVHError(path, line, f"frame {frame}: {text[:40]!r} is not a number")
+    if not math.isfinite(value):
+        return BVHError(path, line, f"frame {frame}: value {text[:40]!r} is not finite")
+    if abs(value) > bound:
+        joint, channel = _columns(skeleton.channels)[column]
+        unit = "file units" if channel in POSITION_CHANNELS else "degrees"
+        message = (f"frame {frame}: {channel} of joint {skeleton.names[joint]!r} is {text[:40]}, "
+                   f"beyond ±{bound:g} {unit}")
+        return BVHError(path, line, message)
+    return None
+
+
+def _locate_bad_line(piece: bytes, first: int, frame: int, frames: int, skeleton: Skeleton, limits: BVHLimits,
+                     path: str) -> BVHError:
+    """Slow path: the first line of a piece of the MOTION block that is wrong and why (``first``: 0-based
+    index of its first line in the file; ``frame``: frames read before it)."""
+    bounds = _column_bounds(skeleton.channels, limits)
+    lines = piece.split(b"\n")
     if lines and not lines[-1]:
         lines.pop()
-    for k, line in enumerate(lines):
-        values = line.split()
+    for k, raw in enumerate(lines):
+        number = first + k + 1
+        text = _decode(raw, path, number)
+        values = text.split()
         if not values:
             continue
-        number = first + k + 1
         if frame == frames:
             return BVHError(path, number, f"more frame lines than 'Frames: {frames}'")
-        if len(values) != num_channels:
-            return BVHError(path, number, f"frame {frame} has {len(values)} values, expected {num_channels}")
-        for v in values:
-            if not _NUMBER.fullmatch(v):
-                return BVHError(path, number, f"frame {frame}: {v[:40]!r} is not a number")
-            if not np.isfinite(float(v)):
-                return BVHError(path, number, f"frame {frame}: value {v!r} is not finite")
+        if not text.isascii():
+            bad = next(c for c in text if not c.isascii())
+            return BVHError(path, number, f"frame {frame}: non-ASCII character {bad!r}")
+        if "\r" in (text[:-1] if text.endswith("\r") else text):
+            return BVHError(path, number, f"frame {frame}: a carriage return inside the line")
+        if len(values) != len(bounds):
+            return BVHError(path, number, f"frame {frame} has {len(values)} values, expected {len(bounds)}")
+        for column, value in enumerate(values):
+            error = _value_error(path, number, frame, value, column, bounds[column], skeleton)
+            if error is not None:
+                return error
         frame += 1
-    return BVHError(path, first + len(lines), f"file ends after {frame} frames, header says 'Frames: {frames}'")
+    return BVHError(path, first + 1, "frame values that numpy could not read")  # not expected: a backstop
 
 
-def _parse_frames(block: str, first: int, num_channels: int, frames: int, path: str) -> np.ndarray:
-    """Frame values ``[F, C]`` of the data block (numpy's C text parser; blank lines, tabs and
-    trailing spaces allowed); any problem is located by the slow path."""
+def _parse_values(piece: bytes) -> np.ndarray | None:
+    """Frame values ``[n, C]`` of ASCII frame lines (numpy's C parser; blank lines, tabs and trailing
+    spaces allowed), or ``None`` when there is anything else."""
+    if not piece.isascii():
+        return None
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "input contained no data"
-            values = np.loadtxt(io.BytesIO(block.encode()), dtype=np.float64, comments=None, ndmin=2)
+            return np.loadtxt(io.BytesIO(piece), dtype=np.float64, comments=None, ndmin=2)
     except ValueError:
-        raise _locate_bad_line(block, first, num_channels, frames, path) from None
-    if values.shape != (frames, num_channels) or not np.isfinite(values).all():
-        raise _locate_bad_line(block, first, num_channels, frames, path)
-    return values
+        return None
 
 
-def _build_skeleton(joints: list[_Joint], unit_scale: float) -> Skeleton:
-    return Skeleton(
-        names=tuple(j.name for j in joints),
-        parents=np.array([j.parent for j in joints]),
-        offsets=np.array([j.offset for j in joints]) * unit_scale,
-        channels=tuple(j.channels for j in joints),
-        end_sites={i: np.array(j.end_site) * unit_scale for i, j in enumerate(joints) if j.end_site is not None},
-    )
+def _line_pieces(start: bytes, stream: BinaryIO, size: int) -> Iterator[bytes]:
+    """``start`` and then the rest of ``stream``, in pieces of about ``size`` bytes that end at a line end
+    (the last one at the end of the file)."""
+    pending = bytearray(start)
+    while True:
+        more = stream.read(size)
+        if not more:
+            if pending:
+                yield bytes(pending)
+            return
+        pending += more
+        cut = pending.rfind(b"\n") + 1
+        if cut:
+            yield bytes(pending[:cut])
+            del pending[:cut]
 
 
 @functools.lru_cache(maxsize=256)
@@ -353,73 +483,211 @@ def _channel_layout(channels: tuple[tuple[str, ...], ...]):
     return positions, rotations
 
 
-def _channels_to_pose(skeleton: Skeleton, data: np.ndarray, unit_scale: float) -> tuple[np.ndarray, np.ndarray]:
-    """Frame values ``[F, C]`` (file units, degrees) to local rotations ``[F, J, 4]`` and
-    translations ``[F, J, 3]`` (position channels replace the offset's component)."""
-    frames, num_joints = data.shape[0], skeleton.num_joints
+def _channels_to_pose(skeleton: Skeleton, data: np.ndarray, unit_scale: float, rotations: np.ndarray,
+                      positions: np.ndarray) -> None:
+    """Frame values ``[F, C]`` (file units, degrees) into local rotations ``[F, J, 4]`` and translations
+    ``[F, J, 3]`` (position channels replace the offset's component)."""
     (pos_joint, pos_axis, pos_col), groups = _channel_layout(skeleton.channels)
-    positions = np.broadcast_to(skeleton.offsets, (frames, num_joints, 3)).copy()
+    positions[:] = skeleton.offsets
     positions[:, pos_joint, pos_axis] = data[:, pos_col] * unit_scale
-    if len(groups) == 1 and len(groups[0][1]) == num_joints:  # one order on every joint (CMU)
+    if len(groups) == 1 and len(groups[0][1]) == skeleton.num_joints:  # one order on every joint (CMU)
         order, _, cols = groups[0]
-        return quat.from_euler(np.deg2rad(data[:, cols]), order), positions
-    rotations = quat.identity((frames, num_joints))
+        rotations[:] = quat.from_euler(np.deg2rad(data[:, cols]), order)
+        return
+    rotations[:] = quat.identity()
     for order, joint_ids, cols in groups:
         rotations[:, joint_ids] = quat.from_euler(np.deg2rad(data[:, cols]), order)  # [F, Jo, len(order)]
+
+
+def _read_frames(pieces: Iterator[bytes], first: int, frames: int, capacity: int, skeleton: Skeleton,
+                 unit_scale: float, limits: BVHLimits, path: str) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations and positions of the MOTION block, parsed and converted piece by piece (``first``:
+    0-based index of its first line; ``capacity``: the most frames the rest of the file can hold)."""
+    bounds = _column_bounds(skeleton.channels, limits)
+    rotations = np.empty((capacity, skeleton.num_joints, 4))
+    positions = np.empty((capacity, skeleton.num_joints, 3))
+    filled, line, ends_with_newline = 0, first, True
+    for piece in pieces:
+        values = _parse_values(piece)
+        count = 0 if values is None or values.size == 0 else len(values)
+        if (values is None or (count and values.shape[1] != len(bounds)) or filled + count > frames
+                or (count and not (np.abs(values).max(axis=0) <= bounds).all())):  # NaN fails <= too
+            raise _locate_bad_line(piece, line, filled, frames, skeleton, limits, path)
+        if filled + count > capacity:
+            raise BVHError(path, line + 1, "the file grew while it was read")
+        if count:
+            _channels_to_pose(skeleton, values, unit_scale, rotations[filled : filled + count],
+                              positions[filled : filled + count])
+        filled += count
+        line += piece.count(b"\n")
+        ends_with_newline = piece.endswith(b"\n")
+    if filled < frames:
+        last = line if ends_with_newline else line + 1
+        raise BVHError(path, last, f"file ends after {filled} frames, header says 'Frames: {frames}'")
     return rotations, positions
 
 
-_HIERARCHY_CACHE: dict[str, list[_Joint]] = {}
+def _build_skeleton(joints: list[_Joint], unit_scale: float) -> Skeleton:
+    return Skeleton(
+        names=tuple(j.name for j in joints),
+        parents=np.array([j.parent for j in joints]),
+        offsets=np.array([j.offset for j in joints]) * unit_scale,
+        channels=tuple(j.channels for j in joints),
+        end_sites={i: np.array(j.end_site) * unit_scale for i, j in enumerate(joints) if j.end_site is not None},
+    )
+
+
+_HIERARCHY_CACHE: dict[tuple[BVHLimits, str], list[_Joint]] = {}
 _HIERARCHY_CACHE_SIZE = 256
 
 
-def _skeleton_of(lines: list[str], motion_line: int, path: str, has_motion: bool, unit_scale: float) -> Skeleton:
-    """The skeleton of a hierarchy; the text is parsed once per distinct hierarchy (a corpus shares a
-    few rigs). Only successful parses are cached, so every error still names its own file, and each
-    call builds its own Skeleton arrays."""
-    key = "\n".join(lines)
+def _skeleton_of(lines: list[str], motion_line: int, path: str, has_motion: bool, unit_scale: float,
+                 limits: BVHLimits) -> Skeleton:
+    """The skeleton of a hierarchy; the text is parsed once per distinct hierarchy and limits (a corpus
+    shares a few rigs). Only successful parses are cached, so every error still names its own file, and
+    each call builds its own Skeleton arrays."""
+    key = (limits, "\n".join(lines))
     joints = _HIERARCHY_CACHE.get(key) if has_motion else None
     if joints is None:
-        joints = _parse_hierarchy(lines, motion_line, path, has_motion)
+        joints = _parse_hierarchy(lines, motion_line, path, has_motion, limits)
         if len(_HIERARCHY_CACHE) >= _HIERARCHY_CACHE_SIZE:
             _HIERARCHY_CACHE.pop(next(iter(_HIERARCHY_CACHE)))
         _HIERARCHY_CACHE[key] = joints
     return _build_skeleton(joints, unit_scale)
 
 
-def parse_bvh(text: str, path: str = "<string>", unit_scale: float = 1.0) -> tuple[Motion, float]:
-    """Parse BVH text. Returns the motion (metres if ``unit_scale`` converts to metres) and the
-    frame time written in the header, in seconds."""
-    text = _normalize_newlines(text)
-    lines, motion_line, rest = _split_sections(text, path)
-    skeleton = _skeleton_of(lines, motion_line, path, rest is not None, unit_scale)
-    frames, frame_time, first, block = _parse_motion_header(rest, motion_line, path)
+def _read_head(stream: BinaryIO, start: bytes) -> tuple[bytes, bytes]:
+    """``(head, rest)``: the bytes up to the end of the ``MOTION`` line and the header lines after it
+    (or the whole file when it has no such line), and those read past them."""
+    buf, searched, more = bytearray(start), 0, start
+    while True:
+        match = _MOTION_LINE_BYTES.search(buf, searched)
+        if match is not None and (match.end() < len(buf) or not more):
+            end = match.end()
+            for _ in range(_HEADER_LINES + 1):  # the MOTION line's end, then the header lines
+                end = buf.find(b"\n", end) + 1
+                if not end:
+                    break
+            else:
+                return bytes(buf[:end]), bytes(buf[end:])
+            searched = match.start()
+        elif match is None:
+            searched = buf.rfind(b"\n") + 1  # a MOTION line can only start on the last, unfinished line
+        if not more:
+            return bytes(buf), b""
+        more = stream.read(CHUNK_BYTES)
+        buf += more
+
+
+def _through_first_line_end(stream: BinaryIO, start: bytes) -> bytes:
+    """``start`` and as much more of ``stream`` as it takes to see how the first line ends (LF, CRLF or a
+    lone CR), or the whole file."""
+    while True:
+        cr = start.find(b"\r")
+        if b"\n" in start or 0 <= cr < len(start) - 1:
+            return start
+        more = stream.read(CHUNK_BYTES)
+        if not more:
+            return start
+        start += more
+
+
+def _line_start(data: bytes, index: int) -> int:
+    """Byte position where the 0-based line ``index`` of ``data`` starts (``len(data)`` past the end)."""
+    position = 0
+    for _ in range(index):
+        position = data.find(b"\n", position) + 1
+        if not position:
+            return len(data)
+    return position
+
+
+def _read_stream(stream: BinaryIO, size: int, path: str, unit_scale: float,
+                 limits: BVHLimits) -> tuple[Motion, float]:
+    """The motion and header frame time of the BVH file in ``stream`` (``size`` bytes)."""
+    start = _through_first_line_end(stream, stream.read(CHUNK_BYTES))
+    if b"\r" in start and b"\n" not in start:  # lone-CR line ends (old Mac files): lines end at \n from here on
+        data = (start + stream.read()).replace(b"\r", b"\n")
+        stream, size = io.BytesIO(data), len(data)
+        start = stream.read(CHUNK_BYTES)
+    head, rest = _read_head(stream, start)
+    text = _decode(head, path)
+    lines, motion_line, after_motion = _split_sections(text, path)
+    skeleton = _skeleton_of(lines, motion_line, path, after_motion is not None, unit_scale, limits)
+    frames, frame_time, first = _parse_motion_header(after_motion, motion_line, path, limits)
+    offset = _line_start(head, first)
     num_channels = sum(len(c) for c in skeleton.channels)
-    data = _parse_frames(block, first, num_channels, frames, path)
-    rotations, positions = _channels_to_pose(skeleton, data, unit_scale)
-    return Motion(skeleton, rotations, positions, fps=fps_from_frame_time(frame_time), source=str(path)), frame_time
+    capacity = min(frames, (size - offset + 1) // (2 * num_channels))  # a frame line is >= 2 bytes a value
+    pieces = _line_pieces(head[offset:] + rest, stream, CHUNK_BYTES)
+    rotations, positions = _read_frames(pieces, first, frames, capacity, skeleton, unit_scale, limits, path)
+    motion = Motion(skeleton, rotations, positions, fps=fps_from_frame_time(frame_time), source=path)
+    return motion, frame_time
+
+
+def _read_guarded(stream: BinaryIO, size: int, path: str, unit_scale: float,
+                  limits: BVHLimits) -> tuple[Motion, float]:
+    """:func:`_read_stream`, where anything but a :class:`BVHError` is still reported as one naming the
+    file (a backstop for reader bugs: such an error carries the original exception as ``__cause__``)."""
+    try:
+        return _read_stream(stream, size, path, unit_scale, limits)
+    except BVHError:
+        raise
+    except OSError as err:
+        raise BVHError(path, 0, f"cannot read: {err.strerror or err}") from None
+    except Exception as err:  # noqa: BLE001 - the backstop
+        raise BVHError(path, 0, f"unreadable ({type(err).__name__}: {err})") from err
+
+
+def _check_arguments(unit_scale: float, fps: float | None, limits: BVHLimits) -> None:
+    if not (isinstance(unit_scale, int | float) and math.isfinite(unit_scale) and unit_scale > 0):
+        raise ValueError(f"unit_scale must be a finite positive number of metres per file unit, got {unit_scale!r}")
+    if fps is not None and not (isinstance(fps, int | float) and limits.check_fps(fps)):
+        raise ValueError(f"fps override {fps!r} is outside {limits.fps_range()}")
+
+
+def parse_bvh_bytes(data: bytes, path: str = "<bytes>", unit_scale: float = 1.0,
+                    limits: BVHLimits = DEFAULT_LIMITS) -> tuple[Motion, float]:
+    """Parse the bytes of a BVH file. Returns the motion (metres if ``unit_scale`` converts to metres)
+    and the frame time written in the header, in seconds."""
+    _check_arguments(unit_scale, None, limits)
+    return _read_guarded(io.BytesIO(data), len(data), str(path), unit_scale, limits)
+
+
+def parse_bvh(text: str, path: str = "<string>", unit_scale: float = 1.0,
+              limits: BVHLimits = DEFAULT_LIMITS) -> tuple[Motion, float]:
+    """:func:`parse_bvh_bytes` of BVH text."""
+    return parse_bvh_bytes(text.encode("utf-8", "surrogatepass"), path, unit_scale, limits)
 
 
 def fps_from_frame_time(frame_time: float) -> float:
     """Frames per second of a header's frame time, snapped to the nearest integer rate when the
     header was rounded (``.0083333`` s is 120 fps, not 120.00048)."""
     fps = 1.0 / frame_time
+    if not math.isfinite(fps):
+        return fps
     nearest = round(fps)
     return float(nearest) if nearest > 0 and abs(fps - nearest) <= 1e-4 * fps else fps
 
 
-def read_bvh(path: str | os.PathLike, unit_scale: float = 1.0, fps: float | None = None) -> Motion:
-    """Read a BVH file into a :class:`Motion`.
+def read_bvh(path: str | os.PathLike, unit_scale: float = 1.0, fps: float | None = None,
+             limits: BVHLimits = DEFAULT_LIMITS) -> Motion:
+    """Read a BVH file into a :class:`Motion`; every problem with the file is a :class:`BVHError`.
 
     unit_scale  metres per file unit (CMU: ``conventions.CMU_UNIT_M``, centimetres: 0.01)
     fps         overrides the header's frame time when the header is known to be wrong
+    limits      what a readable file may hold (depth, joints, frame rate, magnitudes)
     """
+    _check_arguments(unit_scale, fps, limits)
     path = Path(path)
     try:
-        data = path.read_bytes()
+        fh = open(path, "rb")  # noqa: SIM115 - closed below
     except OSError as err:
         raise BVHError(str(path), 0, f"cannot open: {err.strerror}") from None
-    motion, _ = parse_bvh(_decode(data, str(path)), str(path), unit_scale)
+    with fh:
+        info = os.fstat(fh.fileno())
+        if not stat.S_ISREG(info.st_mode):
+            raise BVHError(str(path), 0, "not a regular file")
+        motion, _ = _read_guarded(fh, info.st_size, str(path), unit_scale, limits)
     return motion if fps is None else motion.with_values(fps=float(fps))
 
 
