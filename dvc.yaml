@@ -34,6 +34,7 @@ stages:
       - ingest.manifest
       - ingest.tpose_arm_max_elevation_deg
       - ingest.tpose_jump_deg
+      - ingest.bvh
     outs:
       - data/ingest
   resample:

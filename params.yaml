@@ -632,6 +632,13 @@ ingest:
   manifest: data/ingest/manifest.json
   tpose_arm_max_elevation_deg: 20.0
   tpose_jump_deg: 15.0
+  bvh:
+    max_depth: 64
+    max_joints: 1000
+    min_fps: 1.0
+    max_fps: 1000.0
+    max_abs_rotation_deg: 100000.0
+    max_abs_length: 1000000.0
 resample:
   fps: 60.0
   out_dir: data/resample

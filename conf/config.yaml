@@ -29,6 +29,15 @@ ingest:
   # than this many degrees on some joint (a source may also force tpose: true / false).
   tpose_arm_max_elevation_deg: 20.0
   tpose_jump_deg: 15.0
+  # What a BVH file may hold (walkvae.motion.bvh.BVHLimits); a file beyond any limit is skipped with
+  # file:line: what. Real rigs: depth <= 11, <= 43 joints, |values| < 1000.
+  bvh:
+    max_depth: 64                 # joints from the root to the deepest one
+    max_joints: 1000
+    min_fps: 1.0                  # Frame Time (or a source's fps override) must give a rate in this range
+    max_fps: 1000.0
+    max_abs_rotation_deg: 1.0e+5  # |rotation channel|
+    max_abs_length: 1.0e+6        # |OFFSET| and |position channel|, in file units
 
 resample:
   fps: 60.0

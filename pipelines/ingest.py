@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from walkvae.config import load_params, section
-from walkvae.data.ingest import SourceConfigError, ingest, sources_from_params, tpose_settings
+from walkvae.data.ingest import SourceConfigError, bvh_limits, ingest, sources_from_params, tpose_settings
 
 
 def main() -> int:
@@ -19,7 +19,8 @@ def main() -> int:
     cfg = section(params, "ingest")
     try:
         sources = sources_from_params(params)
-        manifest = ingest(sources, Path(cfg["out_dir"]), Path(cfg["manifest"]), tpose_settings(cfg))
+        manifest = ingest(sources, Path(cfg["out_dir"]), Path(cfg["manifest"]), tpose_settings(cfg),
+                          limits=bvh_limits(cfg))
     except SourceConfigError as err:
         print(f"ingest: {err}", file=sys.stderr)
         return 2

@@ -22,6 +22,7 @@ from walkvae.data.ingest import (
     Source,
     SourceConfigError,
     TposeSettings,
+    bvh_limits,
     detect_tpose,
     ingest,
     select_files,
@@ -30,7 +31,7 @@ from walkvae.data.ingest import (
 )
 from walkvae.data.resample_stage import resample_store
 from walkvae.io import read_motions
-from walkvae.motion.bvh import read_bvh
+from walkvae.motion.bvh import BVHLimits, read_bvh
 from walkvae.motion.conventions import CMU_UNIT_M
 
 CMU_PICK = ["02_01", "03_01", "16_15", "35_01"]  # cgspeed walks of three subjects, a converted uneven walk
@@ -77,9 +78,14 @@ def test_default_sources_compose():
     both = sources_from_params(params_with(["data=cmu_bandai"]), base=PROJECT_ROOT)
     assert [s.name for s in both] == ["cmu", "bandai"] and both[1].unit_scale == 0.01 and both[1].tpose == "false"
     assert tpose_settings(p["ingest"]) == TposeSettings(20.0, 15.0)
+    assert bvh_limits(p["ingest"]) == BVHLimits()  # conf/ spells out the reader's defaults
 
 
 @pytest.mark.parametrize("change, key", [({"unit_scale": -1}, "unit_scale"), ({"tpose": "maybe"}, "tpose"),
+                                         ({"unit_scale": float("inf")}, "unit_scale"),
+                                         ({"unit_scale": "nan"}, "unit_scale"), ({"unit_scale": True}, "unit_scale"),
+                                         ({"fps": float("inf")}, "fps"),
+                                         ({"fps": "nan"}, "fps"), ({"fps": [60]}, "fps"),
                                          ({"root": None}, "root"), ({"subject_pattern": "("}, "subject_pattern"),
                                          ({"clips": "02_01.bvh"}, "clips")])
 def test_bad_source_config_names_the_key(change, key):
@@ -248,3 +254,67 @@ def test_stage_exits_nonzero_only_when_nothing_was_read(tmp_path, monkeypatch, c
     assert manifest["totals"] == {"ok": 1, "skipped": 1, "excluded": 0}
     assert (tmp_path / "ingest" / "s.npz").is_file()
     assert not [p for p in (tmp_path / "ingest").iterdir() if p.name.startswith(".")]  # no temp files left
+
+
+def good_clip_text() -> str:
+    """The broken-file corpus's base file, readable (2 frames)."""
+    return (BAD / "frame_count_too_low.bvh").read_text().replace("Frames: 1", "Frames: 2")
+
+
+def test_any_failure_of_one_file_skips_that_file_only_and_the_manifest_is_written(tmp_path, monkeypatch):
+    """A reader bug (any exception), a file the reader once crashed on, an impossible frame time and a
+    second file of the same clip name: each is skipped with its reason; the good file is stored."""
+    import walkvae.data.ingest as ingest_module
+
+    folder = tmp_path / "mixed"
+    folder.mkdir()
+    for name in ("good.bvh", "boom.bvh", "twin.bvh", "twin.BVH"):
+        (folder / name).write_text(good_clip_text())
+    for name in ("deep_hierarchy.bvh", "frame_time_too_long.bvh", "superscript_frame_count.bvh"):
+        shutil.copy(BAD / name, folder / name)
+    real_read = ingest_module.read_bvh
+
+    def read(path, *args, **kwargs):
+        if Path(path).name == "boom.bvh":
+            raise RuntimeError("disk on fire")
+        return real_read(path, *args, **kwargs)
+
+    monkeypatch.setattr(ingest_module, "read_bvh", read)
+    source = Source.from_config("mine", {"root": str(folder), "glob": "*", "unit_scale": 0.01, "tpose": False})
+    log = io.StringIO()
+    manifest_path = tmp_path / "out" / "manifest.json"
+    manifest = ingest([source], tmp_path / "out", manifest_path, TposeSettings(), log)
+    assert json.loads(manifest_path.read_text()) == json.loads(json.dumps(manifest))
+    entries = {e["file"]: e for e in manifest["sources"]["mine"]["files"]}
+    assert manifest["totals"] == {"ok": 2, "skipped": 5, "excluded": 0}
+    assert entries["good.bvh"]["status"] == "ok"
+    assert entries["boom.bvh"]["reason"] == f"{folder / 'boom.bvh'}:0: RuntimeError: disk on fire"
+    assert entries["deep_hierarchy.bvh"]["reason"].endswith("is nested deeper than 64 joints")
+    assert "0.001 fps, outside 1 to 1000 fps" in entries["frame_time_too_long.bvh"]["reason"]
+    assert "frame count '¹'" in entries["superscript_frame_count.bvh"]["reason"]
+    ok_twin = [n for n in ("twin.BVH", "twin.bvh") if entries[n]["status"] == "ok"]
+    other = ({"twin.BVH", "twin.bvh"} - set(ok_twin)).pop()
+    assert len(ok_twin) == 1 and f"clip name 'twin' is already taken by {ok_twin[0]}" in entries[other]["reason"]
+    assert sorted(name for name, _, _ in read_motions(tmp_path / "out" / "mine.npz")) == ["good", "twin"]
+    assert len(log.getvalue().strip().splitlines()) == 5
+
+
+def test_limits_reach_the_reader_and_bad_limits_name_their_key(tmp_path):
+    folder = tmp_path / "slow"
+    folder.mkdir()
+    shutil.copy(BAD / "frame_time_too_long.bvh", folder / "a.bvh")
+    source = Source.from_config("s", {"root": str(folder), "unit_scale": 0.01, "tpose": False})
+    manifest = ingest([source], tmp_path / "out", tmp_path / "m.json", TposeSettings(), io.StringIO(),
+                      limits=bvh_limits({"bvh": {"min_fps": 0.0005}}))
+    assert manifest["totals"]["ok"] == 1 and manifest["sources"]["s"]["files"][0]["fps"] == 0.001
+    for bvh_cfg, key in (({"max_depth": 0}, "max_depth"), ({"max_fps": float("nan")}, "max_fps"),
+                         ({"max_joints": "many"}, "max_joints"), ({"depth": 3}, "depth")):
+        with pytest.raises(SourceConfigError, match=rf"^ingest\.bvh\.{key}: "):
+            bvh_limits({"bvh": bvh_cfg})
+    fast = Source.from_config("s", {"root": str(folder), "unit_scale": 0.01, "fps": 5000})
+    with pytest.raises(SourceConfigError, match=r"data\.sources\.s\.fps: 5000 is outside 1 to 1000 fps"):
+        ingest([fast], tmp_path / "out2", tmp_path / "m2.json")
+    assert not (tmp_path / "m2.json").exists() and not (tmp_path / "out2").exists()  # refused before any work
+    for key in ("tpose_jump_deg", "tpose_arm_max_elevation_deg"):
+        with pytest.raises(SourceConfigError, match=rf"ingest\.{key}"):
+            tpose_settings({"tpose_arm_max_elevation_deg": 20.0, "tpose_jump_deg": 15.0, key: float("nan")})

@@ -5,14 +5,17 @@ unit), an optional frame-rate override, whether frame 0 is a T-pose (``auto`` de
 clips to take (by category from an index TSV, or an explicit list) and how to find the subject id.
 
 Every file in the source folder is accounted for in the manifest: ``ok``, ``skipped`` (the BVH error,
-``file:line: what``) or ``excluded`` (not selected by glob, category or clip list). Clips are read,
-converted and written one at a time, so memory grows with the largest file, not the set.
+``file:line: what``) or ``excluded`` (not selected by glob, category or clip list). Each file is read in
+isolation: whatever goes wrong with one (a BVH error, a file beyond ``ingest.bvh``'s limits, any other
+failure) skips that file with its reason, and the others are still read and the manifest written. Clips
+are read, converted and written one at a time, so memory grows with the largest file, not the set.
 """
 
 from __future__ import annotations
 
 import csv
 import fnmatch
+import math
 import re
 import sys
 from collections.abc import Callable, Iterator
@@ -23,7 +26,7 @@ from typing import TextIO
 import numpy as np
 
 from walkvae.io import atomic_write_json, write_motions
-from walkvae.motion.bvh import BVHError, read_bvh
+from walkvae.motion.bvh import DEFAULT_LIMITS, BVHError, BVHLimits, read_bvh
 from walkvae.motion.fk import fk
 from walkvae.motion.skeleton import Motion
 
@@ -59,15 +62,10 @@ class Source:
             raise SourceConfigError(f"{where}: expected a mapping, got {type(cfg).__name__}")
         if not cfg.get("root"):
             raise SourceConfigError(f"{where}.root: missing (the folder holding the BVH files)")
-        try:
-            unit_scale = float(cfg.get("unit_scale", 1.0))
-        except (TypeError, ValueError):
-            raise SourceConfigError(f"{where}.unit_scale: {cfg.get('unit_scale')!r} is not a number") from None
-        if not unit_scale > 0:
-            raise SourceConfigError(f"{where}.unit_scale: must be positive metres per file unit, got {unit_scale}")
+        unit_scale = _positive_number(cfg.get("unit_scale", 1.0), f"{where}.unit_scale", "metres per file unit")
         fps = cfg.get("fps")
-        if fps is not None and not float(fps) > 0:
-            raise SourceConfigError(f"{where}.fps: must be positive or null, got {fps}")
+        if fps is not None:
+            fps = _positive_number(fps, f"{where}.fps", "frames per second or null")
         tpose = str(cfg.get("tpose", "auto")).lower()
         if tpose not in ("auto", "true", "false"):
             raise SourceConfigError(f"{where}.tpose: must be auto, true or false, got {cfg.get('tpose')!r}")
@@ -94,7 +92,7 @@ class Source:
             glob=str(cfg.get("glob") or "*.bvh"),
             rig=str(cfg.get("rig") or ""),
             unit_scale=unit_scale,
-            fps=None if fps is None else float(fps),
+            fps=fps,
             tpose=tpose,
             index=resolve(cfg.get("index")),
             categories=names(cfg.get("categories"), "categories"),
@@ -102,6 +100,19 @@ class Source:
             subject_pattern=cfg.get("subject_pattern") or None,
             category_pattern=cfg.get("category_pattern") or None,
         )
+
+
+def _positive_number(value, key: str, what: str) -> float:
+    """A finite positive number from conf/, or a :class:`SourceConfigError` naming ``key``."""
+    if isinstance(value, bool) or not isinstance(value, int | float | str):
+        raise SourceConfigError(f"{key}: {value!r} is not a number")
+    try:
+        number = float(value)
+    except ValueError:
+        raise SourceConfigError(f"{key}: {value!r} is not a number") from None
+    if not (math.isfinite(number) and number > 0):
+        raise SourceConfigError(f"{key}: must be finite positive {what}, got {value!r}")
+    return number
 
 
 @dataclass(frozen=True)
@@ -256,40 +267,69 @@ def _entry(path: Path, status: str, **fields) -> dict:
     return {"file": path.name if isinstance(path, Path) else path, "status": status, **fields}
 
 
+def _read_clip(path: Path, source: Source, settings: TposeSettings, limits: BVHLimits,
+               visit: Callable[[Motion], None] | None) -> tuple[Motion, int, bool]:
+    """One file as a clip: ``(motion, frames in the file, whether a T-pose frame was dropped)``."""
+    motion = read_bvh(path, source.unit_scale, fps=source.fps, limits=limits)
+    frames_in_file = motion.num_frames
+    motion, dropped = drop_tpose(motion, source, settings)
+    if motion.num_frames < 2:
+        raise BVHError(str(path), 0, f"only {frames_in_file} frame(s){' with the T-pose' if dropped else ''}; "
+                       "a clip needs at least 2")
+    if visit is not None:
+        visit(motion)
+    return motion, frames_in_file, dropped
+
+
+def skip_reason(path: Path, err: Exception) -> str:
+    """``file:line: what``: a BVH error as the reader wrote it; any other failure with the file and its type."""
+    return str(err) if isinstance(err, BVHError) else f"{path}:0: {type(err).__name__}: {err}"
+
+
 def _iter_clips(source: Source, selection: Selection, settings: TposeSettings, entries: list[dict],
-                log: TextIO, visit: Callable[[Motion], None] | None = None) -> Iterator[tuple[str, Motion, dict]]:
-    """Read the selected files one by one; every outcome is appended to ``entries``."""
+                log: TextIO, visit: Callable[[Motion], None] | None = None,
+                limits: BVHLimits = DEFAULT_LIMITS) -> Iterator[tuple[str, Motion, dict]]:
+    """Read the selected files one by one, each in isolation (any failure skips that file only); every
+    outcome is appended to ``entries``."""
+    stored: dict[str, str] = {}  # clip name -> the file it came from
     for path in selection.selected:
         meta = clip_meta(source, path, selection.rows.get(path.name))
         try:
-            motion = read_bvh(path, source.unit_scale, fps=source.fps)
-            frames_in_file = motion.num_frames
-            motion, dropped = drop_tpose(motion, source, settings)
-            if motion.num_frames < 2:
-                raise BVHError(str(path), 0, f"only {frames_in_file} frame(s){' with the T-pose' if dropped else ''}; "
-                               "a clip needs at least 2")
-        except BVHError as err:
-            print(str(err), file=log)
-            entries.append(_entry(path, "skipped", reason=str(err), subject=meta["subject"], category=meta["category"]))
+            if path.stem in stored:
+                raise BVHError(str(path), 0, f"clip name {path.stem!r} is already taken by {stored[path.stem]}")
+            motion, frames_in_file, dropped = _read_clip(path, source, settings, limits, visit)
+        except Exception as err:  # noqa: BLE001 - one file's failure must not end the stage
+            reason = skip_reason(path, err)
+            print(reason, file=log)
+            entries.append(_entry(path, "skipped", reason=reason, subject=meta["subject"], category=meta["category"]))
             continue
         meta["tpose_dropped"] = dropped
         entries.append(_entry(path, "ok", frames=motion.num_frames, frames_in_file=frames_in_file,
                               fps=motion.fps, duration=round(motion.duration, 6), tpose_dropped=dropped,
                               subject=meta["subject"], category=meta["category"]))
-        if visit is not None:
-            visit(motion)
+        stored[path.stem] = path.name
         yield path.stem, motion, meta
 
 
+def check_source_limits(source: Source, limits: BVHLimits) -> None:
+    """A source's frame-rate override must lie within the reader's limits."""
+    if source.fps is not None and not limits.check_fps(source.fps):
+        raise SourceConfigError(f"data.sources.{source.name}.fps: {source.fps:g} is outside {limits.fps_range()} "
+                                "(ingest.bvh.min_fps / max_fps)")
+
+
 def ingest_source(source: Source, out_path: Path, settings: TposeSettings = TposeSettings(),
-                  log: TextIO | None = None, visit: Callable[[Motion], None] | None = None) -> dict:
+                  log: TextIO | None = None, visit: Callable[[Motion], None] | None = None,
+                  limits: BVHLimits = DEFAULT_LIMITS) -> dict:
     """Read one source into the clip store ``out_path`` (written atomically); returns its manifest
     section: counts and one entry per file of the folder. Problems go to ``log`` (stderr); ``visit``
-    is called with every clip that is stored (e.g. to run FK on it in the same pass)."""
+    is called with every clip that is stored (e.g. to run FK on it in the same pass); ``limits`` bound
+    what a file may hold."""
     log = sys.stderr if log is None else log
+    check_source_limits(source, limits)
     selection = select_files(source)
     entries: list[dict] = []
-    write_motions(out_path, _iter_clips(source, selection, settings, entries, log, visit),
+    write_motions(out_path, _iter_clips(source, selection, settings, entries, log, visit, limits),
                   meta={"source": source.name, "rig": source.rig, "unit_scale": source.unit_scale})
     for name, reason in selection.missing.items():
         print(reason, file=log)
@@ -315,17 +355,30 @@ def sources_from_params(params: dict, base: Path = Path(".")) -> list[Source]:
 
 
 def tpose_settings(ingest_cfg: dict) -> TposeSettings:
-    return TposeSettings(float(ingest_cfg["tpose_arm_max_elevation_deg"]), float(ingest_cfg["tpose_jump_deg"]))
+    return TposeSettings(*(_positive_number(ingest_cfg.get(key), f"ingest.{key}", "degrees")
+                           for key in ("tpose_arm_max_elevation_deg", "tpose_jump_deg")))
+
+
+def bvh_limits(ingest_cfg: dict) -> BVHLimits:
+    """``ingest.bvh``: what a BVH file may hold (defaults of :class:`BVHLimits` for missing keys)."""
+    try:
+        return BVHLimits.from_config(ingest_cfg.get("bvh"))
+    except (TypeError, ValueError) as err:
+        raise SourceConfigError(f"ingest.bvh.{err}") from None
 
 
 def ingest(sources: list[Source], out_dir: Path, manifest_path: Path, settings: TposeSettings = TposeSettings(),
-           log: TextIO | None = None, progress: Callable[[str], None] | None = None) -> dict:
+           log: TextIO | None = None, progress: Callable[[str], None] | None = None,
+           limits: BVHLimits = DEFAULT_LIMITS) -> dict:
     """Ingest every source into ``out_dir/<source>.npz`` and write the manifest; returns it."""
+    for source in sources:  # every config error before any file is read
+        check_source_limits(source, limits)
     manifest = {"sources": {}}
     for source in sources:
         if progress:
             progress(source.name)
-        manifest["sources"][source.name] = ingest_source(source, Path(out_dir) / f"{source.name}.npz", settings, log)
+        out_path = Path(out_dir) / f"{source.name}.npz"
+        manifest["sources"][source.name] = ingest_source(source, out_path, settings, log, limits=limits)
     totals = {k: sum(s["counts"][k] for s in manifest["sources"].values()) for k in ("ok", "skipped", "excluded")}
     manifest["totals"] = totals
     atomic_write_json(manifest_path, manifest)
