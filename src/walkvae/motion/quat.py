@@ -75,10 +75,27 @@ def from_euler(angles: np.ndarray, order: str) -> np.ndarray:
     half = 0.5 * np.ascontiguousarray(np.moveaxis(np.asarray(angles, dtype=np.float64), -1, 0))
     c, s = _cos_sin(half)  # [K, ...], contiguous per angle
     axes = [AXIS_INDEX[a] for a in order.upper()]
+    if len(set(axes)) == len(axes) == 3:
+        return _tait_bryan(c, s, axes)
     comps = [c[0]] + [s[0] if 1 + axes[0] == i else np.zeros_like(c[0]) for i in (1, 2, 3)]
     for k in range(1, len(axes)):
         comps = _mul_axis(comps, axes[k], c[k], s[k])
     return np.stack(comps, axis=-1)
+
+
+def _tait_bryan(c: np.ndarray, s: np.ndarray, axes: list[int]) -> np.ndarray:
+    """``q_i(a) * q_j(b) * q_k(c)`` for three distinct axes ``i, j, k`` (``c, s [3, ...]``: cosines and
+    sines of the half angles), the product written out: what :func:`_mul_axis` computes twice, without
+    the terms that are zero."""
+    i, j, k = axes
+    plus, minus = (np.add, np.subtract) if j == (i + 1) % 3 else (np.subtract, np.add)  # e_i x e_j = ±e_k
+    cacb, sasb, sacb, casb = c[0] * c[1], s[0] * s[1], s[0] * c[1], c[0] * s[1]
+    q = np.empty((*c.shape[1:], 4))
+    q[..., 0] = minus(cacb * c[2], sasb * s[2])
+    q[..., 1 + i] = plus(sacb * c[2], casb * s[2])
+    q[..., 1 + j] = minus(casb * c[2], sacb * s[2])
+    q[..., 1 + k] = plus(cacb * s[2], sasb * c[2])
+    return q
 
 
 def _cos_sin(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
