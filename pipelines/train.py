@@ -16,11 +16,11 @@ def main() -> int:
     cfg = {key: section(params, key) for key in ("model", "trainer", "train", "paths")}
     from walkvae.data.datamodule import WindowsFileError
     from walkvae.tracking import TrackingError
-    from walkvae.train import ConfigError, train
+    from walkvae.train import ConfigError, TrainingError, train
 
     try:
         final = train(cfg)
-    except (ConfigError, TrackingError, WindowsFileError) as err:
+    except (ConfigError, TrainingError, TrackingError, WindowsFileError) as err:
         print(f"train: {err}", file=sys.stderr)
         return 2
     print(f"train: {final['epochs']} epochs, val/recon {final['val/recon']:.4f}, val/kl {final['val/kl']:.2f}, "

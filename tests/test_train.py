@@ -165,6 +165,13 @@ def test_launcher_config_composes():
         ("model.filter_width=99", "model.filter_width"),
         ("model.channels=[8,8]", "model.channels"),
         ("train.data.windows=/nonexistent/windows.npz", "train.data.windows"),
+        ("train.beta.max=nan", "train.beta.max"),
+        ("train.loss.alpha=inf", "train.loss.alpha"),
+        ("train.loss.gamma=-inf", "train.loss.gamma"),
+        ("train.beta.midpoint=nan", "train.beta.midpoint"),
+        ("train.optimizer.lr=-1", "train.optimizer.lr"),
+        ("train.optimizer.lr=nan", "train.optimizer.lr"),
+        ("+train.optimizer.betas=[0.9,nan]", "train.optimizer.betas"),
     ],
 )
 def test_bad_config_fails_before_training_naming_the_key(synth, mlflow_env, tmp_path, override, key):
@@ -331,3 +338,87 @@ def test_fast_dev_run_on_real_windows(cmu_pipeline):
     trainer.fit(lit, datamodule=dm)
     assert math.isfinite(float(trainer.callback_metrics["train/total"]))
     assert dm.summary["n_train"] > 0 and dm.summary["n_val"] > 0
+
+
+# ------------------------------------------------------------------------------- failures after the start
+
+
+def test_windows_file_of_random_bytes_or_cut_short_is_named(synth, tmp_path):
+    from walkvae.data.datamodule import WindowsFileError, load_windows
+
+    windows, _ = synth
+    (tmp_path / "random.npz").write_bytes(np.random.default_rng(0).bytes(4096))
+    (tmp_path / "cut.npz").write_bytes(windows.read_bytes()[: windows.stat().st_size // 2])
+    for name in ("random.npz", "cut.npz"):
+        with pytest.raises(WindowsFileError, match=rf"^{tmp_path / name}: not a readable windows npz"):
+            load_windows(tmp_path / name)
+
+
+def test_non_finite_loss_stops_the_step_with_the_terms():
+    from walkvae.models.lit_vae import NonFiniteLossError
+
+    lit = LitVAE(net=compose(TINY)["model"])
+    lit.beta.fill_(float("nan"))
+    x = torch.zeros(2, 61, 66)
+    with pytest.raises(NonFiniteLossError, match=r"train loss is not finite at epoch 0 \(recon .*, beta nan"):
+        lit.training_step(x, 0)
+
+
+def failed_runs(uri: str) -> list:
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(uri)
+    experiment = client.get_experiment_by_name("walkvae")
+    return client.search_runs([experiment.experiment_id]) if experiment else []
+
+
+def test_error_after_the_run_starts_marks_it_failed_and_leaves_nothing(synth, mlflow_env, tmp_path):
+    """An optimizer that cannot be built fails inside fit: one line naming it, the MLflow run FAILED with
+    the message, no resume folder, no model directory, no metrics file."""
+    from walkvae.train import TrainingError, train
+
+    windows, stats = synth
+    cfg = compose([*tiny_overrides(tmp_path, windows, stats, "noopt", epochs=1),
+                   "train.optimizer._target_=torch.optim.NoSuchOptimizer"])
+    with pytest.raises(TrainingError) as info:
+        train(cfg)
+    message = str(info.value)
+    assert "\n" not in message and "NoSuchOptimizer" in message and message.endswith("marked FAILED)")
+    (run,) = failed_runs(mlflow_env)
+    assert run.info.status == "FAILED" and "NoSuchOptimizer" in run.data.tags["error"]
+    assert not list((tmp_path / "noopt" / "ckpt").glob("*"))
+    assert not (tmp_path / "noopt" / "vae").exists() and not (tmp_path / "noopt" / "metrics.json").exists()
+
+
+def test_non_finite_weights_are_never_written(synth, mlflow_env, tmp_path, monkeypatch):
+    """Whatever made the weights NaN, the model directory is refused and the run marked FAILED; a model
+    directory written before stays as it was."""
+    import lightning as L
+
+    from walkvae.train import TrainingError, train
+
+    def nan_fit(self, model, datamodule=None, ckpt_path=None):
+        with torch.no_grad():
+            next(model.net.parameters()).fill_(float("nan"))
+
+    monkeypatch.setattr(L.Trainer, "fit", nan_fit)
+    windows, stats = synth
+    out = tmp_path / "nan" / "vae"
+    out.mkdir(parents=True)
+    (out / "sliders.npz").write_bytes(b"written by the pca stage")
+    with pytest.raises(TrainingError, match=r"the trained weights are not finite \(.+\); no model directory"):
+        train(compose(tiny_overrides(tmp_path, windows, stats, "nan", epochs=1)))
+    (run,) = failed_runs(mlflow_env)
+    assert run.info.status == "FAILED" and "not finite" in run.data.tags["error"]
+    assert [p.name for p in out.iterdir()] == ["sliders.npz"] and not list((tmp_path / "nan" / "ckpt").glob("*"))
+
+
+@pytest.mark.slow
+def test_cli_prints_one_line_for_an_error_after_the_run_starts(synth, tmp_path):
+    windows, stats = synth
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    out = run_cli([*tiny_overrides(tmp_path, windows, stats, "cli", epochs=1),
+                   "train.optimizer._target_=torch.optim.NoSuchOptimizer"], uri)
+    assert out.returncode == 2, out.stderr[-3000:]
+    lines = [line for line in out.stderr.splitlines() if line.startswith("walkvae.train:")]
+    assert len(lines) == 1 and "NoSuchOptimizer" in lines[0] and "Traceback" not in out.stderr

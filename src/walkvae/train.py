@@ -14,8 +14,10 @@ In a multirun each job writes its model directory and metrics under its Hydra jo
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import math
 import shutil
 import time
 from collections.abc import Mapping
@@ -26,11 +28,16 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from walkvae.config import CONF_DIR, PROJECT_ROOT
-from walkvae.io import atomic_path, atomic_write_json
+from walkvae.io import atomic_path, atomic_write_json, staged_files
 
 
 class ConfigError(ValueError):
     """A config value that cannot train; the message names the key."""
+
+
+class TrainingError(RuntimeError):
+    """Training failed after its MLflow run started: the run is marked FAILED and what this attempt wrote
+    is removed; the message is one line."""
 
 
 def project_path(path: str | Path) -> Path:
@@ -58,6 +65,30 @@ def _int(cfg: Mapping, key: str, low: int = 1, high: int | None = None) -> int:
     return value
 
 
+def _number(cfg: Mapping, key: str, low: float | None = None, positive: bool = False) -> float:
+    value = _get(cfg, key)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{key} = {value!r} must be a finite number")
+    if (low is not None and value < low) or (positive and value <= 0):
+        raise ConfigError(f"{key} = {value!r} must be {'> 0' if positive else f'≥ {low:g}'}")
+    return value
+
+
+def _optimizer_numbers(cfg: Mapping) -> None:
+    """The optimizer's keyword arguments that are numbers (or lists of them: Adam's betas) are finite;
+    ``lr`` is positive."""
+    for name, value in _get(cfg, "train.optimizer").items():
+        key = f"train.optimizer.{name}"
+        if name.startswith("_") or isinstance(value, bool):
+            continue
+        if isinstance(value, list | tuple):
+            for i, item in enumerate(value):
+                if isinstance(item, int | float) and not isinstance(item, bool) and not math.isfinite(item):
+                    raise ConfigError(f"{key}[{i}] = {item!r} must be a finite number")
+        elif isinstance(value, int | float):
+            _number(cfg, key, positive=name == "lr")
+
+
 def validate_config(cfg: Mapping) -> None:
     """Check everything training needs before anything heavy runs; raise :class:`ConfigError` naming the key."""
     n_frames = _int(cfg, "model.n_frames", 8)
@@ -81,9 +112,9 @@ def validate_config(cfg: Mapping) -> None:
     if mtw is not None:
         _int(cfg, "train.data.max_train_windows", 1)
     for key in ("train.loss.alpha", "train.loss.gamma", "train.beta.max", "train.beta.steepness"):
-        value = _get(cfg, key)
-        if isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
-            raise ConfigError(f"{key} = {value!r} must be a number ≥ 0")
+        _number(cfg, key, low=0)
+    _number(cfg, "train.beta.midpoint")
+    _optimizer_numbers(cfg)
     if _get(cfg, "train.beta.unit") not in ("epoch", "step"):
         raise ConfigError(f"train.beta.unit = {_get(cfg, 'train.beta.unit')!r} must be 'epoch' or 'step'")
     for key in ("train.data.windows", "train.data.stats"):
@@ -232,6 +263,46 @@ def _log_mlflow_outputs(uri: str, run_id: str, cfg: dict, out_dir: Path, lit, dm
     client.set_terminated(run_id, "FINISHED")
 
 
+def _check_finite_weights(net) -> None:
+    """Refuse a model whose weights are NaN or infinite (nothing would be written)."""
+    import torch
+
+    bad = [name for name, value in net.state_dict().items()
+           if value.is_floating_point() and not torch.isfinite(value).all()]
+    if bad:
+        names = ", ".join(bad[:3]) + (" …" if len(bad) > 3 else "")
+        raise TrainingError(f"the trained weights are not finite ({names}); no model directory written")
+
+
+def _one_line(err: BaseException) -> str:
+    """The error as one line: the message of walkvae's own errors, ``Type: message`` of any other."""
+    from walkvae.models.lit_vae import NonFiniteLossError
+
+    text = " ".join(str(err).split())
+    own = isinstance(err, TrainingError | ConfigError | NonFiniteLossError) and text
+    return (text if own else f"{type(err).__name__}: {text}")[:500]
+
+
+@contextlib.contextmanager
+def _run_fails_cleanly(client, run_id: str, ckpt_dir: Path):
+    """Any error inside marks the MLflow run FAILED (tag ``error``: the message), removes this attempt's
+    resume folder and is raised again as a one-line :class:`TrainingError`. An interrupt (Ctrl-C) marks
+    the run FAILED but keeps the folder, so the same command resumes."""
+    try:
+        yield
+    except Exception as err:
+        message = _one_line(err)
+        with contextlib.suppress(Exception):  # the tracking store may be what failed
+            client.set_tag(run_id, "error", message)
+            client.set_terminated(run_id, "FAILED")
+        shutil.rmtree(ckpt_dir, ignore_errors=True)
+        raise TrainingError(f"{message} (MLflow run {run_id} marked FAILED)") from err
+    except BaseException:
+        with contextlib.suppress(Exception):
+            client.set_terminated(run_id, "FAILED")
+        raise
+
+
 def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_file: str | Path | None = None) -> dict:
     """Train from a composed config (``model``, ``trainer``, ``train``, ``paths`` …); returns the final metrics.
 
@@ -294,35 +365,34 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
     if ckpt_path:
         print(f"walkvae.train: resuming from {ckpt_path} (MLflow run {run_id})")
 
-    lit = LitVAE(net=mc, optimizer=tc["optimizer"], alpha=tc["loss"]["alpha"], gamma=tc["loss"]["gamma"])
-    history = EpochHistory(on_epoch=_epoch_logger(client, run_id))
-    callbacks = [
-        BetaSigmoid(**tc["beta"]),
-        EpochSeed(tc["seed"]),
-        history,
-        ResumeCheckpoint(ckpt_dir),
-    ]
-    trainer = instantiate(cfg["trainer"], callbacks=callbacks, logger=False, default_root_dir=str(ckpt_dir))
-    t0 = time.perf_counter()
-    try:
+    with _run_fails_cleanly(client, run_id, ckpt_dir):
+        lit = LitVAE(net=mc, optimizer=tc["optimizer"], alpha=tc["loss"]["alpha"], gamma=tc["loss"]["gamma"])
+        history = EpochHistory(on_epoch=_epoch_logger(client, run_id))
+        callbacks = [
+            BetaSigmoid(**tc["beta"]),
+            EpochSeed(tc["seed"]),
+            history,
+            ResumeCheckpoint(ckpt_dir),
+        ]
+        trainer = instantiate(cfg["trainer"], callbacks=callbacks, logger=False, default_root_dir=str(ckpt_dir))
+        t0 = time.perf_counter()
         trainer.fit(lit, datamodule=dm, ckpt_path=ckpt_path)
-    except BaseException:
-        client.set_terminated(run_id, "FAILED")
-        raise
-    seconds = time.perf_counter() - t0
+        seconds = time.perf_counter() - t0
+        _check_finite_weights(lit.net)
 
-    rows = history.history
-    final = {k: v for k, v in rows[-1].items() if k.startswith(("val/", "train/"))}
-    final.update({"epochs": len(rows), **dm.summary})
-    timing = {"fit_seconds": seconds, "epochs_run": trainer.current_epoch - start_epoch,
-              "seconds_per_epoch": seconds / max(1, trainer.current_epoch - start_epoch)}
-    run_info = {"run_id": run_id, "experiment_id": exp_id, "experiment": tc["mlflow"]["experiment"],
-                "tracking_uri": uri, "model_uri": f"runs:/{run_id}/model"}
-    config = {"model": mc, "train": tc, "trainer": cfg["trainer"], "metrics": final, "timing": timing,
-              "fps": 60.0, "mlflow": run_info, "run_key": ckpt_dir.name}
-    _write_model_dir(out_dir, lit, last, project_path(tc["data"]["stats"]), config, rows, run_info)
-    atomic_write_json(metrics_file, {k: v for k, v in final.items() if not isinstance(v, str)})
-    _log_mlflow_outputs(uri, run_id, cfg, out_dir, lit, dm, final)
+        rows = history.history
+        final = {k: v for k, v in rows[-1].items() if k.startswith(("val/", "train/"))}
+        final.update({"epochs": len(rows), **dm.summary})
+        timing = {"fit_seconds": seconds, "epochs_run": trainer.current_epoch - start_epoch,
+                  "seconds_per_epoch": seconds / max(1, trainer.current_epoch - start_epoch)}
+        run_info = {"run_id": run_id, "experiment_id": exp_id, "experiment": tc["mlflow"]["experiment"],
+                    "tracking_uri": uri, "model_uri": f"runs:/{run_id}/model"}
+        config = {"model": mc, "train": tc, "trainer": cfg["trainer"], "metrics": final, "timing": timing,
+                  "fps": 60.0, "mlflow": run_info, "run_key": ckpt_dir.name}
+        with staged_files(out_dir) as staging:  # the model files appear together, once the run is logged
+            _write_model_dir(staging, lit, last, project_path(tc["data"]["stats"]), config, rows, run_info)
+            _log_mlflow_outputs(uri, run_id, cfg, staging, lit, dm, final)
+        atomic_write_json(metrics_file, {k: v for k, v in final.items() if not isinstance(v, str)})
     shutil.rmtree(ckpt_dir, ignore_errors=True)
     return final
 
@@ -337,7 +407,7 @@ def main(cfg: DictConfig) -> float:
 
     try:
         return float(train(cfg)["val/total"])
-    except (ConfigError, TrackingError, WindowsFileError, FileNotFoundError) as err:
+    except (ConfigError, TrainingError, TrackingError, WindowsFileError, FileNotFoundError) as err:
         print(f"walkvae.train: {err}", file=sys.stderr)
         sys.exit(2)
 

@@ -7,6 +7,7 @@ as an uninterrupted one.
 
 from __future__ import annotations
 
+import zipfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -27,11 +28,18 @@ def load_windows(path: str | Path, n_frames: int = 61, n_channels: int = 66) -> 
     path = Path(path)
     if not path.is_file():
         raise WindowsFileError(f"{path}: windows file not found (train.data.windows); run `dvc repro normalize`")
-    with np.load(path, allow_pickle=False) as npz:
-        for key in ("X", "split"):
-            if key not in npz.files:
-                raise WindowsFileError(f"{path}: missing array {key!r} (has {sorted(npz.files)})")
-        X, split = npz["X"], npz["split"].astype(str)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            if not hasattr(npz, "files"):
+                raise WindowsFileError(f"{path}: a single array, not a windows npz (X, split)")
+            for key in ("X", "split"):
+                if key not in npz.files:
+                    raise WindowsFileError(f"{path}: missing array {key!r} (has {sorted(npz.files)})")
+            X, split = npz["X"], npz["split"].astype(str)
+    except WindowsFileError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:  # random bytes, a truncated file
+        raise WindowsFileError(f"{path}: not a readable windows npz ({type(err).__name__}: {err})") from None
     if X.ndim != 3 or X.shape[1:] != (n_frames, n_channels):
         raise WindowsFileError(f"{path}: X has shape {X.shape}, expected [N, {n_frames}, {n_channels}] "
                                f"(model.n_frames, model.n_channels)")

@@ -30,6 +30,10 @@ def build_net(net: Mapping[str, Any] | nn.Module) -> ConvVAE:
     return ConvVAE(**kwargs)
 
 
+class NonFiniteLossError(RuntimeError):
+    """A loss term became NaN or infinite: training stops instead of writing a model of NaN weights."""
+
+
 class LitVAE(L.LightningModule):
     """Trains a ConvVAE. ``net``: the model config (``conf/model``); ``optimizer``: a ``_partial_`` config
     or a callable ``params -> Optimizer``; ``alpha``/``gamma``: loss weights (β comes from the callback)."""
@@ -63,6 +67,10 @@ class LitVAE(L.LightningModule):
     def _shared_step(self, batch: torch.Tensor | tuple, stage: str) -> torch.Tensor:
         x = batch[0] if isinstance(batch, tuple | list) else batch
         terms = self.losses(x)
+        if not torch.isfinite(terms["total"]):
+            values = ", ".join(f"{k} {float(v.detach()):g}" for k, v in terms.items())
+            raise NonFiniteLossError(f"{stage} loss is not finite at epoch {self.current_epoch} ({values}); "
+                                     "check train.loss, train.beta and train.optimizer")
         self.log_dict(
             {f"{stage}/{k}": v.detach() for k, v in terms.items()},
             on_step=False,
