@@ -618,10 +618,22 @@ synthetic:
   style_jitter: 0.15
 app:
   host: 127.0.0.1
+  allowed_hosts:
+  - localhost
+  - 127.0.0.1
+  - ::1
   port: 8765
   model_dir: models/vae
   max_body_bytes: 262144
   max_clips: 240
+  max_export_frames: 14640
+  max_concurrent_exports: 1
+  workers: 1
+  header_timeout_s: 10.0
+  body_timeout_s: 20.0
+  keep_alive_s: 5.0
+  max_header_bytes: 16384
+  max_connections: 1000
 paths:
   mocap_root: ../shared/mocap
   data: data

@@ -9,7 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 import synthesis_doubles as doubles
-from walkvae.app.server import AppSettings, asgi_app, decode_frames
+from walkvae.app.server import AppConfigError, AppSettings, asgi_app, decode_frames
 from walkvae.motion.bvh import parse_bvh
 from walkvae.motion.fk import global_positions
 from walkvae.synthesis import sequence
@@ -24,7 +24,7 @@ def synth():
 
 @pytest.fixture(scope="module")
 def client(synth):
-    with TestClient(asgi_app(synth, SETTINGS)) as c:
+    with TestClient(asgi_app(synth, SETTINGS), base_url="http://localhost:8765") as c:
         yield c
 
 
@@ -135,3 +135,123 @@ def test_nothing_outside_static_is_served(client, path):
     res = client.get(path)
     assert res.status_code in (404, 405), (path, res.status_code)
     assert "import" not in res.text and "root:" not in res.text
+
+
+# ------------------------------------------------------------------------------ hardening of the boundary
+
+
+@pytest.mark.parametrize(("host", "status"), [("evil.example", 400), ("localhost.evil.example", 400),
+                                              ("127.0.0.1.nip.io:8765", 400), ("", 400), ("localhost:8765", 200),
+                                              ("127.0.0.1", 200), ("[::1]:8765", 200), ("LOCALHOST.", 200)])
+def test_only_allowed_host_headers_are_served(client, host, status):
+    """A page on another site that rebinds its name to 127.0.0.1 sends its own name as Host: refused."""
+    res = client.get("/api/info", headers={"host": host})
+    assert res.status_code == status, res.text
+    if status == 400:
+        assert "is not allowed (app.allowed_hosts)" in res.json()["detail"]
+
+
+def test_any_host_when_configured_and_the_bind_address_is_added(synth):
+    from walkvae.app.server import with_bind_host
+
+    with TestClient(asgi_app(synth, AppSettings(allowed_hosts=("*",))), base_url="http://evil.example") as c:
+        assert c.get("/api/info").status_code == 200
+    assert with_bind_host(("localhost",), "192.168.1.5") == ("localhost", "192.168.1.5")
+    assert with_bind_host(("localhost",), "0.0.0.0") == ("localhost",)
+    assert with_bind_host(("localhost", "::1"), "::1") == ("localhost", "::1")
+
+
+@pytest.mark.parametrize("path, method", [("/", "get"), ("/api/info", "get"), ("/static/app.js", "get"),
+                                          ("/nope", "get"), ("/api/clip", "post")])
+def test_every_response_carries_the_security_headers(client, path, method):
+    res = getattr(client, method)(path, headers={"content-type": "application/json"}) if method == "get" else \
+        client.post(path, content=b"{", headers={"content-type": "application/json"})
+    assert res.headers["x-content-type-options"] == "nosniff" and res.headers["x-frame-options"] == "DENY"
+    assert "default-src 'self'" in res.headers["content-security-policy"] and "frame-ancestors 'none'" in \
+        res.headers["content-security-policy"]
+    big = client.post("/api/clip", content=b" " * 9000, headers={"content-type": "application/json"})
+    assert big.status_code == 413 and big.headers["x-frame-options"] == "DENY"
+
+
+@pytest.mark.parametrize(("body", "message"), [
+    (b'{"sliders": [0, ' + b"1" * 5000 + b', 0]}', "an integer of 5000 digits"),
+    (b'{"sliders": [0, 0, 0], "match": "\xff"}', "not UTF-8"),
+    (b"[" * 4000 + b"]" * 4000, "nested too deeply"),
+    (b"", "not valid JSON"),
+    (b"[1, 2, 3]", "Input should be a valid dictionary"),
+    (b'{"sliders": ["1", 0, 0]}', "sliders.0: Input should be a valid number"),
+    (b'{"sliders": [true, 0, 0]}', "sliders.0: Input should be a valid number"),
+    (b'{"sliders": [0, 0, 0], "prev_swapped": 1}', "prev_swapped: Input should be a valid boolean"),
+    (b'{"sliders": [0, 0, 0], "match": 3}', "match: Input should be a valid string"),
+    (b'{"sliders": "0 0 0"}', "sliders: Input should be a valid list"),
+])
+def test_every_malformed_body_is_a_422_with_a_message(client, body, message):
+    for path in ("/api/clip", "/api/bvh"):
+        res = client.post(path, content=body, headers={"content-type": "application/json"})
+        assert res.status_code == 422, (path, res.status_code, res.text[:200])
+        if path == "/api/clip" or ":" not in message:  # field errors are the clip's; body errors both routes'
+            assert message in res.json()["detail"], res.json()
+
+
+def test_messages_show_numbers_not_numpy_reprs(client):
+    res = client.post("/api/clip", json={"sliders": [0.0, 9.0, 0.0]})
+    assert res.json()["detail"] == "sliders[1] = 9.0 is not a finite number in [-3, 3]"
+
+
+def test_an_export_is_bounded_by_its_frames_and_by_the_exports_running(synth):
+    from walkvae.app.server import create_app
+
+    settings = AppSettings(max_clips=6, max_export_frames=2 * 61, max_concurrent_exports=1)
+    with TestClient(asgi_app(synth, settings), base_url="http://localhost") as c:
+        res = c.post("/api/bvh", json={"clips": [{"sliders": [0, 0, 0]}] * 3})
+        assert res.status_code == 422 and "3 clips x 61 frames is more than the 122 frames" in res.json()["detail"]
+        assert c.post("/api/bvh", json={"clips": [{"sliders": [0, 0, 0]}] * 2}).status_code == 200
+    app = create_app(synth, settings)
+    app.state.logic.exports.acquire()  # an export in progress
+    with TestClient(app, base_url="http://localhost") as c:
+        res = c.post("/api/bvh", json={"clips": [{"sliders": [0, 0, 0]}]})
+        assert res.status_code == 503 and res.headers["retry-after"] == "2" and "running" in res.json()["detail"]
+    app.state.logic.exports.release()
+
+
+def test_non_finite_model_output_is_a_clear_500(synth):
+    nan_synth = doubles.make_synthesizer()
+    nan_synth.integrate = lambda features: np.full((len(features), 21, 3), np.nan)
+    with TestClient(asgi_app(nan_synth, SETTINGS), base_url="http://localhost", raise_server_exceptions=False) as c:
+        for path, body in (("/api/clip", {"sliders": [0, 0, 0]}), ("/api/bvh", {"clips": [{"sliders": [0, 0, 0]}]})):
+            res = c.post(path, json=body)
+            assert res.status_code == 500 and "non-finite positions" in res.json()["detail"], res.text
+
+
+def test_a_body_slower_than_the_timeout_gets_408():
+    import asyncio
+
+    from walkvae.app.server import BodyLimit
+
+    sent = []
+
+    async def never_more():
+        if not sent:
+            sent.append("first")
+            return {"type": "http.request", "body": b"{", "more_body": True}
+        await asyncio.sleep(60)
+
+    async def send(message):
+        sent.append(message)
+
+    async def app(scope, receive, send):
+        raise AssertionError("the app must not see a body that never completed")
+
+    scope = {"type": "http", "headers": [(b"content-type", b"application/json")]}
+    asyncio.run(BodyLimit(app, 1000, timeout_s=0.2)(scope, never_more, send))
+    assert sent[1]["status"] == 408 and b"not received within 0.2 s" in sent[2]["body"]
+
+
+@pytest.mark.parametrize(("section", "key", "value"), [
+    ("synthesis", "slider_range", float("nan")), ("synthesis", "latent_range", float("inf")),
+    ("app", "max_clips", 0), ("app", "workers", 1.5), ("app", "header_timeout_s", float("nan")),
+    ("app", "max_body_bytes", True), ("app", "allowed_hosts", "localhost"), ("app", "body_timeout_s", -1),
+])
+def test_bad_app_settings_name_their_key(section, key, value):
+    with pytest.raises(AppConfigError, match=rf"^{section}\.{key}: "):
+        AppSettings.from_params({section: {key: value}})

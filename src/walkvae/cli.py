@@ -25,24 +25,32 @@ def default_tracking_uri(params: dict) -> str:
 
 
 def run_app(args: argparse.Namespace) -> int:
-    from walkvae.app.server import AppSettings, serve
+    from walkvae.app.server import AppSettings, serve, with_bind_host
     from walkvae.synthesis.decode import download_mlflow_model, load_synthesizer
 
     params = project_params()
-    syn, app = params.get("synthesis") or {}, params.get("app") or {}
+    syn, app = params.get("synthesis") or {}, dict(params.get("app") or {})
     model_dir = args.model or app.get("model_dir", "models/vae")
     if args.run_id:
         model_dir = download_mlflow_model(args.run_id, args.tracking_uri or default_tracking_uri(params))
-    try:
-        synth = load_synthesizer(model_dir, stats=args.stats or syn.get("stats"), fps=float(syn.get("fps", 60.0)),
-                                 threads=int(syn.get("torch_threads", 1)))
-    except (FileNotFoundError, ValueError) as err:
-        print(f"walkvae app: {err}", file=sys.stderr)
-        return 2
     host = args.host or app.get("host", "127.0.0.1")
     port = int(args.port or app.get("port", 8765))
-    print(f"walkvae app: model {model_dir} -> open http://{host}:{port}/ (Ctrl-C to stop)", flush=True)
-    serve(synth, AppSettings.from_params(params), host=host, port=port)
+    if args.workers is not None:
+        app["workers"] = args.workers
+    app_params = {"synthesis": syn, "app": app, "skeleton": params.get("skeleton")}
+    worker = {"model_dir": str(model_dir), "stats": args.stats or syn.get("stats"), "params": app_params}
+    try:
+        settings = AppSettings.from_params(app_params)
+        app["allowed_hosts"] = list(with_bind_host(settings.allowed_hosts, host))  # the address served on
+        settings = AppSettings.from_params(app_params)
+        worker.update(fps=float(syn.get("fps", 60.0)), threads=int(syn.get("torch_threads", 1)))
+        synth = load_synthesizer(model_dir, stats=worker["stats"], fps=worker["fps"], threads=worker["threads"])
+    except (FileNotFoundError, ValueError, TypeError) as err:
+        print(f"walkvae app: {err}", file=sys.stderr)
+        return 2
+    workers = f", {settings.workers} workers" if settings.workers > 1 else ""
+    print(f"walkvae app: model {model_dir} -> open http://{host}:{port}/ (Ctrl-C to stop{workers})", flush=True)
+    serve(synth, settings, host=host, port=port, worker_spec=worker)
     return 0
 
 
@@ -56,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     app.add_argument("--stats", help="normaliser stats when the model directory has none (synthesis.stats)")
     app.add_argument("--host", help="bind address (default: app.host, 127.0.0.1)")
     app.add_argument("--port", type=int, help="TCP port (default: app.port)")
+    app.add_argument("--workers", type=int, help="server processes, each with the model (default: app.workers, 1)")
     app.set_defaults(func=run_app)
     args = parser.parse_args(argv)
     return args.func(args)

@@ -1,7 +1,10 @@
 """The slider app: a local FastAPI server and one static page (``static/``).
 
-Routes (all JSON in and out unless said otherwise; bad requests get 422 with a message, bodies over
-``app.max_body_bytes`` get 413):
+Routes (all JSON in and out unless said otherwise; every malformed request gets 422 with a message:
+invalid JSON or UTF-8, integers of more than 30 digits, nesting too deep, a string or boolean where a
+number belongs (no coercion); bodies over ``app.max_body_bytes`` get 413, bodies slower than
+``app.body_timeout_s`` 408, headers over ``app.max_header_bytes`` 431, a Host header outside
+``app.allowed_hosts`` 400):
 
 ``GET  /``            the page (``static/index.html``); ``GET /static/<file>`` its assets, nothing else.
 ``GET  /api/info``    sizes, ranges, fps, joint names and parents, the slider basis (for the page).
@@ -12,27 +15,37 @@ Routes (all JSON in and out unless said otherwise; bad requests get 422 with a m
                       positions ``[num_frames, 21, 3]`` in metres as base64 of little-endian float32
                       (``frames_encoding``; 20x cheaper than a JSON list), the ``latent``/``sliders``
                       decoded, the requested ones, ``swapped`` and ``seam_jump_cm``.
-``POST /api/bvh``     ``{"clips": [{"sliders"|"latents"}, ...], "match"}`` (at most ``app.max_clips``):
-                      the same walk rebuilt and exported as BVH (``text/plain`` attachment).
+``POST /api/bvh``     ``{"clips": [{"sliders"|"latents"}, ...], "match"}`` (at most ``app.max_clips``, and
+                      clips x frames per clip at most ``app.max_export_frames``): the same walk rebuilt and
+                      exported as BVH (``text/plain`` attachment); 503 while ``app.max_concurrent_exports``
+                      exports are running.
 
-The server is stateless: the page keeps the walk, so any number of tabs can use one server.
+Every response carries ``X-Content-Type-Options``, ``X-Frame-Options``, a same-origin
+``Content-Security-Policy`` and ``Referrer-Policy``. Connections are closed when a request's headers take
+longer than ``app.header_timeout_s`` (an idle new connection too) or after ``app.keep_alive_s`` idle.
+The server is stateless: the page keeps the walk, so any number of tabs, and ``app.workers`` processes,
+can serve it.
 """
 
 from __future__ import annotations
 
+import asyncio
 import base64
 import json
 import math
+import os
+import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
+import h11
 import numpy as np
 from fastapi import FastAPI, HTTPException, Request
-from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse, Response
+from fastapi.responses import FileResponse, Response
 from fastapi.staticfiles import StaticFiles
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, ValidationError
+from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from walkvae.synthesis import body, export, sequence
 from walkvae.synthesis.decode import Synthesizer
@@ -40,6 +53,32 @@ from walkvae.synthesis.decode import Synthesizer
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 FRAMES_ENCODING = "float32-le-base64"
 MAX_COORD = 1e4  # metres: a previous end further than 10 km from the origin is refused
+MAX_INT_DIGITS = 30  # a JSON integer longer than this is refused before int() sees it (4,300 digits raise)
+LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "::1")
+SECURITY_HEADERS = [
+    (b"x-content-type-options", b"nosniff"),
+    (b"x-frame-options", b"DENY"),
+    (b"content-security-policy", b"default-src 'self'; img-src 'self' data: blob:; object-src 'none'; "
+                                 b"base-uri 'none'; form-action 'none'; frame-ancestors 'none'"),
+    (b"referrer-policy", b"no-referrer"),
+    (b"cross-origin-opener-policy", b"same-origin"),
+]
+WORKER_ENV = "WALKVAE_APP_WORKER"  # the spec a worker process builds its app from (see worker_app)
+
+
+class AppConfigError(ValueError):
+    """An ``app`` or ``synthesis`` setting the server cannot use (the message names the key)."""
+
+
+def _setting(section: dict, where: str, key: str, default, kind: type = float, low: float = 0.0):
+    """A finite number ``> low`` (``kind`` int: an integer ``>= 1``) from a conf/ section, or an
+    :class:`AppConfigError` naming ``where.key``."""
+    value = section.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float) or (kind is int and not isinstance(value, int)):
+        raise AppConfigError(f"{where}.{key}: expected {'an integer' if kind is int else 'a number'}, got {value!r}")
+    if not math.isfinite(value) or value <= low or (kind is int and value < 1):
+        raise AppConfigError(f"{where}.{key}: must be a finite number above {low:g}, got {value!r}")
+    return kind(value)
 
 
 @dataclass(frozen=True)
@@ -53,27 +92,48 @@ class AppSettings:
     rigid_bones: bool = True
     max_body_bytes: int = 262144
     max_clips: int = 240
+    max_export_frames: int = 14640
+    max_concurrent_exports: int = 1
+    allowed_hosts: tuple[str, ...] = LOOPBACK_HOSTS
+    header_timeout_s: float = 10.0
+    body_timeout_s: float = 20.0
+    keep_alive_s: float = 5.0
+    max_header_bytes: int = 16384
+    max_connections: int = 1000
+    workers: int = 1
     export: export.ExportOptions = export.ExportOptions()
-    skeleton: dict | None = None
+    skeleton: dict | None = field(default=None, hash=False)
 
     @classmethod
     def from_params(cls, params: dict) -> AppSettings:
         syn, app = params.get("synthesis") or {}, params.get("app") or {}
+        hosts = app.get("allowed_hosts", list(LOOPBACK_HOSTS))
+        if isinstance(hosts, str) or not all(isinstance(h, str) and h for h in hosts or [None]):
+            raise AppConfigError(f"app.allowed_hosts: expected a list of host names, got {hosts!r}")
         return cls(
-            slider_range=float(syn.get("slider_range", 3.0)),
-            latent_range=float(syn.get("latent_range", 4.0)),
-            blend_frames=int(syn.get("blend_frames", 12)),
+            slider_range=_setting(syn, "synthesis", "slider_range", 3.0),
+            latent_range=_setting(syn, "synthesis", "latent_range", 4.0),
+            blend_frames=_setting(syn, "synthesis", "blend_frames", 12, int, low=-1),
             match=str(syn.get("match_leading_leg", "auto")),
             rigid_bones=bool(syn.get("rigid_bones", True)),
-            max_body_bytes=int(app.get("max_body_bytes", 262144)),
-            max_clips=int(app.get("max_clips", 240)),
+            max_body_bytes=_setting(app, "app", "max_body_bytes", 262144, int),
+            max_clips=_setting(app, "app", "max_clips", 240, int),
+            max_export_frames=_setting(app, "app", "max_export_frames", 14640, int),
+            max_concurrent_exports=_setting(app, "app", "max_concurrent_exports", 1, int),
+            allowed_hosts=tuple(h.lower() for h in hosts),
+            header_timeout_s=_setting(app, "app", "header_timeout_s", 10.0),
+            body_timeout_s=_setting(app, "app", "body_timeout_s", 20.0),
+            keep_alive_s=_setting(app, "app", "keep_alive_s", 5.0),
+            max_header_bytes=_setting(app, "app", "max_header_bytes", 16384, int),
+            max_connections=_setting(app, "app", "max_connections", 1000, int),
+            workers=_setting(app, "app", "workers", 1, int),
             export=export.ExportOptions.from_params(syn.get("export") or {}),
             skeleton=params.get("skeleton") or None,
         )
 
 
 class ClipSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)  # strict: no "1" or true for a number
     sliders: list[float] | None = None
     latents: list[float] | None = None
 
@@ -85,7 +145,7 @@ class ClipRequest(ClipSpec):
 
 
 class BVHRequest(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
     clips: list[ClipSpec]
     match: str | None = None
 
@@ -111,8 +171,44 @@ def check_vector(name: str, values: list[float], size: int, bound: float) -> np.
     array = np.asarray(values, dtype=np.float64)
     bad = np.flatnonzero(~np.isfinite(array) | (np.abs(array) > bound))
     if len(bad):
-        raise refuse(f"{name}[{int(bad[0])}] = {array[bad[0]]!r} is not a finite number in [-{bound:g}, {bound:g}]")
+        index = int(bad[0])
+        raise refuse(f"{name}[{index}] = {float(array[index])!r} is not a finite number in [-{bound:g}, {bound:g}]")
     return array
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_INT_DIGITS:
+        raise ValueError(f"an integer of {len(text.lstrip('-'))} digits (at most {MAX_INT_DIGITS})")
+    return int(text)
+
+
+def parse_body(body: bytes, model: type[BaseModel]) -> BaseModel:
+    """A request model from a JSON body, or a 422 saying what is wrong: not UTF-8, not JSON, integers too
+    long, nesting too deep, or a field of the wrong type (strictly: no string or bool for a number)."""
+    try:
+        text = body.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise refuse(f"body: not UTF-8 text (byte {err.start})") from None
+    try:
+        data = json.loads(text, parse_int=_bounded_int)
+    except RecursionError:
+        raise refuse("body: JSON nested too deeply") from None
+    except ValueError as err:  # json.JSONDecodeError included
+        raise refuse(f"body: not valid JSON ({err})") from None
+    try:
+        return model.model_validate(data)
+    except ValidationError as err:
+        first = err.errors()[0]
+        where = ".".join(str(p) for p in first.get("loc", ()))
+        raise refuse(f"{where or 'body'}: {first.get('msg', 'invalid request')}") from None
+
+
+def check_frames(frames: np.ndarray) -> np.ndarray:
+    """Frames the model produced, or a 500 saying they are not finite (a model of NaN weights)."""
+    if not np.isfinite(frames).all():
+        raise HTTPException(status_code=500, detail="the model produced non-finite positions; "
+                                                    "its model directory holds unusable weights")
+    return frames
 
 
 class SliderApp:
@@ -124,6 +220,8 @@ class SliderApp:
         self.synth, self.settings = synth, settings
         self.rigid = (export.RigidSkeleton.from_conf(settings.skeleton, settings.export.twist_min_sine)
                       if settings.rigid_bones else None)
+        self.exports = threading.BoundedSemaphore(settings.max_concurrent_exports)
+        self.clip_frames = len(synth.clip_from_latent(np.zeros(synth.latent_dim)))  # the cost unit of exports
 
     def latent_of(self, spec: ClipSpec) -> np.ndarray:
         s = self.settings
@@ -160,6 +258,7 @@ class SliderApp:
             end = end.reshape(-1, 3)
         frames, seam = sequence.next_clip(self.synth, latent, end, self.match_of(req.match),
                                           self.settings.blend_frames, req.prev_swapped, self.rigid)
+        check_frames(frames)
         return {
             "num_frames": len(frames),
             "frames": encode_frames(frames),
@@ -173,41 +272,67 @@ class SliderApp:
         }
 
     def walk(self, req: BVHRequest) -> sequence.Walk:
-        if not 1 <= len(req.clips) <= self.settings.max_clips:
-            raise refuse(f"clips: expected 1 to {self.settings.max_clips} clips, got {len(req.clips)}")
+        s = self.settings
+        if not 1 <= len(req.clips) <= s.max_clips:
+            raise refuse(f"clips: expected 1 to {s.max_clips} clips, got {len(req.clips)}")
+        if len(req.clips) * self.clip_frames > s.max_export_frames:
+            raise refuse(f"clips: {len(req.clips)} clips x {self.clip_frames} frames is more than the "
+                         f"{s.max_export_frames} frames an export may have")
         latents = np.stack([self.latent_of(c) for c in req.clips])
-        return sequence.build_walk(self.synth, latents, self.match_of(req.match), self.settings.blend_frames,
-                                   self.rigid)
+        return sequence.build_walk(self.synth, latents, self.match_of(req.match), s.blend_frames, self.rigid)
 
     def bvh(self, req: BVHRequest) -> str:
-        offsets = self.rigid.offsets if self.rigid is not None else None
-        return export.bvh_text(self.walk(req).positions, self.synth.fps, self.settings.skeleton,
-                               self.settings.export, offsets)
+        """The walk's BVH text; at most ``max_concurrent_exports`` at once (503 beyond: exports are the
+        costly requests and must not starve the clips of the other clients)."""
+        if not self.exports.acquire(blocking=False):
+            raise HTTPException(status_code=503, detail="another BVH export is running; try again in a moment",
+                                headers={"Retry-After": "2"})
+        try:
+            positions = check_frames(self.walk(req).positions)
+            offsets = self.rigid.offsets if self.rigid is not None else None
+            return export.bvh_text(positions, self.synth.fps, self.settings.skeleton, self.settings.export, offsets)
+        finally:
+            self.exports.release()
+
+
+async def send_json(send, status: int, detail: str, headers: list[tuple[bytes, bytes]] | None = None) -> None:
+    """A whole JSON response ``{"detail": ...}`` on an ASGI ``send``."""
+    body = json.dumps({"detail": detail}).encode()
+    await send({"type": "http.response.start", "status": status,
+                "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
+                            *(headers or [])]})
+    await send({"type": "http.response.body", "body": body})
 
 
 class BodyLimit:
-    """ASGI middleware: 413 for request bodies over ``limit`` bytes (declared or streamed)."""
+    """ASGI middleware: 413 for request bodies over ``limit`` bytes (declared or streamed), 408 for a body
+    not received within ``timeout_s``."""
 
-    def __init__(self, app, limit: int):
-        self.app, self.limit = app, limit
+    def __init__(self, app, limit: int, timeout_s: float = 20.0):
+        self.app, self.limit, self.timeout_s = app, limit, timeout_s
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
         declared = dict(scope.get("headers") or []).get(b"content-length")
-        if declared is not None and (not declared.isdigit() or int(declared) > self.limit):
+        if declared is not None and (not declared.isdigit() or len(declared) > 12 or int(declared) > self.limit):
             return await self.too_large(send)
         # Read the whole (bounded) body first: the framework turns errors raised while it reads into 400s.
         chunks, seen, more = [], 0, True
-        while more:
-            message = await receive()
-            if message["type"] != "http.request":
-                return await self.app(scope, _replay([message]), send)
-            chunks.append(message.get("body", b""))
-            seen += len(chunks[-1])
-            if seen > self.limit:
-                return await self.too_large(send)
-            more = message.get("more_body", False)
+        try:
+            async with asyncio.timeout(self.timeout_s):
+                while more:
+                    message = await receive()
+                    if message["type"] != "http.request":
+                        return await self.app(scope, _replay([message]), send)
+                    chunks.append(message.get("body", b""))
+                    seen += len(chunks[-1])
+                    if seen > self.limit:
+                        return await self.too_large(send)
+                    more = message.get("more_body", False)
+        except TimeoutError:
+            return await send_json(send, 408, f"request body not received within {self.timeout_s:g} s",
+                                   [(b"connection", b"close")])
         started = time.perf_counter()
 
         async def timed_send(message):  # Server-Timing: the time from the whole body read to the response
@@ -221,11 +346,46 @@ class BodyLimit:
                                       receive), timed_send)
 
     async def too_large(self, send):
-        body_bytes = json.dumps({"detail": f"request body larger than {self.limit} bytes"}).encode()
-        await send({"type": "http.response.start", "status": 413,
-                    "headers": [(b"content-type", b"application/json"),
-                                (b"content-length", str(len(body_bytes)).encode())]})
-        await send({"type": "http.response.body", "body": body_bytes})
+        await send_json(send, 413, f"request body larger than {self.limit} bytes")
+
+
+def host_name(header: bytes) -> str:
+    """The host of a ``Host`` header, without port, brackets or a final dot, lower case."""
+    text = header.decode("latin-1").strip().lower()
+    if text.startswith("["):
+        text = text[1 : text.find("]")] if "]" in text else ""
+    elif ":" in text:
+        text = text.rsplit(":", 1)[0]
+    return text.rstrip(".")
+
+
+class Guard:
+    """ASGI middleware: 400 for a ``Host`` header not in ``allowed_hosts`` (so a page on another site cannot
+    drive a local server through DNS rebinding; ``*`` allows any), 431 for headers over
+    ``max_header_bytes`` (h11 bounds only headers that arrive in pieces), and the security headers on
+    every response."""
+
+    def __init__(self, app, allowed_hosts: tuple[str, ...] = LOOPBACK_HOSTS, max_header_bytes: int = 16384):
+        self.app, self.allowed = app, frozenset(h.lower() for h in allowed_hosts)
+        self.max_header_bytes = max_header_bytes
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+
+        async def secured(message):
+            if message["type"] == "http.response.start":
+                message = {**message, "headers": [*message.get("headers", []), *SECURITY_HEADERS]}
+            await send(message)
+
+        headers = scope.get("headers") or []
+        if sum(len(k) + len(v) + 4 for k, v in headers) > self.max_header_bytes:
+            return await send_json(secured, 431, f"request headers larger than {self.max_header_bytes} bytes",
+                                   [(b"connection", b"close")])
+        host = host_name(dict(headers).get(b"host", b""))
+        if "*" not in self.allowed and host not in self.allowed:
+            return await send_json(secured, 400, f"Host {host[:100]!r} is not allowed (app.allowed_hosts)")
+        await self.app(scope, receive, secured)
 
 
 def _replay(messages: list[dict], then=None):
@@ -247,16 +407,11 @@ def json_response(data: dict) -> Response:
 
 
 def create_app(synth: Synthesizer, settings: AppSettings | None = None) -> FastAPI:
-    """The FastAPI application for a synthesizer (wrap it with :class:`BodyLimit` to serve: see :func:`serve`)."""
+    """The FastAPI application for a synthesizer (wrapped by :func:`asgi_app` to serve). Bodies are parsed
+    by :func:`parse_body`, so every malformed one is a 422 with a message."""
     logic = SliderApp(synth, settings or AppSettings())
     app = FastAPI(title="walkvae", docs_url=None, redoc_url=None, openapi_url=None)
     app.state.logic = logic
-
-    @app.exception_handler(RequestValidationError)
-    async def invalid(_request: Request, err: RequestValidationError):
-        first = err.errors()[0] if err.errors() else {}
-        where = ".".join(str(p) for p in first.get("loc", ()) if p != "body")
-        return JSONResponse({"detail": f"{where or 'body'}: {first.get('msg', 'invalid request')}"}, status_code=422)
 
     @app.get("/")
     def index():
@@ -269,12 +424,14 @@ def create_app(synth: Synthesizer, settings: AppSettings | None = None) -> FastA
     # One clip costs a few milliseconds of CPU: run it on the event loop rather than hop to a thread
     # (on a small CPU the hop and GIL hand-offs cost more than they overlap). Long BVH exports use threads.
     @app.post("/api/clip")
-    async def clip(req: ClipRequest):
-        return json_response(logic.clip(req))
+    async def clip(request: Request):
+        return json_response(logic.clip(parse_body(await request.body(), ClipRequest)))
 
     @app.post("/api/bvh")
-    def bvh(req: BVHRequest):
-        return Response(logic.bvh(req), media_type="text/plain",
+    async def bvh(request: Request):
+        req = parse_body(await request.body(), BVHRequest)
+        text = await asyncio.to_thread(logic.bvh, req)
+        return Response(text, media_type="text/plain",
                         headers={"Content-Disposition": 'attachment; filename="walkvae.bvh"'})
 
     app.mount("/static", StaticFiles(directory=STATIC_DIR, follow_symlink=False), name="static")
@@ -282,16 +439,96 @@ def create_app(synth: Synthesizer, settings: AppSettings | None = None) -> FastA
 
 
 def asgi_app(synth: Synthesizer, settings: AppSettings | None = None):
-    """The application with the body-size limit in front of it."""
+    """The application behind its guards: Host allow-list and security headers, then the body limits."""
     settings = settings or AppSettings()
-    return BodyLimit(create_app(synth, settings), settings.max_body_bytes)
+    limited = BodyLimit(create_app(synth, settings), settings.max_body_bytes, settings.body_timeout_s)
+    return Guard(limited, settings.allowed_hosts, settings.max_header_bytes)
+
+
+class GuardedH11Protocol(H11Protocol):
+    """uvicorn's h11 protocol with a header deadline: a connection is closed when a request's headers are
+    not complete ``header_timeout_s`` (an attribute of the uvicorn config) after its first byte, or after
+    the connection opened (uvicorn alone waits for ever on a slow or silent client)."""
+
+    def __init__(self, config, *args, **kwargs):
+        super().__init__(config, *args, **kwargs)
+        self.header_timeout_s = float(getattr(config, "header_timeout_s", AppSettings.header_timeout_s))
+        self.header_deadline: asyncio.TimerHandle | None = None
+
+    def connection_made(self, transport) -> None:
+        super().connection_made(transport)
+        self._arm_header_deadline()
+
+    def data_received(self, data: bytes) -> None:
+        if self.header_deadline is None and self.conn.their_state is h11.IDLE:
+            self._arm_header_deadline()  # the first bytes of the next request on a kept-alive connection
+        super().data_received(data)
+        if self.conn.their_state is not h11.IDLE:
+            self._disarm_header_deadline()
+
+    def connection_lost(self, exc) -> None:
+        self._disarm_header_deadline()
+        super().connection_lost(exc)
+
+    def _arm_header_deadline(self) -> None:
+        self.header_deadline = self.loop.call_later(self.header_timeout_s, self._headers_too_slow)
+
+    def _disarm_header_deadline(self) -> None:
+        if self.header_deadline is not None:
+            self.header_deadline.cancel()
+            self.header_deadline = None
+
+    def _headers_too_slow(self) -> None:
+        self.header_deadline = None
+        if not self.transport.is_closing():
+            self.transport.close()
+
+
+def with_bind_host(hosts: tuple[str, ...], bind: str) -> tuple[str, ...]:
+    """The allowed hosts plus the address the server binds to when that is one address (not 0.0.0.0 or ::)."""
+    bind = host_name(f"[{bind}]".encode() if ":" in bind else bind.encode())
+    return hosts if bind in ("", "0.0.0.0", "::") or bind in hosts else (*hosts, bind)
+
+
+def worker_app():
+    """The app of one worker process (uvicorn factory, ``--workers`` > 1): built from the JSON spec in
+    ``$WALKVAE_APP_WORKER`` (model directory, stats, fps, threads and the ``app``/``synthesis``/``skeleton``
+    params), as :func:`walkvae.cli.run_app` wrote it."""
+    from walkvae.synthesis.decode import load_synthesizer
+
+    spec = json.loads(os.environ[WORKER_ENV])
+    synth = load_synthesizer(spec["model_dir"], stats=spec["stats"], fps=spec["fps"], threads=spec["threads"])
+    return asgi_app(synth, AppSettings.from_params(spec["params"]))
+
+
+def uvicorn_config(app, settings: AppSettings, host: str, port: int, log_level: str = "warning"):
+    """uvicorn's config with the limits and timeouts of ``settings`` (``app`` an ASGI app, or the import
+    string of :func:`worker_app` for several workers)."""
+    import uvicorn
+
+    config = uvicorn.Config(
+        app, host=host, port=port, log_level=log_level, http=GuardedH11Protocol, factory=isinstance(app, str),
+        workers=settings.workers, timeout_keep_alive=settings.keep_alive_s, limit_concurrency=settings.max_connections,
+        h11_max_incomplete_event_size=settings.max_header_bytes, server_header=False, proxy_headers=False,
+    )
+    config.header_timeout_s = settings.header_timeout_s  # read by GuardedH11Protocol (pickled to workers)
+    return config
 
 
 def serve(synth: Synthesizer, settings: AppSettings, host: str = "127.0.0.1", port: int = 8765,
-          log_level: str = "warning") -> None:
-    """Run the app with uvicorn until interrupted."""
+          log_level: str = "warning", worker_spec: dict | None = None) -> None:
+    """Run the app with uvicorn until interrupted: in this process, or in ``settings.workers`` processes
+    that each load the model from ``worker_spec`` (see :func:`worker_app`)."""
     import uvicorn
+    from uvicorn.supervisors import Multiprocess
 
     if not (0 < port < 65536) or not math.isfinite(port):
-        raise ValueError(f"app.port: {port} is not a TCP port")
-    uvicorn.run(asgi_app(synth, settings), host=host, port=port, log_level=log_level)
+        raise AppConfigError(f"app.port: {port} is not a TCP port")
+    if settings.workers == 1:
+        uvicorn.Server(uvicorn_config(asgi_app(synth, settings), settings, host, port, log_level)).run()
+        return
+    if worker_spec is None:
+        raise AppConfigError("app.workers > 1 needs the model's worker spec (run `walkvae app --workers N`)")
+    os.environ[WORKER_ENV] = json.dumps(worker_spec)
+    config = uvicorn_config(f"{__name__}:worker_app", settings, host, port, log_level)
+    Multiprocess(config, sockets=[config.bind_socket()]).run()

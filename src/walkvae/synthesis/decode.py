@@ -181,6 +181,10 @@ def load_synthesizer(model_dir: str | os.PathLike, stats: str | os.PathLike | No
     if not slider_path.is_file():
         raise FileNotFoundError(f"{slider_path}: slider basis not found (run the pca stage: `dvc repro pca`)")
     model = load_trained(model_dir)
+    bad = [name for name, value in model.state_dict().items()
+           if value.is_floating_point() and not torch.isfinite(value).all()]
+    if bad:
+        raise ValueError(f"{model_dir}: the model's weights are not finite ({', '.join(bad[:3])}); retrain it")
     normalizer = Normalizer.load(find_stats(model_dir, stats))
     return Synthesizer(model, normalizer, SliderBasis.load(slider_path), fps=fps)
 

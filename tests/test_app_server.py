@@ -1,0 +1,157 @@
+"""The app's server process: connection timeouts and header limits of the guarded h11 protocol on a live
+uvicorn server, a model of NaN weights refused at start, and ``walkvae app --workers 2``."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import synthesis_doubles as doubles
+from walkvae.app.server import AppSettings, asgi_app, uvicorn_config
+
+SETTINGS = AppSettings(header_timeout_s=0.3, keep_alive_s=0.3, max_header_bytes=2048)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def port():
+    import uvicorn
+
+    port = free_port()
+    server = uvicorn.Server(uvicorn_config(asgi_app(doubles.make_synthesizer(), SETTINGS), SETTINGS, "127.0.0.1", port))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 20
+    while not server.started:
+        if time.monotonic() > deadline or not thread.is_alive():
+            pytest.fail("the app server did not start")
+        time.sleep(0.05)
+    yield port
+    server.should_exit = True
+    thread.join(timeout=10)
+
+
+def closed_within(sock: socket.socket, seconds: float) -> tuple[bool, bytes]:
+    """Whether the server closed the connection within ``seconds``, and what it sent before."""
+    sock.settimeout(seconds)
+    received = b""
+    try:
+        while chunk := sock.recv(4096):
+            received += chunk
+        return True, received
+    except TimeoutError:
+        return False, received
+
+
+def request(host: str = "localhost") -> bytes:
+    return f"GET /api/info HTTP/1.1\r\nHost: {host}\r\n\r\n".encode()
+
+
+def test_a_silent_connection_is_closed(port):
+    with socket.create_connection(("127.0.0.1", port)) as sock:
+        closed, received = closed_within(sock, 5)
+    assert closed and received == b""
+
+
+def test_headers_sent_slowly_are_cut_off(port):
+    """Slowloris: each header line in time to reset an idle timer, the whole never complete."""
+    with socket.create_connection(("127.0.0.1", port)) as sock:
+        sock.sendall(b"GET /api/info HTTP/1.1\r\nHost: localhost\r\n")
+        t0 = time.monotonic()
+        closed = False
+        while time.monotonic() - t0 < 5 and not closed:
+            try:
+                sock.sendall(b"X-Slow: 1\r\n")
+            except OSError:
+                closed = True
+                break
+            closed, received = closed_within(sock, 0.1)
+        assert closed and time.monotonic() - t0 < 5
+
+
+def test_a_prompt_request_is_served_then_the_idle_connection_closed(port):
+    with socket.create_connection(("127.0.0.1", port)) as sock:
+        sock.sendall(request())
+        closed, received = closed_within(sock, 5)
+    assert closed and received.startswith(b"HTTP/1.1 200") and b"x-frame-options: DENY" in received
+
+
+def test_oversized_headers_and_foreign_hosts_are_refused(port):
+    with socket.create_connection(("127.0.0.1", port)) as sock:
+        sock.sendall(b"GET /api/info HTTP/1.1\r\nHost: localhost\r\nX-Big: " + b"a" * 4000 + b"\r\n\r\n")
+        _, received = closed_within(sock, 5)
+    assert received.startswith(b"HTTP/1.1 431")
+    with socket.create_connection(("127.0.0.1", port)) as sock:  # headers in pieces: h11's own bound
+        sock.sendall(b"GET /api/info HTTP/1.1\r\nHost: localhost\r\nX-Big: " + b"a" * 4000)
+        _, received = closed_within(sock, 5)
+    assert received.startswith(b"HTTP/1.1 400")
+    with socket.create_connection(("127.0.0.1", port)) as sock:
+        sock.sendall(request("evil.example"))
+        _, received = closed_within(sock, 5)
+    assert received.startswith(b"HTTP/1.1 400") and b"is not allowed" in received
+
+
+def untrained_model_dir(tmp_path: Path) -> Path:
+    from walkvae.config import compose
+    from walkvae.features.local_frame import NUM_CHANNELS
+    from walkvae.synthesis.decode import write_untrained_model_dir
+
+    return write_untrained_model_dir(tmp_path / "vae", compose()["model"], np.zeros(NUM_CHANNELS),
+                                     np.ones(NUM_CHANNELS))
+
+
+def test_a_model_of_nan_weights_is_refused_at_load(tmp_path):
+    from walkvae.models import MODEL_FILES
+    from walkvae.synthesis.decode import load_synthesizer
+
+    model_dir = untrained_model_dir(tmp_path)
+    weights = torch.load(model_dir / MODEL_FILES["weights"])
+    name = next(iter(weights))
+    weights[name].fill_(float("nan"))
+    torch.save(weights, model_dir / MODEL_FILES["weights"])
+    with pytest.raises(ValueError, match=rf"the model's weights are not finite \({name}"):
+        load_synthesizer(model_dir)
+
+
+@pytest.mark.slow
+def test_workers_option_serves_from_several_processes(tmp_path):
+    import httpx
+    import psutil
+
+    model_dir = untrained_model_dir(tmp_path)
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "walkvae.cli", "app", "--model", str(model_dir), "--port",
+                             str(port), "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        with httpx.Client(trust_env=False, timeout=5) as http:
+            while True:
+                try:
+                    res = http.get(f"http://127.0.0.1:{port}/api/info")
+                    if res.status_code == 200:
+                        break
+                except httpx.HTTPError:
+                    pass
+                assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read().decode()[-2000:]
+                time.sleep(0.5)
+            children = psutil.Process(proc.pid).children(recursive=True)
+            workers = [p for p in children if "spawn_main" in " ".join(p.cmdline())]  # not the resource tracker
+            assert len(workers) == 2
+            clip = http.post(f"http://127.0.0.1:{port}/api/clip", json={"sliders": [0, 0, 0]})
+            assert clip.status_code == 200 and clip.json()["num_frames"] == 61
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
