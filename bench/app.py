@@ -1,6 +1,6 @@
 """The app under load: slider change -> new pose drawn in headless Chromium, and many concurrent clients.
 
-    .venv/bin/python bench/app.py [--model models/vae] [--moves 200] [--clients 200] [--duration 60]
+    .venv/bin/python bench/app.py [--model models/vae] [--moves 200] [--clients 200] [--duration 60] [--workers 1 2]
 
 1. Browser: Debian's Chromium (Playwright) opens the page, pauses playback, then a script in the page
    moves a main slider ``--moves`` times, each move once the previous pose is on screen; the page times
@@ -10,7 +10,8 @@
 2. Load: ``--clients`` concurrent clients (one keep-alive connection each, a minimal asyncio HTTP/1.1
    client) POST /api/clip (random sliders, appended after a previous end, the app's usual request) back
    to back for ``--duration`` seconds on 127.0.0.1: requests/s, latency percentiles, errors (target 0).
-   Each request times out after 30 s; the run stops by itself.
+   Each request times out after 30 s; the run stops by itself. The load runs once per ``--workers`` count
+   (default 1 and 2 server processes), so their figures compare in one run. Target: 0 errors, p99 <= 300 ms.
 
 The server is ``walkvae app`` in its own process; without ``--model`` it serves a freshly initialised
 model of the default config. The clients share this machine's cores with the server.
@@ -143,16 +144,33 @@ def main(argv=None) -> int:
     parser.add_argument("--chromium", default=os.environ.get("WALKVAE_CHROMIUM", "/usr/bin/chromium"))
     parser.add_argument("--skip-browser", action="store_true")
     parser.add_argument("--skip-load", action="store_true")
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2],
+                        help="server processes; the load runs once per count (the browser on the first)")
     args = parser.parse_args(argv)
     params = project_params()
     model_dir, what = model_dir_or_untrained(args.model, params)
+    print(f"app benchmark: {what}; server `walkvae app`; {os.cpu_count()} cores, "
+          f"load average {os.getloadavg()[0]:.2f} at start")
+    p99 = {}
+    for k, workers in enumerate(args.workers):
+        p99[workers] = run_server(model_dir, workers, args, browser=k == 0 and not args.skip_browser)
+    if len(p99) > 1 and all(p99.values()):
+        base = args.workers[0]
+        print("load p99 relative to " + f"{base} worker(s): " + ", ".join(
+            f"{w} workers {p / p99[base]:.2f}" for w, p in p99.items() if w != base))
+    print(f"load average at end {os.getloadavg()[0]:.2f}")
+    return 0
+
+
+def run_server(model_dir, workers: int, args, browser: bool) -> float | None:
+    """One server of ``workers`` processes: the browser latency (if asked) and the load; returns the load p99."""
     port = free_port()
     url = f"http://127.0.0.1:{port}"
-    print(f"app benchmark: {what}; server `walkvae app` on {url}; {os.cpu_count()} cores, "
-          f"load average {os.getloadavg()[0]:.2f} at start")
-    proc = start_server(model_dir, port)
+    print(f"{workers} worker(s) on {url}:")
+    proc = start_server(model_dir, port, workers=workers)
+    p99 = None
     try:
-        if not args.skip_browser:
+        if browser:
             drawn, frame = browser_latency(url + "/", args.moves, args.chromium)
             for name, st in (("pose drawn", drawn), ("next frame", frame)):
                 print(f"  slider -> {name} ({st['n']} moves): p50 {st['p50']:.1f} ms  p95 {st['p95']:.1f} ms  "
@@ -170,11 +188,12 @@ def main(argv=None) -> int:
                    if stats["requests"] else "no successful request")
             print(f"  load: {args.clients} clients x {stats['elapsed']:.1f} s: {stats['requests']} requests, "
                   f"{stats['rps']:.1f} requests/s, {lat}, errors {stats['errors']} {stats['error_kinds'] or ''}")
-            print(f"  errors target 0: {'met' if stats['errors'] == 0 else 'NOT met'}")
+            print(f"  errors target 0: {'met' if stats['errors'] == 0 else 'NOT met'}; p99 target <= 300 ms: "
+                  f"{'met' if stats['requests'] and stats['p99'] <= 300 else 'NOT met'}")
+            p99 = stats["p99"] if stats["requests"] else None
     finally:
         stop_server(proc)
-    print(f"load average at end {os.getloadavg()[0]:.2f}")
-    return 0
+    return p99
 
 
 if __name__ == "__main__":

@@ -52,12 +52,13 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(model_dir: Path, port: int, timeout_s: float = 120.0) -> subprocess.Popen:
-    """``walkvae app`` in a child process, returned once ``/api/info`` answers."""
+def start_server(model_dir: Path, port: int, timeout_s: float = 120.0, workers: int = 1) -> subprocess.Popen:
+    """``walkvae app`` (``--workers``) in a child process, returned once ``/api/info`` answers."""
     import httpx
 
     log = tempfile.TemporaryFile()  # a file, not a pipe: a full pipe would stall the server
-    command = [sys.executable, "-m", "walkvae.cli", "app", "--model", str(model_dir), "--port", str(port)]
+    command = [sys.executable, "-m", "walkvae.cli", "app", "--model", str(model_dir), "--port", str(port),
+               "--workers", str(workers)]
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=log)
     deadline = time.monotonic() + timeout_s
     with httpx.Client(trust_env=False, timeout=2) as http:
