@@ -251,7 +251,16 @@ def test_a_body_slower_than_the_timeout_gets_408():
     ("synthesis", "slider_range", float("nan")), ("synthesis", "latent_range", float("inf")),
     ("app", "max_clips", 0), ("app", "workers", 1.5), ("app", "header_timeout_s", float("nan")),
     ("app", "max_body_bytes", True), ("app", "allowed_hosts", "localhost"), ("app", "body_timeout_s", -1),
+    ("synthesis", "fps", float("nan")), ("synthesis", "blend_frames", -1), ("synthesis", "torch_threads", 0),
 ])
 def test_bad_app_settings_name_their_key(section, key, value):
     with pytest.raises(AppConfigError, match=rf"^{section}\.{key}: "):
         AppSettings.from_params({section: {key: value}})
+
+
+@pytest.mark.parametrize(("key", "value"), [("unit_scale", float("inf")), ("unit_scale", 0),
+                                            ("end_site_fraction", float("nan")), ("twist_min_sine", 2.0)])
+def test_bad_export_options_name_their_key(key, value):
+    with pytest.raises(AppConfigError, match=rf"^synthesis\.export\.{key}: "):
+        AppSettings.from_params({"synthesis": {"export": {key: value}}})
+    assert AppSettings.from_params({"synthesis": {"blend_frames": 0}}).blend_frames == 0

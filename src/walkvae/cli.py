@@ -43,8 +43,8 @@ def run_app(args: argparse.Namespace) -> int:
         settings = AppSettings.from_params(app_params)
         app["allowed_hosts"] = list(with_bind_host(settings.allowed_hosts, host))  # the address served on
         settings = AppSettings.from_params(app_params)
-        worker.update(fps=float(syn.get("fps", 60.0)), threads=int(syn.get("torch_threads", 1)))
-        synth = load_synthesizer(model_dir, stats=worker["stats"], fps=worker["fps"], threads=worker["threads"])
+        worker.update(fps=settings.fps, threads=settings.torch_threads)
+        synth = load_synthesizer(model_dir, stats=worker["stats"], fps=settings.fps, threads=settings.torch_threads)
     except (FileNotFoundError, ValueError, TypeError) as err:
         print(f"walkvae app: {err}", file=sys.stderr)
         return 2

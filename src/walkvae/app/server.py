@@ -71,12 +71,12 @@ class AppConfigError(ValueError):
 
 
 def _setting(section: dict, where: str, key: str, default, kind: type = float, low: float = 0.0):
-    """A finite number ``> low`` (``kind`` int: an integer ``>= 1``) from a conf/ section, or an
+    """A finite number (``kind`` int: an integer) above ``low`` from a conf/ section, or an
     :class:`AppConfigError` naming ``where.key``."""
     value = section.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int | float) or (kind is int and not isinstance(value, int)):
         raise AppConfigError(f"{where}.{key}: expected {'an integer' if kind is int else 'a number'}, got {value!r}")
-    if not math.isfinite(value) or value <= low or (kind is int and value < 1):
+    if not math.isfinite(value) or value <= low:
         raise AppConfigError(f"{where}.{key}: must be a finite number above {low:g}, got {value!r}")
     return kind(value)
 
@@ -87,6 +87,8 @@ class AppSettings:
 
     slider_range: float = 3.0
     latent_range: float = 4.0
+    fps: float = 60.0
+    torch_threads: int = 1
     blend_frames: int = 12
     match: str = "auto"
     rigid_bones: bool = True
@@ -113,6 +115,8 @@ class AppSettings:
         return cls(
             slider_range=_setting(syn, "synthesis", "slider_range", 3.0),
             latent_range=_setting(syn, "synthesis", "latent_range", 4.0),
+            fps=_setting(syn, "synthesis", "fps", 60.0),
+            torch_threads=_setting(syn, "synthesis", "torch_threads", 1, int),
             blend_frames=_setting(syn, "synthesis", "blend_frames", 12, int, low=-1),
             match=str(syn.get("match_leading_leg", "auto")),
             rigid_bones=bool(syn.get("rigid_bones", True)),
@@ -127,9 +131,16 @@ class AppSettings:
             max_header_bytes=_setting(app, "app", "max_header_bytes", 16384, int),
             max_connections=_setting(app, "app", "max_connections", 1000, int),
             workers=_setting(app, "app", "workers", 1, int),
-            export=export.ExportOptions.from_params(syn.get("export") or {}),
+            export=_export_options(syn.get("export") or {}),
             skeleton=params.get("skeleton") or None,
         )
+
+
+def _export_options(section: dict) -> export.ExportOptions:
+    try:
+        return export.ExportOptions.from_params(section)
+    except ValueError as err:
+        raise AppConfigError(str(err)) from None
 
 
 class ClipSpec(BaseModel):

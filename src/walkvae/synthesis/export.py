@@ -22,6 +22,7 @@ joint is that joint's own bone-length deviation from the median (see :func:`fk_e
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 
@@ -49,11 +50,22 @@ class ExportOptions:
 
     @classmethod
     def from_params(cls, section: dict) -> ExportOptions:
+        """Options from ``synthesis.export``; a number that is not finite or out of range is a ValueError
+        naming its key."""
+
+        def number(key: str, default: float, low: float, high: float = math.inf) -> float:
+            value = section.get(key, default)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not low <= value <= high:
+                raise ValueError(f"synthesis.export.{key}: expected a finite number in [{low:g}, {high:g}], "
+                                 f"got {value!r}")
+            return float(value)
+
+        unit_scale = number("unit_scale", 1.0, 1e-9, 1e9)
         return cls(
-            unit_scale=float(section.get("unit_scale", 1.0)),
+            unit_scale=unit_scale,
             rotation_channels=tuple(section.get("rotation_channels", cls.rotation_channels)),
-            end_site_fraction=float(section.get("end_site_fraction", 0.5)),
-            twist_min_sine=float(section.get("twist_min_sine", 0.2)),
+            end_site_fraction=number("end_site_fraction", 0.5, 0.0, 10.0),
+            twist_min_sine=number("twist_min_sine", 0.2, 0.0, 1.0),
         )
 
 
