@@ -497,11 +497,11 @@ def _channels_to_pose(skeleton: Skeleton, data: np.ndarray, unit_scale: float, r
     positions[:, pos_joint, pos_axis] = data[:, pos_col] * unit_scale
     if len(groups) == 1 and len(groups[0][1]) == skeleton.num_joints:  # one order on every joint (CMU)
         order, _, cols = groups[0]
-        rotations[:] = quat.from_euler(np.deg2rad(data[:, cols]), order)
+        rotations[:] = quat.from_euler(data[:, cols], order, degrees=True)
         return
     rotations[:] = quat.identity()
     for order, joint_ids, cols in groups:
-        rotations[:, joint_ids] = quat.from_euler(np.deg2rad(data[:, cols]), order)  # [F, Jo, len(order)]
+        rotations[:, joint_ids] = quat.from_euler(data[:, cols], order, degrees=True)  # [F, Jo, len(order)]
 
 
 def _read_frames(pieces: Iterator[bytes], first: int, frames: int, capacity: int, skeleton: Skeleton,

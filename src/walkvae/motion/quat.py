@@ -67,13 +67,14 @@ def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
 
 
-def from_euler(angles: np.ndarray, order: str) -> np.ndarray:
-    """Intrinsic Euler angles ``[..., 3]`` (radians, in ``order``, e.g. ``"ZYX"``) to quaternions.
+def from_euler(angles: np.ndarray, order: str, degrees: bool = False) -> np.ndarray:
+    """Intrinsic Euler angles ``[..., 3]`` (radians, or degrees with ``degrees=True``, in ``order``, e.g.
+    ``"ZYX"``) to quaternions.
 
     ``order="ZYX"`` gives ``Rz(a0) * Ry(a1) * Rx(a2)``, the BVH channel convention.
     """
-    half = 0.5 * np.ascontiguousarray(np.moveaxis(np.asarray(angles, dtype=np.float64), -1, 0))
-    c, s = _cos_sin(half)  # [K, ...], contiguous per angle
+    angles = np.moveaxis(np.asarray(angles, dtype=np.float64), -1, 0)
+    c, s = _half_angle_cos_sin(angles, np.pi / 180.0 if degrees else 1.0)  # [K, ...], contiguous per angle
     axes = [AXIS_INDEX[a] for a in order.upper()]
     if len(set(axes)) == len(axes) == 3:
         return _tait_bryan(c, s, axes)
@@ -98,13 +99,20 @@ def _tait_bryan(c: np.ndarray, s: np.ndarray, axes: list[int]) -> np.ndarray:
     return q
 
 
-def _cos_sin(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``cos`` and ``sin`` of ``angles`` from the tangent of their halves: numpy's float64 ``tan`` is
-    vectorised where its ``sin`` and ``cos`` are not (a third of the time; within 2.3e-16 of them)."""
-    t = np.tan(0.5 * angles)
+def _half_angle_cos_sin(angles: np.ndarray, to_radians: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """``cos`` and ``sin`` of half the ``angles`` (times ``to_radians``; new contiguous arrays), from the
+    tangent of a quarter: numpy's float64 ``tan`` is vectorised where its ``sin`` and ``cos`` are not (a
+    third of the time; within 2.3e-16 of them). Computed in place: this is the cost of reading BVH."""
+    t = np.multiply(angles, 0.25 * to_radians, order="C")
+    np.tan(t, out=t)
     t2 = t * t
-    r = 1.0 / (1.0 + t2)
-    return (1.0 - t2) * r, 2.0 * t * r
+    r = t2 + 1.0
+    np.reciprocal(r, out=r)
+    c = np.subtract(1.0, t2, out=t2)
+    c *= r
+    t *= 2.0
+    t *= r
+    return c, t
 
 
 def _mul_axis(q: list[np.ndarray], axis: int, c: np.ndarray, s: np.ndarray) -> list[np.ndarray]:
