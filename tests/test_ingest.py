@@ -318,3 +318,9 @@ def test_limits_reach_the_reader_and_bad_limits_name_their_key(tmp_path):
     for key in ("tpose_jump_deg", "tpose_arm_max_elevation_deg"):
         with pytest.raises(SourceConfigError, match=rf"ingest\.{key}"):
             tpose_settings({"tpose_arm_max_elevation_deg": 20.0, "tpose_jump_deg": 15.0, key: float("nan")})
+
+
+@pytest.mark.parametrize("fps", [float("inf"), float("nan"), 0.0])
+def test_resample_refuses_a_rate_that_is_not_finite_and_positive(tmp_path, fps):
+    with pytest.raises(ValueError, match=r"resample\.fps must be a finite positive number"):
+        resample_store(tmp_path / "in.npz", tmp_path / "out.npz", fps)

@@ -7,6 +7,7 @@ file's own rate is kept as ``source_fps``).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -34,8 +35,8 @@ def resample_clips(clips: Iterator[tuple[str, Motion, dict]], fps: float,
 
 def resample_store(in_path: str | Path, out_path: str | Path, fps: float) -> dict:
     """Resample every clip of ``in_path`` into ``out_path`` (atomic); returns clip/frame counts."""
-    if not fps > 0:
-        raise ValueError(f"resample.fps must be positive, got {fps}")
+    if not (math.isfinite(fps) and fps > 0):
+        raise ValueError(f"resample.fps must be a finite positive number, got {fps}")
     summary = {"clips": 0, "frames_in": 0, "frames_out": 0, "fps": float(fps)}
     with ClipReader(in_path) as store:
         store_meta = dict(store.meta)
