@@ -37,6 +37,7 @@ stages:
       - ingest.tpose_jump_deg
       - ingest.tpose_blend_growth
       - ingest.tpose_blend_max_s
+      - ingest.bvh
     outs:
       - data/ingest
   resample:

@@ -35,6 +35,15 @@ ingest:
   # Motionbuilder ones start at frame 1), at most tpose_blend_max_s seconds in.
   tpose_blend_growth: 0.05
   tpose_blend_max_s: 0.1
+  # What a BVH file may hold (walkvae.motion.bvh.BVHLimits); a file beyond any limit is skipped with
+  # file:line: what. Real rigs: depth <= 11, <= 43 joints, |values| < 1000.
+  bvh:
+    max_depth: 64                 # joints from the root to the deepest one
+    max_joints: 1000
+    min_fps: 1.0                  # Frame Time (or a source's fps override) must give a rate in this range
+    max_fps: 1000.0
+    max_abs_rotation_deg: 1.0e+5  # |rotation channel|
+    max_abs_length: 1.0e+6        # |OFFSET| and |position channel|, in file units
 
 resample:
   fps: 60.0

@@ -67,18 +67,52 @@ def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
 
 
-def from_euler(angles: np.ndarray, order: str) -> np.ndarray:
-    """Intrinsic Euler angles ``[..., 3]`` (radians, in ``order``, e.g. ``"ZYX"``) to quaternions.
+def from_euler(angles: np.ndarray, order: str, degrees: bool = False) -> np.ndarray:
+    """Intrinsic Euler angles ``[..., 3]`` (radians, or degrees with ``degrees=True``, in ``order``, e.g.
+    ``"ZYX"``) to quaternions.
 
     ``order="ZYX"`` gives ``Rz(a0) * Ry(a1) * Rx(a2)``, the BVH channel convention.
     """
-    half = 0.5 * np.ascontiguousarray(np.moveaxis(np.asarray(angles, dtype=np.float64), -1, 0))
-    c, s = np.cos(half), np.sin(half)  # [K, ...], contiguous per angle
+    angles = np.moveaxis(np.asarray(angles, dtype=np.float64), -1, 0)
+    c, s = _half_angle_cos_sin(angles, np.pi / 180.0 if degrees else 1.0)  # [K, ...], contiguous per angle
     axes = [AXIS_INDEX[a] for a in order.upper()]
+    if len(set(axes)) == len(axes) == 3:
+        return _tait_bryan(c, s, axes)
     comps = [c[0]] + [s[0] if 1 + axes[0] == i else np.zeros_like(c[0]) for i in (1, 2, 3)]
     for k in range(1, len(axes)):
         comps = _mul_axis(comps, axes[k], c[k], s[k])
     return np.stack(comps, axis=-1)
+
+
+def _tait_bryan(c: np.ndarray, s: np.ndarray, axes: list[int]) -> np.ndarray:
+    """``q_i(a) * q_j(b) * q_k(c)`` for three distinct axes ``i, j, k`` (``c, s [3, ...]``: cosines and
+    sines of the half angles), the product written out: what :func:`_mul_axis` computes twice, without
+    the terms that are zero."""
+    i, j, k = axes
+    plus, minus = (np.add, np.subtract) if j == (i + 1) % 3 else (np.subtract, np.add)  # e_i x e_j = ±e_k
+    cacb, sasb, sacb, casb = c[0] * c[1], s[0] * s[1], s[0] * c[1], c[0] * s[1]
+    q = np.empty((*c.shape[1:], 4))
+    q[..., 0] = minus(cacb * c[2], sasb * s[2])
+    q[..., 1 + i] = plus(sacb * c[2], casb * s[2])
+    q[..., 1 + j] = minus(casb * c[2], sacb * s[2])
+    q[..., 1 + k] = plus(cacb * s[2], sasb * c[2])
+    return q
+
+
+def _half_angle_cos_sin(angles: np.ndarray, to_radians: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """``cos`` and ``sin`` of half the ``angles`` (times ``to_radians``; new contiguous arrays), from the
+    tangent of a quarter: numpy's float64 ``tan`` is vectorised where its ``sin`` and ``cos`` are not (a
+    third of the time; within 2.3e-16 of them). Computed in place: this is the cost of reading BVH."""
+    t = np.multiply(angles, 0.25 * to_radians, order="C")
+    np.tan(t, out=t)
+    t2 = t * t
+    r = t2 + 1.0
+    np.reciprocal(r, out=r)
+    c = np.subtract(1.0, t2, out=t2)
+    c *= r
+    t *= 2.0
+    t *= r
+    return c, t
 
 
 def _mul_axis(q: list[np.ndarray], axis: int, c: np.ndarray, s: np.ndarray) -> list[np.ndarray]:
