@@ -148,3 +148,5 @@ def test_bad_claims_config_names_the_key():
         cl.ClaimsConfig.from_config({"base_pionts": 10})
     with pytest.raises(ValueError, match="crossing zero"):
         cl.ClaimsConfig.from_config({"sweep_values": [0.5, 1.0, 1.5, 2.0, 2.5]})
+    with pytest.raises(ValueError, match="claims.thresholds.turning_rho must be finite"):
+        cl.ClaimsConfig.from_config({"thresholds": {"turning_rho": float("nan")}})

@@ -114,6 +114,11 @@ class ClaimsConfig:
         )
         if out.base_points < 2:
             raise ValueError("analysis.evaluate.claims.base_points must be >= 2")
+        numbers = {"base_range": out.base_range, "monotone_tol_sd": out.monotone_tol_sd, "sweep_values": values}
+        numbers.update({f"thresholds.{k}": v for k, v in out.thresholds.__dict__.items()})
+        for key, value in numbers.items():
+            if not np.all(np.isfinite(np.asarray(value, dtype=np.float64))):
+                raise ValueError(f"analysis.evaluate.claims.{key} must be finite, got {value}")
         return out
 
 
