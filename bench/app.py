@@ -61,7 +61,7 @@ def browser_latency(url: str, moves: int, chromium: str) -> tuple[dict, dict]:
         browser = p.chromium.launch(executable_path=chromium, headless=True, args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1280, "height": 760})
         page.goto(url)
-        page.wait_for_function("window.walkvae && window.walkvae.ready", timeout=60000)
+        page.wait_for_function("() => window.walkvae && window.walkvae.ready", timeout=60000)
         page.click("#play")
         values = np.random.default_rng(1).uniform(-2.5, 2.5, size=moves).round(2).tolist()
         page.evaluate(MOVE_SLIDER, values)

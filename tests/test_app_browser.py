@@ -76,16 +76,16 @@ def test_sliders_add_frames_and_bvh_download(server_url, browser, tmp_path):
     errors = []
     page.on("pageerror", lambda err: errors.append(str(err)))
     page.goto(server_url + "/")
-    page.wait_for_function("window.walkvae && window.walkvae.ready", timeout=20000)
+    page.wait_for_function("() => window.walkvae && window.walkvae.ready", timeout=20000)
     assert page.locator("#timeline").get_attribute("data-frames") == "61"
 
     page.click("#play")  # pause, so only a slider can change the drawn pose
-    page.wait_for_function("!window.walkvae.playing")
+    page.wait_for_function("() => !window.walkvae.playing")
     page.wait_for_timeout(100)
     before = page.evaluate("window.walkvae.drawnChecksum")
     pixels_before = page.locator("#scene").screenshot()
     drag_slider(page, "#slider-0", 0.9)
-    page.wait_for_function("window.walkvae.latencies.length > 0 && !window.walkvae.busy")
+    page.wait_for_function("() => window.walkvae.latencies.length > 0 && !window.walkvae.busy")
     assert page.evaluate("window.walkvae.drawnChecksum") != before
     assert page.locator("#scene").screenshot() != pixels_before
     assert float(page.locator("#slider-0").input_value()) > 1.0
@@ -95,7 +95,7 @@ def test_sliders_add_frames_and_bvh_download(server_url, browser, tmp_path):
 
     page.click("#add")
     page.click("#add")
-    page.wait_for_function("document.getElementById('timeline').dataset.frames === '181'", timeout=20000)
+    page.wait_for_function("() => document.getElementById('timeline').dataset.frames === '181'", timeout=20000)
     assert "3 clips" in page.locator("#timeline").inner_text()
 
     page.click("#play")
