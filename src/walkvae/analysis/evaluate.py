@@ -367,6 +367,8 @@ def evaluate(
         "groups": clip_groups(windows, train_rows),
     }
     codes = build_codes(model, normalizer, sliders, x_train, baselines, ae_model, cfg)
+    context = SplitContext(model, normalizer, sliders, body, cfg, baselines, ae_model, failures, codes, train,
+                           true_factors, log)  # fmt: skip
 
     result = EvalResult(metrics={})
     for i, name in enumerate(cfg.splits):
@@ -376,23 +378,7 @@ def evaluate(
             continue
         rows = rows[subset(len(rows), cfg.max_windows, cfg.seed)]
         log(f"evaluate: split {name}, {len(rows)} windows")
-        block = _evaluate_split(
-            model,
-            normalizer,
-            sliders,
-            windows,
-            rows,
-            body,
-            cfg,
-            baselines,
-            ae_model,
-            failures,
-            codes,
-            train,
-            result if i == 0 else None,
-            true_factors,
-            log,
-        )
+        block = _evaluate_split(context, windows, rows, result if i == 0 else None)
         if i == 0:
             result.metrics.update(block)
         else:
@@ -405,23 +391,37 @@ def evaluate(
     return result
 
 
-def _evaluate_split(
-    model,
-    normalizer,
-    sliders,
-    windows,
-    rows,
-    body,
-    cfg,
-    baselines,
-    ae_model,
-    failures,
-    codes,
-    train,
-    result: EvalResult | None,
-    true_factors=None,
-    log: Callable[[str], None] = print,
-):
+@dataclass(frozen=True)
+class SplitContext:
+    """What every split's evaluation shares: the model, its sliders and baselines, the codes, the training
+    windows' factors, the settings, and where failures and log lines go."""
+
+    model: object
+    normalizer: object
+    sliders: Sliders
+    body: Body
+    cfg: EvalConfig
+    baselines: Mapping[int, bl.FullPCA]
+    ae_model: object | None
+    failures: MetricFailures
+    codes: Mapping[str, cd.Code]
+    train: Mapping[str, object]
+    true_factors: Mapping | None
+    log: Callable[[str], None]
+
+
+def _evaluate_split(ctx: SplitContext, windows: Mapping[str, np.ndarray], rows: np.ndarray, result: EvalResult | None):
+    """The metrics of one split; with ``result`` (the first split) also the claims, filling ``result``'s extras."""
+    model, normalizer, sliders, body, cfg = ctx.model, ctx.normalizer, ctx.sliders, ctx.body, ctx.cfg
+    baselines, ae_model, failures, codes, train, log = (
+        ctx.baselines,
+        ctx.ae_model,
+        ctx.failures,
+        ctx.codes,
+        ctx.train,
+        ctx.log,
+    )
+    true_factors = ctx.true_factors
     run = failures.run
     x = np.asarray(windows["X"][rows], dtype=np.float64)
     feats = normalizer.invert(x)
