@@ -235,20 +235,21 @@ def test_regression_sliders_recover_the_latent_direction_of_each_factor():
     directions = rng.normal(size=(5, 20))  # 3 factor directions (not orthogonal) + 2 phase directions
     z_factors = (factors - factors.mean(0)) / factors.std(0)
     mu = np.concatenate([z_factors, nuisance], axis=1) @ directions + 0.01 * rng.normal(size=(n, 20))
-    sl = pca.fit_regression_sliders(mu, factors, nuisance, ("step_left", "step_right", "turning"))
-    assert sl.method == "regression" and sl.reading == "monotone"
-    for k in range(3):
+    sl = pca.fit_regression_sliders(mu, factors, nuisance, ("step_left", "step_right", "turning", "cos", "sin"))
+    assert sl.method == "regression" and sl.reading == "monotone" and sl.n_sliders == 5
+    per_sd = np.concatenate([np.ones(3), nuisance.std(0)])  # the phase columns enter unstandardised
+    for k in range(5):
         cos = abs(sl.basis[k] @ directions[k]) / np.linalg.norm(directions[k])
-        assert cos > 0.999 and sl.scale[k] == pytest.approx(np.linalg.norm(directions[k]), rel=0.01)
-    values = rng.normal(size=(10, 3))
+        assert cos > 0.999 and sl.scale[k] == pytest.approx(np.linalg.norm(directions[k]) * per_sd[k], rel=0.01)
+    values = rng.normal(size=(10, 5))
     assert np.allclose(pca.latent_to_sliders(sl, pca.sliders_to_latent(sl, values)), values)
-    np.testing.assert_allclose(sl.factor_sd, factors.std(0), rtol=1e-6)
+    np.testing.assert_allclose(sl.factor_sd[:3], factors.std(0), rtol=1e-6)
 
 
 def test_regression_sliders_survive_a_save_and_load(tmp_path):
     rng = np.random.default_rng(1)
     mu, factors, nuisance = rng.normal(size=(500, 20)), rng.normal(size=(500, 3)), rng.normal(size=(500, 2))
-    sl = pca.fit_regression_sliders(mu, factors, nuisance, ("step_left", "step_right", "turning"))
+    sl = pca.fit_regression_sliders(mu, factors, nuisance, ("step_left", "step_right", "turning", "cos", "sin"))
     pca.save_sliders(sl, tmp_path / "sliders.npz")
     back = pca.load_sliders(tmp_path / "sliders.npz")
     assert back.method == "regression" and back.reading == "monotone" and back.factors == sl.factors

@@ -13,7 +13,8 @@ Either way ``z = mean + (s * scale) @ basis`` with unit-length basis rows:
     the latent change per standard deviation of each claimed factor (left step, right step, turning), from
     a multiple regression of the means on those factors *and* the stride phase (cos φ, sin φ), so each
     direction holds the other factors and the phase fixed. A slider of +1 asks for one SD more of its
-    factor (``factor_mean + s · factor_sd`` in the factor's unit, m or deg/s). Reading: monotone.
+    factor (``factor_mean + s · factor_sd`` in the factor's unit, m or deg/s). Sliders 4 and 5 are the
+    phase directions (cos φ, sin φ). Reading: monotone.
 """
 
 from __future__ import annotations
@@ -100,31 +101,36 @@ def fit_regression_sliders(
     mu: np.ndarray, factors: np.ndarray, nuisance: np.ndarray, names: tuple[str, ...]
 ) -> Sliders:
     """Regression sliders (see the module docstring) from latent means ``mu [N, C]``, factors ``[N, K]``
-    and nuisance covariates ``[N, M]`` (the phase's cos / sin) of the same windows (finite rows only)."""
+    and the phase covariates ``[N, M]`` (cos φ, sin φ) of the same windows (finite rows only).
+
+    ``names`` names the ``K + M`` columns. The ``M`` phase directions become sliders too, after the ``K``
+    factor sliders: the mean latent averages over the stride phase and decodes to a clip that hardly steps,
+    so a setting needs its phase to be a walk.
+    """
     mu, factors, nuisance = (np.asarray(a, dtype=np.float64) for a in (mu, factors, nuisance))
-    keep = (
-        np.all(np.isfinite(factors), axis=1) & np.all(np.isfinite(nuisance), axis=1) & np.all(np.isfinite(mu), axis=1)
-    )
-    if keep.sum() < 10 * (factors.shape[1] + nuisance.shape[1] + 1):
+    covariates = np.concatenate([factors, nuisance], axis=1)
+    if len(names) != covariates.shape[1]:
+        raise ValueError(f"{len(names)} names for {covariates.shape[1]} factor and phase columns")
+    keep = np.all(np.isfinite(covariates), axis=1) & np.all(np.isfinite(mu), axis=1)
+    if keep.sum() < 10 * (covariates.shape[1] + 1):
         raise ValueError(f"regression sliders need more windows with every factor observed, got {int(keep.sum())}")
-    mu, factors, nuisance = mu[keep], factors[keep], nuisance[keep]
-    f_mean, f_sd = factors.mean(axis=0), np.maximum(factors.std(axis=0), 1e-12)
-    design = np.concatenate([(factors - f_mean) / f_sd, nuisance - nuisance.mean(axis=0), np.ones((len(mu), 1))], 1)
-    coef = np.linalg.lstsq(design, mu, rcond=None)[0]
-    directions = coef[: factors.shape[1]]
-    scale = np.linalg.norm(directions, axis=1)
+    mu, covariates = mu[keep], covariates[keep]
+    c_mean, c_sd = covariates.mean(axis=0), np.maximum(covariates.std(axis=0), 1e-12)
+    design = np.concatenate([(covariates - c_mean) / c_sd, np.ones((len(mu), 1))], axis=1)
+    directions = np.linalg.lstsq(design, mu, rcond=None)[0][:-1]
+    scale = np.maximum(np.linalg.norm(directions, axis=1), 1e-12)
     var = scale**2
     return Sliders(
-        basis=directions / np.maximum(scale, 1e-12)[:, None],
+        basis=directions / scale[:, None],
         mean=mu.mean(axis=0),
-        scale=np.maximum(scale, 1e-12),
+        scale=scale,
         explained_variance=var,
         explained_variance_ratio=var / mu.var(axis=0).sum(),
         method="regression",
         reading="monotone",
         factors=tuple(names),
-        factor_mean=f_mean,
-        factor_sd=f_sd,
+        factor_mean=c_mean,
+        factor_sd=c_sd,
     )
 
 

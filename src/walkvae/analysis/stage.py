@@ -29,7 +29,7 @@ def fit_measured(method: str, model, normalizer, x: np.ndarray, body, n_componen
     if method == "pca_dephased":
         return pca.fit_dephased_sliders(mu, phase, n_components, seed)
     factors = gait.factor_matrix(measured, gait.CLAIMED_FACTORS)
-    return pca.fit_regression_sliders(mu, factors, phase, gait.CLAIMED_FACTORS)
+    return pca.fit_regression_sliders(mu, factors, phase, (*gait.CLAIMED_FACTORS, "cos_phase", "sin_phase"))
 
 
 def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable[[str], None] = print) -> pca.Sliders:
