@@ -14,11 +14,9 @@ import resource
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from walkvae.config import load_params, section
 from walkvae.features.windows import FeatureConfig, build_windows, retarget_left_out, store_clips, summarize
-from walkvae.io import atomic_path, atomic_write_json
+from walkvae.io import atomic_write_json, write_npz
 
 
 def main() -> int:
@@ -31,15 +29,14 @@ def main() -> int:
     report = Path(str((params.get("retarget") or {}).get("report") or ""))
     if report.name and report.is_file():
         manifest += retarget_left_out(json.loads(report.read_text()), sources)
-    with atomic_path(out_dir / "windows.npz", suffix=".npz") as tmp:
-        np.savez(tmp, **arrays)
+    write_npz(out_dir / "windows.npz", arrays)
     summary = summarize(arrays, manifest)
-    summary["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     atomic_write_json(out_dir / "manifest.json", {"sources": sources, "summary": summary, "clips": manifest})
+    peak_rss_mb = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)  # printed, never hashed
     per_split = ", ".join(f"{k} {v}" for k, v in summary["windows_per_split"].items())
     print(
         f"features: {summary['windows']} windows ({per_split}) from {summary['clips']} clips, "
-        f"{summary['clips_skipped']} skipped → {out_dir}; peak RSS {summary['peak_rss_mb']} MB"
+        f"{summary['clips_skipped']} skipped → {out_dir}; peak RSS {peak_rss_mb} MB"
     )
     for entry in manifest:
         if entry["status"] != "ok":

@@ -9,7 +9,7 @@ import numpy as np
 
 from walkvae.config import load_params, section
 from walkvae.features.normalize import normalize_windows
-from walkvae.io import atomic_path
+from walkvae.io import write_npz
 
 
 def main() -> int:
@@ -21,8 +21,7 @@ def main() -> int:
         windows = {k: data[k] for k in data.files}
     norm, normalised = normalize_windows(windows, cfg["fit_split"], float(cfg["std_floor"]))
     norm.save(out_dir / "stats.npz")
-    with atomic_path(out_dir / "windows.npz", suffix=".npz") as tmp:
-        np.savez(tmp, **normalised)
+    write_npz(out_dir / "windows.npz", normalised)
     floored = int(np.sum(norm.std <= norm.std_floor))
     print(
         f"normalize: fitted on {norm.count} {cfg['fit_split']} frames, {norm.channels} channels "

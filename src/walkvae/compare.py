@@ -116,7 +116,7 @@ def heatmap_png(pivoted, row_key: str, col_key: str, metric: str, title: str, pa
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from walkvae.io import atomic_path
+    from walkvae.io import save_figure
 
     r_vals, c_vals, matrix, _ = pivoted
     fig, ax = plt.subplots(figsize=(1.8 + 1.1 * len(c_vals), 1.4 + 0.8 * len(r_vals)))
@@ -142,9 +142,7 @@ def heatmap_png(pivoted, row_key: str, col_key: str, metric: str, title: str, pa
     fig.colorbar(im, ax=ax, label=metric, shrink=0.85)
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def fetch_runs(

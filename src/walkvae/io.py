@@ -3,6 +3,12 @@
 Nothing a stage writes is ever half-written: outputs go to a temporary path beside the target and are
 renamed into place only once complete.
 
+Every output is a pure function of what it is written from: the same arrays, metadata, weights or figure
+give the same bytes, whenever and wherever they are written (DVC compares outputs by hash). Zip members
+(``.npz``) carry the zip epoch as their date and fixed Unix attributes (:func:`zip_member`), torch files
+are serialised in memory so their inner folder name is not the temporary file's (:func:`atomic_torch_save`),
+and figures are saved without the drawing library's version or a creation date (:func:`save_figure`).
+
 A *clip store* (``.npz``) is one consolidated artifact holding many clips: each clip's arrays under
 ``<clip>/<array>`` keys plus one JSON index of per-clip metadata. ``np.load`` reads npz members
 lazily, so readers stream clip by clip and memory grows with the largest clip, not the set.
@@ -11,12 +17,13 @@ lazily, so readers stream clip by clip and memory grows with the largest clip, n
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import os
 import shutil
 import tempfile
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +74,11 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
         tmp.write_text(text)
 
 
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+
+
 def atomic_write_json(path: str | os.PathLike, data) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, sort_keys=False, default=_json_default) + "\n")
 
@@ -79,6 +91,71 @@ def _json_default(value):
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"cannot write {type(value).__name__} as JSON")
+
+
+#: Date of every zip member: the earliest a zip header can hold (zipfile's own default for ``open(name, "w")``).
+ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
+
+
+def zip_member(name: str) -> zipfile.ZipInfo:
+    """The header of an uncompressed zip member that depends on its name only: the zip epoch as its date,
+    Unix as the creating system, no file attributes. That is the header ``np.savez`` writes on Linux
+    (``ZipFile.writestr(name)`` would stamp the current time, and the creating system is the platform's)."""
+    info = zipfile.ZipInfo(name, date_time=ZIP_EPOCH)
+    info.create_system = 3
+    info.external_attr = 0
+    info.compress_type = zipfile.ZIP_STORED
+    return info
+
+
+def write_npy_member(zf: zipfile.ZipFile, key: str, array: np.ndarray) -> None:
+    """``<key>.npy`` into an open zip, as ``np.load`` reads it from an ``.npz`` (no pickles)."""
+    with zf.open(zip_member(f"{key}.npy"), "w", force_zip64=True) as member:
+        np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+
+
+def write_npz(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> None:
+    """``np.savez(path, **arrays)``, atomically and byte-reproducibly (members in the order given)."""
+    with atomic_path(path, suffix=".npz") as tmp, zipfile.ZipFile(tmp, "w", allowZip64=True) as zf:
+        for key, array in arrays.items():
+            write_npy_member(zf, key, array)
+
+
+def atomic_torch_save(obj, path: str | os.PathLike) -> None:
+    """``torch.save(obj, path)``, atomically and byte-reproducibly: torch names the archive's inner folder
+    after the file it writes to, so it is serialised in memory (inner folder ``archive``) and then written."""
+    import torch
+
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+#: Figure metadata that would record when or with what a figure was drawn, per format (None = leave out).
+#: Only formats whose bytes then depend on the drawing alone (SVG gets random element ids, for one).
+UNDATED_FIGURE_METADATA = {
+    "png": {"Software": None},
+    "pdf": {"CreationDate": None, "Creator": None, "Producer": None},
+}
+
+
+def save_figure(fig, path: str | os.PathLike, **savefig_kwargs) -> Path:
+    """Save a matplotlib figure atomically, in the format of the path's suffix (``.png`` or ``.pdf``),
+    without a creation date or the library's version in its metadata (so an unchanged figure keeps its
+    hash), and close it."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    fmt = path.suffix.lstrip(".").lower()
+    if fmt not in UNDATED_FIGURE_METADATA:
+        raise ValueError(f"{path}: figures are saved as {' or '.join(UNDATED_FIGURE_METADATA)}, not {fmt!r}")
+    metadata = {**UNDATED_FIGURE_METADATA[fmt], **savefig_kwargs.pop("metadata", {})}
+    try:
+        with atomic_path(path, suffix=path.suffix) as tmp:
+            fig.savefig(tmp, format=fmt, metadata=metadata, **savefig_kwargs)
+    finally:
+        plt.close(fig)
+    return path
 
 
 class ClipWriter:
@@ -107,13 +184,12 @@ class ClipWriter:
         self.clips[name] = dict(meta or {})
 
     def add_array(self, key: str, array: np.ndarray) -> None:
-        with self._zip.open(f"{key}.npy", "w", force_zip64=True) as member:
-            np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+        write_npy_member(self._zip, key, array)
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is None:
             index = {"meta": self.meta, "clips": self.clips}
-            self._zip.writestr(INDEX_KEY, json.dumps(index, default=_json_default))
+            self._zip.writestr(zip_member(INDEX_KEY), json.dumps(index, default=_json_default))
         self._zip.close()
         self._atomic.__exit__(exc_type, exc, tb)
 

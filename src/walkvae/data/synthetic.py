@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from walkvae.io import write_npz
+
 
 def synthetic_windows(n: int = 256, n_frames: int = 61, n_channels: int = 66, seed: int = 0,
                       val_fraction: float = 0.15, test_fraction: float = 0.1) -> dict[str, np.ndarray]:
@@ -41,6 +43,6 @@ def write_synthetic(directory: str | Path, n: int = 256, seed: int = 0) -> tuple
     directory.mkdir(parents=True, exist_ok=True)
     d = synthetic_windows(n, seed=seed)
     windows, stats = directory / "windows.npz", directory / "stats.npz"
-    np.savez(windows, **d)
-    np.savez(stats, mean=np.zeros(66, np.float32), std=np.ones(66, np.float32))
+    write_npz(windows, d)
+    write_npz(stats, {"mean": np.zeros(66, np.float32), "std": np.ones(66, np.float32)})
     return windows, stats

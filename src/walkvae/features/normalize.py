@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from walkvae.io import atomic_path
+from walkvae.io import write_npz
 
 
 @dataclass(frozen=True)
@@ -77,10 +77,8 @@ class Normalizer:
         return out.astype(z.dtype if np.issubdtype(z.dtype, np.floating) else np.float64)
 
     def save(self, path: str | os.PathLike) -> None:
-        with atomic_path(path, suffix=".npz") as tmp:
-            np.savez(
-                tmp, mean=self.mean, std=self.std, std_floor=np.float64(self.std_floor), count=np.int64(self.count)
-            )
+        write_npz(path, {"mean": self.mean, "std": self.std, "std_floor": np.float64(self.std_floor),
+                         "count": np.int64(self.count)})
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Normalizer:

@@ -6,11 +6,14 @@ from pathlib import Path
 
 
 def plot_loss_curves(history: list[dict], path: str | Path, title: str = "") -> Path:
-    """Plot per-epoch ``train/val recon``, ``val kl`` and ``β`` from an :class:`EpochHistory` list to a PNG."""
+    """Plot per-epoch ``train/val recon``, ``val kl`` and ``β`` from an :class:`EpochHistory` list to a PNG
+    (written atomically, reproducibly: :func:`walkvae.io.save_figure`)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from walkvae.io import save_figure
 
     ep = [r["epoch"] + 1 for r in history]
 
@@ -34,8 +37,4 @@ def plot_loss_curves(history: list[dict], path: str | Path, title: str = "") -> 
     axb.set_ylabel("β")
     axb.set_xlabel("epoch")
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
-from walkvae.io import atomic_path, read_motions
+from walkvae.io import read_motions
 from walkvae.motion.bvh import read_bvh
 from walkvae.motion.fk import global_positions
 from walkvae.motion.resample import resample
@@ -66,7 +66,6 @@ def write_figure(
             continue
         panels.append(extra_panel(name, spec, common, rigs, settings, fps))
     if panels:
-        with atomic_path(plot["out"], suffix=".png") as tmp:
-            names, parents = common.skeleton.names, common.skeleton.parents
-            retarget_figure(panels, names, parents, int(plot["frames"]), float(plot["seconds"]), tmp)
+        names, parents = common.skeleton.names, common.skeleton.parents
+        retarget_figure(panels, names, parents, int(plot["frames"]), float(plot["seconds"]), plot["out"])
     return len(panels)

@@ -35,6 +35,8 @@ def retarget_figure(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from walkvae.io import save_figure
+
     fig, axes = plt.subplots(
         2, len(panels), figsize=(5.5 * len(panels), 8), squeeze=False, gridspec_kw={"height_ratios": [1.3, 1]}
     )
@@ -53,5 +55,4 @@ def retarget_figure(
             ax.set_aspect("equal", adjustable="datalim")
             ax.grid(True, lw=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)

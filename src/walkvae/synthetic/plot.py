@@ -20,7 +20,7 @@ def stick_figure(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from walkvae.io import atomic_path
+    from walkvae.io import save_figure
 
     global_rot, pos = motion_fk(motion)
     ends = end_site_positions(motion, global_rot, pos)
@@ -59,6 +59,4 @@ def stick_figure(
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
