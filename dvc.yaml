@@ -133,14 +133,14 @@ stages:
       - trainer
       - train
     outs:
-      # files, not the folder: the pca stage writes models/vae/sliders.npz beside them
+      # files, not the folder: the pca stage writes models/vae/sliders.npz beside them. Every out is a pure
+      # function of the deps and params; models/vae/mlflow_run.json (this run's MLflow id) is written beside
+      # them but is no out, so that a re-run with nothing changed leaves dvc.lock as it was.
       - models/vae/vae.pt
       - models/vae/decoder.pt
       - models/vae/model.ckpt
       - models/vae/stats.npz
       - models/vae/config.json:
-          cache: false
-      - models/vae/mlflow_run.json:
           cache: false
       - models/vae/history.json:
           cache: false

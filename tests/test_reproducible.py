@@ -21,6 +21,7 @@ from walkvae.io import (
     write_npz,
 )
 from walkvae.models import MODEL_FILES, ConvVAE, load_trained
+from walkvae.models.callbacks import EpochHistory, ResumeCheckpoint, portable_checkpoint
 from walkvae.motion.skeleton import Motion, Skeleton
 
 
@@ -121,3 +122,31 @@ def test_figures_in_formats_that_cannot_be_reproduced_are_refused(tmp_path):
     with pytest.raises(ValueError, match="svg"):
         save_figure(draw(), tmp_path / "a.svg")
     assert not (tmp_path / "a.svg").exists()
+
+
+class FakeTrainer:
+    def __init__(self, epoch: int):
+        self.current_epoch = epoch
+        self.callback_metrics = {"train/recon": torch.tensor(0.5), "val/recon": torch.tensor(0.25)}
+
+
+def test_epoch_history_keeps_timings_out_of_the_history():
+    logged = []
+    history = EpochHistory(on_epoch=logged.append)
+    for epoch in (0, 1):
+        history.on_train_epoch_start(FakeTrainer(epoch), None)
+        history.on_train_epoch_end(FakeTrainer(epoch), None)
+    assert history.history == [{"epoch": e, "train/recon": 0.5, "val/recon": 0.25} for e in (0, 1)]
+    assert history.state_dict()["history"] == history.history  # what the checkpoint keeps
+    assert [row["epoch"] for row in logged] == [0, 1] and all(row["time/epoch_s"] >= 0 for row in logged)
+
+
+def test_portable_checkpoint_drops_the_resume_folder_paths(tmp_path):
+    resume = ResumeCheckpoint(tmp_path / "ckpt" / "abc123")
+    checkpoint = {"epoch": 2, "state_dict": {"w": torch.ones(2)},
+                  "callbacks": {resume.state_key: resume.state_dict(), "EpochHistory": {"history": []}}}
+    assert str(tmp_path) in repr(checkpoint)
+    portable = portable_checkpoint(checkpoint)
+    assert portable["callbacks"] == {"EpochHistory": {"history": []}} and portable["epoch"] == 2
+    assert str(tmp_path) not in repr(portable)
+    assert resume.state_key in checkpoint["callbacks"]  # the original is left as it was

@@ -239,6 +239,40 @@ def test_train_writes_model_dir_and_mlflow_run(synth, mlflow_env, tmp_path):
     assert torch.allclose(logged.eval().decode(mu.detach()), vae.decode(mu).detach(), atol=1e-6)
 
 
+def train_stage_outs() -> list[str]:
+    """The train stage's DVC outs (and metrics, plots) in dvc.yaml, relative to the model directory."""
+    import yaml
+
+    stage = yaml.safe_load((PROJECT_ROOT / "dvc.yaml").read_text())["stages"]["train"]
+    entries = [next(iter(e)) if isinstance(e, dict) else e for key in ("outs", "metrics", "plots") for e in stage[key]]
+    return sorted(Path(e).name for e in entries)
+
+
+@pytest.mark.slow
+def test_training_twice_gives_byte_identical_stage_outputs(synth, mlflow_env, tmp_path):
+    """Same data, params and output paths: every file the train stage hands to DVC has the same bytes, so a
+    re-run leaves dvc.lock as it was. The run id (mlflow_run.json) differs, and is no DVC out."""
+    import hashlib
+    import shutil
+
+    from walkvae.train import train
+
+    windows, stats = synth
+    cfg = compose(tiny_overrides(tmp_path, windows, stats, "run", epochs=2))  # dropout and sampling on
+    runs = []
+    for _ in range(2):
+        train(cfg)
+        out = tmp_path / "run" / "vae"
+        runs.append({p.name: hashlib.md5(p.read_bytes()).hexdigest() for p in out.iterdir()})
+        runs[-1]["train_metrics.json"] = hashlib.md5((tmp_path / "run" / "metrics.json").read_bytes()).hexdigest()
+        shutil.rmtree(tmp_path / "run")
+    first, second = runs
+    assert set(first) == set(second) and set(train_stage_outs()) <= set(first)
+    assert "mlflow_run.json" not in train_stage_outs() and first["mlflow_run.json"] != second["mlflow_run.json"]
+    differ = [name for name in first if first[name] != second[name] and name != "mlflow_run.json"]
+    assert differ == []
+
+
 @pytest.mark.slow
 def test_kill9_then_same_command_resumes_to_the_same_result(tmp_path):
     windows, stats = write_synthetic(tmp_path / "data", n=1000, seed=2)

@@ -28,7 +28,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from walkvae.config import CONF_DIR, PROJECT_ROOT
-from walkvae.io import atomic_path, atomic_write_json, staged_files
+from walkvae.io import atomic_path, atomic_torch_save, atomic_write_json, staged_files
 
 
 class ConfigError(ValueError):
@@ -206,32 +206,34 @@ def _epoch_logger(client, run_id: str):
 
 def _write_model_dir(out_dir: Path, lit, ckpt_file: Path, stats_file: Path, config: dict, history: list[dict],
                      run_info: dict) -> None:
-    """Write every file :func:`walkvae.models.load_trained` needs (each file atomically)."""
+    """Write every file :func:`walkvae.models.load_trained` needs (each file atomically). All but
+    ``mlflow_run.json`` (the run id, not a DVC output) are byte-reproducible functions of the training."""
     import torch
 
     from walkvae.models import MODEL_FILES
+    from walkvae.models.callbacks import portable_checkpoint
     from walkvae.models.plots import plot_loss_curves
 
     out_dir.mkdir(parents=True, exist_ok=True)
     net = lit.net.eval()
     state = {k: v.detach().cpu() for k, v in net.state_dict().items()}
-    with atomic_path(out_dir / MODEL_FILES["weights"]) as tmp:
-        torch.save(state, tmp)
-    with atomic_path(out_dir / MODEL_FILES["decoder"]) as tmp:
-        torch.save({k: v for k, v in state.items() if k.startswith(("fc_dec.", "decoder."))}, tmp)
-    for src, name in ((ckpt_file, MODEL_FILES["checkpoint"]), (stats_file, MODEL_FILES["stats"])):
-        with atomic_path(out_dir / name) as tmp:
-            shutil.copyfile(src, tmp)
+    atomic_torch_save(state, out_dir / MODEL_FILES["weights"])
+    atomic_torch_save({k: v for k, v in state.items() if k.startswith(("fc_dec.", "decoder."))},
+                      out_dir / MODEL_FILES["decoder"])
+    checkpoint = torch.load(ckpt_file, map_location="cpu", weights_only=False)
+    atomic_torch_save(portable_checkpoint(checkpoint), out_dir / MODEL_FILES["checkpoint"])
+    with atomic_path(out_dir / MODEL_FILES["stats"]) as tmp:
+        shutil.copyfile(stats_file, tmp)
     atomic_write_json(out_dir / MODEL_FILES["config"], config)
     atomic_write_json(out_dir / MODEL_FILES["run"], run_info)
     atomic_write_json(out_dir / "history.json", history)
-    with atomic_path(out_dir / MODEL_FILES["figure"], suffix=".png") as tmp:
-        title = (f"latent {config['model']['latent_dim']}, width {config['model']['filter_width']}, "
-                 f"β max {config['train']['beta']['max']:g}")
-        plot_loss_curves(history, tmp, title=title)
+    title = (f"latent {config['model']['latent_dim']}, width {config['model']['filter_width']}, "
+             f"β max {config['train']['beta']['max']:g}")
+    plot_loss_curves(history, out_dir / MODEL_FILES["figure"], title=title)
 
 
-def _log_mlflow_outputs(uri: str, run_id: str, cfg: dict, out_dir: Path, lit, dm, final: dict) -> None:
+def _log_mlflow_outputs(uri: str, run_id: str, cfg: dict, out_dir: Path, lit, dm, final: dict,
+                        timing: dict) -> None:
     import mlflow
     import numpy as np
     import torch
@@ -240,8 +242,10 @@ def _log_mlflow_outputs(uri: str, run_id: str, cfg: dict, out_dir: Path, lit, dm
     from walkvae.models import MODEL_FILES
 
     client = mlflow.tracking.MlflowClient(uri)
-    client.log_batch(run_id, metrics=[mlflow.entities.Metric(f"final/{k}", float(v), int(time.time() * 1000), 0)
-                                      for k, v in final.items() if isinstance(v, int | float)])
+    now = int(time.time() * 1000)
+    scalars = {**{f"final/{k}": v for k, v in final.items()}, **{f"timing/{k}": v for k, v in timing.items()}}
+    client.log_batch(run_id, metrics=[mlflow.entities.Metric(k, float(v), now, 0)
+                                      for k, v in scalars.items() if isinstance(v, int | float)])
     for key in ("config", "figure", "stats", "checkpoint", "weights", "decoder", "run"):
         client.log_artifact(run_id, str(out_dir / MODEL_FILES[key]), artifact_path="model_dir")
     client.log_artifact(run_id, str(out_dir / "history.json"), artifact_path="model_dir")
@@ -387,12 +391,13 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
         timing = {"fit_seconds": seconds, "epochs_run": trainer.current_epoch - start_epoch,
                   "seconds_per_epoch": seconds / max(1, trainer.current_epoch - start_epoch)}
         run_info = {"run_id": run_id, "experiment_id": exp_id, "experiment": tc["mlflow"]["experiment"],
-                    "tracking_uri": uri, "model_uri": f"runs:/{run_id}/model"}
-        config = {"model": mc, "train": tc, "trainer": cfg["trainer"], "metrics": final, "timing": timing,
-                  "fps": 60.0, "mlflow": run_info, "run_key": ckpt_dir.name}
+                    "tracking_uri": uri, "model_uri": f"runs:/{run_id}/model", "run_key": ckpt_dir.name}
+        # config.json is a DVC output: what the run was, never when, where or which run (timings, run id and
+        # run_key go to MLflow and mlflow_run.json)
+        config = {"model": mc, "train": tc, "trainer": cfg["trainer"], "metrics": final, "fps": 60.0}
         with staged_files(out_dir) as staging:  # the model files appear together, once the run is logged
             _write_model_dir(staging, lit, last, project_path(tc["data"]["stats"]), config, rows, run_info)
-            _log_mlflow_outputs(uri, run_id, cfg, staging, lit, dm, final)
+            _log_mlflow_outputs(uri, run_id, cfg, staging, lit, dm, final, timing)
         atomic_write_json(metrics_file, {k: v for k, v in final.items() if not isinstance(v, str)})
     shutil.rmtree(ckpt_dir, ignore_errors=True)
     return final

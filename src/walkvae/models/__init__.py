@@ -6,8 +6,13 @@ A trained model directory (``models/vae/``, written by the train stage) holds:
 - ``decoder.pt``  state_dict of the decoder part only (``fc_dec.*``, ``decoder.*``), for decode-only use
 - ``model.ckpt``  the Lightning checkpoint (optimizer state, β, epoch) for fine-tuning
 - ``stats.npz``   the normaliser stats it was trained with (``mean [66]``, ``std [66]``; Normalizer.load)
-- ``config.json`` ``{"model": ConvVAE kwargs, "train": …, "trainer": …, "metrics": final val losses, …}``
-- ``mlflow_run.json`` ``{"run_id", "tracking_uri", "experiment", …}`` and ``loss_curves.png``
+- ``config.json`` ``{"model": ConvVAE kwargs, "train": …, "trainer": …, "metrics": final val losses, "fps"}``
+- ``history.json`` the per-epoch ``train/*`` and ``val/*`` means, and ``loss_curves.png``
+- ``mlflow_run.json`` ``{"run_id", "tracking_uri", "experiment", "run_key", …}``
+
+Every file but ``mlflow_run.json`` is a byte-reproducible function of the data and the config (the train
+stage's DVC outs); the run id, timings and the resume key live in ``mlflow_run.json`` and MLflow only.
+Directories written before that (``config.json`` with ``timing`` / ``mlflow`` keys) load the same way.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Training callbacks: per-epoch reseeding (exact resume) and the per-epoch metric history / MLflow log."""
+"""Training callbacks: per-step reseeding (exact resume), the per-epoch metric history / MLflow log, and the
+resume checkpoint."""
 
 from __future__ import annotations
 
@@ -27,7 +28,8 @@ class EpochSeed(L.Callback):
 
 class EpochHistory(L.Callback):
     """Collects ``train/*`` and ``val/*`` epoch means into ``history`` (kept in checkpoints) and hands each
-    epoch's row to ``on_epoch(row)`` (e.g. MLflow ``log_batch`` with step = epoch)."""
+    epoch's row plus its wall time ``time/epoch_s`` to ``on_epoch(row)`` (e.g. MLflow ``log_batch`` with
+    step = epoch). The history holds no timings: it goes into the reproducible model directory."""
 
     def __init__(self, on_epoch: Callable[[dict], None] | None = None) -> None:
         self.on_epoch = on_epoch
@@ -45,10 +47,10 @@ class EpochHistory(L.Callback):
         for key, value in trainer.callback_metrics.items():
             if key.split("/")[0] in ("train", "val"):
                 row[key] = float(value)
-        row["time/epoch_s"] = time.perf_counter() - self._t0
+        seconds = time.perf_counter() - self._t0
         self.history = [r for r in self.history if r["epoch"] != row["epoch"]] + [row]
         if self.on_epoch is not None:
-            self.on_epoch(row)
+            self.on_epoch({**row, "time/epoch_s": seconds})
 
     def state_dict(self) -> dict:
         return {"history": list(self.history)}
@@ -72,3 +74,12 @@ class ResumeCheckpoint(ModelCheckpoint):
         if trainer.is_global_zero and os.path.exists(tmp):
             os.replace(tmp, filepath)
         self._last_checkpoint_saved = filepath
+
+
+def portable_checkpoint(checkpoint: dict) -> dict:
+    """A Lightning checkpoint without the :class:`ResumeCheckpoint` state (the absolute paths of a resume
+    folder that is gone after training): what the model directory keeps, a pure function of the training.
+    Fine-tuning from it works as before; a checkpoint callback without saved state simply starts afresh."""
+    callbacks = {k: v for k, v in checkpoint.get("callbacks", {}).items()
+                 if not str(k).startswith(ResumeCheckpoint.__name__)}
+    return {**checkpoint, "callbacks": callbacks}
