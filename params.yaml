@@ -475,7 +475,7 @@ trainer:
   log_every_n_steps: 50
   enable_progress_bar: false
   enable_model_summary: false
-  deterministic: false
+  deterministic: true
   gradient_clip_val: null
 train:
   seed: 0

@@ -9,5 +9,5 @@ num_sanity_val_steps: 0
 log_every_n_steps: 50
 enable_progress_bar: false
 enable_model_summary: false
-deterministic: false
+deterministic: true      # torch.use_deterministic_algorithms (+ cuDNN/cuBLAS settings on GPU): see README, Reproducibility
 gradient_clip_val: null
