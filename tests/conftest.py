@@ -22,10 +22,27 @@ CMU_SMOKE_CLIPS = [
 ]
 
 
+def pipeline_env(dest: Path) -> dict[str, str]:
+    """The environment commands run with in a project copy at ``dest`` (its own root and MLflow store)."""
+    import os
+
+    return {**os.environ, "WALKVAE_PROJECT_ROOT": str(dest), "MLFLOW_TRACKING_URI": f"sqlite:///{dest / 'mlflow.db'}",
+            "GIT_AUTHOR_NAME": "walkvae", "GIT_AUTHOR_EMAIL": "walkvae@localhost",
+            "GIT_COMMITTER_NAME": "walkvae", "GIT_COMMITTER_EMAIL": "walkvae@localhost"}
+
+
+def run_in_copy(dest: Path, *cmd: str) -> str:
+    """Run ``cmd`` in the project copy at ``dest``; its stdout (a failure shows the tail of both streams)."""
+    import subprocess
+
+    out = subprocess.run(cmd, cwd=dest, env=pipeline_env(dest), capture_output=True, text=True, timeout=1500)
+    assert out.returncode == 0, f"{' '.join(cmd)} failed:\n{out.stdout[-4000:]}\n{out.stderr[-4000:]}"
+    return out.stdout
+
+
 def run_pipeline_copy(dest: Path, overrides: list[str]) -> Path:
     """A copy of the project (tracked files) at ``dest``, its params composed with ``overrides`` and the
     whole DVC pipeline run there by ``dvc repro``, as a newcomer would; returns the copy's root."""
-    import os
     import shutil
     import subprocess
     import sys
@@ -37,20 +54,11 @@ def run_pipeline_copy(dest: Path, overrides: list[str]) -> Path:
             (dest / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dest / name)
     (dest / ".venv").symlink_to(Path(sys.prefix), target_is_directory=True)  # the venv running the tests
-    env = {**os.environ, "WALKVAE_PROJECT_ROOT": str(dest), "MLFLOW_TRACKING_URI": f"sqlite:///{dest / 'mlflow.db'}",
-           "GIT_AUTHOR_NAME": "walkvae", "GIT_AUTHOR_EMAIL": "walkvae@localhost",
-           "GIT_COMMITTER_NAME": "walkvae", "GIT_COMMITTER_EMAIL": "walkvae@localhost"}
-
-    def run(*cmd):
-        out = subprocess.run(cmd, cwd=dest, env=env, capture_output=True, text=True, timeout=1500)
-        assert out.returncode == 0, f"{' '.join(cmd)} failed:\n{out.stdout[-4000:]}\n{out.stderr[-4000:]}"
-        return out.stdout
-
-    run("git", "init", "-q")
-    run(sys.executable, "-m", "walkvae.config", *overrides)
-    run("git", "add", "-A")
-    run("git", "commit", "-qm", "copy")
-    run(str(dest / ".venv" / "bin" / "dvc"), "repro")
+    run_in_copy(dest, "git", "init", "-q")
+    run_in_copy(dest, sys.executable, "-m", "walkvae.config", *overrides)
+    run_in_copy(dest, "git", "add", "-A")
+    run_in_copy(dest, "git", "commit", "-qm", "copy")
+    run_in_copy(dest, str(dest / ".venv" / "bin" / "dvc"), "repro")
     return dest
 
 

@@ -3,6 +3,7 @@ README's main job at smoke size) and on real CMU walks."""
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
 import subprocess
@@ -10,7 +11,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import run_pipeline_copy
+from conftest import run_in_copy, run_pipeline_copy
 from walkvae.models import load_trained
 
 pytestmark = pytest.mark.slow
@@ -58,9 +59,24 @@ def check_pipeline_outputs(root) -> dict:
     dvc = str(root / ".venv" / "bin" / "dvc")
     shown = subprocess.run([dvc, "metrics", "show", "--json"], cwd=root, capture_output=True, text=True, check=True)
     assert "recon" in shown.stdout
-    status = subprocess.run([dvc, "status"], cwd=root, capture_output=True, text=True, check=True)
-    assert "changed" not in status.stdout, status.stdout  # every stage is up to date after one repro
+    assert_up_to_date(root)  # every stage is up to date after one repro
     return metrics
+
+
+def assert_up_to_date(root) -> None:
+    status = run_in_copy(root, str(root / ".venv" / "bin" / "dvc"), "status")
+    assert "Data and pipelines are up to date" in status, status
+
+
+def assert_forced_rerun_keeps_the_lock(root, *targets: str) -> None:
+    """``dvc repro -f [-s stage …]`` with nothing changed: every output gets the hash it had (dvc.lock is
+    byte for byte the same) and no stage downstream of a re-run one has a changed dep (``dvc status``)."""
+    before = (root / "dvc.lock").read_text()
+    run_in_copy(root, str(root / ".venv" / "bin" / "dvc"), "repro", "-f", *(["-s", *targets] if targets else []))
+    after = (root / "dvc.lock").read_text()
+    diff = "".join(difflib.unified_diff(before.splitlines(True), after.splitlines(True), "before", "after"))
+    assert after == before, f"re-running {' '.join(targets) or 'every stage'} changed dvc.lock:\n{diff[:6000]}"
+    assert_up_to_date(root)
 
 
 def test_pipeline_on_the_synthetic_set(tmp_path):
@@ -75,6 +91,10 @@ def test_pipeline_on_the_synthetic_set(tmp_path):
     assert truth["measured_vs_true"]["turning"]["pearson"] > 0.95
     manifest = json.loads((root / "data" / "ingest" / "manifest.json").read_text())
     assert manifest["totals"]["ok"] == 32
+    # Reproducible: one stage re-run alone leaves its downstream stages' deps as they were; every stage
+    # run a second time on the same inputs writes outputs with the same hashes (training included).
+    assert_forced_rerun_keeps_the_lock(root, "ingest")
+    assert_forced_rerun_keeps_the_lock(root)
 
 
 @pytest.mark.mocap
