@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import subprocess
 import time
 import zipfile
 
@@ -23,6 +24,7 @@ from walkvae.io import (
 from walkvae.models import MODEL_FILES, ConvVAE, load_trained
 from walkvae.models.callbacks import EpochHistory, ResumeCheckpoint, portable_checkpoint
 from walkvae.motion.skeleton import Motion, Skeleton
+from walkvae.tracking import source_tags
 
 
 def digest(path) -> str:
@@ -150,3 +152,24 @@ def test_portable_checkpoint_drops_the_resume_folder_paths(tmp_path):
     assert portable["callbacks"] == {"EpochHistory": {"history": []}} and portable["epoch"] == 2
     assert str(tmp_path) not in repr(portable)
     assert resume.state_key in checkpoint["callbacks"]  # the original is left as it was
+
+
+def test_runs_are_tagged_with_the_commit_and_whether_code_differs_from_it(tmp_path):
+    assert source_tags(tmp_path) == {}  # not a git checkout
+
+    def git(*args):
+        env = {"GIT_AUTHOR_NAME": "walkvae", "GIT_AUTHOR_EMAIL": "walkvae@localhost",
+               "GIT_COMMITTER_NAME": "walkvae", "GIT_COMMITTER_EMAIL": "walkvae@localhost", "PATH": "/usr/bin:/bin"}
+        return subprocess.run(["git", *args], cwd=tmp_path, env=env, capture_output=True, text=True, check=True).stdout
+
+    git("init", "-q")
+    (tmp_path / "train.py").write_text("x = 1\n")
+    (tmp_path / "dvc.lock").write_text("stages: {}\n")
+    git("add", "-A")
+    git("commit", "-qm", "code")
+    head = git("rev-parse", "HEAD").strip()
+    (tmp_path / "dvc.lock").write_text("stages: {train: {}}\n")  # dvc repro rewrites the lock as it goes
+    (tmp_path / "notes.txt").write_text("untracked\n")
+    assert source_tags(tmp_path) == {"mlflow.source.git.commit": head, "git.dirty": "false"}
+    (tmp_path / "train.py").write_text("x = 2\n")
+    assert source_tags(tmp_path) == {"mlflow.source.git.commit": head, "git.dirty": "true"}

@@ -21,6 +21,7 @@ from walkvae.models import load_trained
 from walkvae.models.beta_schedule import sigmoid_beta
 from walkvae.models.conv_vae import ConvVAE, kl_divergence, receptive_field
 from walkvae.models.lit_vae import LitVAE
+from walkvae.tracking import source_tags
 
 PY = sys.executable
 TINY = ["model.latent_dim=4", "model.filter_width=5", "model.channels=[8,8,8]", "train.data.batch_size=32",
@@ -226,6 +227,8 @@ def test_train_writes_model_dir_and_mlflow_run(synth, mlflow_env, tmp_path):
     client = MlflowClient(mlflow_env)
     run = client.get_run(run_id)
     assert run.info.status == "FINISHED" and run.data.params["model.latent_dim"] == "4"
+    for key, value in source_tags().items():  # the commit the numbers come from (none outside git)
+        assert run.data.tags[key] == value, key
     assert run.data.params["trainer.max_epochs"] == "3"
     for key in ("train/recon", "train/kl", "train/l1", "train/beta", "train/total", "val/recon", "val/total"):
         assert [m.step for m in client.get_metric_history(run_id, key)] == [0, 1, 2], key

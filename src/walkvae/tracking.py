@@ -78,6 +78,25 @@ def check_tracking(uri: str, timeout_s: float = 5.0) -> None:
         raise TrackingError(msg) from None
 
 
+def source_tags(root: str | os.PathLike = PROJECT_ROOT) -> dict[str, str]:
+    """MLflow tags naming the code a run comes from, so that a number quoted from the run can be traced to
+    committed code: ``mlflow.source.git.commit`` and ``git.dirty`` ("true" when a tracked file other than
+    dvc.lock, which ``dvc repro`` rewrites as it goes, differs from that commit). ``{}`` outside git."""
+    import subprocess
+
+    def git(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=30)
+
+    try:
+        head = git("rev-parse", "--verify", "HEAD")
+        status = git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)dvc.lock")
+    except (OSError, subprocess.SubprocessError):
+        return {}
+    if head.returncode or status.returncode:
+        return {}
+    return {"mlflow.source.git.commit": head.stdout.strip(), "git.dirty": str(bool(status.stdout.strip())).lower()}
+
+
 def get_or_create_experiment(client, name: str, artifact_location: str | None) -> str:
     """The id of experiment ``name``, created if needed (safe against a parallel job creating it first)."""
     exp = client.get_experiment_by_name(name)

@@ -165,7 +165,7 @@ def _to_dict(cfg: DictConfig | Mapping) -> dict:
 def _start_mlflow_run(client, cfg: dict, uri: str, ckpt_dir: Path, resuming: bool,
                       hctx: dict | None) -> tuple[str, str]:
     """(experiment_id, run_id): the interrupted run when resuming, else a new one with params and tags."""
-    from walkvae.tracking import default_artifact_root, get_or_create_experiment, log_params
+    from walkvae.tracking import default_artifact_root, get_or_create_experiment, log_params, source_tags
 
     ml = cfg["train"]["mlflow"]
     exp_id = get_or_create_experiment(client, ml["experiment"], default_artifact_root(uri, ml.get("artifact_root")))
@@ -179,7 +179,7 @@ def _start_mlflow_run(client, cfg: dict, uri: str, ckpt_dir: Path, resuming: boo
         except Exception:  # noqa: BLE001 - the run was deleted: start a fresh one
             pass
     tags = {str(k): str(v) for k, v in (ml.get("tags") or {}).items()}
-    tags.update({"model.variational": str(cfg["model"]["variational"]), "run_key": ckpt_dir.name})
+    tags.update({"model.variational": str(cfg["model"]["variational"]), "run_key": ckpt_dir.name, **source_tags()})
     run_name = ml.get("run_name")
     if hctx and hctx["mode"] == "MULTIRUN":
         tags.update({"sweep": hctx["sweep_dir"], "sweep.job": str(hctx["job_num"]),
