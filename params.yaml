@@ -439,17 +439,7 @@ retarget:
     clips:
       cmu: '02_01'
       bandai: dataset-1_walk_normal_001
-    extra:
-      cmu:
-        file: ../shared/mocap/cmu/02_01.bvh
-        rig: cmu_motionbuilder
-        unit_scale: 0.056444
-        skip_frames: 1
-      bandai:
-        file: ../shared/mocap/bandai/dataset-1_walk_normal_001.bvh
-        rig: bandai
-        unit_scale: 0.01
-        skip_frames: 0
+    extra: {}
     frames: 6
     seconds: 1.2
 model:

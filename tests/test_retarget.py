@@ -342,13 +342,23 @@ def test_stage_script_writes_stores_report_and_figure(mocap_root, common, tmp_pa
     assert {e["clip"] for e in report["clips"] if e["status"] == "ok"} == {"02_01", "dataset-1_walk_normal_001"}
     assert report["summary"]["bandai"]["ok"] == 1 and "feet_residual_max_m" in report["summary"]["cmu"]
     assert (tmp_path / "retarget.png").stat().st_size > 10_000
-    params = compose([
-        "data=cmu", f"retarget.in_dir={resample_dir}", f"retarget.out_dir={tmp_path}/cmu_only",
-        f"retarget.report={tmp_path}/cmu_only/report.json", f"retarget.plot.out={tmp_path}/cmu_only.png",
-    ])  # fmt: skip
-    (tmp_path / "params.yaml").write_text(params_text(params))
-    run = subprocess.run([sys.executable, "pipelines/retarget.py", str(tmp_path / "params.yaml")], cwd=PROJECT,
-                         capture_output=True, text=True)  # fmt: skip
+    bandai_file = mocap_root / "bandai" / "dataset-1_walk_normal_001.bvh"
+
+    def cmu_only(extra_file: Path) -> subprocess.CompletedProcess:
+        """The stage on the CMU source alone, the figure showing Bandai too from one BVH file."""
+        params = compose([
+            "data=cmu", f"retarget.in_dir={resample_dir}", f"retarget.out_dir={tmp_path}/cmu_only",
+            f"retarget.report={tmp_path}/cmu_only/report.json", f"retarget.plot.out={tmp_path}/cmu_only.png",
+            f"+retarget.plot.extra.bandai={{file: '{extra_file}', rig: bandai, unit_scale: 0.01, skip_frames: 0}}",
+        ])  # fmt: skip
+        (tmp_path / "params.yaml").write_text(params_text(params))
+        return subprocess.run([sys.executable, "pipelines/retarget.py", str(tmp_path / "params.yaml")], cwd=PROJECT,
+                              capture_output=True, text=True)  # fmt: skip
+
+    run = cmu_only(bandai_file)
     assert run.returncode == 0, run.stderr
     assert list(json.loads((tmp_path / "cmu_only" / "report.json").read_text())["summary"]) == ["cmu"]
     assert (tmp_path / "cmu_only.png").stat().st_size > (tmp_path / "retarget.png").stat().st_size * 0.8
+    # a figure that silently left the panel out would depend on which files this machine has
+    run = cmu_only(tmp_path / "absent.bvh")
+    assert run.returncode != 0 and "retarget.plot.extra.bandai.file" in run.stderr and "absent.bvh" in run.stderr

@@ -30,10 +30,11 @@ plot:
     cmu: "02_01"
     bandai: dataset-1_walk_normal_001
   # Sources the figure shows even when data.sources leaves them out: read, resampled and retargeted
-  # from one BVH file just for the figure (skip_frames drops a leading T-pose frame); left out when the
-  # file is not there (a machine without the mocap files).
-  extra:
-    cmu: {file: "${paths.mocap_root}/cmu/02_01.bvh", rig: cmu_motionbuilder, unit_scale: 0.056444, skip_frames: 1}
-    bandai: {file: "${paths.mocap_root}/bandai/dataset-1_walk_normal_001.bvh", rig: bandai, unit_scale: 0.01, skip_frames: 0}
+  # from one BVH file just for the figure (skip_frames drops a leading T-pose frame). None by default:
+  # such a file is no dep of the stage, so the figure (a DVC output) would depend on whether this
+  # machine has it. An entry whose file is missing fails the stage. For example
+  #   cmu: {file: "${paths.mocap_root}/cmu/02_01.bvh", rig: cmu_motionbuilder, unit_scale: 0.056444, skip_frames: 1}
+  #   bandai: {file: "${paths.mocap_root}/bandai/dataset-1_walk_normal_001.bvh", rig: bandai, unit_scale: 0.01, skip_frames: 0}
+  extra: {}
   frames: 6          # stick figures drawn per clip
   seconds: 1.2       # spread over this much of the clip from its start

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from walkvae.io import read_motions
@@ -53,17 +53,17 @@ def write_figure(
     rigs: RigCache,
     settings: RetargetSettings,
     fps: float,
-    log: Callable[[str], None] = print,
 ) -> int:
     """Draw the figure of config ``retarget.plot`` (out, clips, extra, frames, seconds) atomically; the
-    number of panels. An ``extra`` source whose BVH is absent (no mocap files here) is left out."""
+    number of panels. An ``extra`` source whose BVH is absent raises FileNotFoundError: leaving it out
+    would make the figure depend on which files a machine has instead of on the stage's deps and params."""
     panels = store_panels(out_dir, sources, plot.get("clips") or {})
     for name, spec in (plot.get("extra") or {}).items():
         if name in sources:
             continue
         if not Path(spec["file"]).is_file():
-            log(f"retarget: figure leaves out {name}: {spec['file']} not found")
-            continue
+            raise FileNotFoundError(f"retarget.plot.extra.{name}.file: {spec['file']} not found "
+                                    "(provide the file or drop the entry)")
         panels.append(extra_panel(name, spec, common, rigs, settings, fps))
     if panels:
         names, parents = common.skeleton.names, common.skeleton.parents
