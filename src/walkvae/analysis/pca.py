@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from walkvae.io import atomic_path
+from walkvae.io import write_npz
 
 
 @dataclass(frozen=True)
@@ -166,8 +166,7 @@ def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> Non
         arrays["factor_mean"] = np.asarray(sliders.factor_mean, dtype=np.float32)
         arrays["factor_sd"] = np.asarray(sliders.factor_sd, dtype=np.float32)
     arrays.update({k: np.asarray(v) for k, v in extra.items()})
-    with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as fh:
-        np.savez(fh, **arrays)
+    write_npz(path, arrays)
 
 
 def load_sliders(path: str | Path) -> Sliders:

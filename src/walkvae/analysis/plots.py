@@ -17,18 +17,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from walkvae.io import atomic_path  # noqa: E402
+from walkvae.io import atomic_path, save_figure  # noqa: E402
 from walkvae.motion.stickfig import LEFT_COLOUR, MID_COLOUR, RIGHT_COLOUR
 
 LEFT, RIGHT, TRUNK = LEFT_COLOUR, RIGHT_COLOUR, MID_COLOUR  # one colour convention for every stick figure
 
 
 def _save(fig, path: str | Path, **kwargs) -> Path:
-    path = Path(path)
-    with atomic_path(path, suffix=path.suffix) as tmp:
-        fig.savefig(tmp, format=path.suffix.lstrip("."), **kwargs)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, **kwargs)  # atomic, undated: an unchanged figure keeps its hash
 
 
 def project(points: np.ndarray, azim_deg: float = 0.0) -> np.ndarray:
