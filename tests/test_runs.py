@@ -20,13 +20,13 @@ def _job(root, name, c3_value, status, effects):
         for k, row in enumerate(effects)
     }
     metrics = {
+        "codes": {"vae_sliders": {"generation": generation, "roles": {"left": 1, "right": 2, "turning": 3}}},
         "claims": {
             "C3": {"status": status, "tests": {"enc_abs_rho": {"value": c3_value, "pass": c3_value >= 0.7}}},
             "C1": {"status": "not_identifiable", "tests": {}},
             "summary": {"n_pass": 1},
             "by_code": {"pca5": {"C3": {"status": "fail"}}},
         },
-        "codes": {"vae_sliders": {"generation": generation}},
     }
     (job / "reports").mkdir()
     (job / "reports" / "metrics.json").write_text(json.dumps(metrics))
@@ -36,7 +36,9 @@ def _job(root, name, c3_value, status, effects):
 def test_summary_over_seeds(tmp_path):
     effects = np.eye(3, 5)
     _job(tmp_path, "0", 0.8, "pass", effects)
-    _job(tmp_path, "1", 0.6, "fail", effects[[1, 0, 2]] * -2.0)  # the same subspace, sliders reordered and flipped
+    other = effects * [[-2.0], [1.0], [1.0]]  # the left slider flipped and stronger: the same effect
+    other[2] = [0, 0, 1, 1, 0]  # the turning slider also changes cadence: 45° off
+    _job(tmp_path, "1", 0.6, "fail", other)
     files = [j / "reports" / "metrics.json" for j in runs.model_jobs(tmp_path)]
     summary = runs.summarize(files)
     assert list(summary["status"]["C3"].values()) == ["pass", "fail"]
@@ -44,7 +46,8 @@ def test_summary_over_seeds(tmp_path):
     value = summary["values"]["C3.tests.enc_abs_rho.value"]
     assert value["mean"] == pytest.approx(0.7) and value["sd"] == pytest.approx(np.std([0.8, 0.6], ddof=1))
     assert summary["values"]["C3.tests.enc_abs_rho.pass"]["mean"] == pytest.approx(0.5)
-    assert max(summary["effect_subspace_angles_deg"]["0 vs 1"]) == pytest.approx(0.0, abs=1e-6)
+    angles = summary["effect_angles_deg"]["0 vs 1"]
+    assert angles["left"] == pytest.approx(0.0, abs=1e-6) and angles["turning"] == pytest.approx(45.0)
     assert "| C3 | pass | fail |" in runs.summary_markdown(summary)
 
 

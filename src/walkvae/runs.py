@@ -12,9 +12,11 @@ Each job's claims go into its own MLflow run, so ``python -m walkvae.compare --e
 
 ``summary`` reads every job's ``reports/metrics.json`` and writes ``summary.json`` and ``summary.md`` beside
 them: per claim the status of each job, and per claim test the mean, SD, min and max over jobs; and the
-stability of what the sliders do across seeds: the principal angles between the jobs' slider-effect
-subspaces in factor space (each slider's decoded change of step_left, step_right, turning, cadence and
-speed, in factor SDs) — the latent spaces of two trainings are not aligned, their effects on the gait are.
+stability of what the sliders do across seeds: per role (left, right, turning), the angle between two
+jobs' effect vectors of the slider in that role (its decoded change of step_left, step_right, turning,
+cadence and speed, in factor SDs) — the latent spaces of two trainings are not aligned, their effects on
+the gait are. (Principal angles between whole 3-slider effect subspaces in a 5-factor space would say
+little: two 3-d subspaces of a 5-d space always share a direction.)
 """
 
 from __future__ import annotations
@@ -28,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 
-from walkvae.analysis import stats as st
 from walkvae.analysis.evaluate import CLAIM_IDS
 
 EFFECT_FACTORS = ("step_left", "step_right", "turning", "cadence", "speed")
@@ -76,13 +77,26 @@ def _numbers(tree, prefix: str = "") -> dict[str, float]:
     return out
 
 
-def effect_matrix(metrics: Mapping) -> np.ndarray:
-    """``[sliders, factors]`` change (factor SDs) of each VAE slider's sweep on :data:`EFFECT_FACTORS`."""
-    generation = metrics["codes"]["vae_sliders"]["generation"]
-    rows = []
-    for _, block in sorted(generation.items()):
-        rows.append([block[f]["change_sd"] if block[f]["change_sd"] is not None else np.nan for f in EFFECT_FACTORS])
-    return np.nan_to_num(np.asarray(rows, dtype=np.float64))
+def role_effects(metrics: Mapping) -> dict[str, np.ndarray]:
+    """Per role (left, right, turning) the decoded change (factor SDs) of :data:`EFFECT_FACTORS` when the VAE
+    slider that takes that role is swept."""
+    block = metrics["codes"]["vae_sliders"]
+    out = {}
+    for role, slider in block["roles"].items():
+        effect = block["generation"][f"slider_{slider}"]
+        out[role] = np.array([np.nan if effect[f]["change_sd"] is None else effect[f]["change_sd"]
+                              for f in EFFECT_FACTORS])  # fmt: skip
+    return out
+
+
+def effect_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle (degrees, 0–90: a slider's sign is arbitrary) between two effect vectors over their finite factors."""
+    keep = np.isfinite(a) & np.isfinite(b)
+    a, b = a[keep], b[keep]
+    norm = np.linalg.norm(a) * np.linalg.norm(b)
+    if not norm > 0:
+        return float("nan")
+    return float(np.degrees(np.arccos(np.clip(abs(a @ b) / norm, 0.0, 1.0))))
 
 
 def summarize(metrics_files: Sequence[Path]) -> dict:
@@ -106,10 +120,12 @@ def summarize(metrics_files: Sequence[Path]) -> dict:
         for key, v in values.items() if not key.endswith(".ci")
     }  # fmt: skip
     angles = {}
-    effects = {job: effect_matrix(m) for job, m in jobs.items()}
+    effects = {job: role_effects(m) for job, m in jobs.items()}
     for a, b in itertools.combinations(effects, 2):
-        angles[f"{Path(a).name} vs {Path(b).name}"] = st.principal_angles_deg(effects[a], effects[b])
-    return {"jobs": list(jobs), "status": statuses, "values": spread, "effect_subspace_angles_deg": angles}
+        angles[f"{Path(a).name} vs {Path(b).name}"] = {
+            role: effect_angle_deg(effects[a][role], effects[b][role]) for role in effects[a] if role in effects[b]
+        }
+    return {"jobs": list(jobs), "status": statuses, "values": spread, "effect_angles_deg": angles}
 
 
 def summary_markdown(summary: Mapping) -> str:
@@ -123,9 +139,10 @@ def summary_markdown(summary: Mapping) -> str:
         if ".tests." in key and key.endswith(".value"):
             lines.append(f"| {key[: -len('.value')]} | {s['mean']:.3g} | {s['sd']:.3g} | {s['min']:.3g} | "
                          f"{s['max']:.3g} | {s['n']} |")  # fmt: skip
-    lines += ["", "Principal angles between the sliders' effect subspaces (factor space), degrees:", ""]
-    for pair, angles in summary["effect_subspace_angles_deg"].items():
-        lines.append(f"- {pair}: " + ", ".join(f"{a:.1f}" for a in angles))
+    lines += ["", "Angle between the two runs' effects of the slider in each role (decoded change of "
+              f"{', '.join(EFFECT_FACTORS)} in factor SDs; 0° = the same effect), degrees:", ""]  # fmt: skip
+    for pair, angles in summary["effect_angles_deg"].items():
+        lines.append(f"- {pair}: " + ", ".join(f"{role} {a:.1f}" for role, a in angles.items()))
     return "\n".join(lines) + "\n"
 
 
