@@ -36,38 +36,8 @@ CORPUS = Path(__file__).resolve().parents[1] / "tests" / "data" / "bad_bvh"
 MAX_SEED_BYTES = 20_000  # the large reproducers (deep hierarchy, many joints) are left out of the seeds
 GOOD_SHARE = 0.75  # of the inputs mutated from a readable file (the rest from a broken one)
 
-MIXED_ORDERS = b"""HIERARCHY
-ROOT Hips
-{
-\tOFFSET 0 0 0
-\tCHANNELS 6 Xposition Yposition Zposition Xrotation Yrotation Zrotation
-\tJOINT Chest
-\t{
-\t\tOFFSET 0 2 0.5
-\t\tCHANNELS 3 Zrotation Xrotation Yrotation
-\t\tJOINT Neck
-\t\t{
-\t\t\tOFFSET 0 1.5 0
-\t\t\tCHANNELS 6 Xposition Yposition Zposition Yrotation Zrotation Xrotation
-\t\t\tEnd Site
-\t\t\t{
-\t\t\t\tOFFSET 0 0.7 0.1
-\t\t\t}
-\t\t}
-\t}
-\tJOINT Leg
-\t{
-\t\tOFFSET 1 -1 0
-\t\tCHANNELS 2 Xrotation Zrotation
-\t}
-}
-MOTION
-Frames: 3
-Frame Time: 0.0083333
-1 2 3 10 20 30 5 6 7 0.1 0.2 0.3 -40 50 60 -1e1 2.5e-1
-1.5 2 3 11 21 31 5 6 7 0.1 0.2 0.3 -41 51 61 -1e1 2.5e-1
-2 2 3 12 22 32 5 6 7 0.1 0.2 0.3 -42 52 62 -1e1 2.5e-1
-"""
+#: A readable seed: joints with different rotation orders, a joint with 2 channels, one with 6.
+MIXED_ORDERS = (Path(__file__).resolve().parents[1] / "tests" / "data" / "good_bvh" / "mixed_orders.bvh").read_bytes()
 
 # Tokens that broke the reader once, or sit on an edge of its grammar or limits.
 TOKENS = [

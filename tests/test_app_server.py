@@ -6,7 +6,6 @@ from __future__ import annotations
 import socket
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -14,34 +13,16 @@ import numpy as np
 import pytest
 import torch
 
-import synthesis_doubles as doubles
-from walkvae.app.server import AppSettings, asgi_app, uvicorn_config
+from app_server import free_port, running_app
+from walkvae.app.server import AppSettings
 
 SETTINGS = AppSettings(header_timeout_s=0.3, keep_alive_s=0.3, max_header_bytes=2048)
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def port():
-    import uvicorn
-
-    port = free_port()
-    server = uvicorn.Server(uvicorn_config(asgi_app(doubles.make_synthesizer(), SETTINGS), SETTINGS, "127.0.0.1", port))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 20
-    while not server.started:
-        if time.monotonic() > deadline or not thread.is_alive():
-            pytest.fail("the app server did not start")
-        time.sleep(0.05)
-    yield port
-    server.should_exit = True
-    thread.join(timeout=10)
+    with running_app(SETTINGS) as port:
+        yield port
 
 
 def closed_within(sock: socket.socket, seconds: float) -> tuple[bool, bytes]:
