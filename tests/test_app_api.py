@@ -36,6 +36,7 @@ def test_page_and_info(client):
     info = client.get("/api/info").json()
     assert info["num_sliders"] == 3 and info["latent_dim"] == 20 and len(info["parents"]) == 21
     assert info["slider_range"] == SETTINGS.slider_range
+    assert info["slider_method"] == "pca" and info["slider_labels"] == [f"{k} · pca component {k}" for k in (1, 2, 3)]
 
 
 def test_clip_then_appended_clip_continue(client, synth):

@@ -104,3 +104,19 @@ def test_sliders_written_by_the_pca_stage_map_as_the_pca_stage_does(model_dir, t
     np.testing.assert_allclose(synth.sliders.to_latent(values), pca.sliders_to_latent(sliders, values), atol=1e-5)
     z = rng.normal(size=20)
     np.testing.assert_allclose(synth.sliders.from_latent(z), pca.latent_to_sliders(sliders, z), atol=1e-4)
+
+
+def test_slider_labels_say_what_each_slider_was_made_for(tmp_path):
+    from walkvae.analysis import pca
+    from walkvae.synthesis.decode import SliderBasis
+
+    rng = np.random.default_rng(3)
+    mu, factors, phase = rng.normal(size=(400, 20)), rng.normal(size=(400, 3)), rng.normal(size=(400, 2))
+    factors[:, 0] = 0.6 + 0.094 * factors[:, 0]  # left step: SD 9.4 cm
+    names = ("step_left", "step_right", "turning", "cos_phase", "sin_phase")
+    pca.save_sliders(pca.fit_regression_sliders(mu, factors, phase, names), tmp_path / "regression.npz")
+    labels = SliderBasis.load(tmp_path / "regression.npz").labels()
+    assert labels[0].startswith("1 · left step (+9.") and labels[0].endswith("cm per unit)")
+    assert labels[2].startswith("3 · turning (") and labels[3] == "4 · stride phase, cos"
+    pca.save_sliders(pca.fit_sliders(mu, 3), tmp_path / "pca.npz")
+    assert SliderBasis.load(tmp_path / "pca.npz").labels() == [f"{k} · pca component {k}" for k in (1, 2, 3)]

@@ -257,6 +257,7 @@ class SliderApp:
             "latent_range": s.latent_range, "fps": self.synth.fps, "blend_frames": s.blend_frames,
             "match": s.match, "max_clips": s.max_clips, "joints": list(names), "parents": parents.tolist(),
             "basis": sl.basis.tolist(), "mean": sl.mean.tolist(), "scale": sl.scale.tolist(),
+            "slider_method": sl.method, "slider_labels": sl.labels(),
         }
 
     def clip(self, req: ClipRequest) -> dict:

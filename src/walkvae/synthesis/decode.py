@@ -30,13 +30,40 @@ SLIDERS_FILE = "sliders.npz"
 STATS_FILES = ("stats.npz", "normalize_stats.npz", "normalizer.npz")
 
 
+#: How the page names a regression slider's factor: (name, unit, unit per metre / per deg/s).
+FACTOR_LABELS = {
+    "step_left": ("left step", "cm", 100.0),
+    "step_right": ("right step", "cm", 100.0),
+    "turning": ("turning", "deg/s", 1.0),
+    "cos_phase": ("stride phase, cos", "", 1.0),
+    "sin_phase": ("stride phase, sin", "", 1.0),
+}
+
+
 @dataclass(frozen=True)
 class SliderBasis:
-    """PCA of the latent means: ``basis [k, c]`` (orthonormal rows), ``mean [c]``, ``scale [k]``."""
+    """The sliders of ``sliders.npz``: ``basis [k, c]`` (unit rows), ``mean [c]``, ``scale [k]``, and how they
+    were made (``method``; for ``regression`` the factor of each slider and its SD, ``factors`` / ``factor_sd``)."""
 
     basis: np.ndarray
     mean: np.ndarray
     scale: np.ndarray
+    method: str = "pca"
+    factors: tuple[str, ...] = ()
+    factor_sd: np.ndarray | None = None
+
+    def labels(self) -> list[str]:
+        """What the page calls each slider: its factor and the change per slider unit where the method
+        measured one (``regression``), else its component number."""
+        out = []
+        for k in range(self.n_sliders):
+            if k < len(self.factors) and self.factors[k] in FACTOR_LABELS and self.factor_sd is not None:
+                name, unit, per = FACTOR_LABELS[self.factors[k]]
+                change = f" ({self.factor_sd[k] * per:+.1f} {unit} per unit)" if unit else ""
+                out.append(f"{k + 1} · {name}{change}")
+            else:
+                out.append(f"{k + 1} · {self.method} component {k + 1}")
+        return out
 
     def __post_init__(self):
         k, c = self.basis.shape
@@ -58,7 +85,12 @@ class SliderBasis:
     def load(cls, path: str | os.PathLike) -> SliderBasis:
         try:
             with np.load(path, allow_pickle=False) as data:
-                return cls(*(np.asarray(data[k], dtype=np.float64) for k in ("basis", "mean", "scale")))
+                arrays = (np.asarray(data[k], dtype=np.float64) for k in ("basis", "mean", "scale"))
+                described = {"method": str(data["method"])} if "method" in data else {}
+                if "factors" in data:
+                    described.update(factors=tuple(str(f) for f in data["factors"]),
+                                     factor_sd=np.asarray(data["factor_sd"], dtype=np.float64))
+                return cls(*arrays, **described)
         except KeyError as err:
             raise ValueError(f"{path}: missing array {err} (need basis, mean, scale)") from None
         except OSError as err:

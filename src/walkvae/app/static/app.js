@@ -13,7 +13,6 @@ const canvas = $("scene");
 const ctx = canvas.getContext("2d");
 const camera = new Render.Camera(50);
 let camTarget = null, camYaw = 0;
-const MAIN_LABELS = ["1 · left step", "2 · right step", "3 · turning"];
 
 function status(text) { $("status").textContent = text || ""; }
 
@@ -47,7 +46,7 @@ function buildSliders(info) {
   $("sliders").replaceChildren();
   $("latents").replaceChildren();
   mainSliders = Array.from({ length: info.num_sliders }, (_, i) =>
-    makeSlider($("sliders"), MAIN_LABELS[i] || `slider ${i + 1}`, info.slider_range,
+    makeSlider($("sliders"), (info.slider_labels || [])[i] || `slider ${i + 1}`, info.slider_range,
       (t0) => edit({ sliders: mainSliders.map((s) => Number(s.input.value)) }, t0)));
   mainSliders.forEach((s, i) => { s.input.id = `slider-${i}`; });
   latentSliders = Array.from({ length: info.latent_dim }, (_, i) =>
