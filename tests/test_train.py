@@ -19,8 +19,8 @@ from walkvae.config import PROJECT_ROOT, compose
 from walkvae.data.synthetic import write_synthetic
 from walkvae.models import load_trained
 from walkvae.models.beta_schedule import sigmoid_beta
-from walkvae.models.conv_vae import ConvVAE, kl_divergence, receptive_field
-from walkvae.models.lit_vae import LitVAE
+from walkvae.models.conv_vae import ConvVAE, kl_divergence, receptive_field, total_correlation
+from walkvae.models.lit_vae import LitVAE, channel_weights
 from walkvae.tracking import source_tags
 
 PY = sys.executable
@@ -121,6 +121,76 @@ def test_loss_terms_add_up_and_ae_drops_kl():
     assert float(t["beta"]) == 0.0 and torch.allclose(t["total"], t["recon"])
 
 
+def test_total_correlation_separates_coupled_from_independent_codes():
+    """Same batch size, posteriors and marginals; only the coupling of the dimensions differs. (The estimate
+    carries a constant (c - 1)·log N, which no gradient sees, so only differences are compared.)"""
+    g = torch.Generator().manual_seed(0)
+    n, dims, sd = 512, 4, 0.3
+    logvar = torch.full((n, dims), math.log(sd**2))
+    independent = torch.randn(n, dims, generator=g)
+    coupled = torch.randn(n, 1, generator=g).expand(n, dims) + 0.05 * torch.randn(n, dims, generator=g)
+
+    def tc(mu):
+        return float(total_correlation(mu + sd * torch.randn(n, dims, generator=g), mu, logvar, n))
+
+    assert tc(coupled) - tc(independent) > 2.0
+    rotated = independent @ torch.linalg.qr(torch.randn(dims, dims, generator=g))[0]  # still independent
+    assert abs(tc(rotated) - tc(independent)) < 0.5
+
+
+def test_tc_penalty_and_root_weight_enter_the_total():
+    torch.manual_seed(0)
+    net = {"channels": [8, 8, 8], "filter_width": 5, "latent_dim": 4, "dropout": 0.0}
+    x = torch.randn(8, 61, 66)
+    plain = LitVAE(net=net, gamma=0.0).eval()
+    assert "tc" not in plain.losses(x)  # the default objective, unchanged
+    lit = LitVAE(net=net, gamma=0.0, tc=0.3, root_weight=5.0, dataset_size=100).eval()
+    lit.load_state_dict(plain.state_dict())
+    lit.beta.fill_(0.5)
+    t = lit.losses(x)
+    x_hat = lit.net.decode(lit.net.encode(x)[0])
+    weighted = ((x_hat - x).pow(2) * channel_weights(66, 5.0)).mean()
+    assert torch.allclose(t["recon"], plain.losses(x)["recon"])  # recon stays the plain MSE that is logged
+    assert torch.allclose(t["total"], weighted + 0.5 * t["kl"] + 0.3 * t["tc"])
+    w = channel_weights(66, 5.0)
+    assert torch.isclose(w.mean(), torch.tensor(1.0)) and torch.allclose(w[-3:], 5.0 * w[0])
+
+
+def test_turning_balance_draws_rare_turns_more_often_and_reproducibly():
+    from walkvae.data.datamodule import EpochWeightedSampler, balancing_weights
+
+    turning = np.r_[np.zeros(90), np.full(10, 50.0)]  # 90 straight windows, 10 turning ones
+    assert np.allclose(balancing_weights(turning, 2, 0.0), 1.0)
+    w = balancing_weights(turning, 2, 1.0)
+    assert np.isclose(w.mean(), 1.0) and np.isclose(w[-1] / w[0], 9.0)
+    draws = list(EpochWeightedSampler(w, seed=3))
+    assert len(draws) == 100 and 0.35 < np.mean(np.array(draws) >= 90) < 0.65  # about half, not a tenth
+    assert draws == list(EpochWeightedSampler(w, seed=3)) and draws != list(EpochWeightedSampler(w, seed=4))
+    with pytest.raises(ValueError, match="finite"):
+        balancing_weights(np.r_[turning, np.nan], 2, 1.0)
+
+
+def test_datamodule_balances_turning_of_mirrored_windows_too(synth):
+    from walkvae.data.datamodule import WindowsDataModule, balancing_weights
+
+    windows, stats = synth
+    dm = WindowsDataModule(windows, mirror_stats=stats, turning_balance=1.0, turning_bins=4)
+    dm.setup()
+    with np.load(windows) as npz:
+        turning = npz["turning_deg"][npz["split"] == "train"].astype(float)
+    assert len(dm.train_weights) == len(dm.data["train"]) == 2 * len(turning)
+    np.testing.assert_allclose(dm.train_weights, balancing_weights(np.r_[turning, -turning], 4, 1.0))
+    assert dm.summary["turning_balance_max_weight"] > 1.0
+
+
+def test_steps_budget_becomes_whole_epochs():
+    from walkvae.train import epochs_for_steps
+
+    assert epochs_for_steps(4000, 28506, 64) == 9  # 446 batches an epoch: 9 epochs make 4,014 steps
+    assert epochs_for_steps(4000, 2510, 64) == 100
+    assert epochs_for_steps(1, 10, 64) == 1
+
+
 # --------------------------------------------------------------------------------------------- config
 
 
@@ -173,6 +243,10 @@ def test_launcher_config_composes():
         ("train.optimizer.lr=-1", "train.optimizer.lr"),
         ("train.optimizer.lr=nan", "train.optimizer.lr"),
         ("+train.optimizer.betas=[0.9,nan]", "train.optimizer.betas"),
+        ("train.loss.tc=nan", "train.loss.tc"),
+        ("train.loss.root_weight=-1", "train.loss.root_weight"),
+        ("train.data.turning_balance=inf", "train.data.turning_balance"),
+        ("train.steps=0", "train.steps"),
     ],
 )
 def test_bad_config_fails_before_training_naming_the_key(synth, mlflow_env, tmp_path, override, key):

@@ -7,11 +7,18 @@ data:
   batch_size: 64
   num_workers: 0
   max_train_windows: null  # keep a fixed random subset of the train split (CPU-sized sweeps)
+  turning_balance: 0.0     # draw train windows so that their turning-rate histogram is flattened: a window in
+                           # a bin of n gets weight n^-power (0 = plain shuffling, 1 = every bin equally often)
+  turning_bins: 8          # equal-width turning-rate bins for turning_balance
+steps: null               # training length in optimiser steps, rounded up to whole epochs (replaces
+                           # trainer.max_epochs; null = trainer.max_epochs): more data, same CPU time
 augment:
   mirror: false            # add the left-right mirror of every train window (walkvae.features.mirror)
-loss:                      # total = alpha·recon(MSE) + beta·KL + gamma·L1(weights)
+loss:                      # total = alpha·recon(MSE) + beta·KL + tc·TC + gamma·L1(weights)
   alpha: 1.0
   gamma: 1.0e-7
+  tc: 0.0                  # extra weight on the total correlation (beta-TCVAE); same scale as beta.max
+  root_weight: 1.0         # weight of the root-velocity channels (vx, vz, yaw rate) in the MSE, body = 1
 beta:                      # walkvae.models.beta_schedule.BetaSigmoid: 0 at start, sigmoid up to max
   max: 1.0e-3              # per-element MSE scale; ≈ β 2 of a textbook β-VAE (see lit_vae.py)
   midpoint: 60             # in `unit`s

@@ -108,10 +108,15 @@ def validate_config(cfg: Mapping) -> None:
     _int(cfg, "train.data.batch_size", 1)
     _int(cfg, "train.data.num_workers", 0)
     _int(cfg, "trainer.max_epochs", 1)
+    if _get(cfg, "train.steps") is not None:
+        _int(cfg, "train.steps", 1)
+    _number(cfg, "train.data.turning_balance", low=0)
+    _int(cfg, "train.data.turning_bins", 1)
     mtw = _get(cfg, "train.data.max_train_windows")
     if mtw is not None:
         _int(cfg, "train.data.max_train_windows", 1)
-    for key in ("train.loss.alpha", "train.loss.gamma", "train.beta.max", "train.beta.steepness"):
+    for key in ("train.loss.alpha", "train.loss.gamma", "train.loss.tc", "train.loss.root_weight", "train.beta.max",
+                "train.beta.steepness"):
         _number(cfg, key, low=0)
     _number(cfg, "train.beta.midpoint")
     _optimizer_numbers(cfg)
@@ -122,6 +127,12 @@ def validate_config(cfg: Mapping) -> None:
         if not path.is_file():
             raise ConfigError(f"{key}: data file {path} not found (run `dvc repro normalize` or set {key})")
     _get(cfg, "train.optimizer._target_")
+
+
+def epochs_for_steps(steps: int, n_train: int, batch_size: int) -> int:
+    """Whole epochs that make at least ``steps`` optimiser steps (``train.steps``: a training length that
+    does not grow with the data set; every epoch ends with its validation)."""
+    return max(1, math.ceil(steps / math.ceil(n_train / batch_size)))
 
 
 def run_key(cfg: Mapping) -> str:
@@ -345,7 +356,8 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
 
     mirror = project_path(tc["data"]["stats"]) if tc["augment"]["mirror"] else None
     dm = WindowsDataModule(project_path(tc["data"]["windows"]), tc["data"]["batch_size"], tc["data"]["num_workers"],
-                           tc["data"]["max_train_windows"], tc["seed"], mc["n_frames"], mc["n_channels"], mirror)
+                           tc["data"]["max_train_windows"], tc["seed"], mc["n_frames"], mc["n_channels"], mirror,
+                           tc["data"]["turning_balance"], tc["data"]["turning_bins"])
     dm.setup("fit")
 
     ckpt_dir = project_path(tc["ckpt_root"]) / run_key(cfg)
@@ -371,7 +383,9 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
         print(f"walkvae.train: resuming from {ckpt_path} (MLflow run {run_id})")
 
     with _run_fails_cleanly(client, run_id, ckpt_dir):
-        lit = LitVAE(net=mc, optimizer=tc["optimizer"], alpha=tc["loss"]["alpha"], gamma=tc["loss"]["gamma"])
+        loss = tc["loss"]
+        lit = LitVAE(net=mc, optimizer=tc["optimizer"], alpha=loss["alpha"], gamma=loss["gamma"], tc=loss["tc"],
+                     root_weight=loss["root_weight"], dataset_size=dm.summary["n_train"])
         history = EpochHistory(on_epoch=_epoch_logger(client, run_id))
         callbacks = [
             BetaSigmoid(**tc["beta"]),
@@ -379,7 +393,11 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
             history,
             ResumeCheckpoint(ckpt_dir),
         ]
-        trainer = instantiate(cfg["trainer"], callbacks=callbacks, logger=False, default_root_dir=str(ckpt_dir))
+        trainer_cfg = dict(cfg["trainer"])
+        if tc["steps"] is not None:
+            batches = (dm.summary["n_train"], tc["data"]["batch_size"])
+            trainer_cfg["max_epochs"] = epochs_for_steps(int(tc["steps"]), *batches)
+        trainer = instantiate(trainer_cfg, callbacks=callbacks, logger=False, default_root_dir=str(ckpt_dir))
         t0 = time.perf_counter()
         trainer.fit(lit, datamodule=dm, ckpt_path=ckpt_path)
         seconds = time.perf_counter() - t0

@@ -15,7 +15,8 @@ from walkvae.io import write_npz
 
 def synthetic_windows(n: int = 256, n_frames: int = 61, n_channels: int = 66, seed: int = 0,
                       val_fraction: float = 0.15, test_fraction: float = 0.1) -> dict[str, np.ndarray]:
-    """``X [n, T, D]`` float32 plus ``split`` and minimal meta arrays (``clip``, ``subject``, ``source``, ``start``)."""
+    """``X [n, T, D]`` float32 plus ``split``, minimal meta arrays (``clip``, ``subject``, ``source``, ``start``)
+    and ``turning_deg`` (the hidden turning factor, ±60 deg/s)."""
     rng = np.random.default_rng(seed)
     t = np.arange(n_frames) / 60.0
     factors = rng.uniform(-1, 1, size=(n, 3))  # "step length", "turning", "phase"
@@ -34,6 +35,7 @@ def synthetic_windows(n: int = 256, n_frames: int = 61, n_channels: int = 66, se
         "subject": np.array([f"s{i % 5}" for i in range(n)]),
         "source": np.full(n, "synthetic"),
         "start": (np.arange(n) % 8 * 15).astype(np.int64),
+        "turning_deg": (60.0 * factors[:, 1]).astype(np.float32),
     }
 
 

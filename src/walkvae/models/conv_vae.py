@@ -19,6 +19,7 @@ width of the sweep (9, 15, 25) lets each deepest unit see the whole 61-frame cli
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -52,6 +53,22 @@ def receptive_field(filter_width: int) -> int:
 def kl_divergence(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
     """KL(N(μ, σ²) ‖ N(0, I)) per clip: ½ Σ_c (μ² + σ² − 1 − log σ²). mu, logvar [B, c] → [B]."""
     return 0.5 * torch.sum(mu.pow(2) + logvar.exp() - 1.0 - logvar, dim=1)
+
+
+def total_correlation(z: torch.Tensor, mu: torch.Tensor, logvar: torch.Tensor, dataset_size: int) -> torch.Tensor:
+    """Minibatch-weighted estimate of the total correlation KL(q(z) ‖ Π_d q(z_d)) (β-TCVAE, Chen et al. 2018).
+
+    ``z`` [B, c] are samples of q(z | x) for the batch whose posteriors are N(``mu``, exp ``logvar``);
+    ``dataset_size`` is the number of training clips N. q(z) is estimated from the batch as
+    ``1/(B·N) Σ_j q(z | x_j)``, per dimension likewise. Returns the batch mean (a scalar, nats).
+    """
+    batch, dims = z.shape
+    log_norm = math.log(batch * max(int(dataset_size), batch))
+    diff = z[:, None, :] - mu[None, :, :]  # [B (sample i), B (posterior j), c]
+    log_q = -0.5 * (math.log(2 * math.pi) + logvar[None, :, :] + diff.pow(2) * torch.exp(-logvar[None, :, :]))
+    log_qz = torch.logsumexp(log_q.sum(dim=2), dim=1) - log_norm
+    log_prod_qz = (torch.logsumexp(log_q, dim=1) - log_norm).sum(dim=1)
+    return (log_qz - log_prod_qz).mean()
 
 
 class ConvVAE(nn.Module):

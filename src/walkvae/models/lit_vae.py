@@ -1,12 +1,18 @@
 """LightningModule around :class:`~walkvae.models.conv_vae.ConvVAE`: the β-VAE loss and its logging.
 
-Loss per batch: ``total = α·recon + β·kl + γ·l1`` with
-- ``recon`` = mean squared error per element of the normalised clip (1.0 ≈ predicting the mean pose),
+Loss per batch: ``total = α·recon_w + β·kl + λ·tc + γ·l1`` with
+- ``recon`` = mean squared error per element of the normalised clip (1.0 ≈ predicting the mean pose);
+  ``recon_w`` is the same with the root-velocity channels (the last three: vx, vz, yaw rate) weighted by
+  ``root_weight`` (channel weights normalised to mean 1, so ``recon_w = recon`` when the weight is 1),
 - ``kl`` = KL(N(μ, σ²) ‖ N(0, I)) per clip (summed over latent dims, averaged over the batch),
+- ``tc`` = the total correlation of the aggregate posterior, minibatch-weighted estimate (β-TCVAE): an
+  extra penalty ``λ`` (``train.loss.tc``) on the part of the KL that couples latent dimensions, computed
+  and logged only when λ > 0,
 - ``l1`` = ‖θ‖₁ of the conv/linear weights.
-The raw terms, β and the total are logged as ``train/recon``, ``train/kl``, ``train/l1``, ``train/beta``,
-``train/total`` (and ``val/…``), averaged over the epoch. With a unit-variance Gaussian likelihood the
-ELBO-weighted β of a textbook β-VAE is ``β_here · T·D / 2`` (T·D = 4026), so β = 1e-3 here ≈ 2 there.
+The raw terms, β and the total are logged as ``train/recon``, ``train/kl``, ``train/tc``, ``train/l1``,
+``train/beta``, ``train/total`` (and ``val/…``), averaged over the epoch (``tc`` only when λ > 0). With a
+unit-variance Gaussian likelihood the ELBO-weighted β of a textbook β-VAE is ``β_here · T·D / 2``
+(T·D = 4026), so β = 1e-3 here ≈ 2 there.
 β itself is a buffer (saved in checkpoints) set by :class:`~walkvae.models.beta_schedule.BetaSigmoid`.
 """
 
@@ -19,7 +25,9 @@ import lightning as L
 import torch
 from torch import nn
 
-from walkvae.models.conv_vae import ConvVAE, kl_divergence
+from walkvae.models.conv_vae import ConvVAE, kl_divergence, total_correlation
+
+ROOT_CHANNELS = 3  # the last channels of a clip: root vx, vz and yaw rate (walkvae.features.local_frame)
 
 
 def build_net(net: Mapping[str, Any] | nn.Module) -> ConvVAE:
@@ -30,13 +38,23 @@ def build_net(net: Mapping[str, Any] | nn.Module) -> ConvVAE:
     return ConvVAE(**kwargs)
 
 
+def channel_weights(n_channels: int, root_weight: float) -> torch.Tensor:
+    """Per-channel weights [D] of the reconstruction term: ``root_weight`` on the root-velocity channels,
+    1 elsewhere, scaled to mean 1 (so only the balance between body and root changes, not the loss scale)."""
+    w = torch.ones(n_channels)
+    w[-ROOT_CHANNELS:] = float(root_weight)
+    return w / w.mean()
+
+
 class NonFiniteLossError(RuntimeError):
     """A loss term became NaN or infinite: training stops instead of writing a model of NaN weights."""
 
 
 class LitVAE(L.LightningModule):
     """Trains a ConvVAE. ``net``: the model config (``conf/model``); ``optimizer``: a ``_partial_`` config
-    or a callable ``params -> Optimizer``; ``alpha``/``gamma``: loss weights (β comes from the callback)."""
+    or a callable ``params -> Optimizer``; ``alpha``/``gamma``/``tc``: loss weights (β comes from the
+    callback); ``root_weight``: weight of the root-velocity channels in the reconstruction term;
+    ``dataset_size``: number of training clips (the total-correlation estimate needs it)."""
 
     def __init__(
         self,
@@ -44,25 +62,37 @@ class LitVAE(L.LightningModule):
         optimizer: Mapping[str, Any] | Callable | None = None,
         alpha: float = 1.0,
         gamma: float = 0.0,
+        tc: float = 0.0,
+        root_weight: float = 1.0,
+        dataset_size: int = 1,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
         self.net = build_net(net)
         self.register_buffer("beta", torch.tensor(0.0))
+        self.register_buffer("channel_weight", channel_weights(self.net.n_channels, root_weight), persistent=False)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
 
     def losses(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
-        """x [B, T, D] → the loss terms (scalars): recon, kl, l1, beta, total."""
+        """x [B, T, D] → the loss terms (scalars): recon, kl, l1, beta, (tc,) total."""
         mu, logvar = self.net.encode(x)
-        x_hat = self.net.decode(self.net.sample_latent(mu, logvar))
-        recon = nn.functional.mse_loss(x_hat, x)
+        z = self.net.sample_latent(mu, logvar)
+        x_hat = self.net.decode(z)
+        squared = (x_hat - x).pow(2)
+        recon = squared.mean()
+        recon_w = (squared * self.channel_weight).mean() if self.hparams.root_weight != 1.0 else recon
         kl = kl_divergence(mu, logvar).mean()
         l1 = self.net.weight_l1()
-        beta = self.beta if self.net.variational else torch.zeros_like(self.beta)
-        total = self.hparams.alpha * recon + beta * kl + self.hparams.gamma * l1
-        return {"recon": recon, "kl": kl, "l1": l1, "beta": beta, "total": total}
+        variational = self.net.variational
+        beta = self.beta if variational else torch.zeros_like(self.beta)
+        terms = {"recon": recon, "kl": kl, "l1": l1, "beta": beta}
+        total = self.hparams.alpha * recon_w + beta * kl + self.hparams.gamma * l1
+        if variational and self.hparams.tc > 0:
+            terms["tc"] = total_correlation(z, mu, logvar, self.hparams.dataset_size)
+            total = total + self.hparams.tc * terms["tc"]
+        return {**terms, "total": total}
 
     def _shared_step(self, batch: torch.Tensor | tuple, stage: str) -> torch.Tensor:
         x = batch[0] if isinstance(batch, tuple | list) else batch
