@@ -256,6 +256,34 @@ def test_regression_sliders_survive_a_save_and_load(tmp_path):
     np.testing.assert_allclose(back.basis, sl.basis, rtol=1e-5)
 
 
+def test_decoded_sliders_change_one_decoded_factor_alone_where_regression_sliders_do_not():
+    """A decoder whose factors depend linearly on the latent but not quite as the windows' own factors do
+    (it mixes some turning into the left step, as a real decoder may): the decoded sliders move their own
+    decoded factor by one SD per unit and leave the others (phase included) where they were; the regression
+    sliders, fitted to the windows' factors, leak into the others."""
+    rng = np.random.default_rng(3)
+    n, c = 4000, 12
+    z = rng.normal(size=(n, c)) @ rng.normal(size=(c, c)) * 0.3  # correlated latents
+    windows_map = rng.normal(size=(5, c))  # how the windows' factors relate to their latent means
+    decoder_map = windows_map.copy()
+    decoder_map[0] += 0.5 * windows_map[2]  # the decoder's left step also follows the turning direction
+    offset = np.array([0.6, 0.6, 0.0, 0.0, 0.0])
+    real = z @ windows_map.T + offset + 0.01 * rng.normal(size=(n, 5))
+    decoded = z @ decoder_map.T + offset + 0.001 * rng.normal(size=(n, 5))
+    decoded[rng.uniform(size=n) < 0.2, 0] = np.nan  # a left foot that does not step: left out of that fit
+    sd = real.std(axis=0)
+    names = ("step_left", "step_right", "turning", "cos_phase", "sin_phase")
+    sl = pca.fit_decoded_sliders(z, decoded, names, sd, offset)
+    assert sl.method == "decoded" and sl.reading == "monotone" and sl.n_sliders == 5
+    change = (sl.scale[:, None] * sl.basis) @ decoder_map.T / sd  # [slider, factor], factor SDs per unit
+    np.testing.assert_allclose(change, np.eye(5), atol=1e-3)
+    regression = pca.fit_regression_sliders(z, real[:, :3], real[:, 3:], names)
+    leak = (regression.scale[:, None] * regression.basis) @ decoder_map.T / sd
+    assert abs(leak[2, 0]) > 0.3  # its turning slider lengthens the decoded left step
+    with pytest.raises(ValueError, match="step_left"):
+        pca.fit_decoded_sliders(z[:50], decoded[:50], names, sd, offset)
+
+
 def test_dephased_sliders_ignore_the_phase_directions():
     rng = np.random.default_rng(2)
     n = 2000

@@ -12,15 +12,21 @@ pca:
   # The sliders from the latent means μ of (a random subset of) the training windows (walkvae.analysis.pca):
   # pca = the paper's PCA (n_components); pca_dephased = the same PCA after the stride phase is regressed out;
   # regression = the latent change per SD of left step, right step and turning, holding the others and the
-  # stride phase fixed (3 sliders, in factor SDs).
+  # stride phase fixed (in factor SDs, + 2 phase sliders); decoded = the latent change that makes the decoder's
+  # output change one factor alone, from the factors measured on decoded training means (+ 2 phase sliders).
   method: pca
   n_components: 3
+  decoded_refit:  # decoded: fit again on decoded random slider settings (N(0,1) clipped to ±range)
+    rounds: 2
+    samples: 2000
+    range: 2.0
   split: train
   max_windows: 20000  # null = every window of the split
   out: ${analysis.model_dir}/sliders.npz
 
 evaluate:
   splits: [test, val]  # the first one gives the top-level keys of metrics.json; the others go under <split>.*
+  sources: null  # evaluate only the windows of these sources, e.g. [cmu] for held-out CMU subjects (null = all)
   metrics: ${paths.reports}/metrics.json
   claims_table: ${paths.reports}/claims.md  # the claims as a table a person reads
   plots: ${paths.reports}/plots

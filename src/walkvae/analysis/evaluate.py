@@ -71,6 +71,7 @@ class EvalConfig:
     """The ``analysis.evaluate`` settings the library uses (see ``conf/analysis/default.yaml``)."""
 
     splits: Sequence[str] = ("test", "val")
+    sources: Sequence[str] | None = None  # evaluate only windows of these sources (None = all)
     max_windows: int | None = 4000
     batch_size: int = 512
     seed: int = 0
@@ -92,6 +93,7 @@ class EvalConfig:
     def from_config(cls, cfg: Mapping, batch_size: int = 512, seed: int = 0) -> EvalConfig:
         known = {
             "splits",
+            "sources",
             "metrics",
             "claims_table",
             "plots",
@@ -112,6 +114,7 @@ class EvalConfig:
         d = dcfg["dci"]
         return cls(
             splits=tuple(cfg["splits"]),
+            sources=tuple(str(s) for s in cfg["sources"]) if cfg.get("sources") else None,
             max_windows=cfg["max_windows"],
             batch_size=int(batch_size),
             seed=int(seed),
@@ -371,10 +374,14 @@ def evaluate(
                            true_factors, log)  # fmt: skip
 
     result = EvalResult(metrics={})
+    evaluated = np.ones(len(split), dtype=bool)
+    if cfg.sources is not None:
+        evaluated = np.isin(np.asarray(windows["source"]).astype(str), cfg.sources)
     for i, name in enumerate(cfg.splits):
-        rows = np.flatnonzero(split == name)
+        rows = np.flatnonzero((split == name) & evaluated)
         if len(rows) == 0:
-            failures.errors.append({"key": name, "reason": f"no windows in split {name!r}"})
+            of = "" if cfg.sources is None else f" of sources {list(cfg.sources)}"
+            failures.errors.append({"key": name, "reason": f"no windows{of} in split {name!r}"})
             continue
         rows = rows[subset(len(rows), cfg.max_windows, cfg.seed)]
         log(f"evaluate: split {name}, {len(rows)} windows")

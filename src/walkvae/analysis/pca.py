@@ -15,6 +15,14 @@ Either way ``z = mean + (s * scale) @ basis`` with unit-length basis rows:
     direction holds the other factors and the phase fixed. A slider of +1 asks for one SD more of its
     factor (``factor_mean + s · factor_sd`` in the factor's unit, m or deg/s). Sliders 4 and 5 are the
     phase directions (cos φ, sin φ). Reading: monotone.
+``decoded`` (:func:`fit_decoded_sliders`)
+    chosen by what the *decoder* does: the factors measured on the decoded latent means of the training
+    windows are regressed on those latents (a linear forward model ``F ≈ A (z − mean)``), and slider k is
+    the smallest latent change (in the metric of the latents' own covariance) that asks the forward model
+    for one SD of factor k and no change of the others, the phase included. For the windows' own factors
+    the same geometry gives the regression directions; measured on the decoder's output instead, the
+    sliders ask for what the decoder does with a latent, not for what the encoder made of a window, which
+    is what a slider is asked in generation. Sliders 4 and 5 are the phase directions. Reading: monotone.
 """
 
 from __future__ import annotations
@@ -131,6 +139,54 @@ def fit_regression_sliders(
         factors=tuple(names),
         factor_mean=c_mean,
         factor_sd=c_sd,
+    )
+
+
+def fit_decoded_sliders(
+    z: np.ndarray,
+    decoded: np.ndarray,
+    names: tuple[str, ...],
+    factor_sd: np.ndarray,
+    factor_mean: np.ndarray,
+    reference: np.ndarray | None = None,
+) -> Sliders:
+    """Decoded sliders (see the module docstring) from latents ``z [N, C]`` and the factors ``[N, K]`` measured
+    on their decoded clips (a NaN — a foot that does not step — leaves that row out of that factor's fit).
+    ``factor_sd`` / ``factor_mean`` ``[K]`` (of the real training windows) give each slider its unit.
+    ``reference`` (default ``z``): the latents whose mean is the sliders' origin and whose covariance is the
+    metric the directions are smallest in (the training means, when ``z`` also holds decoded slider settings)."""
+    z, decoded = np.asarray(z, dtype=np.float64), np.asarray(decoded, dtype=np.float64)
+    factor_sd, factor_mean = np.asarray(factor_sd, dtype=np.float64), np.asarray(factor_mean, dtype=np.float64)
+    if len(names) != decoded.shape[1] or factor_sd.shape != (decoded.shape[1],):
+        raise ValueError(f"{len(names)} names and {factor_sd.shape} SDs for {decoded.shape[1]} factor columns")
+    if not np.all(np.isfinite(z)):
+        raise ValueError("latents hold non-finite values")
+    reference = z if reference is None else np.asarray(reference, dtype=np.float64)
+    mean = reference.mean(axis=0)
+    centred = z - mean
+    forward = np.empty((decoded.shape[1], z.shape[1]))  # A: factor change per unit latent change
+    for k in range(decoded.shape[1]):
+        keep = np.isfinite(decoded[:, k])
+        if keep.sum() < 10 * (z.shape[1] + 1):
+            raise ValueError(f"decoded sliders: only {int(keep.sum())} decoded clips with {names[k]} observed")
+        design = np.concatenate([centred[keep], np.ones((int(keep.sum()), 1))], axis=1)
+        forward[k] = np.linalg.lstsq(design, decoded[keep, k], rcond=None)[0][:-1]
+    cov = np.cov(reference - mean, rowvar=False)
+    # min (d' cov^-1 d) subject to A d = e_k·sd_k: d = cov A' (A cov A')^-1 e_k·sd_k
+    directions = (cov @ forward.T @ np.linalg.inv(forward @ cov @ forward.T) * factor_sd).T
+    scale = np.maximum(np.linalg.norm(directions, axis=1), 1e-12)
+    var = scale**2
+    return Sliders(
+        basis=directions / scale[:, None],
+        mean=mean,
+        scale=scale,
+        explained_variance=var,
+        explained_variance_ratio=var / np.trace(cov),
+        method="decoded",
+        reading="monotone",
+        factors=tuple(names),
+        factor_mean=factor_mean,
+        factor_sd=factor_sd,
     )
 
 

@@ -17,19 +17,45 @@ from walkvae.analysis.report import Paths, body_from_params, load_model, run_eva
 from walkvae.analysis.windows import load_windows, split_rows
 from walkvae.config import section
 
-METHODS = ("pca", "pca_dephased", "regression")
+METHODS = ("pca", "pca_dephased", "regression", "decoded")
+SLIDER_FACTORS = (*gait.CLAIMED_FACTORS, "cos_phase", "sin_phase")  # what measured sliders are fitted to
+
+
+def decoded_factors(model, normalizer, z: np.ndarray, body, batch_size: int) -> np.ndarray:
+    """``[N, 5]`` :data:`SLIDER_FACTORS` measured on the clips the model decodes from latents ``z [N, C]``."""
+    clips = normalizer.invert(encoding.decode(model, z, batch_size))
+    return gait.factor_matrix(gait.measure(clips, body), SLIDER_FACTORS)
 
 
 def fit_measured(method: str, model, normalizer, x: np.ndarray, body, n_components: int, seed: int,
-                 batch_size: int) -> pca.Sliders:  # fmt: skip
-    """The sliders of a method that needs the gait factors of the training windows ``x`` (measured here)."""
+                 batch_size: int, refit: Mapping | None = None) -> pca.Sliders:  # fmt: skip
+    """The sliders of a method that needs the gait factors of the training windows ``x`` (measured here).
+
+    ``decoded``: after the fit on the decoded training means, ``refit["rounds"]`` times ``refit["samples"]``
+    random slider settings (N(0, 1) clipped to ±``refit["range"]``: the settings a person and the claims
+    use) are decoded and measured too, and the forward model is fitted again on both, so that it holds
+    where the sliders are used and not only where the training windows encode."""
     measured = gait.measure(normalizer.invert(x), body)
     mu = encode(model, x, batch_size)[0]
     phase = gait.factor_matrix(measured, ("cos_phase", "sin_phase"))
     if method == "pca_dephased":
         return pca.fit_dephased_sliders(mu, phase, n_components, seed)
     factors = gait.factor_matrix(measured, gait.CLAIMED_FACTORS)
-    return pca.fit_regression_sliders(mu, factors, phase, (*gait.CLAIMED_FACTORS, "cos_phase", "sin_phase"))
+    if method != "decoded":
+        return pca.fit_regression_sliders(mu, factors, phase, SLIDER_FACTORS)
+    real = np.concatenate([factors, phase], axis=1)
+    sd, mean = np.nanstd(real, axis=0), np.nanmean(real, axis=0)
+    z, decoded = mu, decoded_factors(model, normalizer, mu, body, batch_size)
+    sliders = pca.fit_decoded_sliders(z, decoded, SLIDER_FACTORS, sd, mean)
+    refit = refit or {"rounds": 0}
+    rng, limit = np.random.default_rng(seed), float(refit.get("range", 2.0))
+    for _ in range(int(refit["rounds"])):
+        settings = np.clip(rng.standard_normal((int(refit["samples"]), sliders.n_sliders)), -limit, limit)
+        at = pca.sliders_to_latent(sliders, settings)
+        z = np.concatenate([z, at])
+        decoded = np.concatenate([decoded, decoded_factors(model, normalizer, at, body, batch_size)])
+        sliders = pca.fit_decoded_sliders(z, decoded, SLIDER_FACTORS, sd, mean, reference=mu)
+    return sliders
 
 
 def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable[[str], None] = print) -> pca.Sliders:
@@ -54,7 +80,7 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
         log(f"pca: measuring the gait factors of {len(used)} {pcfg['split']} windows for the {method} sliders")
         normalizer, body = Normalizer.load(cfg["stats"]), body_from_params(params)
         sliders = fit_measured(method, model, normalizer, x, body, int(pcfg["n_components"]), int(cfg["seed"]),
-                               int(cfg["batch_size"]))  # fmt: skip
+                               int(cfg["batch_size"]), pcfg["decoded_refit"])  # fmt: skip
     pca.save_sliders(sliders, out, windows_used=np.asarray(rows[used], dtype=np.int64))
     ratio = ", ".join(f"{r:.3f}" for r in sliders.explained_variance_ratio)
     log(f"pca: {method} sliders from {len(used)} {pcfg['split']} windows, {sliders.latent_dim} → {sliders.n_sliders}; "
