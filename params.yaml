@@ -476,11 +476,16 @@ train:
     batch_size: 64
     num_workers: 0
     max_train_windows: null
+    turning_balance: 0.0
+    turning_bins: 8
+  steps: null
   augment:
     mirror: false
   loss:
     alpha: 1.0
     gamma: 1.0e-07
+    tc: 0.0
+    root_weight: 1.0
   beta:
     max: 0.001
     midpoint: 60
@@ -512,6 +517,10 @@ analysis:
   pca:
     method: pca
     n_components: 3
+    decoded_refit:
+      rounds: 2
+      samples: 2000
+      range: 2.0
     split: train
     max_windows: 20000
     out: models/vae/sliders.npz
@@ -519,6 +528,7 @@ analysis:
     splits:
     - test
     - val
+    sources: null
     metrics: reports/metrics.json
     claims_table: reports/claims.md
     plots: reports/plots

@@ -1,0 +1,23 @@
+# @package _global_
+# The paper experiment on more data: CMU + Bandai (24,100 windows), tested on held-out CMU subjects.
+# `python -m walkvae.config experiment=cmu_bandai && dvc repro`. Training is counted in optimiser steps,
+# so 9x the data does not mean 9x the CPU time: 4,000 steps of 64 windows (as many as 200 epochs of the
+# CMU set alone), the beta ramp in steps (midpoint at 30% of the steps, as 60 of 200 epochs by default).
+# Every train window is also mirrored left <-> right. On one GPU (trainer=gpu) the same steps take minutes;
+# raise trainer.max_steps there rather than the batch size, which changes the noise of the optimiser.
+defaults:
+  - override /data: cmu_bandai
+
+train:
+  steps: 4000
+  augment:
+    mirror: true
+  beta:
+    unit: step
+    midpoint: 1200
+    steepness: 0.004
+  mlflow:
+    experiment: walkvae-cmu-bandai
+analysis:
+  evaluate:
+    sources: [cmu]
