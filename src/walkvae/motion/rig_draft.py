@@ -1,0 +1,251 @@
+"""A draft rig map (``conf/rig/<rig>.yaml``) from a BVH skeleton's joint names.
+
+``walkvae rig draft FILE.bvh`` calls :func:`draft_map` and :func:`format_map`. Names are matched after
+two normalisations:
+
+- **side** (:func:`split_side`): ``Left``/``Right`` anywhere, ``L_``/``L ``/``l.`` in front, ``_L``/``.L``/
+  ``_l`` behind, a lowercase ``l``/``r`` before a capital (Daz: ``lThigh``), a capital ``L``/``R`` before a
+  capital (Motionbuilder: ``LHipJoint``);
+- **base**: the rest of the name without namespaces (``mixamorig:``), rig prefixes (``Bip01``, ``CC_Base_``,
+  ``joint_``) and separators, lower case.
+
+Limb joints are matched by base name (a table of Motionbuilder, Daz, 3ds Max biped, Mixamo, Bandai and
+Unreal/CC names), each below the joint matched before it in its chain. The chest is the joint both upper
+arms hang from (or, where that is a neck joint as on a 3ds Max biped, the spine joint below it); the
+spine and neck joints are found on the chains hips → chest and chest → head. A foot
+without a toe joint maps its toe to the foot's End Site; a hand without fingers to a point 4 cm along
+the hand's bone axis (as ``conf/rig/bandai.yaml``). What is not found is left out and listed.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from walkvae.motion.skeleton import Skeleton
+
+# Base names per common joint (sided ones without their side), best first.
+SIDED = {
+    "UpLeg": ("upleg", "thigh", "upperleg", "thighbend"),
+    "Leg": ("leg", "shin", "calf", "lowerleg", "knee", "shinbend"),
+    "Foot": ("foot", "ankle"),
+    "ToeBase": ("toebase", "toe", "toes", "ball", "toe0", "toe01", "toesbase"),
+    "Arm": ("arm", "upperarm", "uparm", "shldr", "shldrbend", "shoulder"),
+    "ForeArm": ("forearm", "lowerarm", "forearmbend", "elbow"),
+    "Hand": ("hand", "wrist"),
+    "HandIndex1": ("handindex1", "index1", "indexfinger1", "index01", "finger1", "fingerindex1"),
+}
+HIPS = ("hips", "hip", "pelvis")
+SPINE = ("spine", "abdomen", "waist", "torso", "spinelower", "abdomenlower")
+NECK = ("neck",)
+HEAD = ("head",)
+PREFIXES = re.compile(r"^(?i:bip0*1|biped0*1|cc_base|joint|def|mixamorig\d*)(?=[\s_.\-]|[A-Z]|$)[\s_.\-]*")
+LEG_CHAIN = ("UpLeg", "Leg", "Foot", "ToeBase")
+ARM_CHAIN = ("Arm", "ForeArm", "Hand", "HandIndex1")
+FINGER_POINT_M = 0.04  # a hand without fingers: the index point this far along the hand's bone axis
+
+
+def split_side(name: str) -> tuple[str | None, str]:
+    """``("Left" | "Right" | None, base)`` of a joint name, e.g. ``"mixamorig:LeftUpLeg"`` →
+    ``("Left", "upleg")``, ``"Bip01 L Thigh"`` → ``("Left", "thigh")``, ``"thigh_l"`` → ``("Left", "thigh")``."""
+    n = name.split(":")[-1].strip()
+    stripped = PREFIXES.sub("", n)
+    n = stripped or n
+    side, rest = None, n
+    patterns = (
+        r"(?i)(left|right)",  # LeftUpLeg, UpperLeg_Left
+        r"^([LRlr])[\s_.\-]",  # L_Thigh, L Thigh, l.thigh
+        r"[\s_.\-]([LRlr])$",  # thigh_l, UpperLeg_L, thigh.L
+        r"^([lr])(?=[A-Z0-9])",  # lThigh (Daz)
+        r"^([LR])(?=[A-Z])",  # LHipJoint (Motionbuilder)
+    )
+    for pattern in patterns:
+        m = re.search(pattern, n)
+        if m:
+            side = "Left" if m.group(1)[0] in "lL" else "Right"
+            rest = n[: m.start(1)] + n[m.end(1) :]
+            break
+    return side, re.sub(r"[^a-z0-9]", "", rest.lower())
+
+
+@dataclass(frozen=True)
+class Draft:
+    """A drafted map.
+
+    joints     common joint -> map entry (a source joint name, ``{"end_site": J}`` or
+               ``{"joint": J, "offset_m": [x, y, z]}``), common-skeleton order, only those found
+    notes      common joint -> a remark written beside its line (a fallback used)
+    missing    common joints not found, with why
+    unit_scale a guess of the file's metres per unit from the bind leg length (``None``: no legs)
+    """
+
+    joints: dict[str, object]
+    notes: dict[str, str]
+    missing: dict[str, str]
+    unit_scale: float | None
+
+
+def _descendants(sk: Skeleton, joint: int) -> set[int]:
+    out = {joint}
+    for j in range(joint + 1, sk.num_joints):
+        if sk.parents[j] in out:
+            out.add(j)
+    return out - {joint}
+
+
+def _ancestors(sk: Skeleton, joint: int) -> list[int]:
+    """``joint``'s ancestors, nearest first."""
+    chain = []
+    while sk.parents[joint] >= 0:
+        joint = int(sk.parents[joint])
+        chain.append(joint)
+    return chain
+
+
+def _find(parsed: list[tuple[str | None, str]], side: str | None, bases: tuple[str, ...], among) -> int | None:
+    """The first joint of ``among`` (depth-first order) with ``side`` and a base of ``bases``, best base first."""
+    for base in bases:
+        for j in among:
+            if parsed[j] == (side, base):
+                return j
+    return None
+
+
+def _chain(sk, parsed, side: str, names: tuple[str, ...], below: set[int]) -> dict[str, int]:
+    found, among = {}, below
+    for part in names:
+        j = _find(parsed, side, SIDED[part], sorted(among))
+        if j is None:
+            break
+        found[f"{side}{part}"] = j
+        among = _descendants(sk, j)
+    return found
+
+
+def _between(sk: Skeleton, top: int, bottom: int) -> list[int]:
+    """Joints strictly between ``top`` and its descendant ``bottom``, top first."""
+    chain = _ancestors(sk, bottom)
+    return list(reversed(chain[: chain.index(top)])) if top in chain else []
+
+
+def _pick(sk, parsed, chain: list[int], bases: tuple[str, ...], last: bool = False) -> int | None:
+    """On ``chain``, the first (``last``: last) joint whose base starts with one of ``bases`` and that is
+    not at its parent's position; else the first (last) such joint at all."""
+    named = [j for j in chain if parsed[j][0] is None and parsed[j][1].startswith(bases)]
+    real = [j for j in named if np.linalg.norm(sk.offsets[j]) > 1e-9]
+    for group in (real, named):
+        if group:
+            return group[-1] if last else group[0]
+    return None
+
+
+def _unit_scale(sk: Skeleton, found: dict[str, int]) -> float | None:
+    """Metres per file unit that make the bind legs (thigh → ankle) about 0.8 m long, snapped to a
+    common unit when within 20 %."""
+    lengths = []
+    for side in ("Left", "Right"):
+        if f"{side}UpLeg" in found and f"{side}Foot" in found:
+            foot = found[f"{side}Foot"]
+            below_hip = _between(sk, found[f"{side}UpLeg"], foot) + [foot]
+            lengths.append(sum(float(np.linalg.norm(sk.offsets[j])) for j in below_hip))
+    if not lengths or np.mean(lengths) <= 0:
+        return None
+    guess = 0.8 / float(np.mean(lengths))
+    for unit in (1.0, 0.01, 0.001, 0.0254, 0.056444):
+        if abs(np.log(guess / unit)) < np.log(1.2):
+            return unit
+    return float(f"{guess:.4g}")
+
+
+def draft_map(sk: Skeleton, common_names: tuple[str, ...]) -> Draft:
+    """Match ``sk``'s joint names to the common joints (see the module docstring)."""
+    parsed = [split_side(n) for n in sk.names]
+    everything = set(range(sk.num_joints))
+    found: dict[str, int] = {}
+    hips = _find(parsed, None, HIPS, range(sk.num_joints))
+    for side in ("Left", "Right"):
+        found.update(_chain(sk, parsed, side, LEG_CHAIN, _descendants(sk, hips) if hips is not None else everything))
+        found.update(_chain(sk, parsed, side, ARM_CHAIN, everything))
+    arms = [found.get("LeftArm"), found.get("RightArm")]
+    if hips is None and "LeftUpLeg" in found and "RightUpLeg" in found:  # the joint both legs hang from
+        left = _ancestors(sk, found["LeftUpLeg"])
+        hips = next((j for j in left if j in _ancestors(sk, found["RightUpLeg"])), None)
+    chest = None
+    if None not in arms:
+        left = _ancestors(sk, arms[0])
+        chest = next((j for j in left if j in _ancestors(sk, arms[1])), None)
+    neck = None
+    if chest is not None and parsed[chest][0] is None and parsed[chest][1].startswith(NECK):
+        # 3ds Max biped: the clavicles hang from the neck joint; the chest is the spine joint below it.
+        neck, chest = chest, next((j for j in _ancestors(sk, chest) if parsed[j][1].startswith(SPINE)), None)
+    if hips is not None:
+        found["Hips"] = hips
+    if chest is not None and hips is not None and chest != hips:
+        found["Spine1"] = chest
+        spine = _pick(sk, parsed, _between(sk, hips, chest), SPINE)
+        if spine is None:
+            spine = next((j for j in _between(sk, hips, chest) if np.linalg.norm(sk.offsets[j]) > 1e-9), None)
+        if spine is not None:
+            found["Spine"] = spine
+    if chest is not None:
+        head = _find(parsed, None, HEAD, sorted(_descendants(sk, chest)))
+        if head is not None:
+            found["Head"] = head
+            neck = neck if neck is not None else _pick(sk, parsed, _between(sk, chest, head), NECK, last=True)
+            if neck is not None:
+                found["Neck1"] = neck
+
+    joints, notes, missing = {}, {}, {}
+    for name in common_names:
+        if name in found:
+            joints[name] = sk.names[found[name]]
+            continue
+        side = "Left" if name.startswith("Left") else "Right" if name.startswith("Right") else ""
+        end = found.get(f"{side}Foot") if name.endswith("ToeBase") else found.get(f"{side}Hand")
+        if name.endswith("ToeBase") and end is not None and end in sk.end_sites:
+            joints[name] = {"end_site": sk.names[end]}
+            notes[name] = "no toe joint: the foot's End Site (check it is the ball of the foot)"
+        elif name.endswith("HandIndex1") and end is not None and np.linalg.norm(sk.offsets[end]) > 1e-9:
+            axis = sk.offsets[end] / np.linalg.norm(sk.offsets[end])
+            offset = [round(float(v) * FINGER_POINT_M, 4) + 0.0 for v in axis]
+            joints[name] = {"joint": sk.names[end], "offset_m": offset}
+            notes[name] = f"no finger joint: {FINGER_POINT_M * 100:.0f} cm along the hand's bone axis (forearm -> hand)"
+        else:
+            missing[name] = "no joint with a matching name" + (f" below {sk.names[end]}" if end is not None else "")
+    return Draft(joints, notes, missing, _unit_scale(sk, found))
+
+
+def _entry_text(entry) -> str:
+    if isinstance(entry, str):
+        return entry if re.fullmatch(r"[A-Za-z_][\w.\-]*", entry) else f"'{entry}'"
+    key, value = next(iter(entry.items()))
+    if key == "end_site":
+        return f"{{end_site: {_entry_text(value)}}}"
+    return f"{{joint: {_entry_text(entry['joint'])}, offset_m: [{', '.join(str(v) for v in entry['offset_m'])}]}}"
+
+
+def format_map(draft: Draft, name: str, source_file: str, source_names: tuple[str, ...]) -> str:
+    """The draft as the text of ``conf/rig/<name>.yaml`` (same schema as the committed maps), with the
+    common joints it did not find as ``TODO`` comments."""
+    lines = [
+        f"# Draft rig map {name!r}, matched by joint name from {source_file} (walkvae rig draft).",
+        "# Check every line, then run: walkvae rig check " + name,
+        f"# Source joints ({len(source_names)}): {' '.join(source_names)}",
+    ]
+    if draft.unit_scale is not None:
+        lines.append(f"# The bind legs suggest unit_scale: {draft.unit_scale} (metres per file unit) for the source.")
+    lines.append("joints:")
+    for joint, entry in draft.joints.items():
+        note = f"  # {draft.notes[joint]}" if joint in draft.notes else ""
+        lines.append(f"  {joint}: {_entry_text(entry)}{note}")
+    for joint, why in draft.missing.items():
+        lines.append(f"  # TODO {joint}: {why}; map it: a joint, {{end_site: J}} or {{joint: J, offset_m: [x, y, z]}}")
+    points = (e if isinstance(e, str) else e.get("joint", e.get("end_site")) for e in draft.joints.values())
+    required = list(dict.fromkeys(points))
+    lines.append(f"required: [{', '.join(_entry_text(r) for r in required)}]")
+    lines.append("# Where the bind pose is no upright T-pose facing +Z (bent elbows, a tilted head, bones along")
+    lines.append("# their local axes), add rest_directions (README: Adding a rig); `walkvae rig check` shows where.")
+    lines.append("rest_directions: {}")
+    return "\n".join(lines) + "\n"
