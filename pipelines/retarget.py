@@ -2,8 +2,9 @@
 
 Reads ``<retarget.in_dir>/<source>.npz`` for every source in ``data.sources`` (rig named by
 ``data.sources.<source>.rig``), writes ``<retarget.out_dir>/<source>.npz`` (common-skeleton Motions,
-clip meta + ``retarget`` residuals), ``<retarget.report>`` (every clip: ok with its residuals, or failed
-and why; a summary per source) and the figure ``<retarget.plot.out>``.
+clip meta + ``retarget`` residuals), ``<retarget.report>`` (every clip: ok with its residuals, the rig
+checks' figures and warnings (``retarget.checks``), or failed and why; a summary per source) and the
+figure ``<retarget.plot.out>``. Each warning is also a line on stderr.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from walkvae.motion.retarget import (
     summarize,
 )
 from walkvae.motion.retarget_figure import write_figure
+from walkvae.motion.rig_check import CheckSettings
 
 
 def _mm(value) -> str:
@@ -38,15 +40,16 @@ def main(argv: list[str] | None = None) -> int:
     settings = RetargetSettings.from_config(cfg)
     rigs = RigCache(common, cfg.get("rigs"), Path(cfg["rig_dir"]))
     try:
+        checks = CheckSettings.from_config(cfg.get("checks"))
         check_source_rigs(sources, rigs)
-    except RetargetError as err:
+    except (RetargetError, ValueError) as err:
         print(f"retarget: {err}", file=sys.stderr)
         return 2
     in_dir, out_dir = Path(cfg["in_dir"]), Path(cfg["out_dir"])
     entries = []
     for source, source_cfg in sources.items():
         entries += retarget_store(
-            in_dir / f"{source}.npz", out_dir / f"{source}.npz", source, source_cfg["rig"], rigs, settings
+            in_dir / f"{source}.npz", out_dir / f"{source}.npz", source, source_cfg["rig"], rigs, settings, checks
         )
     summary = summarize(entries)
     atomic_write_json(cfg["report"], {"sources": list(sources), "summary": summary, "clips": entries})
@@ -56,10 +59,13 @@ def main(argv: list[str] | None = None) -> int:
             f"{key} mean {_mm(row[key + '_mean_m'])} max {_mm(row[key + '_max_m'])} mm"
             for key in ("feet_residual", "hands_residual", "contact_toe_height")
         )
-        print(f"retarget {source}: {row['ok']}/{row['clips']} clips; {figures}")
+        warned = f"; rig check warnings in {row['warned']} clip(s)" if row["warned"] else ""
+        print(f"retarget {source}: {row['ok']}/{row['clips']} clips; {figures}{warned}")
     for e in entries:
         if e["status"] != "ok":
             print(f"retarget: failed {e['error']}", file=sys.stderr)
+        for warning in e.get("warnings") or ():
+            print(f"retarget: warning {e['source']}/{e['clip']}: {warning}", file=sys.stderr)
     empty = [source for source, row in summary.items() if row["ok"] == 0]
     for source in empty:
         print(f"retarget: source {source!r}: all {summary[source]['clips']} clip(s) failed (see {cfg['report']})",

@@ -3,8 +3,6 @@ files of each rig, and map synthetic Mixamo, 3ds Max biped and Unreal skeletons.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import yaml
@@ -16,7 +14,6 @@ from walkvae.motion.retarget import common_skeleton, rig_from_config
 from walkvae.motion.rig_draft import draft_map, split_side
 from walkvae.motion.skeleton import Skeleton
 
-MOCAP = Path(__file__).resolve().parents[1] / ".." / "shared" / "mocap"
 REAL = {"cmu_motionbuilder": "cmu/02_01.bvh", "cmu_daz": "cmu_daz/02_01.bvh",
         "bandai": "bandai/dataset-1_walk_normal_001.bvh"}  # fmt: skip
 
@@ -26,21 +23,15 @@ def common():
     return common_skeleton(compose()["skeleton"])
 
 
-def mocap_root() -> Path:
-    import os
-
-    return Path(os.environ.get("WALKVAE_MOCAP_ROOT") or MOCAP)
-
-
 def primary(entry):
     """A committed map entry without its alternatives (the first one is the rig's own joint)."""
     return entry[0] if isinstance(entry, list) else entry
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize("rig", sorted(REAL))
-def test_draft_from_a_real_file_reproduces_the_committed_map(rig, common):
-    path = mocap_root() / REAL[rig]
-    assert path.is_file(), f"mocap file {path} missing (set WALKVAE_MOCAP_ROOT)"
+def test_draft_from_a_real_file_reproduces_the_committed_map(rig, common, mocap_root):
+    path = mocap_root / REAL[rig]
     committed = yaml.safe_load((CONF_DIR / "rig" / f"{rig}.yaml").read_text())["joints"]
     draft = draft_map(read_bvh(path).skeleton, common.skeleton.names)
     assert draft.missing == {}
@@ -137,9 +128,10 @@ def test_draft_maps_synthetic_naming_conventions(build, common):
     assert len(draft.joints) == 21
 
 
-def test_cli_writes_a_loadable_map_and_refuses_to_overwrite(tmp_path, common, capsys):
+@pytest.mark.mocap
+def test_cli_writes_a_loadable_map_and_refuses_to_overwrite(tmp_path, common, capsys, mocap_root):
     out = tmp_path / "rig" / "daz_try.yaml"
-    bvh = mocap_root() / REAL["cmu_daz"]
+    bvh = mocap_root / REAL["cmu_daz"]
     assert main(["rig", "draft", str(bvh), "--name", "daz_try", "--out", str(out)]) == 0
     text = out.read_text()
     rig = rig_from_config("daz_try", yaml.safe_load(text), common)

@@ -83,6 +83,84 @@ def run_rig_draft(args: argparse.Namespace) -> int:
     return 0
 
 
+def find_source(source: str | None, rig: str) -> tuple[str, dict] | None:
+    """A data source of ``conf/data/*.yaml`` (resolved): the one named ``source``, else the first that uses
+    ``rig``; ``None`` when there is none. A named source that is not there is a ``ValueError``."""
+    import yaml
+
+    from walkvae.config import CONF_DIR, compose
+
+    known = {}
+    for path in sorted((CONF_DIR / "data").glob("*.yaml")):
+        raw = (yaml.safe_load(path.read_text()) or {}).get("data") or {}
+        for name, cfg in (raw.get("sources") or {}).items():
+            known.setdefault(name, (path.stem, (cfg or {}).get("rig")))
+    if source is not None and source not in known:
+        raise ValueError(f"--source {source}: no such source in conf/data/*.yaml (known: {', '.join(sorted(known))})")
+    name = source or next((n for n, (_, r) in known.items() if r == rig), None)
+    if name is None:
+        return None
+    return name, compose([f"data={known[name][0]}"])["data"]["sources"][name]
+
+
+def run_rig_check(args: argparse.Namespace) -> int:
+    import yaml
+
+    from walkvae.config import CONF_DIR, PROJECT_ROOT, compose
+    from walkvae.data.ingest import Source, SourceConfigError, select_files, tpose_settings
+    from walkvae.motion import retarget as rt
+    from walkvae.motion.rig_check import CheckSettings, check_files, format_figures
+
+    def fail(message: str) -> int:
+        print(f"walkvae rig check: {message}", file=sys.stderr)
+        return 2
+
+    params = compose()
+    try:
+        common = rt.common_skeleton(params["skeleton"])
+        checks = CheckSettings.from_config(params["retarget"].get("checks"))
+        path = Path(args.rig)
+        if args.rig.endswith((".yaml", ".yml")):
+            if not path.is_file():
+                return fail(f"{path}: no such rig file")
+            rig_name, rig = path.stem, rt.rig_from_config(path.stem, yaml.safe_load(path.read_text()), common)
+        else:
+            rig_name, rig = args.rig, rt.load_rig(args.rig, common, rig_dir=CONF_DIR / "rig")
+        found = find_source(args.source, rig_name)
+    except (rt.RetargetError, ValueError, yaml.YAMLError) as err:
+        return fail(str(err))
+    if found is None and (not args.files or args.unit_scale is None):
+        return fail(f"no source in conf/data uses rig {rig_name!r}: give --source, or FILES with --unit-scale")
+    name, cfg = found or ("files", {"root": ".", "unit_scale": args.unit_scale, "tpose": "auto"})
+    if args.unit_scale is not None:
+        cfg = {**cfg, "unit_scale": args.unit_scale}
+    try:
+        source = Source.from_config(name, cfg, PROJECT_ROOT)
+        files = [Path(f) for f in args.files] if args.files else select_files(source).selected
+    except SourceConfigError as err:
+        return fail(str(err))
+    missing = [str(f) for f in files if not f.is_file()]
+    if missing:
+        return fail(f"{missing[0]}: no such file")
+    files = files[: args.clips]
+    if not files:
+        return fail(f"source {name!r}: no BVH files selected under {source.root}")
+    settings = rt.RetargetSettings.from_config(params["retarget"])
+    tpose = tpose_settings(params["ingest"])
+    results = check_files(files, source, rig, common, settings, tpose, float(params["resample"]["fps"]), checks)
+    print(f"walkvae rig check {rig_name}: {len(files)} clip(s) of source {name} (unit_scale {source.unit_scale:g}), "
+          "thresholds retarget.checks")
+    for r in results:
+        print(f"  {r.clip} ({r.frames} frames): {format_figures(r.figures)}" if r.figures else f"  {r.clip}:")
+        for w in r.warnings:
+            print(f"    warning: {w}")
+    flagged = sum(bool(r.warnings) for r in results)
+    total = sum(len(r.warnings) for r in results)
+    print(f"walkvae rig check {rig_name}: " + (f"{total} warning(s) in {flagged} of {len(results)} clip(s)"
+                                              if total else "no warnings"))
+    return 1 if total else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="walkvae", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -103,6 +181,14 @@ def main(argv: list[str] | None = None) -> int:
     draft.add_argument("--out", help="output yaml (default: conf/rig/<name>.yaml)")
     draft.add_argument("--force", action="store_true", help="overwrite an existing output file")
     draft.set_defaults(func=run_rig_draft)
+    check = rig_sub.add_parser("check", help="retarget a few clips with a rig map and report its quality")
+    check.add_argument("rig", help="rig name (conf/rig/<rig>.yaml) or a rig yaml file")
+    check.add_argument("files", nargs="*", help="BVH files to check (default: the source's files)")
+    check.add_argument("--source", help="data source (conf/data) whose files, unit scale and T-pose setting to use "
+                       "(default: the first source using the rig)")
+    check.add_argument("--clips", type=int, default=3, help="check this many clips (default 3)")
+    check.add_argument("--unit-scale", type=float, help="metres per file unit (default: the source's unit_scale)")
+    check.set_defaults(func=run_rig_check)
     args = parser.parse_args(argv)
     return args.func(args)
 

@@ -282,8 +282,12 @@ def rest_pose(rig: Rig, source: Skeleton, bound: BoundMap, common: CommonSkeleto
         bind_dirs = points[kids] - points[j]
         short = [sk.names[c] for c, d in zip(kids, bind_dirs, strict=True) if np.linalg.norm(d) < 1e-6]
         if short:
+            names = [source.names[bound.joint[sk.index(c)]] for c in short]
             raise RetargetError(
-                f"rig {rig.name!r}, clip {clip!r}: bone {sk.names[j]} -> {short} has zero length on the source rig"
+                f"rig {rig.name!r}, clip {clip!r}: bone {sk.names[j]} -> {', '.join(short)} has zero length on the "
+                f"source rig: joints.{short[0]} -> {names[0]!r} sits where joints.{sk.names[j]} -> "
+                f"{source.names[bound.joint[j]]!r} does (a joint mapped to its parent, or to a zero-length "
+                "in-between joint?)"
             )
         if len(kids) == 1:
             rest_dir = given.get(kids[0], _unit(sk.offsets[kids[0]]))
@@ -475,6 +479,32 @@ def _arm_ik(g_rot, pos, points, bones, sk: Skeleton, settings: RetargetSettings)
     return targets
 
 
+@dataclass(frozen=True)
+class RetargetTrace:
+    """One clip's retarget with the arrays the rig checks (``walkvae.motion.rig_check``) read.
+
+    motion   the common-skeleton :class:`Motion`
+    report   the report dict of :func:`retarget`
+    bound    the rig map resolved on the clip's skeleton
+    rest     the rig's rest pose
+    points   the source's mapped points ``[F, 21, 3]`` (metres, source space)
+    mapped   the same in the target's space (scaled, ground at ``y = 0``)
+    bones    the transferred source bone vectors ``[F, 21, 3]`` (rest bends taken out)
+    final    the result's global joint positions ``[F, 21, 3]``
+    rotations  the result's global joint rotations ``[F, 21, 4]``
+    """
+
+    motion: Motion
+    report: dict
+    bound: BoundMap
+    rest: RestPose
+    points: np.ndarray
+    mapped: np.ndarray
+    bones: np.ndarray
+    final: np.ndarray
+    rotations: np.ndarray
+
+
 def retarget(
     motion: Motion, rig: Rig, common: CommonSkeleton, settings: RetargetSettings | None = None, clip: str = ""
 ) -> tuple[Motion, dict]:
@@ -486,6 +516,14 @@ def retarget(
     result and the mapped source (``contact_toe_height_*``, ``source_contact_toe_height_*``) and the
     mean horizontal toe speed during the source's contacts (``sliding_mps``, ``source_sliding_mps``).
     """
+    trace = retarget_trace(motion, rig, common, settings, clip)
+    return trace.motion, trace.report
+
+
+def retarget_trace(
+    motion: Motion, rig: Rig, common: CommonSkeleton, settings: RetargetSettings | None = None, clip: str = ""
+) -> RetargetTrace:
+    """:func:`retarget`, keeping the intermediate arrays (:class:`RetargetTrace`)."""
     settings = settings or RetargetSettings()
     clip = clip or motion.source
     sk = common.skeleton
@@ -517,7 +555,9 @@ def retarget(
     report = {"scale": scale, "frames": motion.num_frames, "root_drop_max_m": float(drop.max())}
     toes = [j for j, _ in foot_targets]
     report.update(_residuals(final, mapped, foot_targets, hand_targets, toes, motion.fps, common, settings))
-    return out, report
+    return RetargetTrace(out, report, bound, rest, points, mapped, bones, final, quat.normalize(g_rot))
+
+
 
 
 def smooth_envelope(x: np.ndarray, sigma: float) -> np.ndarray:
@@ -642,14 +682,18 @@ def retarget_store(
     default_rig: str,
     rig_cache: RigCache,
     settings: RetargetSettings,
+    checks=None,
 ) -> list[dict]:
     """Retarget every clip of a clip store into ``out_path`` (streamed clip by clip).
 
     A clip's rig is its meta ``rig`` or ``default_rig``. A clip that cannot be retargeted is left out
-    of the output and reported with its error; the others go on. Returns one entry per clip:
-    ``{source, clip, rig, status: ok|failed, error?, **report}``.
+    of the output and reported with its error; the others go on. Each retargeted clip is also checked
+    for an implausible rig map (``walkvae.motion.rig_check``, thresholds ``checks``: a
+    :class:`~walkvae.motion.rig_check.CheckSettings`). Returns one entry per clip:
+    ``{source, clip, rig, status: ok|failed, error?, **report, checks?, warnings?}``.
     """
     from walkvae.io import read_motions, write_motions
+    from walkvae.motion.rig_check import check_trace
 
     entries: list[dict] = []
 
@@ -658,12 +702,14 @@ def retarget_store(
             rig_name = str(meta.get("rig") or default_rig)
             entry = {"source": source, "clip": name, "rig": rig_name, "subject": meta.get("subject")}
             try:
-                out, report = retarget(motion, rig_cache.get(rig_name), rig_cache.common, settings, clip=name)
+                trace = retarget_trace(motion, rig_cache.get(rig_name), rig_cache.common, settings, clip=name)
             except (RetargetError, KeyError, ValueError) as err:
                 entries.append({**entry, "status": "failed", "error": f"{source}/{name}: {err}"})
                 continue
-            entries.append({**entry, "status": "ok", **report})
-            yield name, out, {**meta, "retarget": report}
+            check = check_trace(trace, rig_cache.common, checks)
+            entries.append({**entry, "status": "ok", **trace.report, "checks": check.figures,
+                            "warnings": check.warnings})  # fmt: skip
+            yield name, trace.motion, {**meta, "retarget": trace.report}
 
     write_motions(out_path, items(), meta={"source": source, "stage": "retarget"})
     return entries
@@ -676,6 +722,7 @@ def summarize(entries: list[dict]) -> dict:
         ok = [e for e in entries if e["source"] == source and e["status"] == "ok"]
         row = {"clips": sum(e["source"] == source for e in entries), "ok": len(ok)}
         row["failed"] = row["clips"] - row["ok"]
+        row["warned"] = sum(bool(e.get("warnings")) for e in ok)
         for key in ("feet_residual", "hands_residual", "contact_toe_height"):
             means = [e[f"{key}_mean_m"] for e in ok if np.isfinite(e[f"{key}_mean_m"])]
             maxes = [e[f"{key}_max_m"] for e in ok if np.isfinite(e[f"{key}_max_m"])]

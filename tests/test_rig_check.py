@@ -1,0 +1,138 @@
+"""`walkvae rig check` and the retarget stage's rig checks on real clips: the good maps give no warnings,
+and deliberately broken ones built from them (swapped legs, a joint mapped to its parent, a wrong unit
+scale, a finger offset in centimetres) are each flagged with a message naming the problem."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+import yaml
+
+from walkvae.cli import main
+from walkvae.config import CONF_DIR, compose
+from walkvae.io import write_motions
+from walkvae.motion.bvh import read_bvh
+from walkvae.motion.conventions import CMU_UNIT_M
+from walkvae.motion.resample import resample
+from walkvae.motion.retarget import RetargetSettings, RigCache, common_skeleton, retarget_store
+from walkvae.motion.rig_check import CheckSettings
+
+pytestmark = pytest.mark.mocap
+
+
+@pytest.fixture(scope="module")
+def common():
+    return common_skeleton(compose()["skeleton"])
+
+
+def good(rig: str) -> dict:
+    return yaml.safe_load((CONF_DIR / "rig" / f"{rig}.yaml").read_text())
+
+
+def swapped_legs(cfg: dict) -> dict:
+    cfg = copy.deepcopy(cfg)
+    for part in ("UpLeg", "Leg", "Foot", "ToeBase"):
+        cfg["joints"][f"Left{part}"], cfg["joints"][f"Right{part}"] = (
+            cfg["joints"][f"Right{part}"], cfg["joints"][f"Left{part}"])  # fmt: skip
+    return cfg
+
+
+def remapped(cfg: dict, joint: str, entry) -> dict:
+    cfg = copy.deepcopy(cfg)
+    cfg["joints"][joint] = entry
+    return cfg
+
+
+def check(capsys, *args) -> tuple[int, str]:
+    rc = main(["rig", "check", *args])
+    captured = capsys.readouterr()
+    return rc, captured.out + captured.err
+
+
+@pytest.mark.parametrize("rig", ["cmu_motionbuilder", "cmu_daz", "bandai"])
+def test_good_maps_give_no_warnings(rig, capsys):
+    rc, out = check(capsys, rig, "--clips", "3")
+    assert rc == 0, out
+    assert "3 clip(s)" in out and out.rstrip().endswith("no warnings") and "warning:" not in out
+
+
+def write_rig(tmp_path, name: str, cfg: dict) -> str:
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return str(path)
+
+
+def test_swapped_legs_are_flagged(tmp_path, capsys):
+    rc, out = check(capsys, write_rig(tmp_path, "swapped", swapped_legs(good("cmu_motionbuilder"))),
+                    "--source", "cmu", "--clips", "2")  # fmt: skip
+    assert rc == 1
+    assert out.count("left and right legs swapped") == 2
+    assert "arms swapped" not in out
+
+
+def test_a_joint_mapped_to_its_parent_is_flagged(tmp_path, capsys):
+    rc, out = check(capsys, write_rig(tmp_path, "knee", remapped(good("cmu_daz"), "LeftLeg", "lThigh")),
+                    "--source", "cmu_daz", "--clips", "2")  # fmt: skip
+    assert rc == 1
+    assert out.count("joints.LeftLeg -> 'lThigh' sits where joints.LeftUpLeg -> 'lThigh' does") == 2
+    assert "a joint mapped to its parent" in out
+
+
+@pytest.mark.parametrize("unit_scale", ["1.0", "0.01"])
+def test_a_wrong_unit_scale_is_flagged(unit_scale, capsys):
+    rc, out = check(capsys, "cmu_motionbuilder", "--unit-scale", unit_scale, "--clips", "2")
+    assert rc == 1
+    assert out.count("wrong unit scale?") == 2
+    assert "source legs 14.8 m" in out if unit_scale == "1.0" else "source legs 0.148 m" in out
+
+
+def test_an_offset_in_file_units_is_flagged(tmp_path, capsys):
+    cfg = remapped(good("bandai"), "LeftHandIndex1", {"joint": "Hand_L", "offset_m": [4.0, 0.0, 0.0]})
+    rc, out = check(capsys, write_rig(tmp_path, "cm_offset", cfg), "--source", "bandai", "--clips", "1")
+    assert rc == 1
+    assert "bone length: LeftHand->LeftHandIndex1 is" in out and "offset_m in file units" in out
+
+
+def test_bad_input_is_one_line(tmp_path, capsys):
+    for args, expected in (
+        (["cmu_daz", "--source", "nope"], "--source nope: no such source in conf/data/*.yaml"),
+        (["no_such_rig"], "no rig file"),
+        ([str(tmp_path / "missing.yaml")], "missing.yaml: no such rig file"),
+        (["cmu_daz", str(tmp_path / "missing.bvh")], "missing.bvh: no such file"),
+    ):
+        rc, out = check(capsys, *args)
+        assert rc == 2 and out.count("\n") == 1 and expected in out, out
+
+
+def test_check_settings_from_config():
+    assert CheckSettings.from_config(compose()["retarget"]["checks"]) == CheckSettings()
+    with pytest.raises(ValueError, match="retarget.checks: unknown key"):
+        CheckSettings.from_config({"pelvis_pich_max_deg": 3})
+    with pytest.raises(ValueError, match=r"retarget.checks.scale_range: expected \[low, high\]"):
+        CheckSettings.from_config({"scale_range": [1.0]})
+
+
+def test_retarget_stage_reports_the_same_warnings(mocap_root, common, tmp_path):
+    """retarget_store (the stage) runs the checks on every clip: the good map none, the broken ones each
+    with its message in the clip's entry."""
+    clip = read_bvh(mocap_root / "cmu" / "02_01.bvh", CMU_UNIT_M).frames(1)
+    clip = resample(clip, 60.0).frames(0, 180)
+    wrong_unit = clip.with_values(positions=clip.positions * 100, skeleton=clip.skeleton.scaled(100))
+    write_motions(tmp_path / "in.npz", iter([("02_01", clip, {"subject": "02"})]))
+    write_motions(tmp_path / "units.npz", iter([("02_01", wrong_unit, {"subject": "02"})]))
+    base = good("cmu_motionbuilder")
+    rigs = {"good": base, "swapped": swapped_legs(base), "parent": remapped(base, "LeftFoot", "LeftLeg")}
+    cache = RigCache(common, rigs)
+
+    def entry(rig: str, store: str = "in.npz") -> dict:
+        (e,) = retarget_store(tmp_path / store, tmp_path / f"out_{rig}.npz", "cmu", rig, cache, RetargetSettings(),
+                              CheckSettings())  # fmt: skip
+        return e
+
+    ok = entry("good")
+    assert ok["status"] == "ok" and ok["warnings"] == [] and abs(ok["checks"]["scale"] - 1.0) < 0.05
+    assert any("left and right legs swapped" in w for w in entry("swapped")["warnings"])
+    parent = entry("parent")
+    assert parent["status"] == "failed" and "a joint mapped to its parent" in parent["error"]
+    assert any("wrong unit scale?" in w for w in entry("good", "units.npz")["warnings"])
