@@ -435,17 +435,17 @@ retarget:
     lower_root: true
     root_smooth_s: 0.1
   checks:
-    pelvis_pitch_max_deg: 20.0
+    pelvis_pitch_max_deg: 30.0
     pelvis_yaw_max_deg: 45.0
-    facing_max_deg: 60.0
-    feet_lateral_min_m: -0.02
-    layout_max_deg: 15.0
+    facing_max_deg: 75.0
+    legs_lateral_min_m: 0.0
+    layout_max_deg: 25.0
     bone_direction_max_deg: 30.0
     contact_toe_height_m:
     - 0.0
     - 0.08
     below_ground_m: 0.03
-    below_ground_max_fraction: 0.05
+    below_ground_max_fraction: 0.1
     scale_range:
     - 0.6
     - 1.6

@@ -67,8 +67,8 @@ def test_swapped_legs_are_flagged(tmp_path, capsys):
     rc, out = check(capsys, write_rig(tmp_path, "swapped", swapped_legs(good("cmu_motionbuilder"))),
                     "--source", "cmu", "--clips", "2")  # fmt: skip
     assert rc == 1
-    assert out.count("left and right legs swapped") == 2
-    assert "arms swapped" not in out
+    assert out.count("left/right: the hip line faces") == 2 and out.count("left/right: the left leg is") == 2
+    assert out.count("left and right legs swapped") == 4 and "arms swapped" not in out
 
 
 def test_a_joint_mapped_to_its_parent_is_flagged(tmp_path, capsys):

@@ -25,18 +25,18 @@ ik:
   root_smooth_s: 0.1  # ... smoothly: running max over ±2σ then a Gaussian of σ (seconds)
 # Plausible ranges of the rig checks (src/walkvae/motion/rig_check.py): `walkvae rig check` and this
 # stage's report give a warning for each figure outside them. Set from the good maps (cmu_motionbuilder,
-# cmu_daz, bandai: 99 clips, walks and runs), with a margin; a swapped pair of legs, a joint mapped to its
-# parent or a wrong unit scale lands far outside.
+# cmu_daz, bandai: 367 clips, walks and runs, Motionbuilder and Daz all of them, Bandai every third),
+# with a margin; a swapped pair of legs, a joint mapped to its parent or a wrong unit scale lands far outside.
 checks:
-  pelvis_pitch_max_deg: 20.0       # |pelvis pitch| against where the feet point (good maps: up to 14)
+  pelvis_pitch_max_deg: 30.0       # |pelvis pitch| against where the feet point (up to 27: CMU 17_03, stealthy)
   pelvis_yaw_max_deg: 45.0         # |pelvis yaw| against where the feet point (up to 21)
-  facing_max_deg: 60.0             # hip line / shoulder line facing vs the feet (up to 27; swapped: ~175)
-  feet_lateral_min_m: -0.02        # mean left-of-right offset of the left foot (down to -0.004; swapped: -0.07)
-  layout_max_deg: 15.0             # hips / chest child off its fitted rest layout, median (up to 11)
-  bone_direction_max_deg: 30.0     # worst bone's median angle, result vs source (up to 16: arm IK)
+  facing_max_deg: 75.0             # hip line / shoulder line facing vs the feet (up to 53; swapped: ~175)
+  legs_lateral_min_m: 0.0          # mean offset of the left leg (hip, knee, ankle) to the left (0.05 to 0.26)
+  layout_max_deg: 25.0             # hips / chest child off its fitted rest layout, median (up to 16)
+  bone_direction_max_deg: 30.0     # worst bone's median angle, result vs source (up to 18: arm IK)
   contact_toe_height_m: [0.0, 0.08]  # balls of the feet above the ground during contact (3 to 5 cm)
   below_ground_m: 0.03             # a foot joint this far under the ground ...
-  below_ground_max_fraction: 0.05  # ... in at most this share of the frames (up to 0.014)
+  below_ground_max_fraction: 0.1   # ... in at most this share of the frames (up to 0.045)
   scale_range: [0.6, 1.6]          # the retarget's body scale (0.95 to 1.10; a unit error: 0.01, 5.6, 100)
   bone_length_ratio_range: [0.3, 3.0]  # source bone length x scale / common length (0.48 to 2.56)
   min_bone_m: 0.02                 # bones shorter than this on the common skeleton are not length-checked

@@ -11,8 +11,8 @@ does not depend on which leg is called left.
   (pitch + = tilted forward, nose down), median over frames;
 - ``hips_facing_deg`` / ``shoulders_facing_deg``: the angle between forward and the facing of the
   source's hip line (left hip − right hip) × up, and of its shoulder line: 180° = that pair swapped;
-- ``feet_lateral_m``: mean offset of the left foot from the right one along the body's left axis
-  (negative: the "left" foot is on the right);
+- ``legs_lateral_m``: mean offset of the left leg (hip, knee and ankle) from the right one along the
+  body's left axis (negative: the "left" leg is on the right);
 - ``layout_rest_deg`` / ``layout_motion_deg`` (hips, chest): the worst child's angle from the common
   rest layout after the best-fit rotation, in the rig's rest (a figure only: rigs place their hip
   joints differently, which the retarget absorbs) and (median) over frames, from the source's current
@@ -20,8 +20,8 @@ does not depend on which leg is called left.
 - ``bone_direction_deg``: the worst bone's median angle between the result's bone and the transferred
   source bone (``bone_direction_joint`` names it), over the bones below single-child joints (the hips'
   and chest's children keep the common layout);
-- ``contact_toe_height_m`` (the retarget report's) and ``below_ground_fraction``: share of frames with
-  a foot joint more than ``below_ground_m`` under the ground;
+- ``contact_toe_height_m`` (the retarget report's; NaN and no warning without contact frames) and
+  ``below_ground_fraction``: share of frames with a foot joint more than ``below_ground_m`` under the ground;
 - ``scale`` (the retarget report's, with ``source_leg_m``, the source's hip → ankle length in metres)
   and ``bone_length_ratio_min`` / ``_max``: the source bones' lengths after scaling over the common ones.
 """
@@ -42,15 +42,15 @@ UP = np.array([0.0, 1.0, 0.0])
 class CheckSettings:
     """``retarget.checks``: the largest (or smallest) plausible value of each figure."""
 
-    pelvis_pitch_max_deg: float = 20.0
+    pelvis_pitch_max_deg: float = 30.0
     pelvis_yaw_max_deg: float = 45.0
-    facing_max_deg: float = 60.0
-    layout_max_deg: float = 15.0
+    facing_max_deg: float = 75.0
+    layout_max_deg: float = 25.0
     bone_direction_max_deg: float = 30.0
-    feet_lateral_min_m: float = -0.02
+    legs_lateral_min_m: float = 0.0
     contact_toe_height_m: tuple[float, float] = (0.0, 0.08)
     below_ground_m: float = 0.03
-    below_ground_max_fraction: float = 0.05
+    below_ground_max_fraction: float = 0.1
     scale_range: tuple[float, float] = (0.6, 1.6)
     bone_length_ratio_range: tuple[float, float] = (0.3, 3.0)
     min_bone_m: float = 0.02
@@ -112,14 +112,15 @@ def orientation_figures(trace: RetargetTrace, names: tuple[str, ...]) -> dict:
     yaw = np.degrees(np.arctan2(np.sum(pelvis * left_axis, axis=-1), np.sum(pelvis * forward, axis=-1)))
     hips = facing(points, idx(LEGS[0][0]), idx(LEGS[1][0]))
     shoulders = facing(points, idx(ARMS[0][0]), idx(ARMS[1][0]))
-    lateral = np.sum((points[:, idx(LEGS[0][2])] - points[:, idx(LEGS[1][2])]) * left_axis, axis=-1)
+    left_leg, right_leg = ([idx(j) for j in leg[:3]] for leg in LEGS)  # hip, knee, ankle
+    lateral = np.sum((points[:, left_leg] - points[:, right_leg]).mean(axis=1) * left_axis, axis=-1)
     return {
         "pelvis_pitch_deg": _median_deg(pitch),
         "pelvis_yaw_deg": _median_deg(yaw),
         "hips_facing_deg": _median_deg(_angle_deg(hips, forward)),
         "shoulders_facing_deg": _median_deg(_angle_deg(shoulders, forward)),
         "hips_shoulders_deg": _median_deg(_angle_deg(hips, shoulders)),
-        "feet_lateral_m": float(np.mean(lateral)),
+        "legs_lateral_m": float(np.mean(lateral)),
     }
 
 
@@ -218,10 +219,10 @@ def warnings(fig: dict, settings: CheckSettings | None = None) -> list[str]:
                 f"left/right: the shoulder line faces {fig['shoulders_facing_deg']:.0f}° from where the feet point: "
                 "left and right arms swapped (joints.LeftArm / RightArm ...)?"
             )
-    if fig["feet_lateral_m"] < s.feet_lateral_min_m:
+    if fig["legs_lateral_m"] < s.legs_lateral_min_m:
         out.append(
-            f"left/right: the left foot is {-100 * fig['feet_lateral_m']:.1f} cm on the body's right of the right "
-            "foot on average: left and right feet (or legs) swapped (joints.LeftFoot / RightFoot)?"
+            f"left/right: the left leg is {-100 * fig['legs_lateral_m']:.1f} cm on the body's right of the right "
+            "leg on average: left and right legs swapped (joints.LeftUpLeg / LeftLeg / LeftFoot ...)?"
         )
     if abs(fig["pelvis_pitch_deg"]) > s.pelvis_pitch_max_deg and not hips_off:
         way = "forward" if fig["pelvis_pitch_deg"] > 0 else "back"
@@ -243,7 +244,7 @@ def warnings(fig: dict, settings: CheckSettings | None = None) -> list[str]:
             f"the source's (median): joints.{fig['bone_direction_joint']} or its parent mapped to the wrong joint?"
         )
     low, high = s.contact_toe_height_m
-    if not low <= fig["contact_toe_height_m"] <= high:
+    if np.isfinite(fig["contact_toe_height_m"]) and not low <= fig["contact_toe_height_m"] <= high:
         where = "under" if fig["contact_toe_height_m"] < low else "above"
         out.append(
             f"ground: the balls of the feet are {100 * fig['contact_toe_height_m']:.1f} cm {where} the ground "
@@ -277,7 +278,7 @@ def format_figures(fig: dict) -> str:
         f"scale {fig['scale']:.4g} (source legs {fig['source_leg_m']:.3g} m); "
         f"pelvis pitch {fig['pelvis_pitch_deg']:+.1f}° yaw {fig['pelvis_yaw_deg']:+.1f}°; "
         f"hip / shoulder line vs feet {fig['hips_facing_deg']:.0f}° / {fig['shoulders_facing_deg']:.0f}°; "
-        f"left foot {100 * fig['feet_lateral_m']:+.1f} cm to the left; "
+        f"left leg {100 * fig['legs_lateral_m']:+.1f} cm to the left; "
         f"layout fit rest {fig['layout_rest_deg']:.1f}° motion {fig['layout_motion_deg']:.1f}°; "
         f"bone direction worst {fig['bone_direction_deg']:.1f}° ({fig['bone_direction_joint']}); "
         f"bone lengths ×{fig['bone_length_ratio_min']:.2f} ({fig['bone_length_ratio_min_bone']}) to "
