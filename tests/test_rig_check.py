@@ -136,3 +136,36 @@ def test_retarget_stage_reports_the_same_warnings(mocap_root, common, tmp_path):
     parent = entry("parent")
     assert parent["status"] == "failed" and "a joint mapped to its parent" in parent["error"]
     assert any("wrong unit scale?" in w for w in entry("good", "units.npz")["warnings"])
+
+
+@pytest.mark.slow
+def test_stage_script_prints_and_reports_the_warnings(mocap_root, tmp_path):
+    """pipelines/retarget.py with a swapped-legs map (a rig file of its own rig folder): the stage still
+    succeeds, and says so on stderr and in the report."""
+    import json
+    import subprocess
+    import sys
+
+    from walkvae.config import PROJECT_ROOT, params_text
+
+    clip = resample(read_bvh(mocap_root / "cmu" / "02_01.bvh", CMU_UNIT_M).frames(1), 60.0).frames(0, 90)
+    write_motions(tmp_path / "resample" / "cmu.npz", iter([("02_01", clip, {"subject": "02"})]))
+    (tmp_path / "rig").mkdir()
+    (tmp_path / "rig" / "swapped.yaml").write_text(yaml.safe_dump(swapped_legs(good("cmu_motionbuilder"))))
+    out = tmp_path / "retarget"
+    params = compose([
+        "data=cmu", "data.sources.cmu.rig=swapped", f"retarget.rig_dir={tmp_path / 'rig'}",
+        f"retarget.in_dir={tmp_path / 'resample'}", f"retarget.out_dir={out}", f"retarget.report={out}/report.json",
+        f"retarget.plot.out={tmp_path}/retarget.png",
+    ])  # fmt: skip
+    (tmp_path / "params.yaml").write_text(params_text(params))
+    run = subprocess.run([sys.executable, "pipelines/retarget.py", str(tmp_path / "params.yaml")], cwd=PROJECT_ROOT,
+                         capture_output=True, text=True)  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert "retarget: warning cmu/02_01: left/right: the hip line faces" in run.stderr
+    assert "rig check warnings in 1 clip(s)" in run.stdout
+    report = json.loads((out / "report.json").read_text())
+    assert report["summary"]["cmu"]["warned"] == 1
+    (entry,) = report["clips"]
+    assert any("left and right legs swapped" in w for w in entry["warnings"])
+    assert entry["checks"]["hips_facing_deg"] > 150
