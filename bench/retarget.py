@@ -14,7 +14,7 @@ of every Motionbuilder, Daz-style and (``--bandai N``) Bandai clip; ``--baseline
 run's features with such a file (e.g. one saved by an earlier version of the code) per rig and joint
 group. One run, figures measured in it printed; no assertions.
 
-    .venv/bin/python bench/retarget.py [--clips 02_01 07_01] [--bandai 40] [--save F] [--baseline F]
+    .venv/bin/python bench/retarget.py [--clips 02_01 07_01] [--bandai 40] [--save F] [--baseline F] [--per-joint]
 
 Targets (issue 12): Motionbuilder vs Daz-style ≤ 2 cm mean and ≤ 4 cm p95 over all joints, step
 lengths within 2 cm, turning within 1° per window.
@@ -79,6 +79,13 @@ def joint_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(pa - pb, axis=-1)
 
 
+def joint_offsets(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per frame and joint, the body-local offset ``[F, 21, 3]`` of the second feature set's joints from
+    the first's (x left, y up, z forward)."""
+    n = min(len(a), len(b))
+    return (b[:n, : 3 * lf.NUM_JOINTS] - a[:n, : 3 * lf.NUM_JOINTS]).reshape(n, lf.NUM_JOINTS, 3)
+
+
 def group_table(distances: np.ndarray) -> dict[str, tuple[float, float]]:
     """Mean and p95 (cm) per joint group of distances ``[F, 21]``."""
     index = lf.COMMON21.index
@@ -107,6 +114,7 @@ def main() -> None:
     parser.add_argument("--bandai", type=int, default=40, help="Bandai walks for --save / --baseline")
     parser.add_argument("--save", type=Path, help="store every clip's features here (npz)")
     parser.add_argument("--baseline", type=Path, help="compare with the features stored by --save")
+    parser.add_argument("--per-joint", action="store_true", help="also print each joint's mean distance and offset")
     args = parser.parse_args()
     params = compose(["data=cmu_bandai"])
     both = compose(["data=cmu_daz"])
@@ -120,7 +128,7 @@ def main() -> None:
     names = args.clips or sorted(p.stem for p in dz_root.glob("*.bvh") if (mb_root / p.name).is_file())
 
     saved: dict[str, np.ndarray] = {}
-    distances, steps, turns, reports = [], [], [], {"cmu": [], "cmu_daz": []}
+    distances, offsets, steps, turns, reports = [], [], [], [], {"cmu": [], "cmu_daz": []}
     started = time.perf_counter()
     for name in names:
         mb, mb_drop = read_clip(mb_root / f"{name}.bvh", mb_src, tpose)
@@ -139,6 +147,7 @@ def main() -> None:
             saved[f"{key}/{name}"] = feats
         (fa, ka), (fb, kb) = results["cmu"], results["cmu_daz"]
         distances.append(joint_distances(fa, fb))
+        offsets.append(joint_offsets(fa, fb))
         w = min(len(ka["step_left"]), len(kb["step_left"]))
         steps.append(np.abs(np.concatenate([ka[s][:w] - kb[s][:w] for s in ("step_left", "step_right")])))
         turns.append(np.abs(ka["turning_deg"][:w] - kb["turning_deg"][:w]))
@@ -162,6 +171,12 @@ def main() -> None:
     print(f"{len(names)} clips on both rigs, {len(d)} frames at {fps:g} fps; "
           f"retarget + features of both in {seconds:.1f} s")
     print_table("Motionbuilder vs Daz-style rig, body-local joint positions", {"cmu vs cmu_daz": group_table(d)})
+    if args.per_joint:
+        o = np.concatenate(offsets)
+        print("\nper joint, Daz-style minus Motionbuilder (cm): mean distance; mean offset x (left) y (up) z (forward)")
+        for j, name in enumerate(lf.COMMON21):
+            x, y, z = 100 * o[:, j].mean(axis=0)
+            print(f"  {name:16s} {100 * d[:, j].mean():6.2f}   {x:+6.2f} {y:+6.2f} {z:+6.2f}")
     s, t = np.concatenate(steps), np.concatenate(turns)
     print(f"\nstep length per window |cmu - cmu_daz|: mean {100 * s.mean():.2f} cm, "
           f"p95 {100 * np.percentile(s, 95):.2f} cm, max {100 * s.max():.2f} cm ({len(s)} window-legs)")

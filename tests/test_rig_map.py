@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import yaml
 
-from walkvae.config import compose
+from walkvae.config import CONF_DIR, compose
 from walkvae.data.ingest import Source, TposeSettings, drop_tpose
 from walkvae.data.tpose import blend_end
 from walkvae.features import local_frame as lf
@@ -131,6 +132,25 @@ def test_daz_rig_lands_near_the_motionbuilder_copy_and_its_rest_bends_matter(moc
     plain_err = np.linalg.norm(body_local(dz, plain, common) - ref, axis=-1)
     assert plain_err[:, hands].mean() > err[:, hands].mean() + 0.02
     assert plain_err[:, head].mean() > err[:, head].mean() + 0.01
+
+
+@pytest.mark.mocap
+@pytest.mark.slow
+def test_the_daz_rest_knee_bend_is_taken_out_and_raises_the_body(mocap_root, common):
+    """With the Daz rig's knee rest bend (shin entries in rest_directions) the body stands about 2 cm
+    higher, and its knees and hips land nearer the Motionbuilder copy's than without."""
+    mb, dz = same_clip_on_both_rigs(mocap_root, "02_01")
+    ref = body_local(mb, load_rig("cmu_motionbuilder", common), common)
+    cfg = yaml.safe_load((CONF_DIR / "rig" / "cmu_daz.yaml").read_text())
+    straight = {**cfg, "rest_directions": {k: v for k, v in cfg["rest_directions"].items()
+                                           if k not in ("LeftLeg", "RightLeg", "LeftFoot", "RightFoot")}}  # fmt: skip
+    bent, flat = (body_local(dz, rig_from_config(n, c, common), common) for n, c in (("b", cfg), ("s", straight)))
+    legs = [lf.COMMON21.index(n) for n in ("Hips", "LeftUpLeg", "RightUpLeg", "LeftLeg", "RightLeg")]
+    lift = np.median(bent[:, 0, 1] - flat[:, 0, 1])
+    assert 0.01 < lift < 0.04, lift
+    err_bent = np.linalg.norm(bent - ref, axis=-1)[:, legs].mean()
+    err_flat = np.linalg.norm(flat - ref, axis=-1)[:, legs].mean()
+    assert err_bent < err_flat - 0.003, (err_bent, err_flat)
 
 
 # ---------------------------------------------------------------- clear failures

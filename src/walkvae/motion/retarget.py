@@ -545,6 +545,9 @@ def retarget_trace(
     shift = mapped[:, hips].mean(axis=1) - pos[:, hips].mean(axis=1)
     local_pos[:, 0] += shift
     pos += shift[:, None]
+    lift = knee_bend_lift(pos, mapped, g_rot, bones, rest, sk, settings.root_smooth_s * motion.fps)
+    local_pos[:, 0, 1] += lift
+    pos[..., 1] += lift[:, None]
     drop, foot_targets = _leg_ik(g_rot, pos, mapped, sk, settings, motion.fps)
     local_pos[:, 0, 1] -= drop
     hand_targets = _arm_ik(g_rot, pos, points, bones, sk, settings)
@@ -558,6 +561,34 @@ def retarget_trace(
     return RetargetTrace(out, report, bound, rest, points, mapped, bones, final, quat.normalize(g_rot))
 
 
+
+
+def knee_bend_lift(pos, mapped, g_rot, bones, rest: RestPose, sk: Skeleton, sigma: float) -> np.ndarray:
+    """How far ``[F]`` (m) to raise the root, for a rig whose rest pose bends the knee (a
+    ``rest_directions`` entry for the shin, e.g. the Daz-style rig's 7.7°): the stance leg's
+    hip-to-ankle distance becomes that of its transferred thigh and shin (common lengths, the rest bend
+    taken out), so the leg IK bends the knee as the source does less its rest bend instead of as far
+    as the source's hip height asks. The stance leg is the one whose ball of the foot is lower; the
+    lift is smoothed by a Gaussian of ``sigma`` frames. Zero for rigs without such an entry."""
+    idx = sk.index
+    if not all(idx(leg[1]) in rest.widen for leg in LEGS):
+        return np.zeros(len(pos))
+    lifts = []
+    for hip, knee, ankle, toe in LEGS:
+        h, k, a, t = idx(hip), idx(knee), idx(ankle), idx(toe)
+        target = mapped[:, t] - quat.rotate(g_rot[:, a], sk.offsets[t])
+        chain = np.linalg.norm(sk.offsets[k]) * _unit(bones[:, k]) + np.linalg.norm(sk.offsets[a]) * _unit(bones[:, a])
+        reach = np.sum(chain**2, axis=-1)
+        v = pos[:, h] - target
+        horizontal = v[:, 0] ** 2 + v[:, 2] ** 2
+        lifts.append(np.where(reach > horizontal, np.sqrt(np.maximum(reach - horizontal, 0.0)) - v[:, 1], 0.0))
+    left_lower = mapped[:, idx(LEGS[0][3]), 1] < mapped[:, idx(LEGS[1][3]), 1]
+    lift = np.where(left_lower, lifts[0], lifts[1])
+    if sigma <= 0:
+        return lift
+    from scipy.ndimage import gaussian_filter1d
+
+    return gaussian_filter1d(lift, sigma, mode="nearest")
 
 
 def smooth_envelope(x: np.ndarray, sigma: float) -> np.ndarray:
