@@ -401,18 +401,10 @@ retarget:
       - rShin
       - rFoot
       rest_directions:
-        LeftLeg:
-        - 0.342
-        - -0.9397
-        - 0.0
         LeftFoot:
         - 0.3234
         - -0.9369
         - -0.1324
-        RightLeg:
-        - -0.342
-        - -0.9397
-        - 0.0
         RightFoot:
         - -0.3234
         - -0.9369

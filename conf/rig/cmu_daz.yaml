@@ -31,15 +31,13 @@ required: [hip, abdomen, chest, neck, head, lShldr, lForeArm, lHand, rShldr, rFo
 # finger 36° forward of the upper arm), a head tilted forward of its neck where the common skeleton's
 # tilts back. These bones' rest directions are their bind directions (global, Y up, facing +Z), so
 # the retarget takes those bends out (in the plane of the bone and its parent bone). The knees are
-# bent 7.7° at rest (shin 6.5° back of the thigh, thigh 1.1° forward of vertical): LeftLeg / LeftFoot
-# give the thigh and shin in the common thigh's splay (the thigh turned onto the common one, the shin
-# with it), so the retarget straightens the knee by the rest bend and raises the body to match
+# bent 7.7° at rest (shin 6.5° back of the thigh, thigh 1.1° forward of vertical): LeftFoot / RightFoot
+# give the shin turned with the thigh onto the common thigh (whose rest is splayed 20°, the Daz thigh's
+# is vertical), so the retarget straightens the knee by the rest bend and raises the body to match
 # (retarget.knee_bend_lift); without them the whole Daz body sat about 2 cm low, knees forward. The
 # hips and chest follow the source's bone directions as they are.
 rest_directions:
-  LeftLeg: [0.3420, -0.9397, 0.0]
   LeftFoot: [0.3234, -0.9369, -0.1324]
-  RightLeg: [-0.3420, -0.9397, 0.0]
   RightFoot: [-0.3234, -0.9369, -0.1324]
   Head: [0.0, 0.9855, 0.1699]
   LeftHand: [0.9538, 0.0327, 0.2986]
