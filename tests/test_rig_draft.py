@@ -38,6 +38,24 @@ def test_draft_from_a_real_file_reproduces_the_committed_map(rig, common, mocap_
     assert draft.joints == {joint: primary(entry) for joint, entry in committed.items()}
 
 
+@pytest.mark.mocap
+@pytest.mark.parametrize("rig", sorted(REAL))
+def test_draft_rest_directions_from_the_bind_pose(rig, common, mocap_root, tmp_path):
+    """The Daz-style rig's bent elbows, wrists, knees and forward head come out as the committed map's
+    rest_directions; the Motionbuilder rig needs none; Bandai's bind is no pose: a TODO."""
+    out = tmp_path / f"{rig}.yaml"
+    assert main(["rig", "draft", str(mocap_root / REAL[rig]), "--out", str(out)]) == 0
+    text = out.read_text()
+    drafted = yaml.safe_load(text)["rest_directions"]
+    committed = yaml.safe_load((CONF_DIR / "rig" / f"{rig}.yaml").read_text())["rest_directions"]
+    if rig == "bandai":
+        assert drafted == {} and "# TODO rest_directions: the bind pose is no upright T-pose" in text
+    else:
+        assert set(drafted) == set(committed)
+        for joint, direction in committed.items():
+            assert np.allclose(drafted[joint], direction, atol=2e-4), joint
+
+
 @pytest.mark.parametrize(
     ("name", "expected"),
     [("mixamorig:LeftUpLeg", ("Left", "upleg")), ("Bip01 R Thigh", ("Right", "thigh")), ("thigh_l", ("Left", "thigh")),

@@ -61,8 +61,8 @@ def run_rig_draft(args: argparse.Namespace) -> int:
     from walkvae.config import PROJECT_ROOT
     from walkvae.io import atomic_write_text
     from walkvae.motion.bvh import BVHError, read_bvh
-    from walkvae.motion.retarget import RetargetError, common_skeleton
-    from walkvae.motion.rig_draft import draft_map, format_map
+    from walkvae.motion.retarget import RetargetError, bind_points, common_skeleton, rig_from_config
+    from walkvae.motion.rig_draft import bind_rest_directions, draft_map, format_map, upright_tpose
 
     path = Path(args.file)
     name = args.name or (Path(args.out).stem if args.out else path.resolve().parent.name)
@@ -77,7 +77,12 @@ def run_rig_draft(args: argparse.Namespace) -> int:
         print(f"walkvae rig draft: {err}", file=sys.stderr)
         return 2
     draft = draft_map(skeleton, common.skeleton.names)
-    atomic_write_text(out, format_map(draft, name, path.name, skeleton.names))
+    rest, not_tpose = None, None
+    if not draft.missing:
+        points = bind_points(skeleton, rig_from_config(name, {"joints": draft.joints}, common), common)
+        not_tpose = upright_tpose(points)
+        rest = None if not_tpose else bind_rest_directions(points, common.skeleton)
+    atomic_write_text(out, format_map(draft, name, path.name, skeleton.names, rest, not_tpose))
     todo = f"; TODO: {', '.join(draft.missing)}" if draft.missing else ""
     print(f"walkvae rig draft: {out}: {len(draft.joints)}/{len(common.skeleton.names)} common joints mapped{todo}")
     return 0

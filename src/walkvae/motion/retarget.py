@@ -219,6 +219,15 @@ def bind_map(rig: Rig, source: Skeleton, common: CommonSkeleton, clip: str = "")
     return BoundMap(np.array(joints), np.array(offsets, dtype=np.float64))
 
 
+def bind_points(source: Skeleton, rig: Rig, common: CommonSkeleton) -> dict[str, np.ndarray]:
+    """The mapped points of ``rig`` on ``source`` in its bind pose (all rotations identity; file units,
+    except that ``offset_m`` points are added as they are): common joint -> position ``[3]``."""
+    zero = quat.identity((1, source.num_joints))
+    _, pos = fk(zero, source.offsets[None], source.parents)
+    points = source_points(zero, pos, bind_map(rig, source, common))[0]
+    return dict(zip(common.skeleton.names, points, strict=True))
+
+
 def source_points(global_rot: np.ndarray, global_pos: np.ndarray, bound: BoundMap) -> np.ndarray:
     """Global positions ``[F, 21, 3]`` of the mapped points from source FK ``[F, Js, 4]``, ``[F, Js, 3]``."""
     return global_pos[:, bound.joint] + quat.rotate(global_rot[:, bound.joint], bound.offset)

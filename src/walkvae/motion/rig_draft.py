@@ -14,7 +14,9 @@ Unreal/CC names), each below the joint matched before it in its chain. The chest
 arms hang from (or, where that is a neck joint as on a 3ds Max biped, the spine joint below it); the
 spine and neck joints are found on the chains hips → chest and chest → head. A foot
 without a toe joint maps its toe to the foot's End Site; a hand without fingers to a point 4 cm along
-the hand's bone axis (as ``conf/rig/bandai.yaml``). What is not found is left out and listed.
+the hand's bone axis (as ``conf/rig/bandai.yaml``). What is not found is left out and listed. Where the
+bind pose is an upright T-pose facing +Z, :func:`bind_rest_directions` drafts the ``rest_directions``
+of the bones bent differently from the common rest.
 """
 
 from __future__ import annotations
@@ -217,6 +219,78 @@ def draft_map(sk: Skeleton, common_names: tuple[str, ...]) -> Draft:
     return Draft(joints, notes, missing, _unit_scale(sk, found))
 
 
+# Bones (named by the common joint they end at) whose rest bend from their parent bone rigs often differ
+# in (bent elbows and wrists, a head tilted forward, bent knees, a higher ankle), parents first.
+BENDS = ("Head", "LeftFoot", "LeftToeBase", "LeftHand", "LeftHandIndex1",
+         "RightFoot", "RightToeBase", "RightHand", "RightHandIndex1")  # fmt: skip
+# A smaller difference from the common rest bend is left alone. Knees, elbows and wrists are straight
+# in the common rest and on every CMU subject's bind; heads and ankles differ between people (the 18 CMU
+# subjects' binds: heads up to 12° and ankles up to 7° off the common rest, which is their mean).
+BEND_MIN_DEG = {"Head": 15.0, "ToeBase": 10.0}
+BEND_MIN_DEG_DEFAULT = 5.0
+PARENT_MAX_DEG = 15.0  # a parent bone further than this from the common one: the bone is turned with it
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(_unit(a) @ _unit(b), -1.0, 1.0))))
+
+
+def upright_tpose(points: dict[str, np.ndarray]) -> list[str]:
+    """Why the bind pose (mapped points ``common joint -> [3]``) is no upright T-pose facing +Z, Y up,
+    left on +X (empty: it is one)."""
+    checks = (
+        ("the spine points up (+Y)", points["Spine1"] - points["Hips"], np.array([0.0, 1.0, 0.0])),
+        ("the left arm points along +X", points["LeftHand"] - points["LeftArm"], np.array([1.0, 0.0, 0.0])),
+        ("the right arm points along -X", points["RightHand"] - points["RightArm"], np.array([-1.0, 0.0, 0.0])),
+        ("the legs point down (-Y)", points["LeftFoot"] - points["LeftUpLeg"], np.array([0.0, -1.0, 0.0])),
+    )
+    why = [what for what, v, axis in checks if np.linalg.norm(v) < 1e-9 or _deg(v, axis) > 30.0]
+    if not why and (points["LeftToeBase"] - points["LeftFoot"])[2] <= 0:
+        why.append("the feet point forward (+Z)")
+    return why
+
+
+def bind_rest_directions(points: dict[str, np.ndarray], common: Skeleton) -> dict[str, list[float]]:
+    """``rest_directions`` for a rig whose bind pose (mapped points ``common joint -> [3]``) is an upright
+    T-pose facing +Z: each bone of :data:`BENDS` whose bend from its parent bone differs from the common
+    rest bend by more than :data:`BEND_MIN_DEG` (5° for knees, elbows and wrists), as its bind
+    direction — turned with its parent bone onto the common parent bone where that is more than
+    :data:`PARENT_MAX_DEG` off (the common rest splays the legs 20°), so the retarget measures the
+    rig's own bend. Midline bones keep x = 0."""
+    from walkvae.motion import quat
+    from walkvae.motion.retarget import bend_difference
+
+    out: dict[str, np.ndarray] = {}
+    turn: dict[str, np.ndarray] = {}
+    for name in BENDS:
+        c = common.index(name)
+        p = common.parents[c]
+        pp = common.parents[p]
+        parent, joint = common.names[p], common.names[pp]
+        bone, parent_bone = points[name] - points[parent], points[parent] - points[joint]
+        if min(np.linalg.norm(bone), np.linalg.norm(parent_bone)) < 1e-9:
+            continue
+        common_bones = (_unit(common.offsets[p]), _unit(common.offsets[c]))
+        if parent in out:
+            q = turn[parent]
+        elif _deg(parent_bone, common.offsets[p]) > PARENT_MAX_DEG:
+            q = quat.between(_unit(parent_bone), common_bones[0])
+        else:
+            q = quat.identity()
+        direction = quat.rotate(q, _unit(bone))
+        if not name.startswith(("Left", "Right")):
+            direction = _unit(direction * np.array([0.0, 1.0, 1.0]))
+        bend = bend_difference(common_bones, (out.get(parent, common_bones[0]), direction))
+        limit = next((v for k, v in BEND_MIN_DEG.items() if name.endswith(k)), BEND_MIN_DEG_DEFAULT)
+        if abs(np.degrees(bend)) > limit:
+            out[name], turn[name] = direction, q
+    return {k: [round(float(x), 4) + 0.0 for x in v] for k, v in out.items()}
+
+
 def _entry_text(entry) -> str:
     if isinstance(entry, str):
         return entry if re.fullmatch(r"[A-Za-z_][\w.\-]*", entry) else f"'{entry}'"
@@ -226,9 +300,11 @@ def _entry_text(entry) -> str:
     return f"{{joint: {_entry_text(entry['joint'])}, offset_m: [{', '.join(str(v) for v in entry['offset_m'])}]}}"
 
 
-def format_map(draft: Draft, name: str, source_file: str, source_names: tuple[str, ...]) -> str:
+def format_map(draft: Draft, name: str, source_file: str, source_names: tuple[str, ...],
+               rest: dict[str, list[float]] | None = None, not_tpose: list[str] | None = None) -> str:  # fmt: skip
     """The draft as the text of ``conf/rig/<name>.yaml`` (same schema as the committed maps), with the
-    common joints it did not find as ``TODO`` comments."""
+    common joints it did not find as ``TODO`` comments; ``rest`` (:func:`bind_rest_directions`) as its
+    ``rest_directions``, or, where ``not_tpose`` says why the bind is no T-pose, a ``TODO`` to measure them."""
     lines = [
         f"# Draft rig map {name!r}, matched by joint name from {source_file} (walkvae rig draft).",
         "# Check every line, then run: walkvae rig check " + name,
@@ -245,7 +321,16 @@ def format_map(draft: Draft, name: str, source_file: str, source_names: tuple[st
     points = (e if isinstance(e, str) else e.get("joint", e.get("end_site")) for e in draft.joints.values())
     required = list(dict.fromkeys(points))
     lines.append(f"required: [{', '.join(_entry_text(r) for r in required)}]")
-    lines.append("# Where the bind pose is no upright T-pose facing +Z (bent elbows, a tilted head, bones along")
-    lines.append("# their local axes), add rest_directions (README: Adding a rig); `walkvae rig check` shows where.")
-    lines.append("rest_directions: {}")
+    if not_tpose:
+        lines.append("# TODO rest_directions: the bind pose is no upright T-pose facing +Z (not so: "
+                     f"{'; '.join(not_tpose)}),")
+        lines.append("# so the rest directions must be measured (README: Adding a rig; conf/rig/bandai.yaml).")
+    elif rest:
+        lines.append("# From the bind pose (an upright T-pose facing +Z): bones whose bend from their parent bone is")
+        lines.append("# off the common rest bend (bent knees, elbows or wrists by 5°, a head by 15°).")
+    if rest and not not_tpose:
+        lines.append("rest_directions:")
+        lines += [f"  {joint}: [{', '.join(f'{v:.4f}' for v in d)}]" for joint, d in rest.items()]
+    else:
+        lines.append("rest_directions: {}")
     return "\n".join(lines) + "\n"
