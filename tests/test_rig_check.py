@@ -100,6 +100,7 @@ def test_bad_input_is_one_line(tmp_path, capsys):
         (["no_such_rig"], "no rig file"),
         ([str(tmp_path / "missing.yaml")], "missing.yaml: no such rig file"),
         (["cmu_daz", str(tmp_path / "missing.bvh")], "missing.bvh: no such file"),
+        (["cmu_daz", "--clips", "0"], "--clips 0: must be at least 1"),
     ):
         rc, out = check(capsys, *args)
         assert rc == 2 and out.count("\n") == 1 and expected in out, out

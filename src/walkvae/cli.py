@@ -120,6 +120,8 @@ def run_rig_check(args: argparse.Namespace) -> int:
         print(f"walkvae rig check: {message}", file=sys.stderr)
         return 2
 
+    if args.clips < 1:
+        return fail(f"--clips {args.clips}: must be at least 1")
     params = compose()
     try:
         common = rt.common_skeleton(params["skeleton"])
