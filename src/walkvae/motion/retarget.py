@@ -18,6 +18,14 @@ The method, per clip:
    rig's rest layout of the children to their current one; the children's offsets keep the common
    length and swing with the source's deviation from that layout, which keeps what in-between source
    joints (CMU's LowerBack, Neck, clavicles) do.
+
+   A rig whose bind is no pose (``bind_pose: none``, e.g. every bone along its local +Y) gives nothing
+   from its bind: each bone below a single-child joint follows the source bone's world direction
+   (turned from its parent's frame by the least rotation), the hips' and chest's children take the
+   common layout (or the ``rest_directions`` given) and follow the source's directions, and the pelvis
+   point is rebuilt from the hip joints and the spine (:func:`pelvis_point`), so a root on the
+   hip-joint line or anywhere else gives the same body. A file whose up axis is not Y (``up_axis: z``,
+   or ``auto`` per file: :func:`detect_up`) is turned to Y-up as a whole first.
 3. **Scale.** Bone lengths are the common skeleton's. The source is mapped into the target's space by
    one uniform factor ``s`` = stance hip height ratio (leg chain + ankle height above the ball of the
    foot), heights taken from each clip's toe contact level (:func:`map_to_target`).
@@ -123,12 +131,22 @@ class Rig:
     rest_directions   common joint -> unit direction of the bone *ending* at it (parent -> joint) in this
                       rig's rest pose (global, Y up, facing +Z), where it differs from the common
                       skeleton's rest direction or the rig's bind layout
+    up_axis           ``y`` (default), ``z`` (every file is Z-up) or ``auto`` (per file: the axis along
+                      which the head is above the feet); a clip that is not Y-up is turned to Y-up
+    bind_pose         ``rest`` (default: the bind pose, all rotations zero, is a pose, and the rest
+                      layouts of the hips' and chest's children come from it) or ``none`` (the bind is
+                      no pose, e.g. every bone along its local +Y: nothing is taken from it; every
+                      common bone follows the source bone's world direction, the hips and chest
+                      children keep the common layout, and the pelvis point is rebuilt from the hip
+                      joints and the spine, so where the rig puts its root does not matter)
     """
 
     name: str
     joints: dict[str, tuple[SourcePoint, ...]]
     required: tuple[str, ...]
     rest_directions: dict[str, np.ndarray]
+    up_axis: str = "y"
+    bind_pose: str = "rest"
 
 
 def _source_point(entry, rig: str, joint: str) -> SourcePoint:
@@ -169,7 +187,17 @@ def rig_from_config(name: str, cfg: dict, common: CommonSkeleton) -> Rig:
         if d.shape != (3,) or np.linalg.norm(d) < 1e-9:
             raise RetargetError(f"rig {name!r}: rest_directions.{joint} must be a non-zero [x, y, z]")
         rest[joint] = d / np.linalg.norm(d)
-    return Rig(name, joints, tuple(cfg.get("required") or ()), rest)
+    up_axis = str(cfg.get("up_axis", "y")).lower()
+    if up_axis not in UP_AXES:
+        raise RetargetError(f"rig {name!r}: up_axis must be one of {', '.join(UP_AXES)}, got {cfg['up_axis']!r}")
+    bind_pose = str(cfg.get("bind_pose", "rest")).lower()
+    if bind_pose not in BIND_POSES:
+        raise RetargetError(f"rig {name!r}: bind_pose must be one of {', '.join(BIND_POSES)}, got {cfg['bind_pose']!r}")
+    return Rig(name, joints, tuple(cfg.get("required") or ()), rest, up_axis, bind_pose)
+
+
+UP_AXES = ("y", "z", "auto")
+BIND_POSES = ("rest", "none")
 
 
 def load_rig(name: str, common: CommonSkeleton, rigs: dict | None = None, rig_dir: Path = RIG_DIR) -> Rig:
@@ -265,6 +293,7 @@ class RestPose:
     rotations: np.ndarray
     layouts: dict[int, np.ndarray]
     widen: dict[int, float]
+    from_positions: bool = False
 
 
 def rest_pose(rig: Rig, source: Skeleton, bound: BoundMap, common: CommonSkeleton, clip: str = "") -> RestPose:
@@ -281,6 +310,7 @@ def rest_pose(rig: Rig, source: Skeleton, bound: BoundMap, common: CommonSkeleto
     points = source_points(zero, bind_pos, bound)[0]
     sk = common.skeleton
     given = {sk.index(n): d for n, d in rig.rest_directions.items()}
+    no_bind = rig.bind_pose == "none"
     rotations = quat.identity((sk.num_joints,))
     layouts, widen = {}, {}
     for j in range(sk.num_joints):
@@ -304,11 +334,13 @@ def rest_pose(rig: Rig, source: Skeleton, bound: BoundMap, common: CommonSkeleto
             if kids[0] in given and j > 0:
                 common_bones = (_unit(sk.offsets[j]), _unit(sk.offsets[kids[0]]))
                 widen[j] = bend_difference(common_bones, (given.get(j, common_bones[0]), rest_dir))
+        elif no_bind:
+            layouts[j] = np.array([given.get(c, d) for c, d in zip(kids, _unit(sk.offsets[kids]), strict=True)])
         else:
             rotations[j] = procrustes(_unit(bind_dirs), _unit(sk.offsets[kids]))
             layout = quat.rotate(rotations[j], _unit(bind_dirs))
             layouts[j] = np.array([given.get(c, d) for c, d in zip(kids, layout, strict=True)])
-    return RestPose(rotations, layouts, widen)
+    return RestPose(rotations, layouts, widen, from_positions=no_bind)
 
 
 def bend_difference(common_bones: tuple[np.ndarray, np.ndarray], rig_bones: tuple[np.ndarray, np.ndarray]) -> float:
@@ -388,7 +420,8 @@ def transferred_bones(points: np.ndarray, rest: RestPose, sk: Skeleton) -> np.nd
 def _rotations(points: np.ndarray, bones: np.ndarray, relative: np.ndarray, rest: RestPose, sk: Skeleton) -> np.ndarray:
     """Global rotations ``[F, 21, 4]`` of the common joints.
 
-    Each starts as its source joint's rotation relative to the rig's rest (``relative``). A joint with
+    Each starts as its source joint's rotation relative to the rig's rest (``relative``), or, for a rig
+    without a bind pose (``rest.from_positions``), as its parent's. A joint with
     one child then swings so its bone points along the transferred source bone (``bones``, which also
     absorbs folded-away source joints, e.g. CMU's LeftFingerBase). A joint with several children (hips,
     chest) takes the Procrustes rotation from its rest layout of children to the source's current one.
@@ -396,6 +429,8 @@ def _rotations(points: np.ndarray, bones: np.ndarray, relative: np.ndarray, rest
     q = relative.copy()
     for j in range(sk.num_joints):
         kids = sk.children(j)
+        if rest.from_positions and j > 0:
+            q[:, j] = q[:, sk.parents[j]]  # no bind to take a twist from: the least turn from the parent
         if len(kids) == 1:
             q[:, j] = quat.mul(quat.between(quat.rotate(q[:, j], sk.offsets[kids[0]]), bones[:, kids[0]]), q[:, j])
         elif len(kids) > 1:
@@ -501,6 +536,9 @@ class RetargetTrace:
     bones    the transferred source bone vectors ``[F, 21, 3]`` (rest bends taken out)
     final    the result's global joint positions ``[F, 21, 3]``
     rotations  the result's global joint rotations ``[F, 21, 4]``
+    bind     the source's mapped points in its bind pose ``[21, 3]`` (source space, turned to Y-up
+             where the rig's ``up_axis`` turned the clip)
+    rig      the rig map used
     """
 
     motion: Motion
@@ -512,6 +550,8 @@ class RetargetTrace:
     bones: np.ndarray
     final: np.ndarray
     rotations: np.ndarray
+    bind: np.ndarray | None = None
+    rig: Rig | None = None
 
 
 def retarget(
@@ -537,9 +577,18 @@ def retarget_trace(
     clip = clip or motion.source
     sk = common.skeleton
     bound = bind_map(rig, motion.skeleton, common, clip)
-    rest = rest_pose(rig, motion.skeleton, bound, common, clip)
     src_grot, src_gpos = motion_fk(motion)
     points = source_points(src_grot, src_gpos, bound)  # [F, 21, 3]
+    up = detect_up(points, sk)
+    turn = {"y": None, "z": quat.between(np.array([0.0, 0.0, 1.0]), Y_UP), "auto": quat.between(up, Y_UP)}[rig.up_axis]
+    if turn is not None and not np.allclose(quat.rotate(turn, Y_UP), Y_UP, atol=1e-9):
+        motion = rotate_whole(motion, turn)
+        bound = BoundMap(bound.joint, quat.rotate(turn, bound.offset))
+        src_grot, src_gpos = motion_fk(motion)
+        points = source_points(src_grot, src_gpos, bound)
+    rest = rest_pose(rig, motion.skeleton, bound, common, clip)
+    if rig.bind_pose == "none":
+        points[:, 0] = pelvis_point(points, sk)
     mapped, scale = map_to_target(points, common, settings)
 
     relative = rest_relative(src_grot[:, bound.joint], rest)
@@ -564,12 +613,70 @@ def retarget_trace(
     local_rot = quat.unroll(_local(g_rot, sk.parents))
     out = Motion(sk, local_rot, local_pos, motion.fps, motion.source)
     final = fk(local_rot, local_pos, sk.parents)[1]
-    report = {"scale": scale, "frames": motion.num_frames, "root_drop_max_m": float(drop.max())}
+    report = {"scale": scale, "frames": motion.num_frames, "root_drop_max_m": float(drop.max()),
+              "file_up_axis": axis_name(up)}  # fmt: skip
     toes = [j for j, _ in foot_targets]
     report.update(_residuals(final, mapped, foot_targets, hand_targets, toes, motion.fps, common, settings))
-    return RetargetTrace(out, report, bound, rest, points, mapped, bones, final, quat.normalize(g_rot))
+    zero = quat.identity((1, motion.skeleton.num_joints))
+    bind = source_points(zero, fk(zero, motion.skeleton.offsets[None], motion.skeleton.parents)[1], bound)[0]
+    return RetargetTrace(out, report, bound, rest, points, mapped, bones, final, quat.normalize(g_rot), bind, rig)
 
 
+
+
+Y_UP = np.array([0.0, 1.0, 0.0])
+
+
+def detect_up(points: np.ndarray, sk: Skeleton) -> np.ndarray:
+    """The file's up axis ``[3]`` (a signed unit axis): the one along which the head is furthest above
+    the feet on average over the clip's mapped points ``[F, 21, 3]``."""
+    feet = [sk.index(leg[2]) for leg in LEGS]
+    v = np.mean(points[:, sk.index("Head")] - points[:, feet].mean(axis=1), axis=0)
+    axis = np.zeros(3)
+    k = int(np.argmax(np.abs(v)))
+    axis[k] = 1.0 if v[k] >= 0 else -1.0
+    return axis
+
+
+def axis_name(axis: np.ndarray) -> str:
+    k = int(np.argmax(np.abs(axis)))
+    return ("+" if axis[k] > 0 else "-") + "xyz"[k]
+
+
+def rotate_whole(motion: Motion, w: np.ndarray) -> Motion:
+    """``motion`` with its whole world turned by ``w`` (offsets, End Sites and root motion rotated, each
+    joint's frame conjugated), so every joint's world position becomes ``w · p``."""
+    sk = motion.skeleton
+    skeleton = Skeleton(sk.names, sk.parents, quat.rotate(w, sk.offsets), sk.channels,
+                        {j: quat.rotate(w, o) for j, o in sk.end_sites.items()})  # fmt: skip
+    rot = quat.normalize(quat.mul(quat.mul(w, motion.rotations), quat.conjugate(w)))
+    return Motion(skeleton, rot, quat.rotate(w, motion.positions), motion.fps, motion.source)
+
+
+def pelvis_point(points: np.ndarray, sk: Skeleton) -> np.ndarray:
+    """The pelvis (root) point ``[F, 3]`` rebuilt from the source's hip joints and lowest spine joint:
+    where the common skeleton's Hips sits relative to its own hip joints and spine, in the frame of
+    the hip line (left minus right) and the hips' midpoint -> spine direction, scaled by the hip
+    width. For rigs whose root sits elsewhere (on the hip-joint line, on the ground) or whose bind
+    gives no layout of the hips' children."""
+    left, right, spine = sk.index(LEGS[0][0]), sk.index(LEGS[1][0]), sk.index("Spine")
+
+    def frame(p):
+        mid = 0.5 * (p[..., left, :] + p[..., right, :])
+        across = p[..., left, :] - p[..., right, :]
+        x = _unit(across)
+        up = p[..., spine, :] - mid
+        y = _unit(up - np.sum(up * x, axis=-1, keepdims=True) * x)
+        return mid, np.linalg.norm(across, axis=-1), x, y, np.cross(x, y)
+
+    zero = quat.identity((1, sk.num_joints))
+    rest = fk(zero, sk.offsets[None], sk.parents)[1][0]
+    mid_c, width_c, x_c, y_c, z_c = frame(rest)
+    hips = rest[0] - mid_c
+    coef = np.array([hips @ x_c, hips @ y_c, hips @ z_c]) / width_c
+    mid, width, x, y, z = frame(points)
+    w = np.median(width)
+    return mid + w * (coef[0] * x + coef[1] * y + coef[2] * z)
 
 
 def knee_bend_lift(pos, mapped, g_rot, bones, rest: RestPose, sk: Skeleton, sigma: float) -> np.ndarray:
