@@ -461,6 +461,7 @@ retarget:
     - 0.3
     - 3.0
     min_bone_m: 0.02
+    bind_legs_max_deg: 120.0
   plot:
     out: reports/plots/retarget.png
     clips:

@@ -170,3 +170,37 @@ def test_stage_script_prints_and_reports_the_warnings(mocap_root, tmp_path):
     (entry,) = report["clips"]
     assert any("left and right legs swapped" in w for w in entry["warnings"])
     assert entry["checks"]["hips_facing_deg"] > 150
+
+
+def test_an_undeclared_odd_bind_is_flagged(mocap_root, common, tmp_path, capsys):
+    """CMU clips on a rig whose bind is no pose (bones along +Y, root on the hip line, mixed orders), one
+    file Z-up: with the Motionbuilder map as it is, rig check and the stage name the missing keys; with
+    ``bind_pose: none`` and ``up_axis: auto`` there is nothing to say."""
+    from walkvae.motion.bvh import write_bvh
+    from walkvae.motion.rebind import odd_bind, z_up
+
+    files = []
+    for name, turn in (("02_01", False), ("07_01", True)):
+        motion = odd_bind(read_bvh(mocap_root / "cmu" / f"{name}.bvh", CMU_UNIT_M).frames(1, 361),
+                          ("LeftUpLeg", "RightUpLeg"))  # fmt: skip
+        files.append(tmp_path / f"{name}.bvh")
+        write_bvh(z_up(motion) if turn else motion, files[-1], 0.01)
+    paths = [str(f) for f in files]
+    undeclared = write_rig(tmp_path, "undeclared", good("cmu_motionbuilder"))
+    rc, out = check(capsys, undeclared, *paths, "--unit-scale", "0.01")
+    assert rc == 1
+    assert out.count("bind pose: the bind pose's legs point 180° from straight down") == 2
+    assert out.count("declare bind_pose: none in the rig map") == 2
+    assert out.count("up axis: the head is above the feet along +z in this file, but the rig map's up_axis is y") == 1
+    declared = {**good("cmu_motionbuilder"), "bind_pose": "none", "up_axis": "auto"}
+    rc, out = check(capsys, write_rig(tmp_path, "declared", declared), *paths, "--unit-scale", "0.01")
+    assert rc == 0 and out.rstrip().endswith("no warnings"), out
+    # The retarget stage's report says the same.
+    clip = resample(read_bvh(files[0], 0.01), 60.0)
+    write_motions(tmp_path / "odd.npz", iter([("02_01", clip, {"subject": "02"})]))
+    cache = RigCache(common, {"undeclared": good("cmu_motionbuilder"), "declared": declared})
+    for rig, flagged in (("undeclared", True), ("declared", False)):
+        (e,) = retarget_store(tmp_path / "odd.npz", tmp_path / f"out_{rig}.npz", "odd", rig, cache,
+                              RetargetSettings(), CheckSettings())  # fmt: skip
+        assert e["status"] == "ok" and any("declare bind_pose: none" in w for w in e["warnings"]) == flagged
+        assert e["warnings"] == [] or flagged

@@ -40,6 +40,7 @@ checks:
   scale_range: [0.6, 1.6]          # the retarget's body scale (0.95 to 1.10; a unit error: 0.01, 5.6, 100)
   bone_length_ratio_range: [0.3, 3.0]  # source bone length x scale / common length (0.48 to 2.56)
   min_bone_m: 0.02                 # bones shorter than this on the common skeleton are not length-checked
+  bind_legs_max_deg: 120.0         # bind legs (hip -> ankle) from straight down (0 to 3; Bandai 87, its hips layout given; +Y bones: 180)
 plot:
   out: reports/plots/retarget.png
   # Preferred clip per source for the figure (the first retargeted clip when absent).

@@ -22,6 +22,13 @@ does not depend on which leg is called left.
   and chest's children keep the common layout);
 - ``contact_toe_height_m`` (the retarget report's; NaN and no warning without contact frames) and
   ``below_ground_fraction``: share of frames with a foot joint more than ``below_ground_m`` under the ground;
+- ``up_axis``: the axis along which the head is above the feet in the clip as retargeted (after the
+  rig's ``up_axis`` turn; ``+y`` unless the map's ``up_axis`` does not fit the file) and
+  ``file_up_axis``, the file's own;
+- ``bind_legs_deg``: the angle of the bind pose's legs (hip → ankle, both) from straight down the
+  clip's up axis: a few degrees in a T-pose, 87° on Bandai (bones along X: the map gives the hips'
+  children's rest layout), 180° in a bind whose bones all lie along +Y (no pose: the map must say
+  ``bind_pose: none``, or give the hips' children ``rest_directions``);
 - ``scale`` (the retarget report's, with ``source_leg_m``, the source's hip → ankle length in metres)
   and ``bone_length_ratio_min`` / ``_max``: the source bones' lengths after scaling over the common ones.
 """
@@ -33,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from walkvae.motion import quat
-from walkvae.motion.retarget import ARMS, LEGS, CommonSkeleton, RetargetTrace
+from walkvae.motion.retarget import ARMS, LEGS, CommonSkeleton, RetargetTrace, axis_name, detect_up
 
 UP = np.array([0.0, 1.0, 0.0])
 
@@ -54,6 +61,7 @@ class CheckSettings:
     scale_range: tuple[float, float] = (0.6, 1.6)
     bone_length_ratio_range: tuple[float, float] = (0.3, 3.0)
     min_bone_m: float = 0.02
+    bind_legs_max_deg: float = 120.0
 
     @classmethod
     def from_config(cls, cfg: dict | None) -> CheckSettings:
@@ -185,6 +193,23 @@ def scale_figures(trace: RetargetTrace, common: CommonSkeleton) -> dict:
     return {"scale": float(trace.report["scale"]), "source_leg_m": float(np.mean(legs))}
 
 
+def bind_figures(trace: RetargetTrace, common: CommonSkeleton) -> dict:
+    """The clip's up axis as retargeted and the file's, the bind legs' angle from down, and what the map declares."""
+    sk = common.skeleton
+    up = detect_up(trace.points, sk)
+    fig = {"up_axis": axis_name(up), "file_up_axis": trace.report.get("file_up_axis", axis_name(up)),
+           "bind_legs_deg": float("nan"), "map_up_axis": "y", "map_bind_pose": "rest",
+           "map_hips_layout": False}  # fmt: skip
+    if trace.rig is not None:
+        fig["map_up_axis"], fig["map_bind_pose"] = trace.rig.up_axis, trace.rig.bind_pose
+        hips_children = [sk.names[c] for c in sk.children(0)]
+        fig["map_hips_layout"] = all(c in trace.rig.rest_directions for c in hips_children)
+    if trace.bind is not None:
+        legs = sum(trace.bind[sk.index(a)] - trace.bind[sk.index(h)] for h, _, a, _ in LEGS)
+        fig["bind_legs_deg"] = float(_angle_deg(legs, -up))
+    return fig
+
+
 def clip_figures(trace: RetargetTrace, common: CommonSkeleton, settings: CheckSettings | None = None) -> dict:
     """Every check's figure for one retargeted clip."""
     settings = settings or CheckSettings()
@@ -195,6 +220,7 @@ def clip_figures(trace: RetargetTrace, common: CommonSkeleton, settings: CheckSe
         **bone_figures(trace, common, settings),
         **ground_figures(trace, common, settings),
         **scale_figures(trace, common),
+        **bind_figures(trace, common),
     }
 
 
@@ -202,6 +228,19 @@ def warnings(fig: dict, settings: CheckSettings | None = None) -> list[str]:
     """One line per implausible figure of :func:`clip_figures`, naming the likely mistake in the map."""
     s = settings or CheckSettings()
     out = []
+    if fig.get("up_axis", "+y") != "+y":
+        out.append(
+            f"up axis: the head is above the feet along {fig['file_up_axis']} in this file, but the rig map's "
+            f"up_axis is {fig.get('map_up_axis', 'y')}: declare up_axis: {fig['file_up_axis'][1]} (every file "
+            "of the rig) or auto (files that differ)"
+        )
+    declared = fig.get("map_bind_pose", "rest") == "none" or fig.get("map_hips_layout", False)
+    if not declared and fig.get("bind_legs_deg", 0.0) > s.bind_legs_max_deg:
+        out.append(
+            f"bind pose: the bind pose's legs point {fig['bind_legs_deg']:.0f}° from straight down, so the bind "
+            "(all rotations zero) is no pose (bones along their joints' local axes?): declare bind_pose: none "
+            "in the rig map, which takes nothing from the bind"
+        )
     hips_off, shoulders_off = fig["hips_facing_deg"] > s.facing_max_deg, fig["shoulders_facing_deg"] > s.facing_max_deg
     if hips_off and shoulders_off and fig["hips_shoulders_deg"] <= s.facing_max_deg:
         out.append(
@@ -228,7 +267,8 @@ def warnings(fig: dict, settings: CheckSettings | None = None) -> list[str]:
         way = "forward" if fig["pelvis_pitch_deg"] > 0 else "back"
         out.append(
             f"pelvis pitch: the pelvis tilts {abs(fig['pelvis_pitch_deg']):.1f}° {way} of where the feet point "
-            "(hips layout fitted to a bind pose that is no T-pose? give the hips' children rest_directions)"
+            "(hips layout fitted to a bind pose that is no T-pose? declare bind_pose: none, or give the hips' "
+            "children rest_directions)"
         )
     if abs(fig["pelvis_yaw_deg"]) > s.pelvis_yaw_max_deg and not hips_off:
         out.append(f"pelvis yaw: the pelvis faces {fig['pelvis_yaw_deg']:.0f}° off where the feet point")
@@ -236,7 +276,7 @@ def warnings(fig: dict, settings: CheckSettings | None = None) -> list[str]:
         out.append(
             f"layout fit: a hips or chest child is {fig['layout_motion_deg']:.1f}° off the best-fit rotation of "
             "its rest layout (median over frames): a child joint mapped to the wrong joint, or the rest layout "
-            "needs rest_directions"
+            "needs rest_directions (or bind_pose: none)"
         )
     if fig["bone_direction_deg"] > s.bone_direction_max_deg:
         out.append(
@@ -284,7 +324,8 @@ def format_figures(fig: dict) -> str:
         f"bone lengths ×{fig['bone_length_ratio_min']:.2f} ({fig['bone_length_ratio_min_bone']}) to "
         f"×{fig['bone_length_ratio_max']:.2f} ({fig['bone_length_ratio_max_bone']}); "
         f"contact toe height {100 * fig['contact_toe_height_m']:.1f} cm, "
-        f"below ground {100 * fig['below_ground_fraction']:.0f}% of frames"
+        f"below ground {100 * fig['below_ground_fraction']:.0f}% of frames; "
+        f"up {fig['up_axis']} (file {fig['file_up_axis']}), bind legs {fig['bind_legs_deg']:.0f}° from down"
     )
 
 
