@@ -14,7 +14,14 @@ of every Motionbuilder, Daz-style and (``--bandai N``) Bandai clip; ``--baseline
 run's features with such a file (e.g. one saved by an earlier version of the code) per rig and joint
 group. One run, figures measured in it printed; no assertions.
 
+``--odd-bind`` adds the rigs whose bind pose is no pose: each Motionbuilder clip re-expressed
+(``walkvae.motion.rebind``) with every bone along its local +Y, the root on the hip-joint line, a
+different Euler order per joint, every other clip Z-up, written as BVH and read back, then retargeted
+with the Motionbuilder map plus ``bind_pose: none`` and ``up_axis: auto`` ("declared"), and with the
+Motionbuilder map as it is ("undeclared"), each compared with the Motionbuilder clip on its own map.
+
     .venv/bin/python bench/retarget.py [--clips 02_01 07_01] [--bandai 40] [--save F] [--baseline F] [--per-joint]
+                                       [--odd-bind]
 
 Targets (issue 12): Motionbuilder vs Daz-style ≤ 2 cm mean and ≤ 4 cm p95 over all joints, step
 lengths within 2 cm, turning within 1° per window.
@@ -97,15 +104,66 @@ def group_table(distances: np.ndarray) -> dict[str, tuple[float, float]]:
 
 
 def print_table(title: str, rows: dict[str, dict[str, tuple[float, float]]]) -> None:
+    width = max([28] + [len(name) + 1 for name in rows])
     print(f"\n{title} (cm, mean / p95 over frames)")
-    print(f"{'':28s}" + "".join(f"{g:>18s}" for g in GROUPS))
+    print(" " * width + "".join(f"{g:>18s}" for g in GROUPS))
     for name, table in rows.items():
-        print(f"{name:28s}" + "".join(f"{m:>9.2f} / {p:<6.2f}" for m, p in table.values()))
+        print(f"{name:{width}s}" + "".join(f"{m:>9.2f} / {p:<6.2f}" for m, p in table.values()))
 
 
 def report_means(reports: list[dict]) -> str:
     keys = ("scale", "feet_residual_mean_m", "hands_residual_mean_m", "contact_toe_height_mean_m", "sliding_mps")
     return ", ".join(f"{k} {np.nanmean([r[k] for r in reports]):.4f}" for k in keys)
+
+
+def odd_bind_rows(names, mb_root: Path, mb_src, tpose, fps: float, common, settings, fcfg) -> None:
+    """The ``--odd-bind`` table: converted clips (declared / undeclared map) vs the Motionbuilder clips."""
+    import tempfile
+
+    import yaml
+
+    from walkvae.motion.bvh import write_bvh
+    from walkvae.motion.rebind import odd_bind, z_up
+
+    cfg = yaml.safe_load((PROJECT_ROOT / "conf" / "rig" / f"{RIGS['cmu']}.yaml").read_text())
+    rigs = {
+        "declared": rt.rig_from_config("odd_bind", {**cfg, "bind_pose": "none", "up_axis": "auto"}, common),
+        "undeclared": rt.rig_from_config("odd_bind_undeclared", cfg, common),
+    }
+    mb_rig = rt.load_rig(RIGS["cmu"], common)
+    no_bind = rt.rig_from_config("cmu_no_bind", {**cfg, "bind_pose": "none"}, common)
+    dist: dict[str, list] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, name in enumerate(names):
+            motion, _ = read_clip(mb_root / f"{name}.bvh", mb_src, tpose)
+            base = features_of(resample(motion, fps), mb_rig, common, settings, fcfg, name)
+            same_keys = features_of(resample(motion, fps), no_bind, common, settings, fcfg, name)
+            dist.setdefault("cmu with bind_pose: none vs cmu", []).append(joint_distances(base, same_keys))
+            odd = odd_bind(motion, ("LeftUpLeg", "RightUpLeg"))
+            odd = z_up(odd) if i % 2 else odd
+            path = Path(tmp) / f"{name}.bvh"
+            write_bvh(odd, path, unit_scale=0.01)
+            converted = resample(read_bvh(path, 0.01), fps)
+            axes = "Z-up" if i % 2 else "Y-up"
+            for key, rig in rigs.items():
+                try:
+                    feats = features_of(converted, rig, common, settings, fcfg, name)
+                except (rt.RetargetError, ValueError) as err:
+                    print(f"  {key} {name}: failed: {err}")
+                    continue
+                dist.setdefault(f"{key}, {axes} vs cmu", []).append(joint_distances(base, feats))
+                if key == "declared":
+                    dist.setdefault(f"{key}, {axes} vs cmu bind_pose: none", []).append(
+                        joint_distances(same_keys, feats))
+    print_table(f"odd-bind rig ({len(names)} clips, every other one Z-up) vs the Motionbuilder clips",
+                {k: group_table(np.concatenate(v)) for k, v in dist.items()})  # fmt: skip
+
+
+def features_of(motion, rig, common, settings, fcfg: FeatureConfig, clip: str) -> np.ndarray:
+    out, _ = rt.retarget(motion, rig, common, settings, clip)
+    positions = global_positions(out)
+    roles = lf.JointRoles.from_names(lf.COMMON21, fcfg.roles)
+    return lf.features(positions, out.fps, roles, fcfg.facing_sigma_s, fcfg.ground_percentile)[0]
 
 
 def main() -> None:
@@ -115,6 +173,9 @@ def main() -> None:
     parser.add_argument("--save", type=Path, help="store every clip's features here (npz)")
     parser.add_argument("--baseline", type=Path, help="compare with the features stored by --save")
     parser.add_argument("--per-joint", action="store_true", help="also print each joint's mean distance and offset")
+    parser.add_argument("--odd-bind", action="store_true",
+                        help="also the Motionbuilder clips on a +Y-bone, root-on-hip-line, mixed-order, "
+                        "partly Z-up rig")
     args = parser.parse_args()
     params = compose(["data=cmu_bandai"])
     both = compose(["data=cmu_daz"])
@@ -187,6 +248,8 @@ def main() -> None:
     print("\nretarget report, mean over clips:")
     for key, rows in reports.items():
         print(f"  {key:8s} ({len(rows)} clips): {report_means(rows)}")
+    if args.odd_bind:
+        odd_bind_rows(names, mb_root, mb_src, tpose, fps, common, settings, fcfg)
     if args.save:
         np.savez(args.save, **saved)
         print(f"\nfeatures saved to {args.save}")
