@@ -119,3 +119,37 @@ def test_rig_keys_are_checked(common):
     rig = rig_from_config("r", mb_cfg(up_axis="Z", bind_pose="none"), common)
     assert (rig.up_axis, rig.bind_pose) == ("z", "none")
     assert (load_rig("cmu_motionbuilder", common).up_axis, load_rig("bandai", common).bind_pose) == ("y", "rest")
+
+
+@pytest.mark.mocap
+def test_rig_draft_declares_an_odd_bind_and_rig_check_passes_it(mocap_root, tmp_path, capsys):
+    """``walkvae rig draft`` on the converted files writes ``bind_pose: none`` (and ``up_axis: auto``
+    from a Z-up file); the draft, unedited, checks clean on a folder with both kinds of file. The
+    converted files' T-pose frame 0 is found and dropped as the original's is."""
+    from walkvae.cli import main
+    from walkvae.data.ingest import detect_tpose, tpose_settings
+
+    tpose = tpose_settings(compose()["ingest"])
+    files = []
+    for name, turn in (("02_01", False), ("07_01", True)):
+        motion = read_bvh(mocap_root / "cmu" / f"{name}.bvh", CMU_UNIT_M).frames(0, 361)  # T-pose kept
+        odd = odd_bind(motion, HIPS)
+        files.append(tmp_path / f"{name}.bvh")
+        write_bvh(z_up(odd) if turn else odd, files[-1], 0.01)
+        assert detect_tpose(motion, tpose) and detect_tpose(read_bvh(files[-1], 0.01), tpose)
+    drafts = {}
+    for path in files:
+        out = tmp_path / f"draft_{path.stem}.yaml"
+        assert main(["rig", "draft", str(path), "--out", str(out)]) == 0
+        drafts[path.stem] = yaml.safe_load(out.read_text())
+    assert drafts["02_01"]["bind_pose"] == "none" and "up_axis" not in drafts["02_01"]
+    assert drafts["07_01"]["bind_pose"] == "none" and drafts["07_01"]["up_axis"] == "auto"
+    assert drafts["07_01"]["rest_directions"] == {}
+    capsys.readouterr()
+    rc = main(["rig", "check", str(tmp_path / "draft_07_01.yaml"), *map(str, files), "--unit-scale", "0.01"])
+    out = capsys.readouterr().out
+    assert rc == 0 and out.rstrip().endswith("no warnings"), out
+    # A Motionbuilder file's draft declares neither.
+    assert main(["rig", "draft", str(mocap_root / "cmu" / "02_01.bvh"), "--out", str(tmp_path / "mb.yaml")]) == 0
+    mb = yaml.safe_load((tmp_path / "mb.yaml").read_text())
+    assert "bind_pose" not in mb and "up_axis" not in mb

@@ -60,9 +60,11 @@ def run_app(args: argparse.Namespace) -> int:
 def run_rig_draft(args: argparse.Namespace) -> int:
     from walkvae.config import PROJECT_ROOT
     from walkvae.io import atomic_write_text
+    from walkvae.motion import retarget as rt
     from walkvae.motion.bvh import BVHError, read_bvh
+    from walkvae.motion.fk import motion_fk
     from walkvae.motion.retarget import RetargetError, bind_points, common_skeleton, rig_from_config
-    from walkvae.motion.rig_draft import bind_rest_directions, draft_map, format_map, upright_tpose
+    from walkvae.motion.rig_draft import bind_rest_directions, draft_map, format_map, no_pose_bind, upright_tpose
 
     path = Path(args.file)
     name = args.name or (Path(args.out).stem if args.out else path.resolve().parent.name)
@@ -71,18 +73,25 @@ def run_rig_draft(args: argparse.Namespace) -> int:
         print(f"walkvae rig draft: {out} exists; pass --force to overwrite it", file=sys.stderr)
         return 2
     try:
-        skeleton = read_bvh(path).skeleton
+        motion = read_bvh(path)
+        skeleton = motion.skeleton
         common = common_skeleton(project_params()["skeleton"])
     except (BVHError, RetargetError, KeyError) as err:
         print(f"walkvae rig draft: {err}", file=sys.stderr)
         return 2
     draft = draft_map(skeleton, common.skeleton.names)
-    rest, not_tpose = None, None
+    rest, not_tpose, no_pose, up = None, None, None, None
     if not draft.missing:
-        points = bind_points(skeleton, rig_from_config(name, {"joints": draft.joints}, common), common)
+        rig = rig_from_config(name, {"joints": draft.joints}, common)
+        points = bind_points(skeleton, rig, common)
         not_tpose = upright_tpose(points)
+        no_pose = no_pose_bind(points)
         rest = None if not_tpose else bind_rest_directions(points, common.skeleton)
-    atomic_write_text(out, format_map(draft, name, path.name, skeleton.names, rest, not_tpose))
+        if motion.num_frames:
+            moving = rt.source_points(*motion_fk(motion), rt.bind_map(rig, skeleton, common))
+            up = rt.axis_name(rt.detect_up(moving, common.skeleton))
+            up = None if up == "+y" else up
+    atomic_write_text(out, format_map(draft, name, path.name, skeleton.names, rest, not_tpose, no_pose, up))
     todo = f"; TODO: {', '.join(draft.missing)}" if draft.missing else ""
     print(f"walkvae rig draft: {out}: {len(draft.joints)}/{len(common.skeleton.names)} common joints mapped{todo}")
     return 0

@@ -254,6 +254,20 @@ def upright_tpose(points: dict[str, np.ndarray]) -> list[str]:
     return why
 
 
+NO_POSE_MAX_DEG = 60.0  # legs (hip -> ankle) within this of the spine's direction: the bind is no pose
+
+
+def no_pose_bind(points: dict[str, np.ndarray]) -> str | None:
+    """Why the bind pose (mapped points ``common joint -> [3]``) is no pose at all, or ``None``: its legs
+    point the way its spine does (bones along their joints' local axes), within :data:`NO_POSE_MAX_DEG`."""
+    legs = points["LeftFoot"] - points["LeftUpLeg"] + points["RightFoot"] - points["RightUpLeg"]
+    spine = points["Spine1"] - points["Spine"]
+    if min(np.linalg.norm(legs), np.linalg.norm(spine)) < 1e-9:
+        return None
+    angle = _deg(legs, spine)
+    return f"its legs point {angle:.0f}° from where its spine points" if angle < NO_POSE_MAX_DEG else None
+
+
 def bind_rest_directions(points: dict[str, np.ndarray], common: Skeleton) -> dict[str, list[float]]:
     """``rest_directions`` for a rig whose bind pose (mapped points ``common joint -> [3]``) is an upright
     T-pose facing +Z: each bone of :data:`BENDS` whose bend from its parent bone differs from the common
@@ -301,10 +315,13 @@ def _entry_text(entry) -> str:
 
 
 def format_map(draft: Draft, name: str, source_file: str, source_names: tuple[str, ...],
-               rest: dict[str, list[float]] | None = None, not_tpose: list[str] | None = None) -> str:  # fmt: skip
+               rest: dict[str, list[float]] | None = None, not_tpose: list[str] | None = None,
+               no_pose: str | None = None, up: str | None = None) -> str:  # fmt: skip
     """The draft as the text of ``conf/rig/<name>.yaml`` (same schema as the committed maps), with the
     common joints it did not find as ``TODO`` comments; ``rest`` (:func:`bind_rest_directions`) as its
-    ``rest_directions``, or, where ``not_tpose`` says why the bind is no T-pose, a ``TODO`` to measure them."""
+    ``rest_directions``, or, where ``not_tpose`` says why the bind is no T-pose, a ``TODO`` to measure them.
+    ``no_pose`` (:func:`no_pose_bind`: the bind is no pose at all) gives ``bind_pose: none`` instead of
+    that ``TODO``; ``up``, the file's up axis where it is not ``+y``, gives ``up_axis: auto``."""
     lines = [
         f"# Draft rig map {name!r}, matched by joint name from {source_file} (walkvae rig draft).",
         "# Check every line, then run: walkvae rig check " + name,
@@ -321,6 +338,16 @@ def format_map(draft: Draft, name: str, source_file: str, source_names: tuple[st
     points = (e if isinstance(e, str) else e.get("joint", e.get("end_site")) for e in draft.joints.values())
     required = list(dict.fromkeys(points))
     lines.append(f"required: [{', '.join(_entry_text(r) for r in required)}]")
+    if up:
+        lines.append(f"# The head is above the feet along {up} in {source_file}, not +y: each file is turned to Y-up")
+        lines.append("# by the axis its head is above its feet along (use up_axis: z if every file is Z-up).")
+        lines.append("up_axis: auto")
+    if no_pose:
+        lines.append(f"# The bind pose (all rotations zero) is no pose: {no_pose}. Nothing is taken from")
+        lines.append("# it; the common bones follow the source's world directions (README: Adding a rig, step 4).")
+        lines.append("bind_pose: none")
+        lines.append("rest_directions: {}")
+        return "\n".join(lines) + "\n"
     if not_tpose:
         lines.append("# TODO rest_directions: the bind pose is no upright T-pose facing +Z (not so: "
                      f"{'; '.join(not_tpose)}),")
