@@ -153,3 +153,17 @@ def test_rig_draft_declares_an_odd_bind_and_rig_check_passes_it(mocap_root, tmp_
     assert main(["rig", "draft", str(mocap_root / "cmu" / "02_01.bvh"), "--out", str(tmp_path / "mb.yaml")]) == 0
     mb = yaml.safe_load((tmp_path / "mb.yaml").read_text())
     assert "bind_pose" not in mb and "up_axis" not in mb
+
+
+@pytest.mark.mocap
+def test_z_up_file_of_a_t_pose_rig_needs_only_up_axis(mocap_root, params, common):
+    """The up axis alone: the Motionbuilder clip turned to Z-up (its bind a Z-up T-pose) retargets with
+    ``up_axis: z`` or ``auto`` exactly as the Y-up clip does; read as Y-up it lies on its back."""
+    motion = resample(cmu_file_clip(mocap_root, "02_02", 240), FPS)
+    reference = body_local(retarget(motion, load_rig("cmu_motionbuilder", common), common)[0], params)
+    for up in ("z", "auto"):
+        rig = rig_from_config("mb_z", mb_cfg(up_axis=up), common)
+        result = body_local(retarget(z_up(motion), rig, common)[0], params)
+        assert np.abs(result - reference).max() < 1e-6, up
+    wrong = body_local(retarget(z_up(motion), load_rig("cmu_motionbuilder", common), common)[0], params)
+    assert np.linalg.norm(wrong - reference, axis=-1).mean() > 0.1
