@@ -401,6 +401,14 @@ retarget:
       - rShin
       - rFoot
       rest_directions:
+        LeftFoot:
+        - 0.3234
+        - -0.9369
+        - -0.1324
+        RightFoot:
+        - -0.3234
+        - -0.9369
+        - -0.1324
         Head:
         - 0.0
         - 0.9855
@@ -434,6 +442,26 @@ retarget:
     arms: true
     lower_root: true
     root_smooth_s: 0.1
+  checks:
+    pelvis_pitch_max_deg: 30.0
+    pelvis_yaw_max_deg: 45.0
+    facing_max_deg: 75.0
+    legs_lateral_min_m: 0.0
+    layout_max_deg: 25.0
+    bone_direction_max_deg: 30.0
+    contact_toe_height_m:
+    - 0.0
+    - 0.08
+    below_ground_m: 0.03
+    below_ground_max_fraction: 0.1
+    scale_range:
+    - 0.6
+    - 1.6
+    bone_length_ratio_range:
+    - 0.3
+    - 3.0
+    min_bone_m: 0.02
+    bind_legs_max_deg: 120.0
   plot:
     out: reports/plots/retarget.png
     clips:

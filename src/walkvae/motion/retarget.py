@@ -18,6 +18,14 @@ The method, per clip:
    rig's rest layout of the children to their current one; the children's offsets keep the common
    length and swing with the source's deviation from that layout, which keeps what in-between source
    joints (CMU's LowerBack, Neck, clavicles) do.
+
+   A rig whose bind is no pose (``bind_pose: none``, e.g. every bone along its local +Y) gives nothing
+   from its bind: each bone below a single-child joint follows the source bone's world direction
+   (turned from its parent's frame by the least rotation), the hips' and chest's children take the
+   common layout (or the ``rest_directions`` given) and follow the source's directions, and the pelvis
+   point is rebuilt from the hip joints and the spine (:func:`pelvis_point`), so a root on the
+   hip-joint line or anywhere else gives the same body. A file whose up axis is not Y (``up_axis: z``,
+   or ``auto`` per file: :func:`detect_up`) is turned to Y-up as a whole first.
 3. **Scale.** Bone lengths are the common skeleton's. The source is mapped into the target's space by
    one uniform factor ``s`` = stance hip height ratio (leg chain + ankle height above the ball of the
    foot), heights taken from each clip's toe contact level (:func:`map_to_target`).
@@ -123,12 +131,22 @@ class Rig:
     rest_directions   common joint -> unit direction of the bone *ending* at it (parent -> joint) in this
                       rig's rest pose (global, Y up, facing +Z), where it differs from the common
                       skeleton's rest direction or the rig's bind layout
+    up_axis           ``y`` (default), ``z`` (every file is Z-up) or ``auto`` (per file: the axis along
+                      which the head is above the feet); a clip that is not Y-up is turned to Y-up
+    bind_pose         ``rest`` (default: the bind pose, all rotations zero, is a pose, and the rest
+                      layouts of the hips' and chest's children come from it) or ``none`` (the bind is
+                      no pose, e.g. every bone along its local +Y: nothing is taken from it; every
+                      common bone follows the source bone's world direction, the hips and chest
+                      children keep the common layout, and the pelvis point is rebuilt from the hip
+                      joints and the spine, so where the rig puts its root does not matter)
     """
 
     name: str
     joints: dict[str, tuple[SourcePoint, ...]]
     required: tuple[str, ...]
     rest_directions: dict[str, np.ndarray]
+    up_axis: str = "y"
+    bind_pose: str = "rest"
 
 
 def _source_point(entry, rig: str, joint: str) -> SourcePoint:
@@ -169,7 +187,17 @@ def rig_from_config(name: str, cfg: dict, common: CommonSkeleton) -> Rig:
         if d.shape != (3,) or np.linalg.norm(d) < 1e-9:
             raise RetargetError(f"rig {name!r}: rest_directions.{joint} must be a non-zero [x, y, z]")
         rest[joint] = d / np.linalg.norm(d)
-    return Rig(name, joints, tuple(cfg.get("required") or ()), rest)
+    up_axis = str(cfg.get("up_axis", "y")).lower()
+    if up_axis not in UP_AXES:
+        raise RetargetError(f"rig {name!r}: up_axis must be one of {', '.join(UP_AXES)}, got {cfg['up_axis']!r}")
+    bind_pose = str(cfg.get("bind_pose", "rest")).lower()
+    if bind_pose not in BIND_POSES:
+        raise RetargetError(f"rig {name!r}: bind_pose must be one of {', '.join(BIND_POSES)}, got {cfg['bind_pose']!r}")
+    return Rig(name, joints, tuple(cfg.get("required") or ()), rest, up_axis, bind_pose)
+
+
+UP_AXES = ("y", "z", "auto")
+BIND_POSES = ("rest", "none")
 
 
 def load_rig(name: str, common: CommonSkeleton, rigs: dict | None = None, rig_dir: Path = RIG_DIR) -> Rig:
@@ -219,6 +247,15 @@ def bind_map(rig: Rig, source: Skeleton, common: CommonSkeleton, clip: str = "")
     return BoundMap(np.array(joints), np.array(offsets, dtype=np.float64))
 
 
+def bind_points(source: Skeleton, rig: Rig, common: CommonSkeleton) -> dict[str, np.ndarray]:
+    """The mapped points of ``rig`` on ``source`` in its bind pose (all rotations identity; file units,
+    except that ``offset_m`` points are added as they are): common joint -> position ``[3]``."""
+    zero = quat.identity((1, source.num_joints))
+    _, pos = fk(zero, source.offsets[None], source.parents)
+    points = source_points(zero, pos, bind_map(rig, source, common))[0]
+    return dict(zip(common.skeleton.names, points, strict=True))
+
+
 def source_points(global_rot: np.ndarray, global_pos: np.ndarray, bound: BoundMap) -> np.ndarray:
     """Global positions ``[F, 21, 3]`` of the mapped points from source FK ``[F, Js, 4]``, ``[F, Js, 3]``."""
     return global_pos[:, bound.joint] + quat.rotate(global_rot[:, bound.joint], bound.offset)
@@ -256,6 +293,7 @@ class RestPose:
     rotations: np.ndarray
     layouts: dict[int, np.ndarray]
     widen: dict[int, float]
+    from_positions: bool = False
 
 
 def rest_pose(rig: Rig, source: Skeleton, bound: BoundMap, common: CommonSkeleton, clip: str = "") -> RestPose:
@@ -272,6 +310,7 @@ def rest_pose(rig: Rig, source: Skeleton, bound: BoundMap, common: CommonSkeleto
     points = source_points(zero, bind_pos, bound)[0]
     sk = common.skeleton
     given = {sk.index(n): d for n, d in rig.rest_directions.items()}
+    no_bind = rig.bind_pose == "none"
     rotations = quat.identity((sk.num_joints,))
     layouts, widen = {}, {}
     for j in range(sk.num_joints):
@@ -282,8 +321,12 @@ def rest_pose(rig: Rig, source: Skeleton, bound: BoundMap, common: CommonSkeleto
         bind_dirs = points[kids] - points[j]
         short = [sk.names[c] for c, d in zip(kids, bind_dirs, strict=True) if np.linalg.norm(d) < 1e-6]
         if short:
+            names = [source.names[bound.joint[sk.index(c)]] for c in short]
             raise RetargetError(
-                f"rig {rig.name!r}, clip {clip!r}: bone {sk.names[j]} -> {short} has zero length on the source rig"
+                f"rig {rig.name!r}, clip {clip!r}: bone {sk.names[j]} -> {', '.join(short)} has zero length on the "
+                f"source rig: joints.{short[0]} -> {names[0]!r} sits where joints.{sk.names[j]} -> "
+                f"{source.names[bound.joint[j]]!r} does (a joint mapped to its parent, or to a zero-length "
+                "in-between joint?)"
             )
         if len(kids) == 1:
             rest_dir = given.get(kids[0], _unit(sk.offsets[kids[0]]))
@@ -291,11 +334,13 @@ def rest_pose(rig: Rig, source: Skeleton, bound: BoundMap, common: CommonSkeleto
             if kids[0] in given and j > 0:
                 common_bones = (_unit(sk.offsets[j]), _unit(sk.offsets[kids[0]]))
                 widen[j] = bend_difference(common_bones, (given.get(j, common_bones[0]), rest_dir))
+        elif no_bind:
+            layouts[j] = np.array([given.get(c, d) for c, d in zip(kids, _unit(sk.offsets[kids]), strict=True)])
         else:
             rotations[j] = procrustes(_unit(bind_dirs), _unit(sk.offsets[kids]))
             layout = quat.rotate(rotations[j], _unit(bind_dirs))
             layouts[j] = np.array([given.get(c, d) for c, d in zip(kids, layout, strict=True)])
-    return RestPose(rotations, layouts, widen)
+    return RestPose(rotations, layouts, widen, from_positions=no_bind)
 
 
 def bend_difference(common_bones: tuple[np.ndarray, np.ndarray], rig_bones: tuple[np.ndarray, np.ndarray]) -> float:
@@ -375,7 +420,8 @@ def transferred_bones(points: np.ndarray, rest: RestPose, sk: Skeleton) -> np.nd
 def _rotations(points: np.ndarray, bones: np.ndarray, relative: np.ndarray, rest: RestPose, sk: Skeleton) -> np.ndarray:
     """Global rotations ``[F, 21, 4]`` of the common joints.
 
-    Each starts as its source joint's rotation relative to the rig's rest (``relative``). A joint with
+    Each starts as its source joint's rotation relative to the rig's rest (``relative``), or, for a rig
+    without a bind pose (``rest.from_positions``), as its parent's. A joint with
     one child then swings so its bone points along the transferred source bone (``bones``, which also
     absorbs folded-away source joints, e.g. CMU's LeftFingerBase). A joint with several children (hips,
     chest) takes the Procrustes rotation from its rest layout of children to the source's current one.
@@ -383,6 +429,8 @@ def _rotations(points: np.ndarray, bones: np.ndarray, relative: np.ndarray, rest
     q = relative.copy()
     for j in range(sk.num_joints):
         kids = sk.children(j)
+        if rest.from_positions and j > 0:
+            q[:, j] = q[:, sk.parents[j]]  # no bind to take a twist from: the least turn from the parent
         if len(kids) == 1:
             q[:, j] = quat.mul(quat.between(quat.rotate(q[:, j], sk.offsets[kids[0]]), bones[:, kids[0]]), q[:, j])
         elif len(kids) > 1:
@@ -475,6 +523,37 @@ def _arm_ik(g_rot, pos, points, bones, sk: Skeleton, settings: RetargetSettings)
     return targets
 
 
+@dataclass(frozen=True)
+class RetargetTrace:
+    """One clip's retarget with the arrays the rig checks (``walkvae.motion.rig_check``) read.
+
+    motion   the common-skeleton :class:`Motion`
+    report   the report dict of :func:`retarget`
+    bound    the rig map resolved on the clip's skeleton
+    rest     the rig's rest pose
+    points   the source's mapped points ``[F, 21, 3]`` (metres, source space)
+    mapped   the same in the target's space (scaled, ground at ``y = 0``)
+    bones    the transferred source bone vectors ``[F, 21, 3]`` (rest bends taken out)
+    final    the result's global joint positions ``[F, 21, 3]``
+    rotations  the result's global joint rotations ``[F, 21, 4]``
+    bind     the source's mapped points in its bind pose ``[21, 3]`` (source space, turned to Y-up
+             where the rig's ``up_axis`` turned the clip)
+    rig      the rig map used
+    """
+
+    motion: Motion
+    report: dict
+    bound: BoundMap
+    rest: RestPose
+    points: np.ndarray
+    mapped: np.ndarray
+    bones: np.ndarray
+    final: np.ndarray
+    rotations: np.ndarray
+    bind: np.ndarray | None = None
+    rig: Rig | None = None
+
+
 def retarget(
     motion: Motion, rig: Rig, common: CommonSkeleton, settings: RetargetSettings | None = None, clip: str = ""
 ) -> tuple[Motion, dict]:
@@ -486,13 +565,30 @@ def retarget(
     result and the mapped source (``contact_toe_height_*``, ``source_contact_toe_height_*``) and the
     mean horizontal toe speed during the source's contacts (``sliding_mps``, ``source_sliding_mps``).
     """
+    trace = retarget_trace(motion, rig, common, settings, clip)
+    return trace.motion, trace.report
+
+
+def retarget_trace(
+    motion: Motion, rig: Rig, common: CommonSkeleton, settings: RetargetSettings | None = None, clip: str = ""
+) -> RetargetTrace:
+    """:func:`retarget`, keeping the intermediate arrays (:class:`RetargetTrace`)."""
     settings = settings or RetargetSettings()
     clip = clip or motion.source
     sk = common.skeleton
     bound = bind_map(rig, motion.skeleton, common, clip)
-    rest = rest_pose(rig, motion.skeleton, bound, common, clip)
     src_grot, src_gpos = motion_fk(motion)
     points = source_points(src_grot, src_gpos, bound)  # [F, 21, 3]
+    up = detect_up(points, sk)
+    turn = {"y": None, "z": quat.between(np.array([0.0, 0.0, 1.0]), Y_UP), "auto": quat.between(up, Y_UP)}[rig.up_axis]
+    if turn is not None and not np.allclose(quat.rotate(turn, Y_UP), Y_UP, atol=1e-9):
+        motion = rotate_whole(motion, turn)
+        bound = BoundMap(bound.joint, quat.rotate(turn, bound.offset))
+        src_grot, src_gpos = motion_fk(motion)
+        points = source_points(src_grot, src_gpos, bound)
+    rest = rest_pose(rig, motion.skeleton, bound, common, clip)
+    if rig.bind_pose == "none":
+        points[:, 0] = pelvis_point(points, sk)
     mapped, scale = map_to_target(points, common, settings)
 
     relative = rest_relative(src_grot[:, bound.joint], rest)
@@ -507,6 +603,9 @@ def retarget(
     shift = mapped[:, hips].mean(axis=1) - pos[:, hips].mean(axis=1)
     local_pos[:, 0] += shift
     pos += shift[:, None]
+    lift = knee_bend_lift(pos, mapped, g_rot, bones, rest, sk, settings.root_smooth_s * motion.fps)
+    local_pos[:, 0, 1] += lift
+    pos[..., 1] += lift[:, None]
     drop, foot_targets = _leg_ik(g_rot, pos, mapped, sk, settings, motion.fps)
     local_pos[:, 0, 1] -= drop
     hand_targets = _arm_ik(g_rot, pos, points, bones, sk, settings)
@@ -514,10 +613,98 @@ def retarget(
     local_rot = quat.unroll(_local(g_rot, sk.parents))
     out = Motion(sk, local_rot, local_pos, motion.fps, motion.source)
     final = fk(local_rot, local_pos, sk.parents)[1]
-    report = {"scale": scale, "frames": motion.num_frames, "root_drop_max_m": float(drop.max())}
+    report = {"scale": scale, "frames": motion.num_frames, "root_drop_max_m": float(drop.max()),
+              "file_up_axis": axis_name(up)}  # fmt: skip
     toes = [j for j, _ in foot_targets]
     report.update(_residuals(final, mapped, foot_targets, hand_targets, toes, motion.fps, common, settings))
-    return out, report
+    zero = quat.identity((1, motion.skeleton.num_joints))
+    bind = source_points(zero, fk(zero, motion.skeleton.offsets[None], motion.skeleton.parents)[1], bound)[0]
+    return RetargetTrace(out, report, bound, rest, points, mapped, bones, final, quat.normalize(g_rot), bind, rig)
+
+
+
+
+Y_UP = np.array([0.0, 1.0, 0.0])
+
+
+def detect_up(points: np.ndarray, sk: Skeleton) -> np.ndarray:
+    """The file's up axis ``[3]`` (a signed unit axis): the one along which the head is furthest above
+    the feet on average over the clip's mapped points ``[F, 21, 3]``."""
+    feet = [sk.index(leg[2]) for leg in LEGS]
+    v = np.mean(points[:, sk.index("Head")] - points[:, feet].mean(axis=1), axis=0)
+    axis = np.zeros(3)
+    k = int(np.argmax(np.abs(v)))
+    axis[k] = 1.0 if v[k] >= 0 else -1.0
+    return axis
+
+
+def axis_name(axis: np.ndarray) -> str:
+    k = int(np.argmax(np.abs(axis)))
+    return ("+" if axis[k] > 0 else "-") + "xyz"[k]
+
+
+def rotate_whole(motion: Motion, w: np.ndarray) -> Motion:
+    """``motion`` with its whole world turned by ``w`` (offsets, End Sites and root motion rotated, each
+    joint's frame conjugated), so every joint's world position becomes ``w · p``."""
+    sk = motion.skeleton
+    skeleton = Skeleton(sk.names, sk.parents, quat.rotate(w, sk.offsets), sk.channels,
+                        {j: quat.rotate(w, o) for j, o in sk.end_sites.items()})  # fmt: skip
+    rot = quat.normalize(quat.mul(quat.mul(w, motion.rotations), quat.conjugate(w)))
+    return Motion(skeleton, rot, quat.rotate(w, motion.positions), motion.fps, motion.source)
+
+
+def pelvis_point(points: np.ndarray, sk: Skeleton) -> np.ndarray:
+    """The pelvis (root) point ``[F, 3]`` rebuilt from the source's hip joints and lowest spine joint:
+    where the common skeleton's Hips sits relative to its own hip joints and spine, in the frame of
+    the hip line (left minus right) and the hips' midpoint -> spine direction, scaled by the hip
+    width. For rigs whose root sits elsewhere (on the hip-joint line, on the ground) or whose bind
+    gives no layout of the hips' children."""
+    left, right, spine = sk.index(LEGS[0][0]), sk.index(LEGS[1][0]), sk.index("Spine")
+
+    def frame(p):
+        mid = 0.5 * (p[..., left, :] + p[..., right, :])
+        across = p[..., left, :] - p[..., right, :]
+        x = _unit(across)
+        up = p[..., spine, :] - mid
+        y = _unit(up - np.sum(up * x, axis=-1, keepdims=True) * x)
+        return mid, np.linalg.norm(across, axis=-1), x, y, np.cross(x, y)
+
+    zero = quat.identity((1, sk.num_joints))
+    rest = fk(zero, sk.offsets[None], sk.parents)[1][0]
+    mid_c, width_c, x_c, y_c, z_c = frame(rest)
+    hips = rest[0] - mid_c
+    coef = np.array([hips @ x_c, hips @ y_c, hips @ z_c]) / width_c
+    mid, width, x, y, z = frame(points)
+    w = np.median(width)
+    return mid + w * (coef[0] * x + coef[1] * y + coef[2] * z)
+
+
+def knee_bend_lift(pos, mapped, g_rot, bones, rest: RestPose, sk: Skeleton, sigma: float) -> np.ndarray:
+    """How far ``[F]`` (m) to raise the root, for a rig whose rest pose bends the knee (a
+    ``rest_directions`` entry for the shin, e.g. the Daz-style rig's 7.7°): the stance leg's
+    hip-to-ankle distance becomes that of its transferred thigh and shin (common lengths, the rest bend
+    taken out), so the leg IK bends the knee as the source does less its rest bend instead of as far
+    as the source's hip height asks. The stance leg is the one whose ball of the foot is lower; the
+    lift is smoothed by a Gaussian of ``sigma`` frames. Zero for rigs without such an entry."""
+    idx = sk.index
+    if not all(idx(leg[1]) in rest.widen for leg in LEGS):
+        return np.zeros(len(pos))
+    lifts = []
+    for hip, knee, ankle, toe in LEGS:
+        h, k, a, t = idx(hip), idx(knee), idx(ankle), idx(toe)
+        target = mapped[:, t] - quat.rotate(g_rot[:, a], sk.offsets[t])
+        chain = np.linalg.norm(sk.offsets[k]) * _unit(bones[:, k]) + np.linalg.norm(sk.offsets[a]) * _unit(bones[:, a])
+        reach = np.sum(chain**2, axis=-1)
+        v = pos[:, h] - target
+        horizontal = v[:, 0] ** 2 + v[:, 2] ** 2
+        lifts.append(np.where(reach > horizontal, np.sqrt(np.maximum(reach - horizontal, 0.0)) - v[:, 1], 0.0))
+    left_lower = mapped[:, idx(LEGS[0][3]), 1] < mapped[:, idx(LEGS[1][3]), 1]
+    lift = np.where(left_lower, lifts[0], lifts[1])
+    if sigma <= 0:
+        return lift
+    from scipy.ndimage import gaussian_filter1d
+
+    return gaussian_filter1d(lift, sigma, mode="nearest")
 
 
 def smooth_envelope(x: np.ndarray, sigma: float) -> np.ndarray:
@@ -642,14 +829,18 @@ def retarget_store(
     default_rig: str,
     rig_cache: RigCache,
     settings: RetargetSettings,
+    checks=None,
 ) -> list[dict]:
     """Retarget every clip of a clip store into ``out_path`` (streamed clip by clip).
 
     A clip's rig is its meta ``rig`` or ``default_rig``. A clip that cannot be retargeted is left out
-    of the output and reported with its error; the others go on. Returns one entry per clip:
-    ``{source, clip, rig, status: ok|failed, error?, **report}``.
+    of the output and reported with its error; the others go on. Each retargeted clip is also checked
+    for an implausible rig map (``walkvae.motion.rig_check``, thresholds ``checks``: a
+    :class:`~walkvae.motion.rig_check.CheckSettings`). Returns one entry per clip:
+    ``{source, clip, rig, status: ok|failed, error?, **report, checks?, warnings?}``.
     """
     from walkvae.io import read_motions, write_motions
+    from walkvae.motion.rig_check import check_trace
 
     entries: list[dict] = []
 
@@ -658,12 +849,14 @@ def retarget_store(
             rig_name = str(meta.get("rig") or default_rig)
             entry = {"source": source, "clip": name, "rig": rig_name, "subject": meta.get("subject")}
             try:
-                out, report = retarget(motion, rig_cache.get(rig_name), rig_cache.common, settings, clip=name)
+                trace = retarget_trace(motion, rig_cache.get(rig_name), rig_cache.common, settings, clip=name)
             except (RetargetError, KeyError, ValueError) as err:
                 entries.append({**entry, "status": "failed", "error": f"{source}/{name}: {err}"})
                 continue
-            entries.append({**entry, "status": "ok", **report})
-            yield name, out, {**meta, "retarget": report}
+            check = check_trace(trace, rig_cache.common, checks)
+            entries.append({**entry, "status": "ok", **trace.report, "checks": check.figures,
+                            "warnings": check.warnings})  # fmt: skip
+            yield name, trace.motion, {**meta, "retarget": trace.report}
 
     write_motions(out_path, items(), meta={"source": source, "stage": "retarget"})
     return entries
@@ -676,6 +869,7 @@ def summarize(entries: list[dict]) -> dict:
         ok = [e for e in entries if e["source"] == source and e["status"] == "ok"]
         row = {"clips": sum(e["source"] == source for e in entries), "ok": len(ok)}
         row["failed"] = row["clips"] - row["ok"]
+        row["warned"] = sum(bool(e.get("warnings")) for e in ok)
         for key in ("feet_residual", "hands_residual", "contact_toe_height"):
             means = [e[f"{key}_mean_m"] for e in ok if np.isfinite(e[f"{key}_mean_m"])]
             maxes = [e[f"{key}_max_m"] for e in ok if np.isfinite(e[f"{key}_max_m"])]
