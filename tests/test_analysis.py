@@ -246,28 +246,6 @@ def test_regression_sliders_recover_the_latent_direction_of_each_factor():
     np.testing.assert_allclose(sl.factor_sd[:3], factors.std(0), rtol=1e-6)
 
 
-def test_regression_sliders_read_a_latent_as_the_factors_it_predicts():
-    """Latent means with a large nuisance variance that is not orthogonal to the factor directions: the
-    Euclidean coordinates of the (oblique) slider rows pick the nuisance up, the reading in the latents'
-    own metric is the regression's prediction of each factor and is not fooled by it."""
-    rng = np.random.default_rng(4)
-    n, c = 4000, 10
-    factors = rng.normal(size=(n, 3))
-    phase = rng.uniform(0, 2 * np.pi, size=n)
-    nuisance = np.stack([np.cos(phase), np.sin(phase)], axis=1)
-    directions = rng.normal(size=(5, c))
-    leak = directions[2] + rng.normal(size=c)  # a nuisance direction close to the turning direction
-    mu = np.concatenate([factors, nuisance], axis=1) @ directions + 3.0 * rng.normal(size=(n, 1)) * leak
-    names = ("step_left", "step_right", "turning", "cos", "sin")
-    sl = pca.fit_regression_sliders(mu, factors, nuisance, names)
-    metric = pca.latent_to_sliders(sl, mu)[:, 2]
-    euclidean = ((mu - sl.mean) @ np.linalg.pinv(sl.scale[:, None] * sl.basis))[:, 2]
-    r_metric, r_euclid = (abs(np.corrcoef(v, factors[:, 2])[0, 1]) for v in (metric, euclidean))
-    assert r_metric > r_euclid + 0.1, (r_metric, r_euclid)
-    values = rng.normal(size=(10, 5))  # still a left inverse: settings read back as they were set
-    assert np.allclose(pca.latent_to_sliders(sl, pca.sliders_to_latent(sl, values)), values)
-
-
 def test_regression_sliders_survive_a_save_and_load(tmp_path):
     rng = np.random.default_rng(1)
     mu, factors, nuisance = rng.normal(size=(500, 20)), rng.normal(size=(500, 3)), rng.normal(size=(500, 2))
@@ -276,7 +254,6 @@ def test_regression_sliders_survive_a_save_and_load(tmp_path):
     back = pca.load_sliders(tmp_path / "sliders.npz")
     assert back.method == "regression" and back.reading == "monotone" and back.factors == sl.factors
     np.testing.assert_allclose(back.basis, sl.basis, rtol=1e-5)
-    np.testing.assert_allclose(back.latent_cov, sl.latent_cov, rtol=1e-5)
 
 
 def test_decoded_sliders_change_one_decoded_factor_alone_where_regression_sliders_do_not():

@@ -24,7 +24,7 @@ import numpy as np
 
 from walkvae.analysis import baseline as bl
 from walkvae.analysis.encoding import decode, encode
-from walkvae.analysis.pca import Sliders, fit_sliders, slider_readout
+from walkvae.analysis.pca import Sliders, fit_sliders
 
 READINGS = ("paper", "monotone")
 
@@ -44,14 +44,11 @@ class Code:
             raise ValueError(f"code {self.name}: reading must be one of {READINGS}, not {self.reading!r}")
 
 
-def affine_latent_code(name, model, normalizer, mean, scale, basis, reading="paper", batch_size=512,
-                       readout=None) -> Code:  # fmt: skip
-    """A code ``z = mean + (values · scale) @ basis`` in a model's latent space (``basis [K, C]`` unit rows),
-    read back by ``(z − mean) @ readout`` (default: Euclidean least squares, for orthonormal rows the
-    projection / scale)."""
+def affine_latent_code(name, model, normalizer, mean, scale, basis, reading="paper", batch_size=512) -> Code:
+    """A code ``z = mean + (values · scale) @ basis`` in a model's latent space (``basis [K, C]`` unit rows)."""
     mean, scale, basis = (np.asarray(v, dtype=np.float64) for v in (mean, scale, basis))
 
-    inverse = np.linalg.pinv(scale[:, None] * basis) if readout is None else np.asarray(readout, dtype=np.float64)
+    inverse = np.linalg.pinv(scale[:, None] * basis)  # for orthonormal rows: the projection / scale
 
     def enc(x):
         return (encode(model, x, batch_size)[0] - mean) @ inverse
@@ -66,8 +63,7 @@ def affine_latent_code(name, model, normalizer, mean, scale, basis, reading="pap
 def slider_code(name: str, model, normalizer, sliders: Sliders, batch_size: int = 512) -> Code:
     """The code of a sliders file (``z = mean + (s · scale) @ basis``)."""
     return affine_latent_code(
-        name, model, normalizer, sliders.mean, sliders.scale, sliders.basis, sliders.reading, batch_size,
-        slider_readout(sliders),
+        name, model, normalizer, sliders.mean, sliders.scale, sliders.basis, sliders.reading, batch_size
     )
 
 

@@ -41,9 +41,7 @@ class Sliders:
 
     basis ``[K, C]`` (orthonormal rows, principal directions), mean ``[C]``, scale ``[K]`` (std of each
     component's scores), explained_variance ``[K]`` (variance of each component) and
-    explained_variance_ratio ``[K]`` (fraction of the total latent variance). ``latent_cov`` (the training
-    means' covariance, for sliders whose rows are not orthogonal) makes :func:`latent_to_sliders` read a
-    latent's coordinates by least squares in that metric (see :func:`slider_readout`).
+    explained_variance_ratio ``[K]`` (fraction of the total latent variance).
     """
 
     basis: np.ndarray
@@ -56,7 +54,6 @@ class Sliders:
     factors: tuple[str, ...] = ()
     factor_mean: np.ndarray | None = None
     factor_sd: np.ndarray | None = None
-    latent_cov: np.ndarray | None = None  # [C, C]: the metric slider coordinates are read in (None = Euclidean)
 
     @property
     def n_sliders(self) -> int:
@@ -132,7 +129,6 @@ def fit_regression_sliders(
     scale = np.maximum(np.linalg.norm(directions, axis=1), 1e-12)
     var = scale**2
     return Sliders(
-        latent_cov=np.cov(mu, rowvar=False),
         basis=directions / scale[:, None],
         mean=mu.mean(axis=0),
         scale=scale,
@@ -181,7 +177,6 @@ def fit_decoded_sliders(
     scale = np.maximum(np.linalg.norm(directions, axis=1), 1e-12)
     var = scale**2
     return Sliders(
-        latent_cov=cov,
         basis=directions / scale[:, None],
         mean=mean,
         scale=scale,
@@ -208,21 +203,8 @@ def latent_to_sliders(sliders: Sliders, z: np.ndarray) -> np.ndarray:
     z = np.asarray(z, dtype=np.float64)
     if z.shape[-1] != sliders.latent_dim:
         raise ValueError(f"expected latents of size {sliders.latent_dim} in the last axis, got shape {z.shape}")
-    return (z - sliders.mean) @ slider_readout(sliders)
-
-
-def slider_readout(sliders) -> np.ndarray:
-    """``R [C, K]`` with ``s = (z − mean) @ R``: the least-squares slider values of ``z − mean = s @ (scale ·
-    basis)``, Euclidean (for orthonormal rows: the projection / scale), or in the metric of ``latent_cov``
-    when the sliders have one. For regression and decoded sliders that metric makes the reading the fitted
-    linear prediction of each factor from the latent (in factor SDs), i.e. what the window *has* of each
-    factor, rather than an oblique coordinate that mixes the other factors in."""
-    rows = sliders.scale[:, None] * sliders.basis
-    cov = getattr(sliders, "latent_cov", None)
-    if cov is None:
-        return np.linalg.pinv(rows)
-    precision = np.linalg.pinv(np.asarray(cov, dtype=np.float64))
-    return (np.linalg.solve(rows @ precision @ rows.T, rows @ precision)).T
+    # z - mean = s @ (scale * basis): the least-squares s (for orthonormal rows, the projection / scale)
+    return (z - sliders.mean) @ np.linalg.pinv(sliders.scale[:, None] * sliders.basis)
 
 
 def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> None:
@@ -239,8 +221,6 @@ def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> Non
         arrays["factors"] = np.array(sliders.factors)
         arrays["factor_mean"] = np.asarray(sliders.factor_mean, dtype=np.float32)
         arrays["factor_sd"] = np.asarray(sliders.factor_sd, dtype=np.float32)
-    if sliders.latent_cov is not None:
-        arrays["latent_cov"] = np.asarray(sliders.latent_cov, dtype=np.float32)
     arrays.update({k: np.asarray(v) for k, v in extra.items()})
     write_npz(path, arrays)
 
@@ -265,8 +245,6 @@ def load_sliders(path: str | Path) -> Sliders:
             described.update(factors=tuple(str(f) for f in data["factors"]),
                              factor_mean=data["factor_mean"].astype(np.float64),
                              factor_sd=data["factor_sd"].astype(np.float64))  # fmt: skip
-        if "latent_cov" in data:
-            described["latent_cov"] = data["latent_cov"].astype(np.float64)
         sliders = Sliders(basis, data["mean"].astype(np.float64), data["scale"].astype(np.float64), ev, ratio,
                           **described)  # fmt: skip
     if sliders.mean.shape != (sliders.latent_dim,) or sliders.scale.shape != (sliders.n_sliders,):
