@@ -44,6 +44,11 @@ def test_a_code_equal_to_the_true_factors_passes_every_claim(windows):
         assert out[claim]["status"] == "pass", (claim, out[claim]["tests"])
     ci = out["C3"]["tests"]["gen_change_sd"]["ci"]
     assert ci[0] <= out["C3"]["tests"]["gen_change_sd"]["value"] <= ci[1]
+    effects = out["effects"]  # the oracle's slopes: 8 cm of its own leg, 30 deg/s per unit, nothing else
+    assert effects["1"]["role"] == "left" and effects["3"]["role"] == "turning"
+    assert effects["1"]["step_left"] == pytest.approx(0.08, abs=0.01) and abs(effects["1"]["step_right"]) < 0.01
+    assert effects["2"]["step_right"] == pytest.approx(0.08, abs=0.01) and abs(effects["2"]["turning"]) < 1.0
+    assert effects["3"]["turning"] == pytest.approx(30.0, rel=0.1) and abs(effects["3"]["step_left"]) < 0.01
 
 
 @pytest.mark.slow

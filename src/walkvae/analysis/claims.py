@@ -455,7 +455,8 @@ def code_claims(
 
     ci_flat = st.bootstrap_ci(flat, draws) if cfg.bootstrap else {}
     ci = {role: {key.split(".", 1)[1]: v for key, v in ci_flat.items() if key.startswith(role + ".")} for role in ROLES}
-    out: dict = {"reading": reading, "roles": {role: k + 1 for role, k in ev.roles.items()}}
+    out: dict = {"reading": reading, "roles": {role: k + 1 for role, k in ev.roles.items()},
+                 "effects": measured_effects(ev, values, sds, cfg)}  # fmt: skip
     for claim, role in (("C1", "left"), ("C2", "right"), ("C3", "turning")):
         tests = role_tests(role, point[role], reading, cfg.thresholds, ci[role])
         out[claim] = {
@@ -468,6 +469,16 @@ def code_claims(
         "status": "pass" if all(t["pass"] for tests in c4.values() for t in tests.values()) else "fail",
         "tests": {f"{role}.{name}": t for role, tests in c4.items() for name, t in tests.items()},
     }
+    return out
+
+
+def measured_effects(ev: CodeEvidence, values: np.ndarray, sds: Mapping[str, float], cfg: ClaimsConfig) -> dict:
+    """Per swept slider (``"1"``, ``"2"`` …): its role and the mean change of each claimed factor per slider
+    unit in the factor's own unit (m, deg/s), from the generation sweeps: what the app says a slider does."""
+    out = {}
+    for role, k in ev.roles.items():
+        gen = generation_block(ev.sweeps[k], values, sds, ev.code.reading, cfg.monotone_tol_sd, gait.CLAIMED_FACTORS)
+        out[str(k + 1)] = {"role": role, **{f: gen[f]["per_unit"] for f in gait.CLAIMED_FACTORS}}
     return out
 
 
