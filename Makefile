@@ -2,7 +2,7 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install pipeline test lint params
+.PHONY: install pipeline test lint params deps
 
 $(VENV)/bin/python:
 	python3 -m venv $(VENV)
@@ -23,3 +23,7 @@ lint:
 
 params:
 	$(PY) -m walkvae.config
+
+# dvc.yaml's code deps from each stage script's imports (walkvae.dvcgraph)
+deps:
+	$(PY) -m walkvae.dvcgraph --write

@@ -1,16 +1,27 @@
+# The code deps of each stage (pipelines/, src/, conf/ entries) are generated from its script's imports:
+# `python -m walkvae.dvcgraph --write` (tests/test_dvcgraph.py fails when they are stale). Data deps are by hand.
 stages:
   synthesize:
     cmd: .venv/bin/python pipelines/synthesize.py
     deps:
       - pipelines/synthesize.py
+      - src/walkvae/__init__.py
+      - src/walkvae/config.py
+      - src/walkvae/io.py
+      - src/walkvae/motion/__init__.py
+      - src/walkvae/motion/bvh.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/ik.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/synthetic/__init__.py
+      - src/walkvae/synthetic/cmu_motionbuilder_rig.yaml
       - src/walkvae/synthetic/dataset.py
       - src/walkvae/synthetic/gait.py
-      - src/walkvae/synthetic/walker.py
-      - src/walkvae/synthetic/rig.py
       - src/walkvae/synthetic/plot.py
-      - src/walkvae/synthetic/cmu_motionbuilder_rig.yaml
-      - src/walkvae/motion/ik.py
-      - src/walkvae/motion/bvh.py
+      - src/walkvae/synthetic/rig.py
+      - src/walkvae/synthetic/walker.py
     params:
       - synthetic
     outs:
@@ -21,13 +32,21 @@ stages:
     cmd: .venv/bin/python pipelines/ingest.py
     deps:
       - pipelines/ingest.py
+      - conf/rig
+      - src/walkvae/__init__.py
+      - src/walkvae/config.py
+      - src/walkvae/data/__init__.py
       - src/walkvae/data/ingest.py
       - src/walkvae/data/tpose.py
-      - src/walkvae/motion/bvh.py
-      - src/walkvae/motion/skeleton.py
-      - src/walkvae/motion/quat.py
-      - src/walkvae/motion/fk.py
       - src/walkvae/io.py
+      - src/walkvae/motion/__init__.py
+      - src/walkvae/motion/bvh.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/ik.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/retarget.py
+      - src/walkvae/motion/skeleton.py
       - ${data.ingest_dep}
     params:
       - data.sources
@@ -44,10 +63,16 @@ stages:
     cmd: .venv/bin/python pipelines/resample.py
     deps:
       - pipelines/resample.py
+      - src/walkvae/__init__.py
+      - src/walkvae/config.py
+      - src/walkvae/data/__init__.py
       - src/walkvae/data/resample_stage.py
-      - src/walkvae/motion/resample.py
-      - src/walkvae/motion/quat.py
       - src/walkvae/io.py
+      - src/walkvae/motion/__init__.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/resample.py
+      - src/walkvae/motion/skeleton.py
       - data/ingest
     params:
       - data.sources
@@ -60,17 +85,21 @@ stages:
     cmd: .venv/bin/python pipelines/retarget.py
     deps:
       - pipelines/retarget.py
-      - src/walkvae/motion/retarget.py
-      - src/walkvae/motion/ik.py
-      - src/walkvae/motion/stickfig.py
-      - src/walkvae/motion/retarget_figure.py
-      - src/walkvae/motion/fk.py
-      - src/walkvae/motion/quat.py
-      - src/walkvae/motion/skeleton.py
-      - src/walkvae/motion/bvh.py
-      - src/walkvae/motion/resample.py
-      - src/walkvae/io.py
       - conf/rig
+      - src/walkvae/__init__.py
+      - src/walkvae/config.py
+      - src/walkvae/io.py
+      - src/walkvae/motion/__init__.py
+      - src/walkvae/motion/bvh.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/ik.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/resample.py
+      - src/walkvae/motion/retarget.py
+      - src/walkvae/motion/retarget_figure.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/motion/stickfig.py
       - data/resample
     params:
       - data.sources
@@ -84,9 +113,18 @@ stages:
     cmd: .venv/bin/python pipelines/features.py
     deps:
       - pipelines/features.py
-      - src/walkvae/features/local_frame.py
+      - src/walkvae/__init__.py
+      - src/walkvae/config.py
+      - src/walkvae/features/__init__.py
       - src/walkvae/features/factors.py
+      - src/walkvae/features/local_frame.py
       - src/walkvae/features/windows.py
+      - src/walkvae/io.py
+      - src/walkvae/motion/__init__.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/skeleton.py
       - data/retarget
     params:
       - data.sources
@@ -108,7 +146,13 @@ stages:
     cmd: .venv/bin/python pipelines/normalize.py
     deps:
       - pipelines/normalize.py
+      - src/walkvae/__init__.py
+      - src/walkvae/config.py
+      - src/walkvae/features/__init__.py
       - src/walkvae/features/normalize.py
+      - src/walkvae/io.py
+      - src/walkvae/motion/__init__.py
+      - src/walkvae/motion/skeleton.py
       - data/features/windows.npz
     params:
       - features.normalize
@@ -119,13 +163,26 @@ stages:
     cmd: .venv/bin/python pipelines/train.py
     deps:
       - pipelines/train.py
-      - src/walkvae/train.py
-      - src/walkvae/tracking.py
-      - src/walkvae/models/conv_vae.py
-      - src/walkvae/models/lit_vae.py
+      - src/walkvae/__init__.py
+      - src/walkvae/config.py
+      - src/walkvae/data/__init__.py
+      - src/walkvae/data/datamodule.py
+      - src/walkvae/features/__init__.py
+      - src/walkvae/features/local_frame.py
+      - src/walkvae/features/mirror.py
+      - src/walkvae/features/normalize.py
+      - src/walkvae/io.py
+      - src/walkvae/models/__init__.py
       - src/walkvae/models/beta_schedule.py
       - src/walkvae/models/callbacks.py
-      - src/walkvae/data/datamodule.py
+      - src/walkvae/models/conv_vae.py
+      - src/walkvae/models/lit_vae.py
+      - src/walkvae/models/plots.py
+      - src/walkvae/motion/__init__.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/tracking.py
+      - src/walkvae/train.py
       - data/normalize/windows.npz
       - data/normalize/stats.npz
     params:
@@ -154,12 +211,40 @@ stages:
     cmd: .venv/bin/python pipelines/pca.py
     deps:
       - pipelines/pca.py
-      - src/walkvae/analysis/stage.py
-      - src/walkvae/analysis/pca.py
-      - src/walkvae/models/conv_vae.py
-      - src/walkvae/models/__init__.py
+      - src/walkvae/__init__.py
+      - src/walkvae/analysis/__init__.py
+      - src/walkvae/analysis/baseline.py
+      - src/walkvae/analysis/claims.py
+      - src/walkvae/analysis/codes.py
+      - src/walkvae/analysis/disentanglement.py
       - src/walkvae/analysis/encoding.py
+      - src/walkvae/analysis/evaluate.py
+      - src/walkvae/analysis/gait.py
+      - src/walkvae/analysis/ground_truth.py
+      - src/walkvae/analysis/latent.py
+      - src/walkvae/analysis/pca.py
+      - src/walkvae/analysis/plots.py
+      - src/walkvae/analysis/quality.py
+      - src/walkvae/analysis/report.py
+      - src/walkvae/analysis/stage.py
+      - src/walkvae/analysis/stats.py
       - src/walkvae/analysis/windows.py
+      - src/walkvae/config.py
+      - src/walkvae/features/__init__.py
+      - src/walkvae/features/factors.py
+      - src/walkvae/features/local_frame.py
+      - src/walkvae/features/normalize.py
+      - src/walkvae/features/windows.py
+      - src/walkvae/io.py
+      - src/walkvae/models/__init__.py
+      - src/walkvae/models/conv_vae.py
+      - src/walkvae/models/plots.py
+      - src/walkvae/motion/__init__.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/motion/stickfig.py
       - src/walkvae/tracking.py
       - data/normalize/windows.npz
       - data/normalize/stats.npz
@@ -181,30 +266,41 @@ stages:
     cmd: .venv/bin/python pipelines/evaluate.py
     deps:
       - pipelines/evaluate.py
-      - src/walkvae/analysis/evaluate.py
-      - src/walkvae/analysis/stage.py
-      - src/walkvae/analysis/gait.py
-      - src/walkvae/analysis/codes.py
-      - src/walkvae/analysis/claims.py
-      - src/walkvae/analysis/stats.py
-      - src/walkvae/analysis/pca.py
-      - src/walkvae/analysis/ground_truth.py
-      - src/walkvae/analysis/windows.py
-      - src/walkvae/features/windows.py
-      - src/walkvae/features/normalize.py
-      - src/walkvae/models/conv_vae.py
-      - src/walkvae/models/__init__.py
-      - src/walkvae/motion/quat.py
-      - src/walkvae/analysis/report.py
-      - src/walkvae/tracking.py
-      - src/walkvae/analysis/plots.py
+      - src/walkvae/__init__.py
+      - src/walkvae/analysis/__init__.py
       - src/walkvae/analysis/baseline.py
+      - src/walkvae/analysis/claims.py
+      - src/walkvae/analysis/codes.py
       - src/walkvae/analysis/disentanglement.py
-      - src/walkvae/analysis/latent.py
-      - src/walkvae/analysis/quality.py
       - src/walkvae/analysis/encoding.py
-      - src/walkvae/features/local_frame.py
+      - src/walkvae/analysis/evaluate.py
+      - src/walkvae/analysis/gait.py
+      - src/walkvae/analysis/ground_truth.py
+      - src/walkvae/analysis/latent.py
+      - src/walkvae/analysis/pca.py
+      - src/walkvae/analysis/plots.py
+      - src/walkvae/analysis/quality.py
+      - src/walkvae/analysis/report.py
+      - src/walkvae/analysis/stage.py
+      - src/walkvae/analysis/stats.py
+      - src/walkvae/analysis/windows.py
+      - src/walkvae/config.py
+      - src/walkvae/features/__init__.py
       - src/walkvae/features/factors.py
+      - src/walkvae/features/local_frame.py
+      - src/walkvae/features/normalize.py
+      - src/walkvae/features/windows.py
+      - src/walkvae/io.py
+      - src/walkvae/models/__init__.py
+      - src/walkvae/models/conv_vae.py
+      - src/walkvae/models/plots.py
+      - src/walkvae/motion/__init__.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/motion/stickfig.py
+      - src/walkvae/tracking.py
       - data/normalize/windows.npz
       - data/normalize/stats.npz
       - models/vae/vae.pt

@@ -1,0 +1,79 @@
+"""dvc.yaml's code deps are the import closure of each stage's script (walkvae.dvcgraph)."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import yaml
+
+from walkvae import dvcgraph
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_stage_depends_on_the_code_its_script_runs():
+    spec = yaml.safe_load((ROOT / "dvc.yaml").read_text())
+    assert set(dvcgraph.stage_scripts(spec)) == set(spec["stages"])  # every stage runs a pipelines/ script
+    diff = dvcgraph.differences(ROOT, spec)
+    assert diff == {}, f"dvc.yaml is stale (python -m walkvae.dvcgraph --write): {diff}"
+
+
+def test_the_closure_follows_imports_through_modules_and_packages():
+    spec = yaml.safe_load((ROOT / "dvc.yaml").read_text())
+    deps = dvcgraph.generated_deps(ROOT, spec)
+    # the modules the hand-written lists missed
+    assert {"src/walkvae/models/conv_vae.py", "src/walkvae/motion/quat.py", "src/walkvae/analysis/pca.py",
+            "src/walkvae/analysis/ground_truth.py"} <= set(deps["evaluate"])
+    assert {"src/walkvae/models/__init__.py", "src/walkvae/models/plots.py"} <= set(deps["train"])
+    assert "src/walkvae/motion/quat.py" in deps["features"]
+    # data files read by a literal path
+    assert "src/walkvae/synthetic/cmu_motionbuilder_rig.yaml" in deps["synthesize"]
+    assert "conf/rig" in deps["retarget"]
+    assert "src/walkvae/app/server.py" not in deps["evaluate"]
+
+
+def project(tmp_path: Path, listed: list[str]) -> Path:
+    """A toy project: pipelines/s.py imports walkvae.a, whose function imports walkvae.pkg.b, which reads
+    a yaml beside it."""
+    files = {
+        "src/walkvae/__init__.py": "",
+        "src/walkvae/a.py": "def f():\n    from walkvae.pkg import b\n    return b\n",
+        "src/walkvae/pkg/__init__.py": "",
+        "src/walkvae/pkg/b.py": "from pathlib import Path\nRIG = Path(__file__).parent / 'rig.yaml'\n",
+        "src/walkvae/pkg/rig.yaml": "a: 1\n",
+        "src/walkvae/unused.py": "",
+        "pipelines/s.py": "import walkvae.a\n",
+    }
+    for name, text in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    deps = "".join(f"      - {d}\n" for d in listed)
+    (tmp_path / "dvc.yaml").write_text(textwrap.dedent("""\
+        stages:
+          s:
+            cmd: python pipelines/s.py
+            deps:
+        """) + deps + "      - data/in  # a data dep\n    outs:\n      - data/out\n")
+    return tmp_path
+
+
+def test_a_module_imported_transitively_but_not_listed_fails_the_check(tmp_path):
+    root = project(tmp_path, ["pipelines/s.py", "src/walkvae/a.py", "src/walkvae/unused.py"])
+    diff = dvcgraph.differences(root, yaml.safe_load((root / "dvc.yaml").read_text()))
+    assert diff["s"]["missing"] == ["src/walkvae/__init__.py", "src/walkvae/pkg/__init__.py",
+                                    "src/walkvae/pkg/b.py", "src/walkvae/pkg/rig.yaml"]
+    assert diff["s"]["extra"] == ["src/walkvae/unused.py"]
+    assert dvcgraph.main(["--check", "--root", str(root)]) == 1
+
+
+def test_write_regenerates_the_code_deps_and_keeps_the_rest(tmp_path):
+    root = project(tmp_path, ["pipelines/s.py", "src/walkvae/unused.py"])
+    assert dvcgraph.main(["--write", "--root", str(root)]) == 0
+    text = (root / "dvc.yaml").read_text()
+    assert "- data/in  # a data dep" in text and "- data/out" in text
+    spec = yaml.safe_load(text)
+    assert spec["stages"]["s"]["deps"] == ["pipelines/s.py", "src/walkvae/__init__.py", "src/walkvae/a.py",
+                                           "src/walkvae/pkg/__init__.py", "src/walkvae/pkg/b.py",
+                                           "src/walkvae/pkg/rig.yaml", "data/in"]
+    assert dvcgraph.main(["--check", "--root", str(root)]) == 0
