@@ -5,10 +5,8 @@ stages:
     cmd: .venv/bin/python pipelines/synthesize.py
     deps:
       - pipelines/synthesize.py
-      - src/walkvae/__init__.py
       - src/walkvae/config.py
       - src/walkvae/io.py
-      - src/walkvae/motion/__init__.py
       - src/walkvae/motion/bvh.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/fk.py
@@ -33,13 +31,11 @@ stages:
     deps:
       - pipelines/ingest.py
       - conf/rig
-      - src/walkvae/__init__.py
       - src/walkvae/config.py
       - src/walkvae/data/__init__.py
       - src/walkvae/data/ingest.py
       - src/walkvae/data/tpose.py
       - src/walkvae/io.py
-      - src/walkvae/motion/__init__.py
       - src/walkvae/motion/bvh.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/fk.py
@@ -63,12 +59,10 @@ stages:
     cmd: .venv/bin/python pipelines/resample.py
     deps:
       - pipelines/resample.py
-      - src/walkvae/__init__.py
       - src/walkvae/config.py
       - src/walkvae/data/__init__.py
       - src/walkvae/data/resample_stage.py
       - src/walkvae/io.py
-      - src/walkvae/motion/__init__.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/resample.py
@@ -86,10 +80,8 @@ stages:
     deps:
       - pipelines/retarget.py
       - conf/rig
-      - src/walkvae/__init__.py
       - src/walkvae/config.py
       - src/walkvae/io.py
-      - src/walkvae/motion/__init__.py
       - src/walkvae/motion/bvh.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/fk.py
@@ -113,14 +105,12 @@ stages:
     cmd: .venv/bin/python pipelines/features.py
     deps:
       - pipelines/features.py
-      - src/walkvae/__init__.py
       - src/walkvae/config.py
       - src/walkvae/features/__init__.py
       - src/walkvae/features/factors.py
       - src/walkvae/features/local_frame.py
       - src/walkvae/features/windows.py
       - src/walkvae/io.py
-      - src/walkvae/motion/__init__.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/fk.py
       - src/walkvae/motion/quat.py
@@ -146,12 +136,10 @@ stages:
     cmd: .venv/bin/python pipelines/normalize.py
     deps:
       - pipelines/normalize.py
-      - src/walkvae/__init__.py
       - src/walkvae/config.py
       - src/walkvae/features/__init__.py
       - src/walkvae/features/normalize.py
       - src/walkvae/io.py
-      - src/walkvae/motion/__init__.py
       - src/walkvae/motion/skeleton.py
       - data/features/windows.npz
     params:
@@ -163,7 +151,6 @@ stages:
     cmd: .venv/bin/python pipelines/train.py
     deps:
       - pipelines/train.py
-      - src/walkvae/__init__.py
       - src/walkvae/config.py
       - src/walkvae/data/__init__.py
       - src/walkvae/data/datamodule.py
@@ -178,7 +165,6 @@ stages:
       - src/walkvae/models/conv_vae.py
       - src/walkvae/models/lit_vae.py
       - src/walkvae/models/plots.py
-      - src/walkvae/motion/__init__.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/tracking.py
@@ -211,7 +197,6 @@ stages:
     cmd: .venv/bin/python pipelines/pca.py
     deps:
       - pipelines/pca.py
-      - src/walkvae/__init__.py
       - src/walkvae/analysis/__init__.py
       - src/walkvae/analysis/baseline.py
       - src/walkvae/analysis/claims.py
@@ -239,7 +224,6 @@ stages:
       - src/walkvae/models/__init__.py
       - src/walkvae/models/conv_vae.py
       - src/walkvae/models/plots.py
-      - src/walkvae/motion/__init__.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/fk.py
       - src/walkvae/motion/quat.py
@@ -266,7 +250,6 @@ stages:
     cmd: .venv/bin/python pipelines/evaluate.py
     deps:
       - pipelines/evaluate.py
-      - src/walkvae/__init__.py
       - src/walkvae/analysis/__init__.py
       - src/walkvae/analysis/baseline.py
       - src/walkvae/analysis/claims.py
@@ -294,7 +277,6 @@ stages:
       - src/walkvae/models/__init__.py
       - src/walkvae/models/conv_vae.py
       - src/walkvae/models/plots.py
-      - src/walkvae/motion/__init__.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/fk.py
       - src/walkvae/motion/quat.py

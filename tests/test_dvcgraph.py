@@ -31,15 +31,18 @@ def test_the_closure_follows_imports_through_modules_and_packages():
     assert "src/walkvae/synthetic/cmu_motionbuilder_rig.yaml" in deps["synthesize"]
     assert "conf/rig" in deps["retarget"]
     assert "src/walkvae/app/server.py" not in deps["evaluate"]
+    # an empty package __init__ runs nothing (DVC would warn about an empty dep)
+    assert (ROOT / "src/walkvae/__init__.py").stat().st_size == 0
+    assert "src/walkvae/__init__.py" not in deps["train"]
 
 
 def project(tmp_path: Path, listed: list[str]) -> Path:
     """A toy project: pipelines/s.py imports walkvae.a, whose function imports walkvae.pkg.b, which reads
     a yaml beside it."""
     files = {
-        "src/walkvae/__init__.py": "",
+        "src/walkvae/__init__.py": "VERSION = 1\n",
         "src/walkvae/a.py": "def f():\n    from walkvae.pkg import b\n    return b\n",
-        "src/walkvae/pkg/__init__.py": "",
+        "src/walkvae/pkg/__init__.py": "NAME = 'pkg'\n",
         "src/walkvae/pkg/b.py": "from pathlib import Path\nRIG = Path(__file__).parent / 'rig.yaml'\n",
         "src/walkvae/pkg/rig.yaml": "a: 1\n",
         "src/walkvae/unused.py": "",

@@ -2,7 +2,7 @@
 
 A stage's script (``pipelines/<stage>.py``, named in its ``cmd``) runs every ``walkvae`` module it
 imports, directly or through other walkvae modules (imports inside functions included: a stage may reach
-them), the ``__init__`` of every package on the way, and the data files those modules read by a literal
+them), the ``__init__`` of every package on the way (unless empty), and the data files those modules read by a literal
 path (a yaml shipped beside a module, ``"conf" / "rig"``). Those files are the stage's code deps; the
 data and ``${...}`` deps in ``dvc.yaml`` are written by hand and kept as they are.
 
@@ -127,7 +127,8 @@ def import_closure(script: Path, root: Path) -> Closure:
                 if file is not None and parent not in modules:
                     modules.add(parent)
                     todo.append((file, parent))
-    files = seen_files | data
+    # an empty __init__.py runs nothing (and DVC warns about an empty dep); it appears once it has code
+    files = {f for f in seen_files if f.stat().st_size} | data
     return Closure(tuple(sorted(modules)), tuple(sorted(files)))
 
 
