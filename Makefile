@@ -1,6 +1,9 @@
 # The README's commands. `make pipeline` installs and runs the main job; `make test` runs the tests.
 VENV ?= .venv
 PY := $(VENV)/bin/python
+# Every recipe runs with the environment activated: dvc.yaml's commands run `python` from PATH, and
+# `dvc queue start` spawns its workers as `dvc` from PATH.
+export PATH := $(abspath $(VENV))/bin:$(PATH)
 
 .PHONY: install pipeline test lint params deps
 
@@ -13,7 +16,7 @@ install: $(VENV)/bin/python
 
 pipeline: install
 	$(PY) -m walkvae.config --check || $(PY) -m walkvae.config
-	$(VENV)/bin/dvc repro
+	dvc repro
 
 test: install
 	$(PY) -m pytest

@@ -1,8 +1,10 @@
 # The code deps of each stage (pipelines/, src/, conf/ entries) are generated from its script's imports:
 # `python -m walkvae.dvcgraph --write` (tests/test_dvcgraph.py fails when they are stale). Data deps are by hand.
+# Commands run `python` from PATH, the project's environment activated (`make`, `source .venv/bin/activate`):
+# a `dvc exp run --temp/--queue` runs them in a temporary copy of the project, which has no .venv.
 stages:
   synthesize:
-    cmd: .venv/bin/python pipelines/synthesize.py
+    cmd: python pipelines/synthesize.py
     deps:
       - pipelines/synthesize.py
       - src/walkvae/config.py
@@ -27,7 +29,7 @@ stages:
     plots:
       - reports/plots/synthetic.png
   ingest:
-    cmd: .venv/bin/python pipelines/ingest.py
+    cmd: python pipelines/ingest.py
     deps:
       - pipelines/ingest.py
       - conf/rig
@@ -56,7 +58,7 @@ stages:
     outs:
       - data/ingest
   resample:
-    cmd: .venv/bin/python pipelines/resample.py
+    cmd: python pipelines/resample.py
     deps:
       - pipelines/resample.py
       - src/walkvae/config.py
@@ -76,7 +78,7 @@ stages:
     outs:
       - data/resample
   retarget:
-    cmd: .venv/bin/python pipelines/retarget.py
+    cmd: python pipelines/retarget.py
     deps:
       - pipelines/retarget.py
       - conf/rig
@@ -102,7 +104,7 @@ stages:
     plots:
       - reports/plots/retarget.png
   features:
-    cmd: .venv/bin/python pipelines/features.py
+    cmd: python pipelines/features.py
     deps:
       - pipelines/features.py
       - src/walkvae/config.py
@@ -133,7 +135,7 @@ stages:
       - data/features/manifest.json:
           cache: false
   normalize:
-    cmd: .venv/bin/python pipelines/normalize.py
+    cmd: python pipelines/normalize.py
     deps:
       - pipelines/normalize.py
       - src/walkvae/config.py
@@ -148,7 +150,7 @@ stages:
       - data/normalize/stats.npz
       - data/normalize/windows.npz
   train:
-    cmd: .venv/bin/python pipelines/train.py
+    cmd: python pipelines/train.py
     deps:
       - pipelines/train.py
       - src/walkvae/config.py
@@ -194,7 +196,7 @@ stages:
       - models/vae/loss_curves.png:
           cache: false
   pca:
-    cmd: .venv/bin/python pipelines/pca.py
+    cmd: python pipelines/pca.py
     deps:
       - pipelines/pca.py
       - src/walkvae/analysis/__init__.py
@@ -247,7 +249,7 @@ stages:
     outs:
       - models/vae/sliders.npz
   evaluate:
-    cmd: .venv/bin/python pipelines/evaluate.py
+    cmd: python pipelines/evaluate.py
     deps:
       - pipelines/evaluate.py
       - src/walkvae/analysis/__init__.py

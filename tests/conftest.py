@@ -23,10 +23,14 @@ CMU_SMOKE_CLIPS = [
 
 
 def pipeline_env(dest: Path) -> dict[str, str]:
-    """The environment commands run with in a project copy at ``dest`` (its own root and MLflow store)."""
+    """The environment commands run with in a project copy at ``dest`` (its own root and MLflow store), the
+    venv running the tests activated (dvc.yaml's commands run ``python`` from PATH)."""
     import os
+    import sys
 
-    return {**os.environ, "WALKVAE_PROJECT_ROOT": str(dest), "MLFLOW_TRACKING_URI": f"sqlite:///{dest / 'mlflow.db'}",
+    path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
+    return {**os.environ, "PATH": path, "VIRTUAL_ENV": sys.prefix,
+            "WALKVAE_PROJECT_ROOT": str(dest), "MLFLOW_TRACKING_URI": f"sqlite:///{dest / 'mlflow.db'}",
             "GIT_AUTHOR_NAME": "walkvae", "GIT_AUTHOR_EMAIL": "walkvae@localhost",
             "GIT_COMMITTER_NAME": "walkvae", "GIT_COMMITTER_EMAIL": "walkvae@localhost"}
 

@@ -30,6 +30,7 @@ def test_the_closure_follows_imports_through_modules_and_packages():
     # data files read by a literal path
     assert "src/walkvae/synthetic/cmu_motionbuilder_rig.yaml" in deps["synthesize"]
     assert "conf/rig" in deps["retarget"]
+    assert not any("conf/config.yaml" in d for d in deps.values())  # composed into params.yaml: params
     assert "src/walkvae/app/server.py" not in deps["evaluate"]
     # an empty package __init__ runs nothing (DVC would warn about an empty dep)
     assert (ROOT / "src/walkvae/__init__.py").stat().st_size == 0

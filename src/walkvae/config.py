@@ -4,8 +4,10 @@
 (DVC does the same on ``dvc exp run -S key=value``), and ``python -m walkvae.config --check`` fails when
 ``params.yaml`` is stale. Stage scripts read ``params.yaml`` through :func:`load_params`.
 
-The project root is the checkout this package lives in, or ``$WALKVAE_PROJECT_ROOT`` when set (a copy of
-the project run with this installation, as the end-to-end tests do).
+The project root is ``$WALKVAE_PROJECT_ROOT`` when set (a copy of the project run with this installation, as
+the end-to-end tests do), else the current directory when it is a walkvae project (DVC runs every stage
+there, also in the temporary copy of a ``dvc exp run --temp`` or a queued experiment, whose params.yaml is
+the experiment's), else the checkout this package lives in.
 """
 
 from __future__ import annotations
@@ -17,7 +19,17 @@ from pathlib import Path
 
 import yaml
 
-PROJECT_ROOT = Path(os.environ.get("WALKVAE_PROJECT_ROOT") or Path(__file__).resolve().parents[2]).resolve()
+
+def project_root() -> Path:
+    if os.environ.get("WALKVAE_PROJECT_ROOT"):
+        return Path(os.environ["WALKVAE_PROJECT_ROOT"]).resolve()
+    cwd = Path.cwd()
+    if (cwd / "dvc.yaml").is_file() and (cwd / "conf" / "config.yaml").is_file():
+        return cwd.resolve()
+    return Path(__file__).resolve().parents[2]
+
+
+PROJECT_ROOT = project_root()
 CONF_DIR = PROJECT_ROOT / "conf"
 PARAMS_FILE = PROJECT_ROOT / "params.yaml"
 HEADER = "# Generated from conf/ by `python -m walkvae.config` (or dvc exp run -S). Do not edit by hand.\n"

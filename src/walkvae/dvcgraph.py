@@ -25,6 +25,9 @@ from pathlib import Path
 PACKAGE = "walkvae"
 DATA_SUFFIXES = {".yaml", ".yml", ".json", ".tsv", ".txt", ".npz"}
 CODE_PREFIXES = ("pipelines/", "src/", "conf/")  # a dvc.yaml dep starting so is generated
+# composed into params.yaml, whose values DVC tracks as params; no stage reads it (walkvae.config names it
+# only to recognise a project folder)
+COMPOSED = {"conf/config.yaml"}
 SCRIPT = re.compile(r"\bpython3?\s+(pipelines/[\w/]+\.py)")
 
 
@@ -94,7 +97,7 @@ def data_files(tree: ast.AST, path: Path, root: Path) -> set[Path]:
         beside = path.parent / text
         if Path(text).suffix in DATA_SUFFIXES and beside.is_file():
             out.add(beside)
-        if text.startswith("conf/") and (root / text).exists():
+        if text.startswith("conf/") and text not in COMPOSED and (root / text).exists():
             out.add(root / text)
     return out
 
