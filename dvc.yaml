@@ -299,10 +299,14 @@ stages:
       - features.joints
       - features.contacts
       - skeleton.joints
+    # the DVC metric is the dozen numbers a person compares (dvc metrics show/diff, dvc exp show); the full
+    # report beside it is an out
     metrics:
-      - reports/metrics.json:
+      - reports/headline.json:
           cache: false
     outs:
+      - reports/metrics.json:
+          cache: false
       - reports/claims.md:
           cache: false
     plots:

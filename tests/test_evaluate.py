@@ -270,3 +270,31 @@ def test_true_factors_add_a_ground_truth_block(setup):
     assert block["measured_vs_true"]["step_left"]["pearson"] > 0.5
     without = ev.evaluate(model, normalizer, sl, arrays, body, cfg, log=lambda s: None)
     assert "disentanglement_true" not in without.metrics
+
+
+def test_headline_holds_the_numbers_a_person_compares(setup, metrics):
+    headline = json.loads((setup[0] / "reports" / "headline.json").read_text())
+    assert headline == report.headline(metrics)
+    assert headline["recon"]["mpjpe_local_cm"] == pytest.approx(metrics["recon"]["mpjpe_local_cm"])
+    assert headline["ae"]["mpjpe_local_cm"] == pytest.approx(metrics["baseline"]["ae"]["mpjpe_local_cm"])
+    assert headline["latent"]["kl_total"] == pytest.approx(metrics["latent"]["kl_total"])
+    assert headline["latent"]["active_units"] == metrics["latent"]["active_units"]
+    status = metrics["claims"]["summary"]["status"]
+    assert {c: headline["claims"][c] for c in status} == {c: int(s == "pass") for c, s in status.items()}
+    assert headline["claims"]["n_pass"] == sum(s == "pass" for s in status.values())
+    leaves = [v for group in headline.values() for v in group.values()]
+    assert len(leaves) <= 25 and all(v is None or isinstance(v, (int, float)) for v in leaves)
+
+
+def test_headline_of_a_partial_evaluation_has_nulls_not_errors():
+    out = report.headline({"recon": {"mpjpe_local_cm": 2.5}, "latent": {"active_units": True}})
+    assert out["recon"] == {"mpjpe_local_cm": 2.5, "mpjpe_cm": None}
+    assert out["latent"]["active_units"] is None  # not a number
+    assert out["claims"] == {}
+
+
+def test_the_evaluate_stage_metric_is_the_headline_and_the_full_report_an_out():
+    stage = yaml.safe_load((Path(__file__).resolve().parents[1] / "dvc.yaml").read_text())["stages"]["evaluate"]
+    assert [next(iter(m)) for m in stage["metrics"]] == ["reports/headline.json"]
+    outs = [next(iter(o)) if isinstance(o, dict) else o for o in stage["outs"]]
+    assert "reports/metrics.json" in outs

@@ -86,6 +86,49 @@ class Paths:
     claims_table: Path | None = None
 
 
+#: The numbers a person compares between runs (``reports/headline.json``, the DVC metric of the evaluate
+#: stage): headline key -> dotted key in ``metrics.json``. The claims come on top, 1 pass / 0 otherwise.
+HEADLINE = {
+    "recon.mpjpe_local_cm": "recon.mpjpe_local_cm",
+    "recon.mpjpe_cm": "recon.mpjpe_cm",
+    "ae.mpjpe_local_cm": "baseline.ae.mpjpe_local_cm",
+    "pca_full_5.mpjpe_local_cm": "baseline.pca_full_5.mpjpe_local_cm",
+    "latent.kl_total": "latent.kl_total",
+    "latent.active_units": "latent.active_units",
+    "latent.total_correlation": "latent.total_correlation",
+    "sliders.mig": "disentanglement.vae_sliders.mig",
+    "sliders.sap_excess": "disentanglement.vae_sliders.sap_excess",
+    "generated.foot_skating_cm_s": "quality.generated.foot_skating_cm_s",
+}
+
+
+def headline(metrics: Mapping) -> dict:
+    """The dozen numbers of ``metrics`` a person compares (:data:`HEADLINE`) and every claim as 1 (pass) or
+    0, with the counts of each status; a number the evaluation does not have is ``None``."""
+
+    def get(dotted: str):
+        node = metrics
+        for part in dotted.split("."):
+            if not isinstance(node, Mapping) or part not in node:
+                return None
+            node = node[part]
+        return node if isinstance(node, (int, float)) and not isinstance(node, bool) else None
+
+    out: dict = {}
+    for key, dotted in HEADLINE.items():
+        group, name = key.split(".", 1)
+        out.setdefault(group, {})[name] = get(dotted)
+    summary = (metrics.get("claims") or {}).get("summary") or {}
+    claims = {claim: int(status == "pass") for claim, status in (summary.get("status") or {}).items()}
+    claims.update({k: v for k, v in summary.items() if k.startswith("n_")})
+    return {"claims": claims, **out}
+
+
+def headline_path(metrics_file: Path) -> Path:
+    """``headline.json`` beside ``metrics.json``."""
+    return Path(metrics_file).with_name("headline.json")
+
+
 def load_model(model_dir: Path, stats: Path):
     """``walkvae.models.load_trained`` after checking the model was trained on these normaliser stats."""
     from walkvae.models import load_trained
@@ -105,7 +148,8 @@ def run_evaluation(
     log: Callable[[str], None] = print,
     true_factors: Mapping | None = None,
 ) -> dict:
-    """Evaluate, write ``metrics.json`` and the figures, log both to the model's MLflow run; the metrics."""
+    """Evaluate, write ``metrics.json``, its :func:`headline` and the figures, log them to the model's MLflow
+    run; the metrics."""
     from walkvae.features.normalize import Normalizer
 
     model = load_model(paths.model_dir, paths.stats)
@@ -122,7 +166,8 @@ def run_evaluation(
     _, figure_errors = make_figures(result, model, normalizer, sliders, body, paths, plot_cfg, log)
     result.metrics["failed_metrics"] += figure_errors
     atomic_write_json(paths.metrics, result.metrics)
-    log(f"evaluate: wrote {paths.metrics}")
+    atomic_write_json(headline_path(paths.metrics), headline(result.metrics))
+    log(f"evaluate: wrote {paths.metrics} and {headline_path(paths.metrics).name}")
     if paths.claims_table is not None and result.metrics.get("claims"):
         atomic_write_text(paths.claims_table, claims_markdown(result.metrics["claims"], result.metrics))
         log(f"evaluate: wrote {paths.claims_table}")
@@ -141,7 +186,8 @@ def run_evaluation(
             encoding.find_tracking_uri(paths.model_dir) or tracking_uri,
             metrics,
             {"eval.failed_metrics": len(result.metrics["failed_metrics"])},
-            [p for p in (paths.metrics, paths.claims_table, paths.plots) if p is not None and p.exists()],
+            [p for p in (paths.metrics, headline_path(paths.metrics), paths.claims_table, paths.plots)
+             if p is not None and p.exists()],
             artifact_path="evaluation",
         )
         log(f"evaluate: logged {len(metrics)} metrics and the figures to MLflow run {run_id}")
