@@ -167,6 +167,7 @@ stages:
       - src/walkvae/models/conv_vae.py
       - src/walkvae/models/lit_vae.py
       - src/walkvae/models/plots.py
+      - src/walkvae/models/progress.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/tracking.py

@@ -330,6 +330,7 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
     from walkvae.models.beta_schedule import BetaSigmoid
     from walkvae.models.callbacks import EpochHistory, EpochSeed, ResumeCheckpoint
     from walkvae.models.lit_vae import LitVAE
+    from walkvae.models.progress import progress, quiet_training_log
 
     tc, mc = cfg["train"], cfg["model"]
     hctx = hydra_context()
@@ -373,13 +374,17 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
     with _run_fails_cleanly(client, run_id, ckpt_dir):
         lit = LitVAE(net=mc, optimizer=tc["optimizer"], alpha=tc["loss"]["alpha"], gamma=tc["loss"]["gamma"])
         history = EpochHistory(on_epoch=_epoch_logger(client, run_id))
+        quiet_training_log()
+        shown, bar = progress()  # a bar on a terminal, else a line per epoch
         callbacks = [
             BetaSigmoid(**tc["beta"]),
             EpochSeed(tc["seed"]),
             history,
             ResumeCheckpoint(ckpt_dir),
+            *shown,
         ]
-        trainer = instantiate(cfg["trainer"], callbacks=callbacks, logger=False, default_root_dir=str(ckpt_dir))
+        trainer = instantiate(cfg["trainer"], callbacks=callbacks, logger=False, default_root_dir=str(ckpt_dir),
+                              enable_progress_bar=bar)
         t0 = time.perf_counter()
         trainer.fit(lit, datamodule=dm, ckpt_path=ckpt_path)
         seconds = time.perf_counter() - t0
