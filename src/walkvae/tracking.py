@@ -14,6 +14,7 @@ import os
 import re
 import urllib.error
 import urllib.request
+import warnings
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -95,6 +96,70 @@ def source_tags(root: str | os.PathLike = PROJECT_ROOT) -> dict[str, str]:
     if head.returncode or status.returncode:
         return {}
     return {"mlflow.source.git.commit": head.stdout.strip(), "git.dirty": str(bool(status.stdout.strip())).lower()}
+
+
+def file_md5(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
+    """The md5 of a file's bytes: what DVC records for a file out in dvc.lock."""
+    import hashlib
+
+    digest = hashlib.md5()
+    with open(path, "rb") as fh:
+        while block := fh.read(chunk):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def dvc_hash(path: str | os.PathLike, root: str | os.PathLike = PROJECT_ROOT) -> tuple[str, str]:
+    """``(md5, where)`` of a DVC-tracked file: its entry in ``<root>/dvc.lock`` (``where`` "dvc.lock") when
+    that matches the file, else the file's own md5 (``where`` "file": no lock entry, or one the file no
+    longer matches, e.g. an edit not yet reproduced)."""
+    import yaml
+
+    root, path = Path(root), Path(path)
+    actual = file_md5(path)
+    lock = root / "dvc.lock"
+    try:
+        rel = path.resolve().relative_to(root.resolve()).as_posix()
+        stages = (yaml.safe_load(lock.read_text()) or {}).get("stages") or {} if lock.is_file() else {}
+    except (ValueError, OSError, yaml.YAMLError):
+        return actual, "file"
+    for stage in stages.values():
+        for out in stage.get("outs") or []:
+            if out.get("path") == rel and out.get("md5") == actual:
+                return actual, "dvc.lock"
+    return actual, "file"
+
+
+def data_lineage(cfg: Mapping[str, Any], windows: str | os.PathLike,
+                 root: str | os.PathLike = PROJECT_ROOT) -> dict[str, str]:
+    """MLflow tags naming the data a run was trained on: the data config (``data.name``, its sources and
+    their folders) and the windows file with its DVC hash (:func:`dvc_hash`)."""
+    data = cfg.get("data") or {}
+    sources = data.get("sources") or {}
+    tags = {"data.name": str(data.get("name", "")), "data.sources": ",".join(map(str, sources))}
+    for name, src in sources.items():
+        if isinstance(src, Mapping) and src.get("root") is not None:
+            tags[f"data.source.{name}.root"] = str(src["root"])
+    windows = Path(windows)
+    tags["data.windows"] = str(windows.relative_to(root) if windows.is_relative_to(root) else windows)
+    if windows.is_file():
+        tags["data.windows.md5"], tags["data.windows.hash_from"] = dvc_hash(windows, root)
+    return tags
+
+
+def log_dataset(client, run_id: str, windows: str | os.PathLike, digest: str, context: str = "train") -> None:
+    """Record the windows file as the run's input dataset (MLflow's *Datasets* column, ``mlflow.log_input``)
+    with its DVC hash as the digest."""
+    from mlflow.data.dataset_source_registry import resolve_dataset_source
+    from mlflow.data.meta_dataset import MetaDataset
+    from mlflow.entities import DatasetInput, InputTag
+
+    with warnings.catch_warnings():  # MLflow registers its local file source twice and says so
+        warnings.filterwarnings("ignore", message="The specified dataset source can be interpreted")
+        source = resolve_dataset_source(Path(windows).resolve().as_uri())
+    dataset = MetaDataset(source, name=Path(windows).stem, digest=digest)
+    entity = DatasetInput(dataset._to_mlflow_entity(), tags=[InputTag("mlflow.data.context", context)])
+    client.log_inputs(run_id, datasets=[entity])
 
 
 def get_or_create_experiment(client, name: str, artifact_location: str | None) -> str:

@@ -165,6 +165,7 @@ def _to_dict(cfg: DictConfig | Mapping) -> dict:
 def _start_mlflow_run(client, cfg: dict, uri: str, ckpt_dir: Path, resuming: bool,
                       hctx: dict | None) -> tuple[str, str]:
     """(experiment_id, run_id): the interrupted run when resuming, else a new one with params and tags."""
+    from walkvae import tracking
     from walkvae.tracking import default_artifact_root, get_or_create_experiment, log_params, source_tags
 
     ml = cfg["train"]["mlflow"]
@@ -179,7 +180,10 @@ def _start_mlflow_run(client, cfg: dict, uri: str, ckpt_dir: Path, resuming: boo
         except Exception:  # noqa: BLE001 - the run was deleted: start a fresh one
             pass
     tags = {str(k): str(v) for k, v in (ml.get("tags") or {}).items()}
-    tags.update({"model.variational": str(cfg["model"]["variational"]), "run_key": ckpt_dir.name, **source_tags()})
+    windows = project_path(cfg["train"]["data"]["windows"])
+    lineage = tracking.data_lineage(cfg, windows, PROJECT_ROOT)  # which data, its DVC hash; source_tags: which code
+    tags.update({"model.variational": str(cfg["model"]["variational"]), "run_key": ckpt_dir.name, **source_tags(),
+                 **lineage})
     run_name = ml.get("run_name")
     if hctx and hctx["mode"] == "MULTIRUN":
         tags.update({"sweep": hctx["sweep_dir"], "sweep.job": str(hctx["job_num"]),
@@ -188,6 +192,8 @@ def _start_mlflow_run(client, cfg: dict, uri: str, ckpt_dir: Path, resuming: boo
     run = client.create_run(exp_id, run_name=run_name, tags=tags)
     run_id = run.info.run_id
     log_params(client, run_id, cfg)
+    if "data.windows.md5" in lineage:
+        tracking.log_dataset(client, run_id, windows, lineage["data.windows.md5"])
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     id_file.write_text(run_id + "\n")
     return exp_id, run_id

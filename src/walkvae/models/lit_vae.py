@@ -76,6 +76,7 @@ class LitVAE(L.LightningModule):
             on_step=False,
             on_epoch=True,
             batch_size=x.shape[0],
+            sync_dist=True,  # under DDP the epoch mean over every rank's share, not rank 0's
         )
         return terms["total"]
 
