@@ -1,0 +1,24 @@
+"""The project root a stage reads params.yaml from: where DVC runs it (also a queued experiment's copy)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from walkvae import config
+
+CHECKOUT = Path(config.__file__).resolve().parents[2]
+
+
+def test_the_root_is_the_project_dvc_runs_the_stage_in(tmp_path, monkeypatch):
+    monkeypatch.delenv("WALKVAE_PROJECT_ROOT", raising=False)
+    copy = tmp_path / "exps" / "tmpabc"  # like .dvc/tmp/exps/<tmp> of a queued experiment
+    (copy / "conf").mkdir(parents=True)
+    (copy / "conf" / "config.yaml").write_text("defaults: []\n")
+    (copy / "dvc.yaml").write_text("stages: {}\n")
+    monkeypatch.chdir(copy)
+    assert config.project_root() == copy.resolve()
+    monkeypatch.chdir(tmp_path)  # not a project: the checkout this package lives in
+    assert config.project_root() == CHECKOUT
+    monkeypatch.setenv("WALKVAE_PROJECT_ROOT", str(tmp_path / "elsewhere"))
+    monkeypatch.chdir(copy)
+    assert config.project_root() == (tmp_path / "elsewhere").resolve()
