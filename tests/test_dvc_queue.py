@@ -51,8 +51,12 @@ def test_two_queued_smoke_experiments_run_and_show(tmp_path):
     for epochs in (1, 2):
         data = runs[f"epochs{epochs}"]
         assert data["params"]["params.yaml"]["data"]["trainer"]["max_epochs"] == epochs
-        history = data["metrics"]["reports/train_metrics.json"]["data"]
-        assert history["epochs"] == epochs, history
+        metrics = data["metrics"]
+        assert metrics["reports/train_metrics.json"]["data"]["epochs"] == epochs, metrics
+        headline = metrics["reports/headline.json"]["data"]
+        assert headline["recon"]["mpjpe_local_cm"] > 0 and "n_pass" in headline["claims"], headline
     assert (root / "params.yaml").read_text() == params_before  # the workspace is left as it was
-    shown_text = run(root, "dvc", "exp", "show", "--no-pager", env=env)
-    assert "epochs1" in shown_text and "epochs2" in shown_text
+    table = run(root, "dvc", "exp", "show", "--csv", env=env)
+    header = table.splitlines()[0].split(",")
+    assert {"trainer.max_epochs", "recon.mpjpe_local_cm", "claims.n_pass"} <= set(header), header
+    assert "epochs1" in table and "epochs2" in table
