@@ -463,7 +463,6 @@ trainer:
   check_val_every_n_epoch: 1
   num_sanity_val_steps: 0
   log_every_n_steps: 50
-  enable_progress_bar: false
   enable_model_summary: false
   deterministic: true
   gradient_clip_val: null
@@ -500,6 +499,9 @@ train:
     experiment: walkvae
     run_name: null
     log_model: true
+    register:
+      name: walkvae
+      alias: pipeline
     tags: {}
 analysis:
   model_dir: models/vae

@@ -173,6 +173,7 @@ def test_launcher_config_composes():
         ("train.optimizer.lr=-1", "train.optimizer.lr"),
         ("train.optimizer.lr=nan", "train.optimizer.lr"),
         ("+train.optimizer.betas=[0.9,nan]", "train.optimizer.betas"),
+        ("train.mlflow.register.name=null", "train.mlflow.register"),
     ],
 )
 def test_bad_config_fails_before_training_naming_the_key(synth, mlflow_env, tmp_path, override, key):
@@ -240,6 +241,10 @@ def test_train_writes_model_dir_and_mlflow_run(synth, mlflow_env, tmp_path):
     logged = mlflow.pytorch.load_model(f"runs:/{run_id}/model")
     assert isinstance(logged, ConvVAE)
     assert torch.allclose(logged.eval().decode(mu.detach()), vae.decode(mu).detach(), atol=1e-6)
+    version = client.get_model_version_by_alias("walkvae", "pipeline")  # train.mlflow.register
+    assert version.run_id == run_id and run.data.tags["registered_model"] == f"models:/walkvae/{version.version}"
+    registered = mlflow.pytorch.load_model("models:/walkvae@pipeline")
+    assert torch.allclose(registered.eval().decode(mu.detach()), vae.decode(mu).detach(), atol=1e-6)
 
 
 def train_stage_outs() -> list[str]:

@@ -31,4 +31,7 @@ mlflow:
   experiment: walkvae
   run_name: null
   log_model: true          # mlflow.pytorch.log_model with input example + signature
+  register:                # the logged model as a version of this Model Registry model (null: not registered)
+    name: walkvae
+    alias: pipeline        # moved to each new version: walkvae app --model models:/walkvae@pipeline
   tags: {}

@@ -1,7 +1,8 @@
 """The ``walkvae`` command.
 
-    walkvae app --model models/vae          # the slider app on http://127.0.0.1:8765
-    walkvae app --run-id <MLflow run id>    # the same, from a run's logged model directory
+    walkvae app --model models/vae                 # the slider app on http://127.0.0.1:8765
+    walkvae app --model models:/walkvae@pipeline   # the Model Registry's model (or models:/walkvae/<version>)
+    walkvae app --model runs:/<run id>/model       # a training run's model (also --run-id <run id>)
 """
 
 from __future__ import annotations
@@ -26,13 +27,16 @@ def default_tracking_uri(params: dict) -> str:
 
 def run_app(args: argparse.Namespace) -> int:
     from walkvae.app.server import AppSettings, serve, with_bind_host
-    from walkvae.synthesis.decode import download_mlflow_model, load_synthesizer
+    from walkvae.synthesis.decode import load_synthesizer, resolve_model_dir
 
     params = project_params()
     syn, app = params.get("synthesis") or {}, dict(params.get("app") or {})
-    model_dir = args.model or app.get("model_dir", "models/vae")
-    if args.run_id:
-        model_dir = download_mlflow_model(args.run_id, args.tracking_uri or default_tracking_uri(params))
+    model = f"runs:/{args.run_id}/model" if args.run_id else args.model or app.get("model_dir", "models/vae")
+    try:  # a model URI: its training run's model directory, downloaded
+        model_dir = resolve_model_dir(model, args.tracking_uri or default_tracking_uri(params))
+    except (LookupError, OSError) as err:
+        print(f"walkvae app: {model}: {err}", file=sys.stderr)
+        return 2
     host = args.host or app.get("host", "127.0.0.1")
     port = int(args.port or app.get("port", 8765))
     if args.workers is not None:
@@ -49,7 +53,8 @@ def run_app(args: argparse.Namespace) -> int:
         print(f"walkvae app: {err}", file=sys.stderr)
         return 2
     workers = f", {settings.workers} workers" if settings.workers > 1 else ""
-    print(f"walkvae app: model {model_dir} -> open http://{host}:{port}/ (Ctrl-C to stop{workers})", flush=True)
+    shown = model_dir if model == str(model_dir) else f"{model} ({model_dir})"
+    print(f"walkvae app: model {shown} -> open http://{host}:{port}/ (Ctrl-C to stop{workers})", flush=True)
     serve(synth, settings, host=host, port=port, worker_spec=worker)
     return 0
 
@@ -58,7 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="walkvae", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     app = sub.add_parser("app", help="serve the slider app in the browser")
-    app.add_argument("--model", help="trained model directory (default: app.model_dir, models/vae)")
+    app.add_argument("--model", help="trained model directory or MLflow model URI (models:/walkvae@pipeline, "
+                     "runs:/<run id>/model; default: app.model_dir, models/vae)")
     app.add_argument("--run-id", help="load the model directory logged by this MLflow run instead")
     app.add_argument("--tracking-uri", help="MLflow tracking URI (default: train.mlflow.tracking_uri or sqlite)")
     app.add_argument("--stats", help="normaliser stats when the model directory has none (synthesis.stats)")

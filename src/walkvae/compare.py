@@ -180,7 +180,7 @@ def fetch_runs(
             f"{', '.join(available[:40]) or 'none'}{' ...' if len(available) > 40 else ''}"
         )
     rows = []
-    for r in with_metric:
+    for r, params in _with_training_params(client, with_metric):
         if stat == "last":
             value = float(r.data.metrics[metric])
         elif stat in ("min", "max"):
@@ -188,8 +188,25 @@ def fetch_runs(
             value = float(min(history) if stat == "min" else max(history))
         else:
             raise CompareError(f"--stat must be last, min or max, not {stat!r}")
-        rows.append(RunRow(r.info.run_id, r.info.run_name or "", r.info.status, dict(r.data.params), value))
+        rows.append(RunRow(r.info.run_id, r.info.run_name or "", r.info.status, params, value))
     return rows
+
+
+def _with_training_params(client, runs: list) -> list[tuple[object, dict[str, str]]]:
+    """``(run, params)`` of each run: an evaluation run (nested under its training run by
+    ``mlflow.parentRunId``) carries no params and gets its training run's; of several evaluations of one
+    training run only the latest counts."""
+    latest: dict[str, object] = {}
+    out = []
+    for r in runs:
+        parent = r.data.tags.get("mlflow.parentRunId")
+        if not parent:
+            out.append((r, dict(r.data.params)))
+        elif parent not in latest or r.info.start_time > latest[parent].info.start_time:
+            latest[parent] = r
+    for parent, r in latest.items():
+        out.append((r, {**client.get_run(parent).data.params, **r.data.params}))
+    return out
 
 
 def metric_key(metric: str, split: str = "test") -> str:

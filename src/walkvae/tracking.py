@@ -130,21 +130,27 @@ def dvc_hash(path: str | os.PathLike, root: str | os.PathLike = PROJECT_ROOT) ->
     return actual, "file"
 
 
+def windows_lineage(windows: str | os.PathLike, root: str | os.PathLike = PROJECT_ROOT) -> dict[str, str]:
+    """MLflow tags naming a windows file: ``data.windows`` (its path, relative to ``root`` when inside it)
+    and, when it exists, ``data.windows.md5`` with where that hash came from (:func:`dvc_hash`)."""
+    windows, root = Path(windows), Path(root)
+    tags = {"data.windows": str(windows.relative_to(root) if windows.is_relative_to(root) else windows)}
+    if windows.is_file():
+        tags["data.windows.md5"], tags["data.windows.hash_from"] = dvc_hash(windows, root)
+    return tags
+
+
 def data_lineage(cfg: Mapping[str, Any], windows: str | os.PathLike,
                  root: str | os.PathLike = PROJECT_ROOT) -> dict[str, str]:
     """MLflow tags naming the data a run was trained on: the data config (``data.name``, its sources and
-    their folders) and the windows file with its DVC hash (:func:`dvc_hash`)."""
+    their folders) and the windows file with its DVC hash (:func:`windows_lineage`)."""
     data = cfg.get("data") or {}
     sources = data.get("sources") or {}
     tags = {"data.name": str(data.get("name", "")), "data.sources": ",".join(map(str, sources))}
     for name, src in sources.items():
         if isinstance(src, Mapping) and src.get("root") is not None:
             tags[f"data.source.{name}.root"] = str(src["root"])
-    windows = Path(windows)
-    tags["data.windows"] = str(windows.relative_to(root) if windows.is_relative_to(root) else windows)
-    if windows.is_file():
-        tags["data.windows.md5"], tags["data.windows.hash_from"] = dvc_hash(windows, root)
-    return tags
+    return {**tags, **windows_lineage(windows, root)}
 
 
 def log_dataset(client, run_id: str, windows: str | os.PathLike, digest: str, context: str = "train") -> None:
@@ -261,3 +267,77 @@ def log_to_run(
             client.log_artifacts(run_id, str(path), artifact_path)
         elif path.is_file():
             client.log_artifact(run_id, str(path), artifact_path)
+
+
+def start_child_run(parent_run_id: str, tracking_uri: str | None = None, run_name: str | None = None,
+                    tags: Mapping[str, object] | None = None) -> str:
+    """A new run in the experiment of ``parent_run_id``, nested under it (tag ``mlflow.parentRunId``): the
+    run of one evaluation of a trained model, so that evaluating it again, or on other data, adds a run
+    instead of overwriting the numbers of the last one. Returns its id."""
+    import mlflow
+    from mlflow.exceptions import MlflowException
+
+    client = mlflow.MlflowClient(tracking_uri=tracking_uri)
+    try:
+        parent = client.get_run(parent_run_id)
+    except MlflowException as err:
+        raise LookupError(
+            f"MLflow run {parent_run_id!r} recorded in the model directory is not in the tracking store "
+            f"{tracking_uri or mlflow.get_tracking_uri()}: {getattr(err, 'message', err)}"
+        ) from None
+    all_tags = {str(k): str(v) for k, v in (tags or {}).items()}
+    all_tags["mlflow.parentRunId"] = parent_run_id
+    run = client.create_run(parent.info.experiment_id, run_name=run_name, tags=all_tags)
+    return run.info.run_id
+
+
+def register_model(client, name: str, source: str, run_id: str, alias: str | None = None,
+                   model_id: str | None = None) -> str:
+    """Register ``source`` (a logged model's URI) as a new version of the Model Registry's model ``name``
+    (created if needed) and point ``alias`` at it; returns the version."""
+    from mlflow.exceptions import MlflowException
+
+    try:
+        client.get_registered_model(name)
+    except MlflowException:
+        with contextlib.suppress(MlflowException):  # a parallel job may create it first
+            client.create_registered_model(name)
+    version = client.create_model_version(name, source, run_id=run_id, model_id=model_id).version
+    if alias:
+        client.set_registered_model_alias(name, alias, str(version))
+    return str(version)
+
+
+_MODELS_URI = re.compile(r"^models:/(?P<name>[^/@]+)(?:@(?P<alias>[^/]+)|/(?P<version>\d+))/?$")
+_RUNS_URI = re.compile(r"^runs:/(?P<run_id>[0-9a-zA-Z]+)(?:/.*)?$")
+
+
+def is_model_uri(text: str) -> bool:
+    """Whether ``text`` is an MLflow model URI (``models:/…`` or ``runs:/…``) rather than a folder."""
+    return str(text).startswith(("models:/", "runs:/"))
+
+
+def run_of_model_uri(uri: str, tracking_uri: str | None = None) -> str:
+    """The id of the training run behind ``models:/<name>@<alias>``, ``models:/<name>/<version>`` or
+    ``runs:/<run id>/<path>``: the run whose artifacts hold the model directory."""
+    import mlflow
+    from mlflow.exceptions import MlflowException
+
+    if match := _RUNS_URI.match(uri):
+        return match["run_id"]
+    match = _MODELS_URI.match(uri)
+    if not match:
+        raise LookupError(f"{uri!r} is not a model URI: use models:/<name>@<alias>, models:/<name>/<version> "
+                          "or runs:/<run id>/model")
+    client = mlflow.MlflowClient(tracking_uri=tracking_uri)
+    try:
+        if match["alias"]:
+            version = client.get_model_version_by_alias(match["name"], match["alias"])
+        else:
+            version = client.get_model_version(match["name"], match["version"])
+    except MlflowException as err:
+        where = tracking_uri or mlflow.get_tracking_uri()
+        raise LookupError(f"{uri}: not in the Model Registry of {where} ({getattr(err, 'message', err)})") from None
+    if not version.run_id:
+        raise LookupError(f"{uri}: version {version.version} of {match['name']} names no training run")
+    return version.run_id

@@ -117,6 +117,11 @@ def validate_config(cfg: Mapping) -> None:
     _optimizer_numbers(cfg)
     if _get(cfg, "train.beta.unit") not in ("epoch", "step"):
         raise ConfigError(f"train.beta.unit = {_get(cfg, 'train.beta.unit')!r} must be 'epoch' or 'step'")
+    register = (_get(cfg, "train.mlflow") or {}).get("register")
+    if register is not None and not (isinstance(register, Mapping) and isinstance(register.get("name"), str)
+                                     and register["name"] and isinstance(register.get("alias"), str | None)):
+        raise ConfigError(f"train.mlflow.register = {register!r} must be null or {{name: <model name>, alias: "
+                          "<alias or null>}")
     for key in ("train.data.windows", "train.data.stats"):
         path = project_path(_get(cfg, key))
         if not path.is_file():
@@ -265,11 +270,18 @@ def _log_mlflow_outputs(uri: str, run_id: str, cfg: dict, out_dir: Path, lit, dm
         with mlflow.start_run(run_id=run_id):
             # pickle, not the default pt2 export: loading by run id gives back the ConvVAE with
             # encode/decode (walkvae must be importable), not just a traced forward graph.
-            mlflow.pytorch.log_model(
+            info = mlflow.pytorch.log_model(
                 net, name="model", signature=infer_signature(example, pred), input_example=example,
                 serialization_format="pickle",
                 pip_requirements=[f"torch=={torch.__version__.split('+')[0]}", f"numpy=={np.__version__}"],
             )
+        register = cfg["train"]["mlflow"].get("register")
+        if register:  # the Model Registry's walkvae, its alias on this version: walkvae app --model models:/…
+            from walkvae.tracking import register_model
+
+            version = register_model(client, register["name"], info.model_uri, run_id, register.get("alias"),
+                                     model_id=info.model_id)
+            client.set_tag(run_id, "registered_model", f"models:/{register['name']}/{version}")
     client.set_terminated(run_id, "FINISHED")
 
 

@@ -148,8 +148,8 @@ def run_evaluation(
     log: Callable[[str], None] = print,
     true_factors: Mapping | None = None,
 ) -> dict:
-    """Evaluate, write ``metrics.json``, its :func:`headline` and the figures, log them to the model's MLflow
-    run; the metrics."""
+    """Evaluate, write ``metrics.json``, its :func:`headline` and the figures, log them to an MLflow run of
+    their own nested under the model's training run (:func:`log_evaluation`); the metrics."""
     from walkvae.features.normalize import Normalizer
 
     model = load_model(paths.model_dir, paths.stats)
@@ -174,28 +174,51 @@ def run_evaluation(
     for failure in result.metrics["failed_metrics"]:
         print(f"evaluate: metric FAILED {failure['key']}: {failure['reason']}", file=sys.stderr)
 
-    run_id = encoding.find_run_id(paths.model_dir)
-    if run_id:
-        split_names = set(cfg.splits[1:])
-        top = {k: v for k, v in result.metrics.items() if k not in split_names}
-        metrics = tracking.numeric_metrics(top, f"eval/{cfg.splits[0]}/", bools=True)
-        for name in split_names & set(result.metrics):
-            metrics.update(tracking.numeric_metrics(result.metrics[name], f"eval/{name}/"))
+    log_evaluation(paths, result.metrics, cfg.splits, tracking_uri, log)
+    if fail_on_nan and result.metrics["failed_metrics"]:
+        raise RuntimeError(f"{len(result.metrics['failed_metrics'])} metric(s) failed (see {paths.metrics})")
+    return result.metrics
+
+
+def log_evaluation(paths: Paths, metrics: Mapping, splits: Sequence[str], tracking_uri: str | None = None,
+                   log: Callable[[str], None] = print) -> str | None:
+    """Log an evaluation to its own MLflow run, nested under the model's training run (the run the model
+    directory records) and tagged with the evaluated windows (path and DVC hash) and the code: evaluating
+    the model again, or on other data, adds a run beside it. The metrics (``eval/<split>/…``), the reports
+    and the figures (artifacts under ``evaluation/``); returns the run id (None when the model directory
+    records no run)."""
+    parent = encoding.find_run_id(paths.model_dir)
+    if not parent:
+        log(f"evaluate: {paths.model_dir} records no MLflow run id; nothing logged to MLflow")
+        return None
+    uri = encoding.find_tracking_uri(paths.model_dir) or tracking_uri
+    split_names = set(splits[1:])
+    top = {k: v for k, v in metrics.items() if k not in split_names}
+    numbers = tracking.numeric_metrics(top, f"eval/{splits[0]}/", bools=True)
+    for name in split_names & set(metrics):
+        numbers.update(tracking.numeric_metrics(metrics[name], f"eval/{name}/"))
+    lineage = tracking.windows_lineage(paths.windows)
+    tags = {**lineage, **tracking.source_tags(), "model_dir": str(paths.model_dir), "evaluates": parent}
+    run_id = tracking.start_child_run(parent, uri, run_name="evaluate", tags=tags)
+    import mlflow
+
+    client = mlflow.MlflowClient(tracking_uri=uri)
+    try:
+        if "data.windows.md5" in lineage:
+            tracking.log_dataset(client, run_id, paths.windows, lineage["data.windows.md5"], context="evaluation")
         tracking.log_to_run(
-            run_id,
-            encoding.find_tracking_uri(paths.model_dir) or tracking_uri,
-            metrics,
-            {"eval.failed_metrics": len(result.metrics["failed_metrics"])},
+            run_id, uri, numbers, {"eval.failed_metrics": len(metrics["failed_metrics"])},
             [p for p in (paths.metrics, headline_path(paths.metrics), paths.claims_table, paths.plots)
              if p is not None and p.exists()],
             artifact_path="evaluation",
         )
-        log(f"evaluate: logged {len(metrics)} metrics and the figures to MLflow run {run_id}")
-    else:
-        log(f"evaluate: {paths.model_dir} records no MLflow run id; nothing logged to MLflow")
-    if fail_on_nan and result.metrics["failed_metrics"]:
-        raise RuntimeError(f"{len(result.metrics['failed_metrics'])} metric(s) failed (see {paths.metrics})")
-    return result.metrics
+    except BaseException:
+        client.set_terminated(run_id, "FAILED")
+        raise
+    client.set_terminated(run_id, "FINISHED")
+    log(f"evaluate: logged {len(numbers)} metrics and the figures to MLflow run {run_id} "
+        f"(nested under the training run {parent})")
+    return run_id
 
 
 def _encoding(result: EvalResult, code: str) -> dict:

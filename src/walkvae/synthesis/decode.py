@@ -246,6 +246,25 @@ def download_mlflow_model(run_id: str, tracking_uri: str | None = None, dst: str
     return candidates[0]
 
 
+def resolve_model_dir(model: str | os.PathLike, tracking_uri: str | None = None,
+                      dst: str | os.PathLike | None = None) -> Path:
+    """A local model directory for ``model``: a folder as it is; an MLflow model URI
+    (``models:/walkvae@pipeline``, ``models:/walkvae/3``, ``runs:/<run id>/model``) by downloading the
+    model directory its training run logged (the weights, stats and config, and the sliders the pca stage
+    added) with :func:`download_mlflow_model`."""
+    from walkvae.tracking import is_model_uri, run_of_model_uri
+
+    if not is_model_uri(str(model)):
+        return Path(model)
+    import mlflow
+
+    run_id = run_of_model_uri(str(model), tracking_uri)
+    try:
+        return download_mlflow_model(run_id, tracking_uri, dst)
+    except mlflow.exceptions.MlflowException as err:
+        raise LookupError(f"run {run_id}: its model directory cannot be downloaded ({err.message})") from None
+
+
 def load_synthesizer_from_mlflow(run_id: str, tracking_uri: str | None = None, **kwargs) -> Synthesizer:
     """A :class:`Synthesizer` from the model directory logged as artifacts of an MLflow run."""
     return load_synthesizer(download_mlflow_model(run_id, tracking_uri), **kwargs)
