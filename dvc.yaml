@@ -8,6 +8,7 @@ stages:
     deps:
       - pipelines/synthesize.py
       - src/walkvae/config.py
+      - src/walkvae/errors.py
       - src/walkvae/io.py
       - src/walkvae/motion/bvh.py
       - src/walkvae/motion/conventions.py
@@ -37,6 +38,7 @@ stages:
       - src/walkvae/data/__init__.py
       - src/walkvae/data/ingest.py
       - src/walkvae/data/tpose.py
+      - src/walkvae/errors.py
       - src/walkvae/io.py
       - src/walkvae/motion/bvh.py
       - src/walkvae/motion/conventions.py
@@ -64,6 +66,7 @@ stages:
       - src/walkvae/config.py
       - src/walkvae/data/__init__.py
       - src/walkvae/data/resample_stage.py
+      - src/walkvae/errors.py
       - src/walkvae/io.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/quat.py
@@ -83,6 +86,7 @@ stages:
       - pipelines/retarget.py
       - conf/rig
       - src/walkvae/config.py
+      - src/walkvae/errors.py
       - src/walkvae/io.py
       - src/walkvae/motion/bvh.py
       - src/walkvae/motion/conventions.py
@@ -108,6 +112,7 @@ stages:
     deps:
       - pipelines/features.py
       - src/walkvae/config.py
+      - src/walkvae/errors.py
       - src/walkvae/features/__init__.py
       - src/walkvae/features/factors.py
       - src/walkvae/features/local_frame.py
@@ -139,6 +144,7 @@ stages:
     deps:
       - pipelines/normalize.py
       - src/walkvae/config.py
+      - src/walkvae/errors.py
       - src/walkvae/features/__init__.py
       - src/walkvae/features/normalize.py
       - src/walkvae/io.py
@@ -156,6 +162,7 @@ stages:
       - src/walkvae/config.py
       - src/walkvae/data/__init__.py
       - src/walkvae/data/datamodule.py
+      - src/walkvae/errors.py
       - src/walkvae/features/__init__.py
       - src/walkvae/features/local_frame.py
       - src/walkvae/features/mirror.py
@@ -218,6 +225,7 @@ stages:
       - src/walkvae/analysis/stats.py
       - src/walkvae/analysis/windows.py
       - src/walkvae/config.py
+      - src/walkvae/errors.py
       - src/walkvae/features/__init__.py
       - src/walkvae/features/factors.py
       - src/walkvae/features/local_frame.py
@@ -271,6 +279,7 @@ stages:
       - src/walkvae/analysis/stats.py
       - src/walkvae/analysis/windows.py
       - src/walkvae/config.py
+      - src/walkvae/errors.py
       - src/walkvae/features/__init__.py
       - src/walkvae/features/factors.py
       - src/walkvae/features/local_frame.py

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from walkvae.errors import run_stage
 from walkvae.motion import quat
 from walkvae.motion.bvh import read_bvh
 from walkvae.motion.conventions import CM_M, CMU_UNIT_M
@@ -228,4 +229,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_stage(main)

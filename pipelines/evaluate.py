@@ -4,7 +4,8 @@ reports/metrics.json, reports/claims.md, reports/plots/."""
 from __future__ import annotations
 
 from walkvae.analysis.stage import evaluate_stage, evaluation_paths
-from walkvae.config import load_params, run_stage
+from walkvae.config import load_params
+from walkvae.errors import ANALYSIS_INPUT_ERRORS, run_stage
 
 
 def main() -> int:
@@ -14,4 +15,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    run_stage("evaluate", main)
+    run_stage(main, also=ANALYSIS_INPUT_ERRORS)

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from walkvae.config import load_params, section
+from walkvae.errors import run_stage
 from walkvae.features.windows import FeatureConfig, build_windows, retarget_left_out, store_clips, summarize
 from walkvae.io import atomic_write_json, write_npz
 
@@ -45,4 +46,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_stage(main)

@@ -11,8 +11,9 @@ import sys
 from pathlib import Path
 
 from walkvae.config import load_params, section
-from walkvae.data.ingest import SourceConfigError, bvh_limits, ingest, sources_from_params, tpose_settings
-from walkvae.motion.retarget import RetargetError, RigCache, check_source_rigs, common_skeleton
+from walkvae.data.ingest import bvh_limits, ingest, sources_from_params, tpose_settings
+from walkvae.errors import run_stage
+from walkvae.motion.retarget import RigCache, check_source_rigs, common_skeleton
 
 
 def check_rigs(params: dict) -> None:
@@ -29,14 +30,10 @@ def check_rigs(params: dict) -> None:
 def main() -> int:
     params = load_params()
     cfg = section(params, "ingest")
-    try:
-        sources = sources_from_params(params)
-        check_rigs(params)
-        manifest = ingest(sources, Path(cfg["out_dir"]), Path(cfg["manifest"]), tpose_settings(cfg),
-                          limits=bvh_limits(cfg))
-    except (SourceConfigError, RetargetError) as err:
-        print(f"ingest: {err}", file=sys.stderr)
-        return 2
+    sources = sources_from_params(params)  # a bad source or rig: SourceConfigError / RetargetError
+    check_rigs(params)
+    manifest = ingest(sources, Path(cfg["out_dir"]), Path(cfg["manifest"]), tpose_settings(cfg),
+                      limits=bvh_limits(cfg))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     for name, s in manifest["sources"].items():
         c = s["counts"]
@@ -50,4 +47,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_stage(main)

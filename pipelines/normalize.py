@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from walkvae.config import load_params, section
+from walkvae.errors import run_stage
 from walkvae.features.normalize import normalize_windows
 from walkvae.io import write_npz
 
@@ -31,4 +31,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_stage(main)

@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from walkvae.analysis.stage import fit_sliders_stage
-from walkvae.config import load_params, run_stage, section
+from walkvae.config import load_params, section
+from walkvae.errors import ANALYSIS_INPUT_ERRORS, run_stage
 
 
 def main() -> int:
@@ -15,4 +16,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    run_stage("pca", main)
+    run_stage(main, also=ANALYSIS_INPUT_ERRORS)

@@ -12,9 +12,9 @@ import sys
 from pathlib import Path
 
 from walkvae.config import load_params, section
+from walkvae.errors import run_stage
 from walkvae.io import atomic_write_json
 from walkvae.motion.retarget import (
-    RetargetError,
     RetargetSettings,
     RigCache,
     check_source_rigs,
@@ -37,11 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     common = common_skeleton(section(params, "skeleton"))
     settings = RetargetSettings.from_config(cfg)
     rigs = RigCache(common, cfg.get("rigs"), Path(cfg["rig_dir"]))
-    try:
-        check_source_rigs(sources, rigs)
-    except RetargetError as err:
-        print(f"retarget: {err}", file=sys.stderr)
-        return 2
+    check_source_rigs(sources, rigs)  # RetargetError: one line, exit 2 (run_stage)
     in_dir, out_dir = Path(cfg["in_dir"]), Path(cfg["out_dir"])
     entries = []
     for source, source_cfg in sources.items():
@@ -68,4 +64,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_stage(main)

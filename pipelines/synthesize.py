@@ -7,11 +7,11 @@ stick-figure picture ``synthetic.plot`` of one turning clip.
 from __future__ import annotations
 
 import collections
-import sys
 import time
 from pathlib import Path
 
 from walkvae.config import load_params, section
+from walkvae.errors import run_stage
 from walkvae.motion.bvh import read_bvh
 from walkvae.synthetic.dataset import SyntheticConfig, generate_dataset
 from walkvae.synthetic.plot import stick_figure
@@ -40,4 +40,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_stage(main)

@@ -6,27 +6,20 @@ also logs the run to MLflow (sqlite:///<project>/mlflow.db unless MLFLOW_TRACKIN
 
 from __future__ import annotations
 
-import sys
-
 from walkvae.config import load_params, section
+from walkvae.errors import run_stage
 
 
 def main() -> int:
     params = load_params()
     cfg = {key: section(params, key) for key in ("model", "trainer", "train", "paths")}
-    from walkvae.data.datamodule import WindowsFileError
-    from walkvae.tracking import TrackingError
-    from walkvae.train import ConfigError, TrainingError, train
+    from walkvae.train import train
 
-    try:
-        final = train(cfg)
-    except (ConfigError, TrainingError, TrackingError, WindowsFileError) as err:
-        print(f"train: {err}", file=sys.stderr)
-        return 2
+    final = train(cfg)  # a bad config, data file or tracking store, a failed training: one line (run_stage)
     print(f"train: {final['epochs']} epochs, val/recon {final['val/recon']:.4f}, val/kl {final['val/kl']:.2f}, "
           f"val/total {final['val/total']:.4f} → {cfg['train']['out_dir']}")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_stage(main)

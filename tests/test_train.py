@@ -359,8 +359,11 @@ def test_dvc_stage_script_trains_from_params(synth, mlflow_env, tmp_path, monkey
     assert "train: 1 epochs" in capsys.readouterr().out
     assert load_trained(tmp_path / "stage" / "vae").latent_dim == 4
     params["model"]["latent_dim"] = 0
-    assert stage.main() == 2
-    assert "model.latent_dim" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stopped:  # the script's runner: one line, exit 2
+        stage.run_stage(stage.main)
+    assert stopped.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("train: model.latent_dim") and err.count("\n") == 1
 
 
 @pytest.mark.slow

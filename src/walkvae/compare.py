@@ -24,8 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
+from walkvae.errors import WalkvaeError
 
-class CompareError(RuntimeError):
+
+class CompareError(WalkvaeError, RuntimeError):
     """A comparison that cannot be made (no such experiment, no runs, no such metric or param)."""
 
 

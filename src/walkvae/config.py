@@ -85,16 +85,3 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-
-
-STAGE_ERRORS = (FileNotFoundError, KeyError, ValueError, LookupError, RuntimeError)
-
-
-def run_stage(name: str, main) -> None:
-    """Run a stage's ``main()`` and exit with its status; a bad input or config ends it with one line
-    ``<stage>: <what is wrong>`` on stderr and exit status 2 instead of a traceback."""
-    try:
-        sys.exit(main())
-    except STAGE_ERRORS as err:
-        print(f"{name}: {err}", file=sys.stderr)
-        sys.exit(2)

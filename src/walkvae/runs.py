@@ -31,11 +31,12 @@ from pathlib import Path
 import numpy as np
 
 from walkvae.analysis.evaluate import CLAIM_IDS
+from walkvae.errors import WalkvaeError
 
 EFFECT_FACTORS = ("step_left", "step_right", "turning", "cadence", "speed")
 
 
-class RunsError(RuntimeError):
+class RunsError(WalkvaeError, RuntimeError):
     """Nothing to evaluate or summarise where asked."""
 
 

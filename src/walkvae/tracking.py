@@ -22,12 +22,13 @@ from typing import Any
 from filelock import FileLock
 
 from walkvae.config import PROJECT_ROOT
+from walkvae.errors import WalkvaeError
 
 PARAM_VALUE_MAX = 6000  # MLflow 3's limit on one param value
 _BAD_KEY_CHARS = re.compile(r"[^A-Za-z0-9_\-. /]")
 
 
-class TrackingError(RuntimeError):
+class TrackingError(WalkvaeError, RuntimeError):
     """The MLflow tracking backend does not answer."""
 
 

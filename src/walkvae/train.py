@@ -28,14 +28,15 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from walkvae.config import CONF_DIR, PROJECT_ROOT
+from walkvae.errors import WalkvaeError
 from walkvae.io import atomic_path, atomic_torch_save, atomic_write_json, staged_files
 
 
-class ConfigError(ValueError):
+class ConfigError(WalkvaeError, ValueError):
     """A config value that cannot train; the message names the key."""
 
 
-class TrainingError(RuntimeError):
+class TrainingError(WalkvaeError, RuntimeError):
     """Training failed after its MLflow run started: the run is marked FAILED and what this attempt wrote
     is removed; the message is one line."""
 

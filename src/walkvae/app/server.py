@@ -47,6 +47,7 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, ValidationError
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
+from walkvae.errors import WalkvaeError
 from walkvae.synthesis import body, export, sequence
 from walkvae.synthesis.decode import Synthesizer
 
@@ -66,7 +67,7 @@ SECURITY_HEADERS = [
 WORKER_ENV = "WALKVAE_APP_WORKER"  # the spec a worker process builds its app from (see worker_app)
 
 
-class AppConfigError(ValueError):
+class AppConfigError(WalkvaeError, ValueError):
     """An ``app`` or ``synthesis`` setting the server cannot use (the message names the key)."""
 
 

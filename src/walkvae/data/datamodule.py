@@ -16,10 +16,12 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Sampler, TensorDataset
 
+from walkvae.errors import WalkvaeError
+
 SPLITS = ("train", "val", "test")
 
 
-class WindowsFileError(ValueError):
+class WindowsFileError(WalkvaeError, ValueError):
     """The windows file is missing or does not have the contract's layout."""
 
 

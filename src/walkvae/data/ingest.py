@@ -26,6 +26,7 @@ from typing import TextIO
 import numpy as np
 
 from walkvae.data.tpose import blend_end
+from walkvae.errors import WalkvaeError
 from walkvae.io import atomic_write_json, write_motions
 from walkvae.motion.bvh import DEFAULT_LIMITS, BVHError, BVHLimits, read_bvh
 from walkvae.motion.fk import fk
@@ -34,7 +35,7 @@ from walkvae.motion.skeleton import Motion
 RESERVED_META = ("fps", "source", "frames", "skeleton_key", "path")  # set by the store or by ingest
 
 
-class SourceConfigError(ValueError):
+class SourceConfigError(WalkvaeError, ValueError):
     """A source declaration in conf/ that cannot be used (names the key)."""
 
 

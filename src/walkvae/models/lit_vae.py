@@ -19,6 +19,7 @@ import lightning as L
 import torch
 from torch import nn
 
+from walkvae.errors import WalkvaeError
 from walkvae.models.conv_vae import ConvVAE, kl_divergence
 
 
@@ -30,7 +31,7 @@ def build_net(net: Mapping[str, Any] | nn.Module) -> ConvVAE:
     return ConvVAE(**kwargs)
 
 
-class NonFiniteLossError(RuntimeError):
+class NonFiniteLossError(WalkvaeError, RuntimeError):
     """A loss term became NaN or infinite: training stops instead of writing a model of NaN weights."""
 
 

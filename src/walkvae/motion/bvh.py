@@ -27,6 +27,7 @@ from typing import BinaryIO, NamedTuple
 
 import numpy as np
 
+from walkvae.errors import WalkvaeError
 from walkvae.motion import quat
 from walkvae.motion.skeleton import Motion, Skeleton
 
@@ -39,7 +40,7 @@ _MAX_COUNT_DIGITS = 18  # a frame or channel count longer than this is refused b
 _TOO_MANY = 10**_MAX_COUNT_DIGITS
 
 
-class BVHError(ValueError):
+class BVHError(WalkvaeError, ValueError):
     """A BVH file that cannot be read: ``str(err)`` is ``"<file>:<line>: <what is wrong>"``."""
 
     def __init__(self, path: str, line: int, message: str):

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from walkvae.errors import WalkvaeError
 from walkvae.motion import quat
 from walkvae.motion.fk import fk, motion_fk
 from walkvae.motion.ik import two_bone
@@ -48,7 +49,7 @@ LEGS = (("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"), ("RightUpLeg", "Rig
 ARMS = (("LeftArm", "LeftForeArm", "LeftHand"), ("RightArm", "RightForeArm", "RightHand"))
 
 
-class RetargetError(ValueError):
+class RetargetError(WalkvaeError, ValueError):
     """A rig file or a clip that cannot be retargeted; the message names the rig/clip and what is missing."""
 
 
