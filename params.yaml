@@ -604,7 +604,6 @@ analysis:
       gif_fps: 20
       gif_extreme: 2.0
 synthesis:
-  clip_frames: 61
   fps: 60.0
   slider_range: 3.0
   latent_range: 4.0
@@ -612,7 +611,6 @@ synthesis:
   match_leading_leg: auto
   rigid_bones: true
   torch_threads: 1
-  stats: data/normalize/stats.npz
   export:
     unit_scale: 1.0
     rotation_channels:

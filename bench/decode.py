@@ -47,7 +47,7 @@ def main(argv=None) -> int:
     syn = params.get("synthesis") or {}
     threads = args.threads if args.threads is not None else int(syn.get("torch_threads", 1))
     model_dir, what = model_dir_or_untrained(args.model, params)
-    synth = load_synthesizer(model_dir, stats=syn.get("stats"), fps=float(syn.get("fps", 60.0)), threads=threads)
+    synth = load_synthesizer(model_dir, fps=float(syn.get("fps", 60.0)), threads=threads)
     rng = np.random.default_rng(0)
     zs = torch.as_tensor(rng.normal(size=(64, synth.latent_dim)), dtype=torch.float32)
     sliders = rng.uniform(-2, 2, size=(64, 3))

@@ -46,7 +46,7 @@ def main(argv=None) -> int:
     params = project_params()
     syn = params.get("synthesis") or {}
     model_dir, what = model_dir_or_untrained(args.model, params)
-    synth = load_synthesizer(model_dir, stats=syn.get("stats"), fps=float(syn.get("fps", 60.0)))
+    synth = load_synthesizer(model_dir, fps=float(syn.get("fps", 60.0)))
     blend = int(syn.get("blend_frames", 12))
     options = export.ExportOptions.from_params(syn.get("export") or {})
     settings = np.random.default_rng(args.seed).uniform(-2, 2, size=(args.walks, 3))

@@ -87,6 +87,23 @@ def test_cli_reports_a_missing_model(tmp_path):
     assert main(["app", "--model", str(tmp_path / "missing")]) == 2
 
 
+def test_the_stats_are_the_model_directorys_own(model_dir, tmp_path):
+    import shutil
+
+    from walkvae.config import compose
+    from walkvae.models import MODEL_FILES
+
+    target = tmp_path / "vae"
+    shutil.copytree(model_dir, target)
+    with np.load(target / MODEL_FILES["stats"]) as npz:
+        mean, std = npz["mean"], npz["std"]
+    np.savez(target / MODEL_FILES["stats"], mean=mean, std=2 * std)
+    assert load_synthesizer(target, threads=None).normalizer.std == pytest.approx(2 * std)
+    assert load_synthesizer(model_dir, threads=None).normalizer.std == pytest.approx(std)
+    synthesis = compose()["synthesis"]
+    assert "stats" not in synthesis and "clip_frames" not in synthesis  # no second source of stats, no dead length
+
+
 def test_sliders_written_by_the_pca_stage_map_as_the_pca_stage_does(model_dir, tmp_path):
     import shutil
 

@@ -505,12 +505,12 @@ def with_bind_host(hosts: tuple[str, ...], bind: str) -> tuple[str, ...]:
 
 def worker_app():
     """The app of one worker process (uvicorn factory, ``--workers`` > 1): built from the JSON spec in
-    ``$WALKVAE_APP_WORKER`` (model directory, stats, fps, threads and the ``app``/``synthesis``/``skeleton``
+    ``$WALKVAE_APP_WORKER`` (model directory, fps, threads and the ``app``/``synthesis``/``skeleton``
     params), as :func:`walkvae.cli.run_app` wrote it."""
     from walkvae.synthesis.decode import load_synthesizer
 
     spec = json.loads(os.environ[WORKER_ENV])
-    synth = load_synthesizer(spec["model_dir"], stats=spec["stats"], fps=spec["fps"], threads=spec["threads"])
+    synth = load_synthesizer(spec["model_dir"], fps=spec["fps"], threads=spec["threads"])
     return asgi_app(synth, AppSettings.from_params(spec["params"]))
 
 

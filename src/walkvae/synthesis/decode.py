@@ -27,7 +27,6 @@ from walkvae.analysis.pca import latent_to_sliders, sliders_to_latent
 
 SLIDERS_FILE = "sliders.npz"
 # Where a model directory may carry its own normaliser statistics (first match wins).
-STATS_FILES = ("stats.npz", "normalize_stats.npz", "normalizer.npz")
 
 
 #: How the page names a regression slider's factor: (name, unit, unit per metre / per deg/s).
@@ -179,25 +178,11 @@ class Synthesizer:
         return self.clip_from_latent(self.sliders.to_latent(sliders))
 
 
-def find_stats(model_dir: Path, fallback: str | os.PathLike | None) -> Path:
-    """The normaliser stats for a model directory: its own copy if it has one, else ``fallback``."""
-    for name in STATS_FILES:
-        if (model_dir / name).is_file():
-            return model_dir / name
-    if fallback is not None and Path(fallback).is_file():
-        return Path(fallback)
-    raise FileNotFoundError(
-        f"{model_dir}: no normaliser stats ({', '.join(STATS_FILES)}) and fallback {fallback} does not exist; "
-        "run the normalize stage (dvc repro normalize) or pass --stats"
-    )
-
-
-def load_synthesizer(model_dir: str | os.PathLike, stats: str | os.PathLike | None = None,
-                     sliders: str | os.PathLike | None = None, fps: float = 60.0,
+def load_synthesizer(model_dir: str | os.PathLike, sliders: str | os.PathLike | None = None, fps: float = 60.0,
                      threads: int | None = 1) -> Synthesizer:
     """A :class:`Synthesizer` from a trained model directory (``walkvae.models.load_trained``).
 
-    ``stats`` is the fallback normaliser stats (``synthesis.stats``) used when the directory has none;
+    The normaliser stats are the directory's own ``stats.npz`` (the ones the model was trained with);
     ``sliders`` defaults to ``<model_dir>/sliders.npz``. ``threads`` sets torch's intra-op threads for the
     whole process (1 is fastest for batch-1 decodes); ``None`` leaves them alone.
     """
@@ -217,7 +202,7 @@ def load_synthesizer(model_dir: str | os.PathLike, stats: str | os.PathLike | No
            if value.is_floating_point() and not torch.isfinite(value).all()]
     if bad:
         raise ValueError(f"{model_dir}: the model's weights are not finite ({', '.join(bad[:3])}); retrain it")
-    normalizer = Normalizer.load(find_stats(model_dir, stats))
+    normalizer = Normalizer.load(model.stats_path)
     return Synthesizer(model, normalizer, SliderBasis.load(slider_path), fps=fps)
 
 
