@@ -95,7 +95,7 @@ def test_the_app_command_takes_a_model_uri(store, tmp_path, monkeypatch, capsys)
 
     assert cli.main(["app", "--model", "models:/walkvae@nope", "--tracking-uri", uri]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("walkvae app: models:/walkvae@nope: ") and "\n" not in err
+    assert err.startswith("walkvae app: models:/walkvae@nope: not in the Model Registry") and "\n" not in err
 
 
 # ----------------------------------------------------------------------------------- evaluation runs

@@ -35,7 +35,7 @@ def run_app(args: argparse.Namespace) -> int:
     try:  # a model URI: its training run's model directory, downloaded
         model_dir = resolve_model_dir(model, args.tracking_uri or default_tracking_uri(params))
     except (LookupError, OSError) as err:
-        print(f"walkvae app: {model}: {err}", file=sys.stderr)
+        print(f"walkvae app: {err}", file=sys.stderr)  # the message names the URI
         return 2
     host = args.host or app.get("host", "127.0.0.1")
     port = int(args.port or app.get("port", 8765))

@@ -247,7 +247,8 @@ def resolve_model_dir(model: str | os.PathLike, tracking_uri: str | None = None,
     try:
         return download_mlflow_model(run_id, tracking_uri, dst)
     except mlflow.exceptions.MlflowException as err:
-        raise LookupError(f"run {run_id}: its model directory cannot be downloaded ({err.message})") from None
+        raise LookupError(f"{model}: the model directory of its run {run_id} cannot be downloaded "
+                          f"({err.message})") from None
 
 
 def load_synthesizer_from_mlflow(run_id: str, tracking_uri: str | None = None, **kwargs) -> Synthesizer:
