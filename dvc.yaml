@@ -1,16 +1,28 @@
+# The code deps of each stage (pipelines/, src/, conf/ entries) are generated from its script's imports:
+# `python -m walkvae.dvcgraph --write` (tests/test_dvcgraph.py fails when they are stale). Data deps are by hand.
+# Commands run `python` from PATH, the project's environment activated (`make`, `source .venv/bin/activate`):
+# a `dvc exp run --temp/--queue` runs them in a temporary copy of the project, which has no .venv.
 stages:
   synthesize:
-    cmd: .venv/bin/python pipelines/synthesize.py
+    cmd: python pipelines/synthesize.py
     deps:
       - pipelines/synthesize.py
+      - src/walkvae/config.py
+      - src/walkvae/errors.py
+      - src/walkvae/io.py
+      - src/walkvae/motion/bvh.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/ik.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/synthetic/__init__.py
+      - src/walkvae/synthetic/cmu_motionbuilder_rig.yaml
       - src/walkvae/synthetic/dataset.py
       - src/walkvae/synthetic/gait.py
-      - src/walkvae/synthetic/walker.py
-      - src/walkvae/synthetic/rig.py
       - src/walkvae/synthetic/plot.py
-      - src/walkvae/synthetic/cmu_motionbuilder_rig.yaml
-      - src/walkvae/motion/ik.py
-      - src/walkvae/motion/bvh.py
+      - src/walkvae/synthetic/rig.py
+      - src/walkvae/synthetic/walker.py
     params:
       - synthetic
     outs:
@@ -18,16 +30,25 @@ stages:
     plots:
       - reports/plots/synthetic.png
   ingest:
-    cmd: .venv/bin/python pipelines/ingest.py
+    cmd: python pipelines/ingest.py
     deps:
       - pipelines/ingest.py
+      - conf/rig
+      - src/walkvae/config.py
+      - src/walkvae/data/__init__.py
       - src/walkvae/data/ingest.py
       - src/walkvae/data/tpose.py
-      - src/walkvae/motion/bvh.py
-      - src/walkvae/motion/skeleton.py
-      - src/walkvae/motion/quat.py
-      - src/walkvae/motion/fk.py
+      - src/walkvae/errors.py
       - src/walkvae/io.py
+      - src/walkvae/motion/bvh.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/ik.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/resample.py
+      - src/walkvae/motion/retarget.py
+      - src/walkvae/motion/rig_check.py
+      - src/walkvae/motion/skeleton.py
       - ${data.ingest_dep}
     params:
       - data.sources
@@ -41,13 +62,18 @@ stages:
     outs:
       - data/ingest
   resample:
-    cmd: .venv/bin/python pipelines/resample.py
+    cmd: python pipelines/resample.py
     deps:
       - pipelines/resample.py
+      - src/walkvae/config.py
+      - src/walkvae/data/__init__.py
       - src/walkvae/data/resample_stage.py
-      - src/walkvae/motion/resample.py
-      - src/walkvae/motion/quat.py
+      - src/walkvae/errors.py
       - src/walkvae/io.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/resample.py
+      - src/walkvae/motion/skeleton.py
       - data/ingest
     params:
       - data.sources
@@ -57,20 +83,27 @@ stages:
     outs:
       - data/resample
   retarget:
-    cmd: .venv/bin/python pipelines/retarget.py
+    cmd: python pipelines/retarget.py
     deps:
       - pipelines/retarget.py
-      - src/walkvae/motion/retarget.py
-      - src/walkvae/motion/ik.py
-      - src/walkvae/motion/stickfig.py
-      - src/walkvae/motion/retarget_figure.py
-      - src/walkvae/motion/fk.py
-      - src/walkvae/motion/quat.py
-      - src/walkvae/motion/skeleton.py
-      - src/walkvae/motion/bvh.py
-      - src/walkvae/motion/resample.py
-      - src/walkvae/io.py
       - conf/rig
+      - src/walkvae/config.py
+      - src/walkvae/data/__init__.py
+      - src/walkvae/data/ingest.py
+      - src/walkvae/data/tpose.py
+      - src/walkvae/errors.py
+      - src/walkvae/io.py
+      - src/walkvae/motion/bvh.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/ik.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/resample.py
+      - src/walkvae/motion/retarget.py
+      - src/walkvae/motion/retarget_figure.py
+      - src/walkvae/motion/rig_check.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/motion/stickfig.py
       - data/resample
     params:
       - data.sources
@@ -81,12 +114,20 @@ stages:
     plots:
       - reports/plots/retarget.png
   features:
-    cmd: .venv/bin/python pipelines/features.py
+    cmd: python pipelines/features.py
     deps:
       - pipelines/features.py
-      - src/walkvae/features/local_frame.py
+      - src/walkvae/config.py
+      - src/walkvae/errors.py
+      - src/walkvae/features/__init__.py
       - src/walkvae/features/factors.py
+      - src/walkvae/features/local_frame.py
       - src/walkvae/features/windows.py
+      - src/walkvae/io.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/skeleton.py
       - data/retarget
     params:
       - data.sources
@@ -105,10 +146,15 @@ stages:
       - data/features/manifest.json:
           cache: false
   normalize:
-    cmd: .venv/bin/python pipelines/normalize.py
+    cmd: python pipelines/normalize.py
     deps:
       - pipelines/normalize.py
+      - src/walkvae/config.py
+      - src/walkvae/errors.py
+      - src/walkvae/features/__init__.py
       - src/walkvae/features/normalize.py
+      - src/walkvae/io.py
+      - src/walkvae/motion/skeleton.py
       - data/features/windows.npz
     params:
       - features.normalize
@@ -116,16 +162,29 @@ stages:
       - data/normalize/stats.npz
       - data/normalize/windows.npz
   train:
-    cmd: .venv/bin/python pipelines/train.py
+    cmd: python pipelines/train.py
     deps:
       - pipelines/train.py
-      - src/walkvae/train.py
-      - src/walkvae/tracking.py
-      - src/walkvae/models/conv_vae.py
-      - src/walkvae/models/lit_vae.py
+      - src/walkvae/config.py
+      - src/walkvae/data/__init__.py
+      - src/walkvae/data/datamodule.py
+      - src/walkvae/errors.py
+      - src/walkvae/features/__init__.py
+      - src/walkvae/features/local_frame.py
+      - src/walkvae/features/mirror.py
+      - src/walkvae/features/normalize.py
+      - src/walkvae/io.py
+      - src/walkvae/models/__init__.py
       - src/walkvae/models/beta_schedule.py
       - src/walkvae/models/callbacks.py
-      - src/walkvae/data/datamodule.py
+      - src/walkvae/models/conv_vae.py
+      - src/walkvae/models/lit_vae.py
+      - src/walkvae/models/plots.py
+      - src/walkvae/models/progress.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/tracking.py
+      - src/walkvae/train.py
       - data/normalize/windows.npz
       - data/normalize/stats.npz
     params:
@@ -151,15 +210,42 @@ stages:
       - models/vae/loss_curves.png:
           cache: false
   pca:
-    cmd: .venv/bin/python pipelines/pca.py
+    cmd: python pipelines/pca.py
     deps:
       - pipelines/pca.py
-      - src/walkvae/analysis/stage.py
-      - src/walkvae/analysis/pca.py
-      - src/walkvae/models/conv_vae.py
-      - src/walkvae/models/__init__.py
+      - src/walkvae/analysis/__init__.py
+      - src/walkvae/analysis/baseline.py
+      - src/walkvae/analysis/claims.py
+      - src/walkvae/analysis/codes.py
+      - src/walkvae/analysis/disentanglement.py
       - src/walkvae/analysis/encoding.py
+      - src/walkvae/analysis/evaluate.py
+      - src/walkvae/analysis/gait.py
+      - src/walkvae/analysis/ground_truth.py
+      - src/walkvae/analysis/latent.py
+      - src/walkvae/analysis/pca.py
+      - src/walkvae/analysis/plots.py
+      - src/walkvae/analysis/quality.py
+      - src/walkvae/analysis/report.py
+      - src/walkvae/analysis/stage.py
+      - src/walkvae/analysis/stats.py
       - src/walkvae/analysis/windows.py
+      - src/walkvae/config.py
+      - src/walkvae/errors.py
+      - src/walkvae/features/__init__.py
+      - src/walkvae/features/factors.py
+      - src/walkvae/features/local_frame.py
+      - src/walkvae/features/normalize.py
+      - src/walkvae/features/windows.py
+      - src/walkvae/io.py
+      - src/walkvae/models/__init__.py
+      - src/walkvae/models/conv_vae.py
+      - src/walkvae/models/plots.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/motion/stickfig.py
       - src/walkvae/tracking.py
       - data/normalize/windows.npz
       - data/normalize/stats.npz
@@ -178,33 +264,43 @@ stages:
     outs:
       - models/vae/sliders.npz
   evaluate:
-    cmd: .venv/bin/python pipelines/evaluate.py
+    cmd: python pipelines/evaluate.py
     deps:
       - pipelines/evaluate.py
-      - src/walkvae/analysis/evaluate.py
-      - src/walkvae/analysis/stage.py
-      - src/walkvae/analysis/gait.py
-      - src/walkvae/analysis/codes.py
-      - src/walkvae/analysis/claims.py
-      - src/walkvae/analysis/stats.py
-      - src/walkvae/analysis/pca.py
-      - src/walkvae/analysis/ground_truth.py
-      - src/walkvae/analysis/windows.py
-      - src/walkvae/features/windows.py
-      - src/walkvae/features/normalize.py
-      - src/walkvae/models/conv_vae.py
-      - src/walkvae/models/__init__.py
-      - src/walkvae/motion/quat.py
-      - src/walkvae/analysis/report.py
-      - src/walkvae/tracking.py
-      - src/walkvae/analysis/plots.py
+      - src/walkvae/analysis/__init__.py
       - src/walkvae/analysis/baseline.py
+      - src/walkvae/analysis/claims.py
+      - src/walkvae/analysis/codes.py
       - src/walkvae/analysis/disentanglement.py
-      - src/walkvae/analysis/latent.py
-      - src/walkvae/analysis/quality.py
       - src/walkvae/analysis/encoding.py
-      - src/walkvae/features/local_frame.py
+      - src/walkvae/analysis/evaluate.py
+      - src/walkvae/analysis/gait.py
+      - src/walkvae/analysis/ground_truth.py
+      - src/walkvae/analysis/latent.py
+      - src/walkvae/analysis/pca.py
+      - src/walkvae/analysis/plots.py
+      - src/walkvae/analysis/quality.py
+      - src/walkvae/analysis/report.py
+      - src/walkvae/analysis/stage.py
+      - src/walkvae/analysis/stats.py
+      - src/walkvae/analysis/windows.py
+      - src/walkvae/config.py
+      - src/walkvae/errors.py
+      - src/walkvae/features/__init__.py
       - src/walkvae/features/factors.py
+      - src/walkvae/features/local_frame.py
+      - src/walkvae/features/normalize.py
+      - src/walkvae/features/windows.py
+      - src/walkvae/io.py
+      - src/walkvae/models/__init__.py
+      - src/walkvae/models/conv_vae.py
+      - src/walkvae/models/plots.py
+      - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/fk.py
+      - src/walkvae/motion/quat.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/motion/stickfig.py
+      - src/walkvae/tracking.py
       - data/normalize/windows.npz
       - data/normalize/stats.npz
       - models/vae/vae.pt
@@ -219,10 +315,14 @@ stages:
       - features.joints
       - features.contacts
       - skeleton.joints
+    # the DVC metric is the dozen numbers a person compares (dvc metrics show/diff, dvc exp show); the full
+    # report beside it is an out
     metrics:
-      - reports/metrics.json:
+      - reports/headline.json:
           cache: false
     outs:
+      - reports/metrics.json:
+          cache: false
       - reports/claims.md:
           cache: false
     plots:

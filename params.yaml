@@ -491,7 +491,6 @@ trainer:
   check_val_every_n_epoch: 1
   num_sanity_val_steps: 0
   log_every_n_steps: 50
-  enable_progress_bar: false
   enable_model_summary: false
   deterministic: true
   gradient_clip_val: null
@@ -533,6 +532,9 @@ train:
     experiment: walkvae
     run_name: null
     log_model: true
+    register:
+      name: walkvae
+      alias: pipeline
     tags: {}
 analysis:
   model_dir: models/vae
@@ -640,7 +642,6 @@ analysis:
       gif_fps: 20
       gif_extreme: 2.0
 synthesis:
-  clip_frames: 61
   fps: 60.0
   slider_range: 3.0
   latent_range: 4.0
@@ -648,7 +649,6 @@ synthesis:
   match_leading_leg: auto
   rigid_bones: true
   torch_threads: 1
-  stats: data/normalize/stats.npz
   export:
     unit_scale: 1.0
     rotation_channels:

@@ -247,6 +247,7 @@ def test_launcher_config_composes():
         ("train.loss.root_weight=-1", "train.loss.root_weight"),
         ("train.data.turning_balance=inf", "train.data.turning_balance"),
         ("train.steps=0", "train.steps"),
+        ("train.mlflow.register.name=null", "train.mlflow.register"),
     ],
 )
 def test_bad_config_fails_before_training_naming_the_key(synth, mlflow_env, tmp_path, override, key):
@@ -314,6 +315,10 @@ def test_train_writes_model_dir_and_mlflow_run(synth, mlflow_env, tmp_path):
     logged = mlflow.pytorch.load_model(f"runs:/{run_id}/model")
     assert isinstance(logged, ConvVAE)
     assert torch.allclose(logged.eval().decode(mu.detach()), vae.decode(mu).detach(), atol=1e-6)
+    version = client.get_model_version_by_alias("walkvae", "pipeline")  # train.mlflow.register
+    assert version.run_id == run_id and run.data.tags["registered_model"] == f"models:/walkvae/{version.version}"
+    registered = mlflow.pytorch.load_model("models:/walkvae@pipeline")
+    assert torch.allclose(registered.eval().decode(mu.detach()), vae.decode(mu).detach(), atol=1e-6)
 
 
 def train_stage_outs() -> list[str]:
@@ -428,8 +433,11 @@ def test_dvc_stage_script_trains_from_params(synth, mlflow_env, tmp_path, monkey
     assert "train: 1 epochs" in capsys.readouterr().out
     assert load_trained(tmp_path / "stage" / "vae").latent_dim == 4
     params["model"]["latent_dim"] = 0
-    assert stage.main() == 2
-    assert "model.latent_dim" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stopped:  # the script's runner: one line, exit 2
+        stage.run_stage(stage.main)
+    assert stopped.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("train: model.latent_dim") and err.count("\n") == 1
 
 
 @pytest.mark.slow

@@ -7,5 +7,6 @@ train:
   beta:
     max: 0.0
   mlflow:
+    register: null   # the baseline is not the pipeline's model: walkvae@pipeline stays on the VAE
     tags:
       baseline: autoencoder

@@ -18,6 +18,9 @@ train:
     steepness: 0.004
   mlflow:
     experiment: walkvae-cmu-bandai
+    register:
+      name: walkvae-cmu-bandai
+      alias: pipeline
 analysis:
   evaluate:
     sources: [cmu]

@@ -28,14 +28,15 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from walkvae.config import CONF_DIR, PROJECT_ROOT
+from walkvae.errors import WalkvaeError
 from walkvae.io import atomic_path, atomic_torch_save, atomic_write_json, staged_files
 
 
-class ConfigError(ValueError):
+class ConfigError(WalkvaeError, ValueError):
     """A config value that cannot train; the message names the key."""
 
 
-class TrainingError(RuntimeError):
+class TrainingError(WalkvaeError, RuntimeError):
     """Training failed after its MLflow run started: the run is marked FAILED and what this attempt wrote
     is removed; the message is one line."""
 
@@ -122,6 +123,11 @@ def validate_config(cfg: Mapping) -> None:
     _optimizer_numbers(cfg)
     if _get(cfg, "train.beta.unit") not in ("epoch", "step"):
         raise ConfigError(f"train.beta.unit = {_get(cfg, 'train.beta.unit')!r} must be 'epoch' or 'step'")
+    register = (_get(cfg, "train.mlflow") or {}).get("register")
+    if register is not None and not (isinstance(register, Mapping) and isinstance(register.get("name"), str)
+                                     and register["name"] and isinstance(register.get("alias"), str | None)):
+        raise ConfigError(f"train.mlflow.register = {register!r} must be null or {{name: <model name>, alias: "
+                          "<alias or null>}")
     for key in ("train.data.windows", "train.data.stats"):
         path = project_path(_get(cfg, key))
         if not path.is_file():
@@ -176,6 +182,7 @@ def _to_dict(cfg: DictConfig | Mapping) -> dict:
 def _start_mlflow_run(client, cfg: dict, uri: str, ckpt_dir: Path, resuming: bool,
                       hctx: dict | None) -> tuple[str, str]:
     """(experiment_id, run_id): the interrupted run when resuming, else a new one with params and tags."""
+    from walkvae import tracking
     from walkvae.tracking import default_artifact_root, get_or_create_experiment, log_params, source_tags
 
     ml = cfg["train"]["mlflow"]
@@ -190,7 +197,10 @@ def _start_mlflow_run(client, cfg: dict, uri: str, ckpt_dir: Path, resuming: boo
         except Exception:  # noqa: BLE001 - the run was deleted: start a fresh one
             pass
     tags = {str(k): str(v) for k, v in (ml.get("tags") or {}).items()}
-    tags.update({"model.variational": str(cfg["model"]["variational"]), "run_key": ckpt_dir.name, **source_tags()})
+    windows = project_path(cfg["train"]["data"]["windows"])
+    lineage = tracking.data_lineage(cfg, windows, PROJECT_ROOT)  # which data, its DVC hash; source_tags: which code
+    tags.update({"model.variational": str(cfg["model"]["variational"]), "run_key": ckpt_dir.name, **source_tags(),
+                 **lineage})
     run_name = ml.get("run_name")
     if hctx and hctx["mode"] == "MULTIRUN":
         tags.update({"sweep": hctx["sweep_dir"], "sweep.job": str(hctx["job_num"]),
@@ -199,6 +209,8 @@ def _start_mlflow_run(client, cfg: dict, uri: str, ckpt_dir: Path, resuming: boo
     run = client.create_run(exp_id, run_name=run_name, tags=tags)
     run_id = run.info.run_id
     log_params(client, run_id, cfg)
+    if "data.windows.md5" in lineage:
+        tracking.log_dataset(client, run_id, windows, lineage["data.windows.md5"])
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     id_file.write_text(run_id + "\n")
     return exp_id, run_id
@@ -270,11 +282,18 @@ def _log_mlflow_outputs(uri: str, run_id: str, cfg: dict, out_dir: Path, lit, dm
         with mlflow.start_run(run_id=run_id):
             # pickle, not the default pt2 export: loading by run id gives back the ConvVAE with
             # encode/decode (walkvae must be importable), not just a traced forward graph.
-            mlflow.pytorch.log_model(
+            info = mlflow.pytorch.log_model(
                 net, name="model", signature=infer_signature(example, pred), input_example=example,
                 serialization_format="pickle",
                 pip_requirements=[f"torch=={torch.__version__.split('+')[0]}", f"numpy=={np.__version__}"],
             )
+        register = cfg["train"]["mlflow"].get("register")
+        if register:  # the Model Registry's walkvae, its alias on this version: walkvae app --model models:/…
+            from walkvae.tracking import register_model
+
+            version = register_model(client, register["name"], info.model_uri, run_id, register.get("alias"),
+                                     model_id=info.model_id)
+            client.set_tag(run_id, "registered_model", f"models:/{register['name']}/{version}")
     client.set_terminated(run_id, "FINISHED")
 
 
@@ -341,6 +360,7 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
     from walkvae.models.beta_schedule import BetaSigmoid
     from walkvae.models.callbacks import EpochHistory, EpochSeed, ResumeCheckpoint
     from walkvae.models.lit_vae import LitVAE
+    from walkvae.models.progress import progress, quiet_training_log
 
     tc, mc = cfg["train"], cfg["model"]
     hctx = hydra_context()
@@ -387,17 +407,21 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
         lit = LitVAE(net=mc, optimizer=tc["optimizer"], alpha=loss["alpha"], gamma=loss["gamma"], tc=loss["tc"],
                      root_weight=loss["root_weight"], dataset_size=dm.summary["n_train"])
         history = EpochHistory(on_epoch=_epoch_logger(client, run_id))
+        quiet_training_log()
+        shown, bar = progress()  # a bar on a terminal, else a line per epoch
         callbacks = [
             BetaSigmoid(**tc["beta"]),
             EpochSeed(tc["seed"]),
             history,
             ResumeCheckpoint(ckpt_dir),
+            *shown,
         ]
         trainer_cfg = dict(cfg["trainer"])
         if tc["steps"] is not None:
             batches = (dm.summary["n_train"], tc["data"]["batch_size"])
             trainer_cfg["max_epochs"] = epochs_for_steps(int(tc["steps"]), *batches)
-        trainer = instantiate(trainer_cfg, callbacks=callbacks, logger=False, default_root_dir=str(ckpt_dir))
+        trainer = instantiate(trainer_cfg, callbacks=callbacks, logger=False, default_root_dir=str(ckpt_dir),
+                              enable_progress_bar=bar)
         t0 = time.perf_counter()
         trainer.fit(lit, datamodule=dm, ckpt_path=ckpt_path)
         seconds = time.perf_counter() - t0

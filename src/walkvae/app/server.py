@@ -47,6 +47,7 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, ValidationError
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
+from walkvae.errors import WalkvaeError
 from walkvae.synthesis import body, export, sequence
 from walkvae.synthesis.decode import Synthesizer
 
@@ -66,7 +67,7 @@ SECURITY_HEADERS = [
 WORKER_ENV = "WALKVAE_APP_WORKER"  # the spec a worker process builds its app from (see worker_app)
 
 
-class AppConfigError(ValueError):
+class AppConfigError(WalkvaeError, ValueError):
     """An ``app`` or ``synthesis`` setting the server cannot use (the message names the key)."""
 
 
@@ -504,12 +505,12 @@ def with_bind_host(hosts: tuple[str, ...], bind: str) -> tuple[str, ...]:
 
 def worker_app():
     """The app of one worker process (uvicorn factory, ``--workers`` > 1): built from the JSON spec in
-    ``$WALKVAE_APP_WORKER`` (model directory, stats, fps, threads and the ``app``/``synthesis``/``skeleton``
+    ``$WALKVAE_APP_WORKER`` (model directory, fps, threads and the ``app``/``synthesis``/``skeleton``
     params), as :func:`walkvae.cli.run_app` wrote it."""
     from walkvae.synthesis.decode import load_synthesizer
 
     spec = json.loads(os.environ[WORKER_ENV])
-    synth = load_synthesizer(spec["model_dir"], stats=spec["stats"], fps=spec["fps"], threads=spec["threads"])
+    synth = load_synthesizer(spec["model_dir"], fps=spec["fps"], threads=spec["threads"])
     return asgi_app(synth, AppSettings.from_params(spec["params"]))
 
 

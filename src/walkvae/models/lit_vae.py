@@ -25,6 +25,7 @@ import lightning as L
 import torch
 from torch import nn
 
+from walkvae.errors import WalkvaeError
 from walkvae.models.conv_vae import ConvVAE, kl_divergence, total_correlation
 
 ROOT_CHANNELS = 3  # the last channels of a clip: root vx, vz and yaw rate (walkvae.features.local_frame)
@@ -46,7 +47,7 @@ def channel_weights(n_channels: int, root_weight: float) -> torch.Tensor:
     return w / w.mean()
 
 
-class NonFiniteLossError(RuntimeError):
+class NonFiniteLossError(WalkvaeError, RuntimeError):
     """A loss term became NaN or infinite: training stops instead of writing a model of NaN weights."""
 
 
@@ -106,6 +107,7 @@ class LitVAE(L.LightningModule):
             on_step=False,
             on_epoch=True,
             batch_size=x.shape[0],
+            sync_dist=True,  # under DDP the epoch mean over every rank's share, not rank 0's
         )
         return terms["total"]
 
