@@ -51,6 +51,11 @@ def test_slider_basis_round_trip_and_leading_leg_swap(tmp_path):
     off = extra - sliders.to_latent(sliders.from_latent(extra))
     swapped = sliders.swap_leading_leg(extra)
     np.testing.assert_allclose(swapped - sliders.to_latent(sliders.from_latent(swapped)), off, atol=1e-12)
+    fitted = SliderBasis(np.linalg.qr(rng.normal(size=(20, 5)))[0].T, rng.normal(size=20), np.ones(5),
+                         method="regression", factors=("step_left", "step_right", "turning", "cos_phase", "sin_phase"))
+    s5 = np.array([0.7, -1.2, 0.4, 0.9, -0.3])  # a basis fitted to the factors swaps the leg by its phase sliders
+    np.testing.assert_allclose(fitted.from_latent(fitted.swap_leading_leg(fitted.to_latent(s5))),
+                               [0.7, -1.2, 0.4, -0.9, 0.3], atol=1e-12)
     np.savez(tmp_path / "sliders.npz", basis=basis, mean=np.zeros(20), scale=np.ones(3))
     assert SliderBasis.load(tmp_path / "sliders.npz").latent_dim == 20
     np.savez(tmp_path / "bad.npz", basis=basis, mean=np.zeros(20))

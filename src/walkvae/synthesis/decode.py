@@ -103,13 +103,22 @@ class SliderBasis:
         """Slider coordinates ``[..., k]`` of latents ``[..., c]`` (:func:`walkvae.analysis.pca.latent_to_sliders`)."""
         return latent_to_sliders(self, latent)
 
+    def phase_sliders(self) -> list[int]:
+        """The two sliders whose joint negation swaps the leading foot: the stride-phase sliders (cos φ, sin φ:
+        negated, φ + π) of a basis fitted to the factors, else sliders 1 and 2 (the paper's reading, where a
+        step slider's sign is its phase)."""
+        if "cos_phase" in self.factors and "sin_phase" in self.factors:
+            return [self.factors.index("cos_phase"), self.factors.index("sin_phase")]
+        return [0, 1]
+
     def swap_leading_leg(self, latent: np.ndarray) -> np.ndarray:
-        """Latents ``[..., c]`` with the sign of sliders 1 and 2 (the step lengths, sign = phase) negated.
+        """Latents ``[..., c]`` with the two :meth:`phase_sliders` negated.
 
         Only the components along those two basis vectors change, so the raw-latent detail survives.
         """
-        s = self.from_latent(latent)[..., :2]
-        return np.asarray(latent) - 2.0 * (s * self.scale[:2]) @ self.basis[:2]
+        k = self.phase_sliders()
+        s = self.from_latent(latent)[..., k]
+        return np.asarray(latent) - 2.0 * (s * self.scale[k]) @ self.basis[k]
 
 
 def default_integrate(fps: float) -> Callable[[np.ndarray], np.ndarray]:
