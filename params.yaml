@@ -545,7 +545,7 @@ analysis:
   tracking_uri: null
   artifact_path: model_dir
   pca:
-    method: pca
+    method: regression
     n_components: 3
     decoded_refit:
       rounds: 2

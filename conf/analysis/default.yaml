@@ -14,8 +14,8 @@ pca:
   # regression = the latent change per SD of left step, right step and turning, holding the others and the
   # stride phase fixed (in factor SDs, + 2 phase sliders); decoded = the latent change that makes the decoder's
   # output change one factor alone, from the factors measured on decoded training means (+ 2 phase sliders).
-  method: pca
-  n_components: 3
+  method: regression  # the claims' best on held-out subjects (see README, Sliders); experiment=paper: pca
+  n_components: 3     # pca / pca_dephased only
   decoded_refit:  # decoded: fit again on decoded random slider settings (N(0,1) clipped to ±range)
     rounds: 2
     samples: 2000
