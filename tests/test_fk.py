@@ -101,3 +101,26 @@ def test_end_sites_sit_beyond_their_joint(mocap_root):
     ends = end_site_positions(motion)
     for j, offset in motion.skeleton.end_sites.items():
         np.testing.assert_allclose(np.linalg.norm(ends[j] - g_pos[:, j], axis=-1), np.linalg.norm(offset), atol=1e-12)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_few_frame_products_are_quats_bit_for_bit(dtype):
+    from walkvae.motion.fk import _mul_few, _rotate_few
+
+    rng = np.random.default_rng(3)
+    a = quat.normalize(rng.normal(size=(6, 5, 4))).astype(dtype)
+    b = quat.normalize(rng.normal(size=(6, 5, 4))).astype(dtype)
+    v = rng.normal(size=(5, 3)).astype(dtype)  # broadcast over the leading axis, as offsets are
+    for got, want in ((_mul_few(a, b), quat.mul(a, b)), (_rotate_few(a, v), quat.rotate(a, v))):
+        assert got.dtype == want.dtype and got.shape == want.shape
+        np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.mocap
+def test_few_and_many_frames_give_identical_numbers(mocap_root):
+    motion = read_bvh(mocap_root / "cmu" / "03_01.bvh", CMU_UNIT_M).frames(0, 300)
+    g_rot, g_pos = motion_fk(motion)  # joint by joint
+    for n in (1, 13, 128):  # by depth
+        r, p = fk(motion.rotations[:n], motion.positions[:n], motion.skeleton.parents)
+        np.testing.assert_array_equal(r, g_rot[:n])
+        np.testing.assert_array_equal(p, g_pos[:n])

@@ -15,18 +15,24 @@ def fk(local_rotations: np.ndarray, local_positions: np.ndarray, parents: np.nda
 
     ``local_positions`` is each joint's translation in its parent's frame (the root's is global);
     ``parents[j] < j`` (depth-first order). For a few frames the joints of one depth are composed
-    together (the Python loop runs over the depth, not the joints); for many frames joint by joint,
-    which keeps numpy on plain slices instead of gathered copies. Both give identical numbers.
+    together (the Python loop runs over the depth, not the joints), each product in a handful of numpy
+    calls (:func:`_mul_few`, :func:`_rotate_few`), since there the cost is the number of calls, not the
+    arithmetic; for many frames joint by joint with :mod:`quat`, which keeps numpy on plain slices
+    instead of gathered copies. Both give identical numbers.
     """
     global_rot = np.empty_like(local_rotations)
     global_pos = np.empty(np.broadcast_shapes(local_positions.shape, local_rotations.shape[:-1] + (3,)))
     global_rot[..., 0, :] = local_rotations[..., 0, :]
     global_pos[..., 0, :] = local_positions[..., 0, :]
     if int(np.prod(global_rot.shape[:-2])) <= _FEW_FRAMES:
-        steps = _depth_levels(tuple(int(p) for p in parents))
-    else:
-        steps = [(j, int(parents[j])) for j in range(1, len(parents))]
-    for joints, joint_parents in steps:
+        for joints, joint_parents in _depth_levels(tuple(int(p) for p in parents)):
+            parent_rot = global_rot[..., joint_parents, :]
+            global_pos[..., joints, :] = global_pos[..., joint_parents, :] + _rotate_few(
+                parent_rot, local_positions[..., joints, :]
+            )
+            global_rot[..., joints, :] = _mul_few(parent_rot, local_rotations[..., joints, :])
+        return global_rot, global_pos
+    for joints, joint_parents in ((j, int(parents[j])) for j in range(1, len(parents))):
         parent_rot = global_rot[..., joint_parents, :]
         global_pos[..., joints, :] = global_pos[..., joint_parents, :] + quat.rotate(
             parent_rot, local_positions[..., joints, :]
@@ -36,6 +42,35 @@ def fk(local_rotations: np.ndarray, local_positions: np.ndarray, parents: np.nda
 
 
 _FEW_FRAMES = 128
+
+# quat.mul's four sums, each as (index of a_i * b_j among the 16 products, sign) in quat.mul's order
+_MUL_TERMS = np.array([[0, 5, 10, 15], [1, 4, 11, 14], [2, 7, 8, 13], [3, 6, 9, 12]])
+_MUL_SIGNS = np.array([[1.0, -1.0, -1.0, -1.0], [1.0, 1.0, 1.0, -1.0], [1.0, -1.0, 1.0, 1.0], [1.0, 1.0, -1.0, 1.0]])
+# quat._cross's three differences u_i * v_j - u_k * v_l, as indices among the 9 products
+_CROSS_PLUS, _CROSS_MINUS = np.array([5, 6, 1]), np.array([7, 2, 3])
+
+
+def _mul_few(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`quat.mul` bit for bit, in six numpy calls instead of about forty: the same products, each
+    negated where ``mul`` subtracts it (exact), summed in ``mul``'s order (``x - y`` is ``x + -y``)."""
+    products = a[..., :, None] * b[..., None, :]
+    terms = np.multiply(products.reshape(products.shape[:-2] + (16,))[..., _MUL_TERMS], _MUL_SIGNS,
+                        dtype=products.dtype)
+    return terms[..., 0] + terms[..., 1] + terms[..., 2] + terms[..., 3]
+
+
+def _cross_few(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``quat._cross`` bit for bit: the same products and differences, gathered."""
+    products = u[..., :, None] * v[..., None, :]
+    products = products.reshape(products.shape[:-2] + (9,))
+    return products[..., _CROSS_PLUS] - products[..., _CROSS_MINUS]
+
+
+def _rotate_few(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """:func:`quat.rotate` bit for bit, with :func:`_cross_few`."""
+    u = q[..., 1:]
+    t = 2.0 * _cross_few(u, v)
+    return v + q[..., :1] * t + _cross_few(u, t)
 
 
 @functools.lru_cache(maxsize=64)
