@@ -24,12 +24,14 @@ from walkvae.data.ingest import (
     TposeSettings,
     bvh_limits,
     detect_tpose,
+    drop_tpose,
     ingest,
     select_files,
     sources_from_params,
     tpose_settings,
 )
 from walkvae.data.resample_stage import resample_store
+from walkvae.data.tpose import blend_end
 from walkvae.io import read_motions
 from walkvae.motion.bvh import BVHLimits, read_bvh
 from walkvae.motion.conventions import CMU_UNIT_M
@@ -199,6 +201,23 @@ def test_tpose_detection_matches_the_index_origin(mocap_root):
     for name in cg + conv:
         motion = read_bvh(mocap_root / "cmu" / name, CMU_UNIT_M).frames(0, 2)
         assert detect_tpose(motion, TposeSettings()) == (name in cg), name
+
+
+@pytest.mark.mocap
+def test_drop_tpose_shares_one_fk_and_drops_what_detection_and_blend_say(mocap_root):
+    """drop_tpose runs the forward kinematics once for both tests; the frames dropped are the ones
+    detect_tpose and blend_end find on their own (cgspeed Motionbuilder and Daz rigs, converted files)."""
+    settings, seen = TposeSettings(), set()
+    for folder, scale, pick in (("cmu", CMU_UNIT_M, "*_0[1-3].bvh"), ("cmu_daz", 0.01, "*.bvh")):
+        source = Source(name=folder, root=mocap_root / folder, unit_scale=scale)
+        for path in sorted((mocap_root / folder).glob(pick))[:12]:
+            motion = read_bvh(path, scale)
+            expected = (blend_end(motion, settings.blend_growth, round(settings.blend_max_s * motion.fps))
+                        if detect_tpose(motion, settings) else 0)
+            trimmed, dropped = drop_tpose(motion, source, settings)
+            assert dropped == expected and trimmed.num_frames == motion.num_frames - dropped, path.name
+            seen.add(dropped)
+    assert 0 in seen and len(seen) >= 3  # clips without a T-pose, with one, and with a blend out of it
 
 
 @pytest.mark.mocap

@@ -25,10 +25,9 @@ from typing import TextIO
 
 import numpy as np
 
-from walkvae.data.tpose import blend_end
+from walkvae.data.tpose import blend_end, blend_window, leading_positions
 from walkvae.io import atomic_write_json, write_motions
 from walkvae.motion.bvh import DEFAULT_LIMITS, BVHError, BVHLimits, read_bvh
-from walkvae.motion.fk import fk
 from walkvae.motion.skeleton import Motion
 
 RESERVED_META = ("fps", "source", "frames", "skeleton_key", "path")  # set by the store or by ingest
@@ -230,16 +229,16 @@ def _branch_ancestor(parents: np.ndarray, joint: int) -> int:
     return max(a, 0)
 
 
-def arm_elevation_deg(motion: Motion, frame: int = 0) -> float:
+def arm_elevation_deg(motion: Motion, frame: int = 0, positions: np.ndarray | None = None) -> float:
     """How far from horizontal the two outstretched limbs of a frame are, in degrees (``inf`` when
     there are no two limbs reaching out on opposite sides).
 
     Rig-agnostic: the joint farthest out horizontally from the body's centroid and the farthest on the
     opposite side are the hands of a T-pose; each limb's elevation is measured from the joint where it
-    leaves the body (the nearest ancestor with several children)."""
+    leaves the body (the nearest ancestor with several children). ``positions``: the frame's global
+    joint positions ``[J, 3]``, when already computed."""
     parents = motion.skeleton.parents
-    _, pos = fk(motion.rotations[frame : frame + 1], motion.positions[frame : frame + 1], parents)
-    pos = pos[0]
+    pos = leading_positions(motion.frames(frame), 1)[0] if positions is None else positions
     rel = (pos - pos.mean(axis=0))[:, [0, 2]]
     reach = np.linalg.norm(rel, axis=1)
     order = np.argsort(-reach)
@@ -254,22 +253,33 @@ def arm_elevation_deg(motion: Motion, frame: int = 0) -> float:
     return float(max(elevations))
 
 
-def detect_tpose(motion: Motion, settings: TposeSettings) -> bool:
-    """Whether frame 0 is a T-pose to drop: arms near horizontal and a jump to frame 1."""
+def _jumps_after_frame0(motion: Motion, settings: TposeSettings) -> bool:
+    """Whether some joint turns by more than ``jump_deg`` between frames 0 and 1 (the cheap half of the
+    T-pose test, needing no forward kinematics)."""
     if motion.num_frames < 2:
         return False
-    jump = _rotation_jump_deg(motion.rotations[0], motion.rotations[1]).max()
-    return bool(jump > settings.jump_deg and arm_elevation_deg(motion, 0) < settings.max_elevation_deg)
+    return bool(_rotation_jump_deg(motion.rotations[0], motion.rotations[1]).max() > settings.jump_deg)
+
+
+def detect_tpose(motion: Motion, settings: TposeSettings) -> bool:
+    """Whether frame 0 is a T-pose to drop: arms near horizontal and a jump to frame 1."""
+    return _jumps_after_frame0(motion, settings) and arm_elevation_deg(motion, 0) < settings.max_elevation_deg
 
 
 def drop_tpose(motion: Motion, source: Source, settings: TposeSettings) -> tuple[Motion, int]:
     """The motion without its T-pose frame 0 (per ``source.tpose``) and, where frame 0 looks like one,
-    the blend out of it; and how many frames were dropped (0: none)."""
-    looks_like_tpose = source.tpose != "false" and detect_tpose(motion, settings)
+    the blend out of it; and how many frames were dropped (0: none).
+
+    :func:`detect_tpose` and :func:`blend_end` share one forward kinematics of the few leading frames
+    they look at, run only once the jump test has passed."""
+    looks_like_tpose = False
+    if source.tpose != "false" and _jumps_after_frame0(motion, settings):
+        max_frames = round(settings.blend_max_s * motion.fps)
+        positions = leading_positions(motion, blend_window(motion, max_frames))
+        looks_like_tpose = arm_elevation_deg(motion, 0, positions[0]) < settings.max_elevation_deg
     if not (looks_like_tpose or source.tpose == "true"):
         return motion, 0
-    max_frames = round(settings.blend_max_s * motion.fps)
-    frames = blend_end(motion, settings.blend_growth, max_frames) if looks_like_tpose else 1
+    frames = blend_end(motion, settings.blend_growth, max_frames, positions) if looks_like_tpose else 1
     return motion.frames(frames), frames
 
 

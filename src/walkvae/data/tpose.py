@@ -19,21 +19,34 @@ from walkvae.motion.fk import fk
 from walkvae.motion.skeleton import Motion
 
 
-def distance_from_first_pose(motion: Motion, frames: int) -> np.ndarray:
-    """Mean distance ``[frames]`` (metres) of the joints from where they are in frame 0, each joint
-    taken relative to the root (so travel does not count)."""
+def leading_positions(motion: Motion, frames: int) -> np.ndarray:
+    """Global joint positions ``[frames, J, 3]`` of the first ``frames`` frames (at most all of them)."""
     frames = min(frames, motion.num_frames)
-    _, pos = fk(motion.rotations[:frames], motion.positions[:frames], motion.skeleton.parents)
+    return fk(motion.rotations[:frames], motion.positions[:frames], motion.skeleton.parents)[1]
+
+
+def blend_window(motion: Motion, max_frames: int) -> int:
+    """How many leading frames :func:`blend_end` looks at."""
+    return max(1, min(int(max_frames), motion.num_frames - 1)) + 1
+
+
+def distance_from_first_pose(motion: Motion, frames: int, positions: np.ndarray | None = None) -> np.ndarray:
+    """Mean distance ``[frames]`` (metres) of the joints from where they are in frame 0, each joint
+    taken relative to the root (so travel does not count). ``positions``: the first frames'
+    :func:`leading_positions`, when already computed (at least ``frames`` of them)."""
+    frames = min(frames, motion.num_frames)
+    pos = leading_positions(motion, frames) if positions is None else positions[:frames]
     relative = pos - pos[:, :1]
     return np.linalg.norm(relative - relative[:1], axis=-1).mean(axis=-1)
 
 
-def blend_end(motion: Motion, growth: float, max_frames: int) -> int:
+def blend_end(motion: Motion, growth: float, max_frames: int, positions: np.ndarray | None = None) -> int:
     """The first motion frame after a T-pose at frame 0 (the number of frames to drop): the first frame
     ``k >= 1`` whose next frame is less than ``1 + growth`` times as far from the T-pose, at most
-    ``max_frames`` (and never the whole clip). 1 for a T-pose followed directly by the motion."""
-    last = max(1, min(int(max_frames), motion.num_frames - 1))
-    distance = distance_from_first_pose(motion, last + 1)
+    ``max_frames`` (and never the whole clip). 1 for a T-pose followed directly by the motion.
+    ``positions``: the :func:`leading_positions` of the first :func:`blend_window` frames, if computed."""
+    last = blend_window(motion, max_frames) - 1
+    distance = distance_from_first_pose(motion, last + 1, positions)
     for k in range(1, last):
         if distance[k + 1] <= (1.0 + growth) * distance[k]:
             return k
