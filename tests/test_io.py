@@ -54,3 +54,21 @@ def test_atomic_path_gives_a_normal_file_mode(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert (tmp_path / "out.txt").stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+@pytest.mark.parametrize("array", [
+    np.arange(12, dtype=np.float32).reshape(3, 4), np.arange(6, dtype=">f8"), np.float64(2.5), np.zeros((0, 3)),
+    np.array([True, False]), np.array(["ab", "c"]), np.arange(6.0).reshape(2, 3).T, np.arange(8)[::2],
+    np.zeros(2, dtype=[("a", "<i4"), ("b", "<f4")]),
+], ids=["f32", "big-endian", "scalar", "empty", "bool", "str", "fortran", "strided", "structured"])
+def test_npy_members_are_what_numpy_writes(array):
+    import io
+    import zipfile
+
+    from walkvae.io import write_npy_member
+
+    buffer, expected = io.BytesIO(), io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as zf:
+        write_npy_member(zf, "k", array)
+    np.lib.format.write_array(expected, array, allow_pickle=False)
+    assert zipfile.ZipFile(buffer).read("k.npy") == expected.getvalue()

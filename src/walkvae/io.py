@@ -110,8 +110,15 @@ def zip_member(name: str) -> zipfile.ZipInfo:
 
 def write_npy_member(zf: zipfile.ZipFile, key: str, array: np.ndarray) -> None:
     """``<key>.npy`` into an open zip, as ``np.load`` reads it from an ``.npz`` (no pickles)."""
+    array = np.asanyarray(array)
     with zf.open(zip_member(f"{key}.npy"), "w", force_zip64=True) as member:
-        np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+        if array.flags.c_contiguous and array.dtype.names is None and not array.dtype.hasobject and array.itemsize:
+            # what write_array writes (a version 1.0 header: a plain dtype's always fits), without the copy
+            # of the whole array that its chunked write of a stream makes
+            np.lib.format.write_array_header_1_0(member, np.lib.format.header_data_from_array_1_0(array))
+            member.write(array.reshape(-1).view(np.uint8))
+        else:
+            np.lib.format.write_array(member, array, allow_pickle=False)
 
 
 def write_npz(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> None:
@@ -173,7 +180,10 @@ class ClipWriter:
     def __enter__(self) -> ClipWriter:
         self._atomic = atomic_path(self.path, suffix=".npz")
         self._tmp = self._atomic.__enter__()
-        self._zip = zipfile.ZipFile(self._tmp, "w", compression=zipfile.ZIP_STORED, allowZip64=True)
+        # opened without truncating: the temporary file is new and empty, and ext4 flushes a file that was
+        # truncated to zero when it is closed (the zip's own "w" mode would), at the writer's CPU expense
+        self._file = open(self._tmp, "r+b")  # noqa: SIM115 - closed in __exit__
+        self._zip = zipfile.ZipFile(self._file, "w", compression=zipfile.ZIP_STORED, allowZip64=True)
         return self
 
     def add(self, name: str, arrays: dict[str, np.ndarray], meta: dict | None = None) -> None:
@@ -190,7 +200,10 @@ class ClipWriter:
         if exc_type is None:
             index = {"meta": self.meta, "clips": self.clips}
             self._zip.writestr(zip_member(INDEX_KEY), json.dumps(index, default=_json_default))
-        self._zip.close()
+        try:
+            self._zip.close()
+        finally:
+            self._file.close()
         self._atomic.__exit__(exc_type, exc, tb)
 
 
