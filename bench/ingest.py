@@ -7,7 +7,9 @@ rounds that interleave the methods; the machine may be shared, so the ratios use
 - floor (split):   the same with ``np.array(block.split(), float)``;
 - walkvae read:    ``read_bvh`` (hierarchy, values, Euler → quaternions, metres);
 - walkvae ingest:  the ingest library on the whole folder (every file selected, T-pose detection, clip
-                   store written to a temporary folder);
+                   store written to a temporary folder; the previous round's store is deleted before the
+                   clock starts, as ``dvc repro`` deletes a stage's outputs before running it: on a disk
+                   mounted with ``discard`` freeing 100 MB costs the deleting process ~0.04 s);
 - walkvae ingest + FK: the same with FK (global rotations and positions) of every stored frame in the pass;
 - pybvh read (+ its joint positions), bvhio read.
 Prints frames/s and the ratio to each floor, then peak memory of one ingest pass (tracemalloc, numpy
@@ -153,6 +155,7 @@ def main() -> int:
         for name, fn in runs:
             if name.startswith("bvhio") and name in results:
                 continue  # slow: once is enough
+            out.unlink(missing_ok=True)  # as dvc repro removes a stage's outputs before running it
             cpu, wall, frames = timed(fn)
             best = results.get(name, (float("inf"), float("inf"), 0))
             results[name] = (min(cpu, best[0]), min(wall, best[1]), frames)
