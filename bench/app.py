@@ -12,6 +12,8 @@
    to back for ``--duration`` seconds on 127.0.0.1: requests/s, latency percentiles, errors (target 0).
    Each request times out after 30 s; the run stops by itself. The load runs once per ``--workers`` count
    (default 1 and 2 server processes), so their figures compare in one run. Target: 0 errors, p99 <= 300 ms.
+   Also the CPU time per request of the server (its processes) and of the load clients: on a busy machine
+   latency measures the machine, CPU per request measures the server.
 
 The server is ``walkvae app`` in its own process; without ``--model`` it serves a freshly initialised
 model of the default config. The clients share this machine's cores with the server.
@@ -162,6 +164,22 @@ def main(argv=None) -> int:
     return 0
 
 
+def server_cpu_seconds(proc) -> float:
+    """User + system CPU seconds of the server process and its workers so far (a figure that does not
+    depend on how busy the rest of the machine is)."""
+    import psutil
+
+    server = psutil.Process(proc.pid)
+    total = 0.0
+    for p in [server, *server.children(recursive=True)]:
+        try:
+            times = p.cpu_times()
+        except psutil.NoSuchProcess:
+            continue
+        total += times.user + times.system
+    return total
+
+
 def run_server(model_dir, workers: int, args, browser: bool) -> float | None:
     """One server of ``workers`` processes: the browser latency (if asked) and the load; returns the load p99."""
     port = free_port()
@@ -183,11 +201,17 @@ def run_server(model_dir, workers: int, args, browser: bool) -> float | None:
             with httpx.Client(base_url=url, trust_env=False, timeout=30) as http:
                 first = http.post("/api/clip", json={"sliders": [0, 0, 0]}).json()
             end = decode_frames(first["frames"])[-1].astype(float).round(4).tolist()
+            server_cpu, client_cpu = server_cpu_seconds(proc), time.process_time()
             stats = asyncio.run(load_run(url, args.clients, args.duration, end))
+            server_cpu, client_cpu = server_cpu_seconds(proc) - server_cpu, time.process_time() - client_cpu
             lat = (f"p50 {stats['p50']:.0f} ms  p95 {stats['p95']:.0f} ms  p99 {stats['p99']:.0f} ms"
                    if stats["requests"] else "no successful request")
             print(f"  load: {args.clients} clients x {stats['elapsed']:.1f} s: {stats['requests']} requests, "
                   f"{stats['rps']:.1f} requests/s, {lat}, errors {stats['errors']} {stats['error_kinds'] or ''}")
+            if stats["requests"]:
+                print(f"  CPU per request: server {1e3 * server_cpu / stats['requests']:.2f} ms, load clients "
+                      f"{1e3 * client_cpu / stats['requests']:.2f} ms (a core serves at most 1000 / (their sum) "
+                      f"requests/s; {args.clients} clients wait about {args.clients} / (requests/s) each)")
             print(f"  errors target 0: {'met' if stats['errors'] == 0 else 'NOT met'}; p99 target <= 300 ms: "
                   f"{'met' if stats['requests'] and stats['p99'] <= 300 else 'NOT met'}")
             p99 = stats["p99"] if stats["requests"] else None
