@@ -120,3 +120,17 @@ def test_slider_labels_say_what_each_slider_was_made_for(tmp_path):
     assert labels[2].startswith("3 · turning (") and labels[3] == "4 · stride phase, cos"
     pca.save_sliders(pca.fit_sliders(mu, 3), tmp_path / "pca.npz")
     assert SliderBasis.load(tmp_path / "pca.npz").labels() == [f"{k} · pca component {k}" for k in (1, 2, 3)]
+
+
+def test_from_latent_projects_as_the_pca_module_does_bit_for_bit():
+    from walkvae.analysis import pca
+    from walkvae.synthesis.decode import SliderBasis
+
+    rng = np.random.default_rng(5)
+    basis = np.linalg.qr(rng.normal(size=(20, 3)))[0].T
+    sliders = SliderBasis(basis, rng.normal(size=20), np.array([2.0, 1.0, 0.5]))
+    z = rng.normal(size=(7, 20))
+    for latent in (z, z[0]):  # the pseudo-inverse computed once gives the numbers computed each time
+        np.testing.assert_array_equal(sliders.from_latent(latent), pca.latent_to_sliders(sliders, latent))
+    with pytest.raises(ValueError, match="latents of size 20"):
+        sliders.from_latent(np.zeros(19))

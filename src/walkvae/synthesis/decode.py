@@ -17,7 +17,7 @@ import os
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import partial
+from functools import cached_property, partial
 from pathlib import Path
 
 import numpy as np
@@ -101,8 +101,17 @@ class SliderBasis:
         return sliders_to_latent(self, sliders)
 
     def from_latent(self, latent: np.ndarray) -> np.ndarray:
-        """Slider coordinates ``[..., k]`` of latents ``[..., c]`` (:func:`walkvae.analysis.pca.latent_to_sliders`)."""
-        return latent_to_sliders(self, latent)
+        """Slider coordinates ``[..., k]`` of latents ``[..., c]``: :func:`walkvae.analysis.pca.latent_to_sliders`
+        with its pseudo-inverse computed once (the app asks three times a request), so the same numbers."""
+        z = np.asarray(latent, dtype=np.float64)
+        if z.shape[-1] != self.latent_dim:
+            return latent_to_sliders(self, z)  # its error
+        return (z - self.mean) @ self._projection
+
+    @cached_property
+    def _projection(self) -> np.ndarray:
+        """The pseudo-inverse ``[c, k]`` of ``scale * basis`` that :func:`latent_to_sliders` projects with."""
+        return np.linalg.pinv(self.scale[:, None] * self.basis)
 
     def swap_leading_leg(self, latent: np.ndarray) -> np.ndarray:
         """Latents ``[..., c]`` with the sign of sliders 1 and 2 (the step lengths, sign = phase) negated.
