@@ -136,3 +136,15 @@ def test_workers_option_serves_from_several_processes(tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_serving_processes_decode_without_onednn():
+    from walkvae.app.server import serving_torch
+
+    before = torch.backends.mkldnn.enabled
+    try:
+        torch.backends.mkldnn.enabled = True
+        serving_torch()
+        assert torch.backends.mkldnn.enabled is False
+    finally:
+        torch.backends.mkldnn.enabled = before

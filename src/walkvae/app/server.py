@@ -510,7 +510,18 @@ def worker_app():
 
     spec = json.loads(os.environ[WORKER_ENV])
     synth = load_synthesizer(spec["model_dir"], stats=spec["stats"], fps=spec["fps"], threads=spec["threads"])
+    serving_torch()
     return asgi_app(synth, AppSettings.from_params(spec["params"]))
+
+
+def serving_torch() -> None:
+    """Torch settings of a serving process: oneDNN off. The app decodes one or two clips a request; for
+    a batch of two, torch's oneDNN convolutions take 0.78 ms where its plain ones take 0.50 (its layout
+    reorders cost more than such small convolutions), and a batch of one takes the plain path anyway
+    (0.27 ms). Only this process: the pipeline's stages decode as before, number for number."""
+    import torch
+
+    torch.backends.mkldnn.enabled = False
 
 
 def uvicorn_config(app, settings: AppSettings, host: str, port: int, log_level: str = "warning"):
@@ -537,6 +548,7 @@ def serve(synth: Synthesizer, settings: AppSettings, host: str = "127.0.0.1", po
     if not (0 < port < 65536) or not math.isfinite(port):
         raise AppConfigError(f"app.port: {port} is not a TCP port")
     if settings.workers == 1:
+        serving_torch()
         uvicorn.Server(uvicorn_config(asgi_app(synth, settings), settings, host, port, log_level)).run()
         return
     if worker_spec is None:
