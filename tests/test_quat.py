@@ -116,3 +116,11 @@ def test_unroll_makes_series_continuous():
     out = quat.unroll(series)
     assert np.all(np.sum(out[1:] * out[:-1], axis=-1) > 0)
     np.testing.assert_allclose(np.abs(out), np.abs(series))
+
+
+@pytest.mark.parametrize("order", ["ZYX", "XZY", "ZXZ", "YX"])
+def test_from_euler_into_out_gives_the_same_numbers(order):
+    angles = np.random.default_rng(4).uniform(-400, 400, size=(5, 7, len(order)))
+    out = np.full((5, 7, 4), np.nan)
+    assert quat.from_euler(angles, order, degrees=True, out=out) is out
+    np.testing.assert_array_equal(out, quat.from_euler(angles, order, degrees=True))

@@ -67,9 +67,9 @@ def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
 
 
-def from_euler(angles: np.ndarray, order: str, degrees: bool = False) -> np.ndarray:
+def from_euler(angles: np.ndarray, order: str, degrees: bool = False, out: np.ndarray | None = None) -> np.ndarray:
     """Intrinsic Euler angles ``[..., 3]`` (radians, or degrees with ``degrees=True``, in ``order``, e.g.
-    ``"ZYX"``) to quaternions.
+    ``"ZYX"``) to quaternions (written into ``out [..., 4]`` when given, and returned).
 
     ``order="ZYX"`` gives ``Rz(a0) * Ry(a1) * Rx(a2)``, the BVH channel convention.
     """
@@ -77,21 +77,25 @@ def from_euler(angles: np.ndarray, order: str, degrees: bool = False) -> np.ndar
     c, s = _half_angle_cos_sin(angles, np.pi / 180.0 if degrees else 1.0)  # [K, ...], contiguous per angle
     axes = [AXIS_INDEX[a] for a in order.upper()]
     if len(set(axes)) == len(axes) == 3:
-        return _tait_bryan(c, s, axes)
+        return _tait_bryan(c, s, axes, out)
     comps = [c[0]] + [s[0] if 1 + axes[0] == i else np.zeros_like(c[0]) for i in (1, 2, 3)]
     for k in range(1, len(axes)):
         comps = _mul_axis(comps, axes[k], c[k], s[k])
-    return np.stack(comps, axis=-1)
+    if out is None:
+        return np.stack(comps, axis=-1)
+    for i, comp in enumerate(comps):
+        out[..., i] = comp
+    return out
 
 
-def _tait_bryan(c: np.ndarray, s: np.ndarray, axes: list[int]) -> np.ndarray:
+def _tait_bryan(c: np.ndarray, s: np.ndarray, axes: list[int], out: np.ndarray | None = None) -> np.ndarray:
     """``q_i(a) * q_j(b) * q_k(c)`` for three distinct axes ``i, j, k`` (``c, s [3, ...]``: cosines and
     sines of the half angles), the product written out: what :func:`_mul_axis` computes twice, without
-    the terms that are zero."""
+    the terms that are zero. Written into ``out`` (a new array if ``None``)."""
     i, j, k = axes
     plus, minus = (np.add, np.subtract) if j == (i + 1) % 3 else (np.subtract, np.add)  # e_i x e_j = ±e_k
     cacb, sasb, sacb, casb = c[0] * c[1], s[0] * s[1], s[0] * c[1], c[0] * s[1]
-    q = np.empty((*c.shape[1:], 4))
+    q = np.empty((*c.shape[1:], 4)) if out is None else out
     q[..., 0] = minus(cacb * c[2], sasb * s[2])
     q[..., 1 + i] = plus(sacb * c[2], casb * s[2])
     q[..., 1 + j] = minus(casb * c[2], sacb * s[2])
