@@ -439,6 +439,13 @@ def _parse_values(piece: bytes) -> np.ndarray | None:
         return None
 
 
+def _within(values: np.ndarray, bounds: np.ndarray) -> bool:
+    """Whether every column of ``values [n, C]`` is within its ``bounds [C]`` in magnitude (NaN is not):
+    first against the tightest bound over all columns, which real files pass in one reduction."""
+    largest = np.abs(values).max()
+    return bool(largest <= bounds.min() or (np.abs(values).max(axis=0) <= bounds).all())
+
+
 def _count_newlines(data: bytes) -> int:
     return int(np.count_nonzero(np.frombuffer(data, dtype=np.uint8) == ord("\n")))  # SIMD: 4x bytes.count
 
@@ -464,7 +471,8 @@ def _line_pieces(start: bytes, stream: BinaryIO, size: int) -> Iterator[bytes]:
 @functools.lru_cache(maxsize=256)
 def _channel_layout(channels: tuple[tuple[str, ...], ...]):
     """Where each channel goes: position columns ``(joints, axes, columns)`` and, per rotation
-    order, ``(joints, columns [Jo, len(order)])``."""
+    order, ``(order, joints, columns [Jo, len(order)])``, the columns as a slice when they are one run
+    in order (every joint of a CMU file: the angles are then a view of the values, not a gathered copy)."""
     pos_joint, pos_axis, pos_col = [], [], []
     groups: dict[str, tuple[list[int], list[list[int]]]] = {}
     column = 0
@@ -484,8 +492,15 @@ def _channel_layout(channels: tuple[tuple[str, ...], ...]):
             joints_of_order.append(j)
             cols.append(rot_cols)
     positions = tuple(np.array(a, dtype=np.int64) for a in (pos_joint, pos_axis, pos_col))
-    rotations = tuple((order, np.array(js), np.array(cols)) for order, (js, cols) in groups.items())
+    rotations = tuple((order, np.array(js), _as_run(np.array(cols))) for order, (js, cols) in groups.items())
     return positions, rotations
+
+
+def _as_run(cols: np.ndarray) -> np.ndarray | slice:
+    """``cols [Jo, K]`` as the slice of the columns they are, when they are consecutive in order."""
+    first = int(cols.flat[0])
+    run = np.arange(first, first + cols.size)
+    return slice(first, first + cols.size) if np.array_equal(cols.ravel(), run) else cols
 
 
 def _channels_to_pose(skeleton: Skeleton, data: np.ndarray, unit_scale: float, rotations: np.ndarray,
@@ -497,11 +512,16 @@ def _channels_to_pose(skeleton: Skeleton, data: np.ndarray, unit_scale: float, r
     positions[:, pos_joint, pos_axis] = data[:, pos_col] * unit_scale
     if len(groups) == 1 and len(groups[0][1]) == skeleton.num_joints:  # one order on every joint (CMU)
         order, _, cols = groups[0]
-        rotations[:] = quat.from_euler(data[:, cols], order, degrees=True)
+        quat.from_euler(_angles(data, cols, len(order)), order, degrees=True, out=rotations)
         return
     rotations[:] = quat.identity()
     for order, joint_ids, cols in groups:
-        rotations[:, joint_ids] = quat.from_euler(data[:, cols], order, degrees=True)  # [F, Jo, len(order)]
+        rotations[:, joint_ids] = quat.from_euler(_angles(data, cols, len(order)), order, degrees=True)
+
+
+def _angles(data: np.ndarray, cols: np.ndarray | slice, per_joint: int) -> np.ndarray:
+    """The angle columns of frame values ``data [F, C]`` as ``[F, Jo, per_joint]`` (a view for a run)."""
+    return data[:, cols].reshape(len(data), -1, per_joint) if isinstance(cols, slice) else data[:, cols]
 
 
 def _read_frames(pieces: Iterator[bytes], first: int, frames: int, capacity: int, skeleton: Skeleton,
@@ -516,7 +536,7 @@ def _read_frames(pieces: Iterator[bytes], first: int, frames: int, capacity: int
         values = _parse_values(piece)
         count = 0 if values is None or values.size == 0 else len(values)
         if (values is None or (count and values.shape[1] != len(bounds)) or filled + count > frames
-                or (count and not (np.abs(values).max(axis=0) <= bounds).all())):  # NaN fails <= too
+                or (count and not _within(values, bounds))):
             raise _locate_bad_line(piece, line, filled, frames, skeleton, limits, path)
         if filled + count > capacity:
             raise BVHError(path, line + 1, "the file grew while it was read")
