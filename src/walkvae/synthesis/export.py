@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -242,24 +243,87 @@ class RigidSkeleton:
         """Positions ``[F, J, 3]`` with every bone at its rest length, aimed as in the input.
 
         The positions :func:`solve_rotations` reconstructs, without solving the rotations: a fan of
-        children (pelvis, chest) is the rest fan turned by the Kabsch rotation, any other bone points from
-        its reconstructed parent at the input child.
+        children (pelvis, chest) is the rest fan turned by the least-squares rotation (Kabsch), any other
+        bone points from its reconstructed parent at the input child. Joints are taken a depth of the tree
+        at a time (every single-child bone of a depth in one step); a fan's rotation is Horn's quaternion,
+        the leading eigenvector of a 4x4 matrix linear in the observed offsets, and the turned fan is
+        quadratic in that quaternion, so each is one matrix product with constants computed once.
         """
         positions = np.asarray(positions, dtype=np.float64)
         out = np.empty_like(positions)
         out[:, 0] = positions[:, 0]
-        lengths = np.linalg.norm(self.offsets, axis=-1)
-        for j in range(len(self.parents)):
-            kids = np.flatnonzero(self.parents == j)
-            if len(kids) > 1:
-                rot = kabsch_matrix(self.offsets[kids], positions[:, kids] - out[:, j, None])
-                out[:, kids] = out[:, j, None] + np.einsum("fij,kj->fki", rot, self.offsets[kids])
-            elif len(kids) == 1:
-                c = kids[0]
-                bone = positions[:, c] - out[:, j]
-                norm = np.maximum(np.linalg.norm(bone, axis=-1, keepdims=True), 1e-12)
-                out[:, c] = out[:, j] + lengths[c] * bone / norm
+        for step in self._plan:
+            if step[0] == "fan":
+                _, j, kids, to_horn, to_fan = step
+                observed = (positions[:, kids] - out[:, j, None]).reshape(len(positions), -1)
+                _, vectors = np.linalg.eigh((observed @ to_horn).reshape(-1, 4, 4))
+                q = vectors[:, :, -1]
+                out[:, kids] = out[:, j, None] + ((q[:, :, None] * q[:, None, :]).reshape(-1, 16) @ to_fan).reshape(
+                    len(positions), len(kids), 3)
+            else:
+                _, joints, kids, lengths = step
+                bone = positions[:, kids] - out[:, joints]
+                norm = np.maximum(np.sqrt(np.einsum("fki,fki->fk", bone, bone))[..., None], 1e-12)
+                out[:, kids] = out[:, joints] + lengths * bone / norm
         return out
+
+    @cached_property
+    def _plan(self) -> list[tuple]:
+        """The steps of :meth:`project`, parents before children: ``("fan", j, kids, to_horn [3K, 16],
+        to_fan [16, 3K])`` for a joint of several children, ``("bones", joints, kids, lengths [n, 1])`` for
+        the single-child joints of one depth."""
+        parents = np.asarray(self.parents)
+        offsets = np.asarray(self.offsets, dtype=np.float64)
+        lengths = np.linalg.norm(offsets, axis=-1)
+        depth = np.zeros(len(parents), dtype=int)
+        for j in range(1, len(parents)):
+            depth[j] = depth[parents[j]] + 1
+        plan = []
+        for d in range(depth.max(initial=0)):
+            singles = []
+            for j in np.flatnonzero(depth == d):
+                kids = np.flatnonzero(parents == j)
+                if len(kids) > 1:
+                    plan.append(("fan", int(j), kids, *_horn_constants(offsets[kids])))
+                elif len(kids) == 1:
+                    singles.append((int(j), int(kids[0])))
+            if singles:
+                joints, kids = (np.array(v) for v in zip(*singles, strict=True))
+                plan.append(("bones", joints, kids, lengths[kids][:, None]))
+        return plan
+
+
+# Horn's matrix N (4x4, quaternion w, x, y, z) as a linear map of M = sum_k rest_k observed_k^T: N[a, b] =
+# sum over (i, j) of HORN[a, b, i, j] * M[i, j]; its leading eigenvector is the rotation taking rest onto
+# observed. QUAT_MATRIX[a, b, i, j]: the rotation matrix of a unit quaternion, R[i, j] = sum q_a q_b QUAT_MATRIX.
+HORN = np.zeros((4, 4, 3, 3))
+for (_a, _b), _terms in {
+    (0, 0): ((0, 0, 1), (1, 1, 1), (2, 2, 1)), (0, 1): ((1, 2, 1), (2, 1, -1)), (0, 2): ((2, 0, 1), (0, 2, -1)),
+    (0, 3): ((0, 1, 1), (1, 0, -1)), (1, 1): ((0, 0, 1), (1, 1, -1), (2, 2, -1)), (1, 2): ((0, 1, 1), (1, 0, 1)),
+    (1, 3): ((2, 0, 1), (0, 2, 1)), (2, 2): ((0, 0, -1), (1, 1, 1), (2, 2, -1)), (2, 3): ((1, 2, 1), (2, 1, 1)),
+    (3, 3): ((0, 0, -1), (1, 1, -1), (2, 2, 1)),
+}.items():
+    for _i, _j, _sign in _terms:
+        HORN[_a, _b, _i, _j] = HORN[_b, _a, _i, _j] = _sign
+QUAT_MATRIX = np.zeros((4, 4, 3, 3))
+for (_i, _j), _terms in {
+    (0, 0): ((0, 0, 1), (1, 1, 1), (2, 2, -1), (3, 3, -1)), (1, 1): ((0, 0, 1), (1, 1, -1), (2, 2, 1), (3, 3, -1)),
+    (2, 2): ((0, 0, 1), (1, 1, -1), (2, 2, -1), (3, 3, 1)),
+    (0, 1): ((1, 2, 1), (2, 1, 1), (0, 3, -1), (3, 0, -1)), (1, 0): ((1, 2, 1), (2, 1, 1), (0, 3, 1), (3, 0, 1)),
+    (0, 2): ((1, 3, 1), (3, 1, 1), (0, 2, 1), (2, 0, 1)), (2, 0): ((1, 3, 1), (3, 1, 1), (0, 2, -1), (2, 0, -1)),
+    (1, 2): ((2, 3, 1), (3, 2, 1), (0, 1, -1), (1, 0, -1)), (2, 1): ((2, 3, 1), (3, 2, 1), (0, 1, 1), (1, 0, 1)),
+}.items():
+    for _a, _b, _sign in _terms:
+        QUAT_MATRIX[_a, _b, _i, _j] = _sign
+del _a, _b, _i, _j, _sign, _terms
+
+
+def _horn_constants(rest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For rest vectors ``[K, 3]``: ``to_horn [3K, 16]`` (observed ``[3K]`` -> Horn's matrix, flattened) and
+    ``to_fan [16, 3K]`` (the outer product of a unit quaternion with itself -> the rest vectors rotated)."""
+    to_horn = np.einsum("abij,ki->kjab", HORN, rest).reshape(3 * len(rest), 16)
+    to_fan = np.einsum("abij,kj->abki", QUAT_MATRIX, rest).reshape(16, 3 * len(rest))
+    return to_horn, to_fan
 
 
 def local_rotations(global_rot: np.ndarray, parents: np.ndarray) -> np.ndarray:
