@@ -1,5 +1,6 @@
 """The app's fast paths against straightforward references: the rigid projection (one depth of the tree at
-a time, Horn's quaternion for the fans) and the seam of a new clip, on random inputs."""
+a time, Horn's quaternion for the fans) and the seam of a new clip (the candidates' first frames only, the
+blend without the body-local round trip), on random inputs."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ import yaml
 
 import synthesis_doubles as doubles
 from walkvae.config import CONF_DIR
-from walkvae.synthesis import export
+from walkvae.features import local_frame
+from walkvae.synthesis import export, sequence
+from walkvae.synthesis.decode import Synthesizer
 
 
 def reference_project(rigid: export.RigidSkeleton, positions: np.ndarray) -> np.ndarray:
@@ -55,3 +58,50 @@ def test_projection_of_any_tree_equals_the_reference():
     rigid = export.RigidSkeleton(parents, rng.normal(scale=0.2, size=(len(parents), 3)))
     positions = rng.normal(size=(40, len(parents), 3))
     np.testing.assert_allclose(rigid.project(positions), reference_project(rigid, positions), rtol=0, atol=1e-9)
+
+
+def reference_next_clip(synth, latent, end_pose, match, blend_frames, prev_swapped, rigid):
+    """``sequence.next_clip`` after a previous end, step by step: every candidate decoded and integrated,
+    the seam jumps, the best one aligned, blended through the body-local frame, then projected."""
+    options = sequence.candidates(synth, latent, match, prev_swapped)
+    clips = synth.positions(np.stack([z for z, _ in options]))
+    jumps = [sequence.seam_jump(end_pose, c[0]) for c in clips]
+    best = int(np.argmin(jumps))
+    blended = sequence.blend_into(sequence.align_to(clips[best], end_pose), end_pose, blend_frames)
+    frames = (rigid.project(blended) if rigid is not None else blended)[1:]
+    return frames, sequence.Seam(options[best][0], options[best][1], jumps[best])
+
+
+@pytest.fixture(scope="module")
+def synth():
+    return doubles.make_synthesizer()
+
+
+def test_first_frames_are_the_first_integrated_frames(synth):
+    latents = np.random.default_rng(3).normal(size=(4, synth.latent_dim))
+    features = synth.decode_features(latents)
+    np.testing.assert_array_equal(synth.first_frames(features) + 0.0, synth.positions(latents)[:, 0])
+    # an integration of its own (another start and facing) is asked for the first frame
+    turned = Synthesizer(synth.model, synth.normalizer, synth.sliders, fps=synth.fps,
+                         integrate=lambda f: local_frame.integrate(f, synth.fps, np.array([1.0, 0, 2.0]), 0.5))
+    np.testing.assert_allclose(turned.first_frames(features), turned.positions(latents)[:, 0], rtol=0, atol=1e-12)
+    assert np.abs(turned.first_frames(features) - synth.first_frames(features)).max() > 0.5
+
+
+@pytest.mark.parametrize("match", sequence.MATCH_MODES)
+@pytest.mark.parametrize("blend_frames", [0, 1, 12, 200])
+def test_next_clip_equals_the_step_by_step_reference(synth, match, blend_frames):
+    rng = np.random.default_rng(blend_frames)
+    rigid = common_rigid()
+    for k in range(6):
+        latent = rng.uniform(-2, 2, size=synth.latent_dim)
+        previous = rng.uniform(-2, 2, size=synth.latent_dim)
+        c, s = np.cos(rng.uniform(-np.pi, np.pi)), np.sin(rng.uniform(-np.pi, np.pi))
+        end_pose = synth.clip_from_latent(previous)[-1] @ np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]]).T
+        end_pose += np.r_[rng.uniform(-50, 50), 0, rng.uniform(-50, 50)]  # far from the origin, any heading
+        for r in (rigid, None):
+            fast, seam = sequence.next_clip(synth, latent, end_pose, match, blend_frames, k % 2 == 1, r)
+            ref, ref_seam = reference_next_clip(synth, latent, end_pose, match, blend_frames, k % 2 == 1, r)
+            np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-9)
+            assert seam.swapped == ref_seam.swapped and abs(seam.jump - ref_seam.jump) < 1e-12
+            np.testing.assert_array_equal(seam.latent, ref_seam.latent)

@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 from walkvae.analysis.pca import latent_to_sliders, sliders_to_latent
+from walkvae.features.local_frame import NUM_JOINTS
 
 SLIDERS_FILE = "sliders.npz"
 # Where a model directory may carry its own normaliser statistics (first match wins).
@@ -145,6 +146,7 @@ class Synthesizer:
         self.sliders = sliders
         self.fps = float(fps)
         self.integrate = integrate or default_integrate(self.fps)
+        self._default_integrate = integrate is None
         try:
             self._dtype = next(model.parameters()).dtype
         except StopIteration:
@@ -175,6 +177,15 @@ class Synthesizer:
         """Global joint positions ``[B, F, 21, 3]`` (metres) for latents ``[B, c]``."""
         features = self.decode_features(np.atleast_2d(latent))
         return np.stack([np.asarray(self.integrate(f), dtype=np.float64) for f in features])
+
+    def first_frames(self, features: np.ndarray) -> np.ndarray:
+        """Global positions ``[B, 21, 3]`` of the first frame of each clip of ``features [B, F, 66]``, as
+        :meth:`positions` would give them. The default integration starts at the origin facing +Z, so a
+        first frame is its body-local joint channels (no integration of the rest of the clip)."""
+        features = np.asarray(features, dtype=np.float64)
+        if self._default_integrate:
+            return features[:, 0, : 3 * NUM_JOINTS].reshape(len(features), NUM_JOINTS, 3)
+        return np.stack([np.asarray(self.integrate(f[:1]), dtype=np.float64)[0] for f in features])
 
     def clip_from_latent(self, latent: np.ndarray) -> np.ndarray:
         """Global joint positions ``[F, 21, 3]`` of one clip from a latent ``[c]``."""

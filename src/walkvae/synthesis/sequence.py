@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from walkvae.features.local_frame import rotate_y
 from walkvae.synthesis import body
 from walkvae.synthesis.decode import Synthesizer
 from walkvae.synthesis.export import RigidSkeleton
@@ -112,13 +113,30 @@ def next_clip(synth: Synthesizer, latent: np.ndarray, end_pose: np.ndarray | Non
         latent = synth.check_latent(latent)
         return project(place_first(synth.clip_from_latent(latent))), Seam(latent, False, 0.0)
     options = candidates(synth, latent, match, prev_swapped)
-    clips = synth.positions(np.stack([z for z, _ in options]))
-    jumps = [seam_jump(end_pose, c[0]) for c in clips]
+    features = synth.decode_features(np.stack([z for z, _ in options]))
+    end_local = local_pose(end_pose)
+    start_local = local_pose(synth.first_frames(features))
+    jumps = np.mean(np.linalg.norm(end_local - start_local, axis=-1), axis=-1)
     best = int(np.argmin(jumps))
-    aligned = align_to(clips[best], end_pose)
-    frames = project(blend_into(aligned, end_pose, blend_frames))[1:]
-    return frames, Seam(options[best][0], options[best][1], jumps[best])
+    clip = np.asarray(synth.integrate(features[best]), dtype=np.float64)  # only the clip kept is integrated
+    frames = align_and_blend(clip, end_pose, end_local - start_local[best], blend_frames)[1:]
+    return project(frames), Seam(options[best][0], options[best][1], float(jumps[best]))
 
+
+def align_and_blend(clip: np.ndarray, end_pose: np.ndarray, offset: np.ndarray, blend_frames: int) -> np.ndarray:
+    """``blend_into(align_to(clip, end_pose), end_pose, blend_frames)`` for the body-local pose difference
+    ``offset [J, 3]`` at the seam (``local_pose(end_pose) - local_pose(clip[0])``, both already known).
+
+    Turning and moving a clip on the ground leaves its body-local poses as they were, so blending adds
+    each frame's faded offset turned by that frame's heading: no round trip through the body-local frame,
+    and only the frames the fade reaches are touched.
+    """
+    aligned = align_to(clip, end_pose)
+    weights = fade_weights(len(clip), blend_frames)
+    reach = int(np.flatnonzero(weights)[-1]) + 1 if weights.any() else 0
+    yaw = body.heading(aligned[:reach])
+    aligned[:reach] += weights[:reach, None, None] * rotate_y(offset, yaw[:, None])
+    return aligned
 
 @dataclass
 class Walk:
