@@ -11,7 +11,7 @@ import yaml
 import synthesis_doubles as doubles
 from walkvae.config import CONF_DIR
 from walkvae.features import local_frame
-from walkvae.synthesis import export, sequence
+from walkvae.synthesis import body, export, sequence
 from walkvae.synthesis.decode import Synthesizer
 
 
@@ -105,3 +105,13 @@ def test_next_clip_equals_the_step_by_step_reference(synth, match, blend_frames)
             np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-9)
             assert seam.swapped == ref_seam.swapped and abs(seam.jump - ref_seam.jump) < 1e-12
             np.testing.assert_array_equal(seam.latent, ref_seam.latent)
+
+
+def test_rotate_y_equals_the_features_one_bit_for_bit():
+    rng = np.random.default_rng(5)
+    v = rng.normal(size=(7, 21, 3))
+    for vectors, angle in ((v, rng.normal(size=(7, 1))), (v, np.float64(0.3)), (v, rng.normal(size=(4, 1, 1))),
+                           (v[0], rng.normal(size=(5, 1))), (v[0, 0], rng.normal(size=6))):
+        fast = body.rotate_y(vectors, angle)
+        np.testing.assert_array_equal(fast, local_frame.rotate_y(vectors, angle))
+        assert fast.shape[-1] == 3 and fast.flags.c_contiguous

@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from walkvae.features.local_frame import rotate_y
 from walkvae.synthesis import body
 from walkvae.synthesis.decode import Synthesizer
 from walkvae.synthesis.export import RigidSkeleton
@@ -135,7 +134,7 @@ def align_and_blend(clip: np.ndarray, end_pose: np.ndarray, offset: np.ndarray, 
     weights = fade_weights(len(clip), blend_frames)
     reach = int(np.flatnonzero(weights)[-1]) + 1 if weights.any() else 0
     yaw = body.heading(aligned[:reach])
-    aligned[:reach] += weights[:reach, None, None] * rotate_y(offset, yaw[:, None])
+    aligned[:reach] += weights[:reach, None, None] * body.rotate_y(offset, yaw[:, None])
     return aligned
 
 @dataclass
