@@ -86,6 +86,8 @@ def test_first_frames_are_the_first_integrated_frames(synth):
                          integrate=lambda f: local_frame.integrate(f, synth.fps, np.array([1.0, 0, 2.0]), 0.5))
     np.testing.assert_allclose(turned.first_frames(features), turned.positions(latents)[:, 0], rtol=0, atol=1e-12)
     assert np.abs(turned.first_frames(features) - synth.first_frames(features)).max() > 0.5
+    turned.integrate = synth.integrate  # an integration set after construction is the one asked
+    np.testing.assert_allclose(turned.first_frames(features), synth.first_frames(features), rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("match", sequence.MATCH_MODES)

@@ -145,8 +145,8 @@ class Synthesizer:
         self.normalizer = normalizer
         self.sliders = sliders
         self.fps = float(fps)
-        self.integrate = integrate or default_integrate(self.fps)
-        self._default_integrate = integrate is None
+        self._default_integrate = default_integrate(self.fps)
+        self.integrate = integrate or self._default_integrate
         try:
             self._dtype = next(model.parameters()).dtype
         except StopIteration:
@@ -183,7 +183,7 @@ class Synthesizer:
         :meth:`positions` would give them. The default integration starts at the origin facing +Z, so a
         first frame is its body-local joint channels (no integration of the rest of the clip)."""
         features = np.asarray(features, dtype=np.float64)
-        if self._default_integrate:
+        if self.integrate is self._default_integrate:
             return features[:, 0, : 3 * NUM_JOINTS].reshape(len(features), NUM_JOINTS, 3)
         return np.stack([np.asarray(self.integrate(f[:1]), dtype=np.float64)[0] for f in features])
 
