@@ -265,3 +265,35 @@ def test_bad_export_options_name_their_key(key, value):
     with pytest.raises(AppConfigError, match=rf"^synthesis\.export\.{key}: "):
         AppSettings.from_params({"synthesis": {"export": {key: value}}})
     assert AppSettings.from_params({"synthesis": {"blend_frames": 0}}).blend_frames == 0
+
+
+def test_the_direct_clip_route_answers_as_the_framework_route(synth):
+    """ClipRoute against the FastAPI route it stands in front of: status, headers and bytes of the body,
+    for good requests and for every kind of malformed one."""
+    from walkvae.app.server import BodyLimit, Guard, create_app
+
+    framework = Guard(BodyLimit(create_app(synth, SETTINGS), SETTINGS.max_body_bytes))
+    end = [[0.01 * j, 0.9, 0.02 * j] for j in range(21)]
+    bodies = [json.dumps(b).encode() for b in (
+        {"sliders": [0.5, -1.0, 0.25]}, {"sliders": [1, 2, -2], "prev_end": end, "prev_swapped": True},
+        {"latents": [0.1] * 20, "prev_end": end, "match": "none"}, {"sliders": [0, 0, 0], "match": "swap",
+                                                                    "prev_end": end},
+        {"sliders": [0, 9, 0]}, {"sliders": [0, 0]}, {"sliders": ["1", 0, 0]}, {"sliders": [True, 0, 0]},
+        {"sliders": [0, 0, 0], "latents": [0] * 20}, {}, {"sliders": [0, 0, 0], "extra": 1},
+        {"sliders": [0, 0, 0], "match": "sideways"}, {"sliders": [0, 0, 0], "prev_end": [[0, 0]]},
+        {"sliders": [0, 0, 0], "prev_end": [[1e9, 0, 0]] * 21}, [1, 2],
+    )] + [b"", b"{", b"\xff\xfe", b'{"sliders": [1' + b"0" * 40 + b", 0, 0]}", b"[" * 50000 + b"]" * 50000]
+    with TestClient(asgi_app(synth, SETTINGS), base_url="http://localhost") as fast, \
+            TestClient(framework, base_url="http://localhost") as slow:
+        statuses = set()
+        for body in bodies:
+            a, b = (c.post("/api/clip", content=body, headers={"content-type": "application/json"})
+                    for c in (fast, slow))
+            assert a.status_code == b.status_code and a.content == b.content, body[:80]
+            assert {k: v for k, v in a.headers.items() if k != "server-timing"} == \
+                   {k: v for k, v in b.headers.items() if k != "server-timing"}
+            statuses.add(a.status_code)
+        assert statuses == {200, 422, 413}
+        for method in ("get", "put"):  # anything but a POST goes to the framework (405)
+            codes = {getattr(c, method)("/api/clip").status_code for c in (fast, slow)}
+            assert codes == {405}

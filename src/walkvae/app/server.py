@@ -361,6 +361,38 @@ class BodyLimit:
         await send_json(send, 413, f"request body larger than {self.limit} bytes")
 
 
+class ClipRoute:
+    """ASGI: ``POST /api/clip`` answered straight from :meth:`SliderApp.clip`, everything else passed on to
+    ``app`` (the FastAPI application). The same status, JSON body and headers as the framework's route and
+    its error handler, without their routing, request object and response classes: about a tenth of a
+    request's CPU time, on the request every client of the app repeats."""
+
+    def __init__(self, app, logic: SliderApp):
+        self.app, self.logic = app, logic
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http" or scope["path"] != "/api/clip" or scope["method"] != "POST":
+            return await self.app(scope, receive, send)
+        chunks, more = [], True
+        while more:
+            message = await receive()
+            if message["type"] != "http.request":
+                return None  # the client went away
+            chunks.append(message.get("body", b""))
+            more = message.get("more_body", False)
+        headers = [(b"content-type", b"application/json")]
+        try:
+            status, body = 200, json_bytes(self.logic.clip(parse_body(b"".join(chunks), ClipRequest)))
+        except HTTPException as err:  # as FastAPI's handler answers it
+            status = err.status_code
+            body = json.dumps({"detail": err.detail}, ensure_ascii=False, allow_nan=False,
+                              separators=(",", ":")).encode()
+            headers += [(k.lower().encode("latin-1"), v.encode("latin-1")) for k, v in (err.headers or {}).items()]
+        await send({"type": "http.response.start", "status": status,
+                    "headers": [(b"content-length", str(len(body)).encode()), *headers]})
+        await send({"type": "http.response.body", "body": body})
+
+
 def host_name(header: bytes) -> str:
     """The host of a ``Host`` header, without port, brackets or a final dot, lower case."""
     text = header.decode("latin-1").strip().lower()
@@ -414,8 +446,12 @@ def _replay(messages: list[dict], then=None):
     return receive
 
 
+def json_bytes(data: dict) -> bytes:
+    return json.dumps(data, allow_nan=False, separators=(",", ":")).encode()
+
+
 def json_response(data: dict) -> Response:
-    return Response(json.dumps(data, allow_nan=False, separators=(",", ":")), media_type="application/json")
+    return Response(json_bytes(data), media_type="application/json")
 
 
 def create_app(synth: Synthesizer, settings: AppSettings | None = None) -> FastAPI:
@@ -451,9 +487,11 @@ def create_app(synth: Synthesizer, settings: AppSettings | None = None) -> FastA
 
 
 def asgi_app(synth: Synthesizer, settings: AppSettings | None = None):
-    """The application behind its guards: Host allow-list and security headers, then the body limits."""
+    """The application behind its guards: Host allow-list and security headers, then the body limits;
+    ``/api/clip`` by :class:`ClipRoute`."""
     settings = settings or AppSettings()
-    limited = BodyLimit(create_app(synth, settings), settings.max_body_bytes, settings.body_timeout_s)
+    app = create_app(synth, settings)
+    limited = BodyLimit(ClipRoute(app, app.state.logic), settings.max_body_bytes, settings.body_timeout_s)
     return Guard(limited, settings.allowed_hosts, settings.max_header_bytes)
 
 
