@@ -117,3 +117,31 @@ def test_rotate_y_equals_the_features_one_bit_for_bit():
         fast = body.rotate_y(vectors, angle)
         np.testing.assert_array_equal(fast, local_frame.rotate_y(vectors, angle))
         assert fast.shape[-1] == 3 and fast.flags.c_contiguous
+
+
+def test_leading_eigenvector_by_squares_and_by_eigh():
+    rng = np.random.default_rng(11)
+    basis = np.linalg.qr(rng.normal(size=(6, 4, 4)))[0]
+    spectra = np.array([[1.0, 0.4, -0.3, 0.1], [1.1, 0.9, -0.5, 0.0], [1.0, 0.2, -0.2, 0.1],  # squares converge
+                        [0.5, 0.2, -1.2, 0.1], [1.0, 0.999, -0.3, 0.1], [0.9, 0.1, -0.9, 0.0]])  # they do not
+    a = np.einsum("fij,fj,fkj->fik", basis, spectra, basis)
+    a = np.concatenate([a, np.full((1, 4, 4), np.nan)])
+    q = export.leading_eigenvector(a)
+    expected = basis[:, :, 0]  # the first column of each basis has the largest eigenvalue
+    np.testing.assert_allclose(np.abs(np.einsum("fa,fa->f", q[:6], expected)), 1.0, rtol=0, atol=1e-10)
+    assert np.isnan(q[6]).all()
+
+
+def test_a_decoded_walk_is_projected_without_eigh(monkeypatch):
+    """The poses the app projects converge by squares alone; eigh is only the fallback."""
+    rigid = common_rigid()
+    walker = doubles.walker_positions(1.0, 0.5, 0.3) + np.random.default_rng(2).normal(scale=0.005, size=(61, 21, 3))
+    reference = reference_project(rigid, walker)
+    calls = []
+    eigh = np.linalg.eigh
+    monkeypatch.setattr(np.linalg, "eigh", lambda a: calls.append(len(a)) or eigh(a))
+    np.testing.assert_allclose(rigid.project(walker), reference, rtol=0, atol=1e-9)
+    assert calls == []
+    far = walker.copy()
+    far[5, [1, 5, 9]] = far[5, [5, 1, 9]]  # hips swapped in one frame: the pelvis turned half round
+    np.testing.assert_allclose(rigid.project(far), reference_project(rigid, far), rtol=0, atol=1e-9)

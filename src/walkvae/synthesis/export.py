@@ -246,18 +246,18 @@ class RigidSkeleton:
         children (pelvis, chest) is the rest fan turned by the least-squares rotation (Kabsch), any other
         bone points from its reconstructed parent at the input child. Joints are taken a depth of the tree
         at a time (every single-child bone of a depth in one step); a fan's rotation is Horn's quaternion,
-        the leading eigenvector of a 4x4 matrix linear in the observed offsets, and the turned fan is
-        quadratic in that quaternion, so each is one matrix product with constants computed once.
+        the leading eigenvector of a 4x4 matrix linear in the observed offsets (see
+        :func:`leading_eigenvector`), and the turned fan is quadratic in that quaternion, so each is one
+        matrix product with constants computed once.
         """
         positions = np.asarray(positions, dtype=np.float64)
         out = np.empty_like(positions)
         out[:, 0] = positions[:, 0]
         for step in self._plan:
             if step[0] == "fan":
-                _, j, kids, to_horn, to_fan = step
+                _, j, kids, to_horn, shift, to_fan = step
                 observed = (positions[:, kids] - out[:, j, None]).reshape(len(positions), -1)
-                _, vectors = np.linalg.eigh((observed @ to_horn).reshape(-1, 4, 4))
-                q = vectors[:, :, -1]
+                q = leading_eigenvector((observed @ to_horn + shift).reshape(-1, 4, 4))
                 out[:, kids] = out[:, j, None] + ((q[:, :, None] * q[:, None, :]).reshape(-1, 16) @ to_fan).reshape(
                     len(positions), len(kids), 3)
             else:
@@ -270,7 +270,7 @@ class RigidSkeleton:
     @cached_property
     def _plan(self) -> list[tuple]:
         """The steps of :meth:`project`, parents before children: ``("fan", j, kids, to_horn [3K, 16],
-        to_fan [16, 3K])`` for a joint of several children, ``("bones", joints, kids, lengths [n, 1])`` for
+        shift [16], to_fan [16, 3K])`` for a joint of several children, ``("bones", joints, kids, lengths [n, 1])`` for
         the single-child joints of one depth."""
         parents = np.asarray(self.parents)
         offsets = np.asarray(self.offsets, dtype=np.float64)
@@ -318,12 +318,48 @@ for (_i, _j), _terms in {
 del _a, _b, _i, _j, _sign, _terms
 
 
-def _horn_constants(rest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For rest vectors ``[K, 3]``: ``to_horn [3K, 16]`` (observed ``[3K]`` -> Horn's matrix, flattened) and
-    ``to_fan [16, 3K]`` (the outer product of a unit quaternion with itself -> the rest vectors rotated)."""
+def _horn_constants(rest: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For rest vectors ``[K, 3]``: ``to_horn [3K, 16]`` and ``shift [16]`` (observed ``[3K]`` -> Horn's
+    matrix, shifted and scaled for :func:`leading_eigenvector`, flattened) and ``to_fan [16, 3K]`` (the
+    outer product of a unit quaternion with itself -> the rest vectors rotated).
+
+    Observed vectors are the rest ones turned, give or take the decoder's error, so Horn's matrix has
+    about the eigenvalues of the rest fan's own: ``s1 + s2 + s3``, ``s1 - s2 - s3``, ``-s1 + s2 - s3``,
+    ``-s1 - s2 + s3`` (``s`` the singular values of the rest vectors' Gram matrix). Shifted by ``s2`` the
+    other three are at most ``s1 - s3`` in magnitude, and scaled by the leading one's inverse it is about 1.
+    """
     to_horn = np.einsum("abij,ki->kjab", HORN, rest).reshape(3 * len(rest), 16)
     to_fan = np.einsum("abij,kj->abki", QUAT_MATRIX, rest).reshape(16, 3 * len(rest))
-    return to_horn, to_fan
+    s = np.linalg.svd(rest.T @ rest, compute_uv=False)
+    s2 = s[1] if len(s) > 1 else 0.0
+    scale = 1.0 / max(float(s.sum() + s2), 1e-12)
+    return to_horn * scale, (s2 * scale) * np.eye(4).reshape(16), to_fan
+
+
+def leading_eigenvector(a: np.ndarray, squarings: int = 8, tolerance: float = 1e-12) -> np.ndarray:
+    """Unit eigenvectors ``[F, 4]`` of the largest eigenvalue of symmetric ``a [F, 4, 4]`` whose other
+    eigenvalues are well below it in magnitude and whose largest is near 1 (as :func:`_horn_constants`
+    makes Horn's matrix): ``a`` squared ``squarings`` times is that eigenvector's outer product with itself
+    times a number, give or take (ratio of the eigenvalues)^256; its largest column, normalised, is the
+    eigenvector. A matrix where that leaves a residual over ``tolerance`` or a negative eigenvalue (a pose
+    far from the rest fan) is solved by ``numpy.linalg.eigh`` instead; one with a non-finite entry gives NaN."""
+    b = a
+    for _ in range(squarings):
+        b = b @ b
+    rows = np.arange(len(a))
+    q = b[rows, :, np.argmax(np.abs(b[:, [0, 1, 2, 3], [0, 1, 2, 3]]), axis=1)]
+    q /= np.sqrt(np.einsum("fa,fa->f", q, q))[:, None]
+    aq = np.einsum("fab,fb->fa", a, q)
+    value = np.einsum("fa,fa->f", q, aq)
+    residual = aq - value[:, None] * q
+    # the squares single out the eigenvalue largest in magnitude: the largest one only where it is positive
+    bad = ~((np.einsum("fa,fa->f", residual, residual) <= tolerance**2) & (value > 0))
+    if bad.any():
+        solvable = bad & np.isfinite(a).all(axis=(1, 2))
+        q[bad] = np.nan
+        if solvable.any():
+            q[solvable] = np.linalg.eigh(a[solvable])[1][:, :, -1]
+    return q
 
 
 def local_rotations(global_rot: np.ndarray, parents: np.ndarray) -> np.ndarray:
