@@ -145,3 +145,14 @@ def test_a_decoded_walk_is_projected_without_eigh(monkeypatch):
     far = walker.copy()
     far[5, [1, 5, 9]] = far[5, [5, 1, 9]]  # hips swapped in one frame: the pelvis turned half round
     np.testing.assert_allclose(rigid.project(far), reference_project(rigid, far), rtol=0, atol=1e-9)
+
+
+def test_the_synthesizers_integration_is_the_features_one_bit_for_bit():
+    from walkvae.synthesis.decode import default_integrate
+
+    rng = np.random.default_rng(9)
+    for frames in (61, 2, 1):
+        feats = rng.normal(size=(frames, local_frame.NUM_CHANNELS)) * np.r_[np.full(63, 0.5), 1.5, 1.5, 2.0]
+        np.testing.assert_array_equal(default_integrate(60.0)(feats), local_frame.integrate(feats, 60.0))
+    with pytest.raises(ValueError, match="features must be"):
+        default_integrate(60.0)(np.zeros((5, 65)))

@@ -124,10 +124,29 @@ class SliderBasis:
 
 
 def default_integrate(fps: float) -> Callable[[np.ndarray], np.ndarray]:
-    """``walkvae.features.local_frame.integrate`` at ``fps``: features ``[F, 66]`` -> positions ``[F, 21, 3]``."""
-    from walkvae.features.local_frame import integrate
-
+    """The features stage's integration (``walkvae.features.local_frame.integrate``) at ``fps``, from the
+    origin facing +Z: features ``[F, 66]`` -> positions ``[F, 21, 3]``, bit for bit (see :func:`integrate`)."""
     return partial(integrate, fps=fps)
+
+
+def integrate(feats: np.ndarray, fps: float) -> np.ndarray:
+    """``local_frame.integrate(feats, fps)``: the same products and sums in the same order, its rotations
+    by :func:`walkvae.synthesis.body.rotate_y` (no broadcast copies), so the numbers are identical and an
+    app request spends less on it."""
+    from walkvae.features.local_frame import NUM_CHANNELS, VEL_X, VEL_Z, YAW_RATE
+    from walkvae.synthesis.body import rotate_y
+
+    feats = np.asarray(feats, dtype=np.float64)
+    if feats.ndim != 2 or feats.shape[1] != NUM_CHANNELS:
+        raise ValueError(f"integrate: features must be [F, {NUM_CHANNELS}], got {feats.shape}")
+    dt = 1.0 / fps
+    yaw = 0.0 + np.concatenate([[0.0], np.cumsum(feats[:-1, YAW_RATE] * dt)])
+    local_vel = np.zeros((len(feats) - 1, 3))
+    local_vel[:, 0], local_vel[:, 2] = feats[:-1, VEL_X], feats[:-1, VEL_Z]
+    steps = rotate_y(local_vel, yaw[:-1]) * dt
+    origins = np.zeros(3) + np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)], axis=0)
+    local = feats[:, : 3 * NUM_JOINTS].reshape(len(feats), NUM_JOINTS, 3)
+    return rotate_y(local, yaw[:, None]) + origins[:, None]
 
 
 class Synthesizer:
