@@ -156,3 +156,23 @@ def test_the_synthesizers_integration_is_the_features_one_bit_for_bit():
         np.testing.assert_array_equal(default_integrate(60.0)(feats), local_frame.integrate(feats, 60.0))
     with pytest.raises(ValueError, match="features must be"):
         default_integrate(60.0)(np.zeros((5, 65)))
+
+
+def test_the_direct_decode_equals_the_modules():
+    import torch
+
+    from walkvae.models.conv_vae import ConvVAE
+    from walkvae.synthesis.decode import decoder_steps, direct_decode
+
+    torch.manual_seed(0)
+    for kwargs in ({}, {"channels": (8, 16, 12), "filter_width": 5, "n_frames": 33}):
+        model = ConvVAE(**kwargs).eval()
+        steps = decoder_steps(model)
+        assert not any(isinstance(s, torch.nn.Module) for s in steps)  # every layer as a plain function
+        z = torch.randn(3, model.latent_dim) * 2
+        with torch.inference_mode():
+            assert torch.equal(direct_decode(model, steps, z), model.decode(z))
+    synth = Synthesizer(model, doubles.make_synthesizer().normalizer, doubles.make_synthesizer().sliders)
+    with torch.inference_mode():
+        plain = model.decode(torch.zeros(1, model.latent_dim)).numpy()
+    np.testing.assert_array_equal(synth.decode_normalised(np.zeros((1, model.latent_dim))), plain)

@@ -25,6 +25,7 @@ import torch
 
 from walkvae.analysis.pca import latent_to_sliders, sliders_to_latent
 from walkvae.features.local_frame import NUM_JOINTS
+from walkvae.models.conv_vae import ConvVAE
 
 SLIDERS_FILE = "sliders.npz"
 # Where a model directory may carry its own normaliser statistics (first match wins).
@@ -149,6 +150,37 @@ def integrate(feats: np.ndarray, fps: float) -> np.ndarray:
     return rotate_y(local, yaw[:, None]) + origins[:, None]
 
 
+def decoder_steps(model: ConvVAE) -> list[Callable[[torch.Tensor], torch.Tensor]]:
+    """``model.decoder``'s layers as the torch functions they call in eval mode (a convolution with its
+    weights, ``relu``, the nearest upsampling by 2 as a repeat, no dropout); any other layer as itself."""
+    steps = []
+    for layer in model.decoder:
+        if isinstance(layer, torch.nn.Dropout):
+            continue
+        if isinstance(layer, torch.nn.Conv1d) and layer.padding_mode == "zeros":
+            steps.append(partial(torch.conv1d, weight=layer.weight, bias=layer.bias, stride=layer.stride,
+                                 padding=layer.padding, dilation=layer.dilation, groups=layer.groups))
+        elif isinstance(layer, torch.nn.ReLU) and not layer.inplace:
+            steps.append(torch.relu)
+        elif (isinstance(layer, torch.nn.Upsample) and layer.mode == "nearest" and layer.size is None
+              and layer.scale_factor in (2, 2.0)):
+            steps.append(partial(torch.repeat_interleave, repeats=2, dim=2))
+        else:
+            steps.append(layer)
+    return steps
+
+
+def direct_decode(model: ConvVAE, steps: list, z: torch.Tensor) -> torch.Tensor:
+    """``model.decode(z)`` in eval mode through :func:`decoder_steps`: the same kernels on the same
+    tensors (equal outputs), without a module call per layer (a tenth of decoding two clips)."""
+    h = torch.relu(torch.nn.functional.linear(z, model.fc_dec.weight, model.fc_dec.bias))
+    h = h.view(z.shape[0], model.channels[-1], model.bottom_len)
+    for step in steps:
+        h = step(h)
+    start, end = model.pad
+    return h[:, :, start : h.shape[2] - end].transpose(1, 2)
+
+
 class Synthesizer:
     """A trained VAE with its normaliser and slider basis: latents or sliders -> global positions.
 
@@ -184,9 +216,18 @@ class Synthesizer:
     def decode_normalised(self, latent: np.ndarray) -> np.ndarray:
         """The network's output ``[B, F, 66]`` (normalised) for latents ``[B, c]``."""
         z = torch.as_tensor(self.check_latent(latent), dtype=self._dtype)
+        decode = self.model.decode
+        if isinstance(self.model, ConvVAE) and not self.model.training:
+            decode = partial(direct_decode, self.model, self._decoder_steps(self.model))
         with torch.inference_mode():
-            x = self.model.decode(z)
+            x = decode(z)
         return x.numpy().astype(np.float64)
+
+    def _decoder_steps(self, model: ConvVAE) -> list:
+        """:func:`decoder_steps` of ``model``, kept while the model is the same object."""
+        if getattr(self, "_steps_of", None) is not model:
+            self._steps, self._steps_of = decoder_steps(model), model
+        return self._steps
 
     def decode_features(self, latent: np.ndarray) -> np.ndarray:
         """De-normalised 66-dof features ``[B, F, 66]`` for latents ``[B, c]``."""
