@@ -1,6 +1,7 @@
-"""The app's fast paths against straightforward references: the rigid projection (one depth of the tree at
-a time, Horn's quaternion for the fans) and the seam of a new clip (the candidates' first frames only, the
-blend without the body-local round trip), on random inputs."""
+"""The app's fast paths against straightforward references, on random inputs: the rigid projection (one
+depth of the tree at a time, Horn's quaternion for the fans), the seam of a new clip (the candidates' first
+frames only, the blend without the body-local round trip), the rotation, integration and decoding helpers,
+and what /api/clip and /api/bvh answer."""
 
 from __future__ import annotations
 
@@ -176,3 +177,36 @@ def test_the_direct_decode_equals_the_modules():
     with torch.inference_mode():
         plain = model.decode(torch.zeros(1, model.latent_dim)).numpy()
     np.testing.assert_array_equal(synth.decode_normalised(np.zeros((1, model.latent_dim))), plain)
+
+
+def test_the_apps_clips_and_bvh_equal_the_reference_walk(synth):
+    """/api/clip and /api/bvh on the rigid common skeleton against a walk built from the references
+    (float32 frames within 1e-6; BVH numbers within 1e-6 plus the rounding of their six decimals)."""
+    from fastapi.testclient import TestClient
+
+    from walkvae.app.server import AppSettings, asgi_app, decode_frames
+
+    conf = yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text())
+    settings = AppSettings(skeleton=conf)
+    rigid = common_rigid()
+    sliders = np.random.default_rng(4).uniform(-2.5, 2.5, size=(4, 3)).round(3)
+    latents = [synth.sliders.to_latent(s) for s in sliders]
+    walk = [reference_project(rigid, sequence.place_first(synth.clip_from_latent(latents[0])))]
+    swapped = False
+    for z in latents[1:]:
+        frames, seam = reference_next_clip(synth, z, walk[-1][-1], settings.match, settings.blend_frames, swapped,
+                                           rigid)
+        walk.append(frames)
+        swapped = seam.swapped
+    with TestClient(asgi_app(synth, settings), base_url="http://localhost") as client:
+        res = client.post("/api/clip", json={"sliders": sliders[1].tolist(), "prev_end": walk[0][-1].tolist()})
+        np.testing.assert_allclose(decode_frames(res.json()["frames"]), walk[1], rtol=0, atol=1e-6)
+        text = client.post("/api/bvh", json={"clips": [{"sliders": s.tolist()} for s in sliders]}).text
+    expected = export.bvh_text(np.concatenate(walk), synth.fps, conf, settings.export, offsets=rigid.offsets)
+    head, _, numbers = text.partition("MOTION")
+    expected_head, _, expected_numbers = expected.partition("MOTION")
+    assert head == expected_head
+    values = np.array([line.split() for line in numbers.splitlines()[3:]], dtype=float)
+    expected_values = np.array([line.split() for line in expected_numbers.splitlines()[3:]], dtype=float)
+    assert values.shape == expected_values.shape == (4 * 60 + 1, 3 + 3 * 21)
+    np.testing.assert_allclose(values, expected_values, rtol=0, atol=1.01e-6)
