@@ -738,6 +738,7 @@ app:
   - ::1
   port: 8765
   model_dir: models/vae
+  metrics: reports/metrics.json
   max_body_bytes: 262144
   max_clips: 240
   max_export_frames: 14640

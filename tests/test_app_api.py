@@ -37,6 +37,7 @@ def test_page_and_info(client):
     assert info["num_sliders"] == 3 and info["latent_dim"] == 20 and len(info["parents"]) == 21
     assert info["slider_range"] == SETTINGS.slider_range
     assert info["slider_method"] == "pca" and info["slider_labels"] == [f"{k} · pca component {k}" for k in (1, 2, 3)]
+    assert info["slider_labels_from"] == "fit"  # no evaluation of these sliders given
 
 
 def test_clip_then_appended_clip_continue(client, synth):

@@ -139,6 +139,29 @@ def test_slider_labels_say_what_each_slider_was_made_for(tmp_path):
     assert SliderBasis.load(tmp_path / "pca.npz").labels() == [f"{k} · pca component {k}" for k in (1, 2, 3)]
 
 
+def test_labels_say_what_an_evaluation_measured_these_sliders_to_do(model_dir, tmp_path):
+    import json
+    import shutil
+
+    from walkvae.io import file_sha256
+
+    own = tmp_path / "vae"
+    shutil.copytree(model_dir, own)
+    effects = {"1": {"role": "turning", "step_left": 0.002, "step_right": -0.001, "turning": 16.24},
+               "2": {"role": "left", "step_left": 0.081, "step_right": 0.004, "turning": None}}
+    metrics = tmp_path / "metrics.json"
+    metrics.write_text(json.dumps({"sliders": {"file_sha256": file_sha256(own / "sliders.npz")},
+                                   "claims": {"effects": effects}}))
+    labels = load_synthesizer(own, threads=None, metrics=metrics).sliders.labels()
+    assert labels[0] == "1 · turning: +16.2 deg/s per unit, measured (left step +0.2 cm, right step -0.1 cm)"
+    assert labels[1] == "2 · left step: +8.1 cm per unit, measured (right step +0.4 cm, turning ?)"
+    assert labels[2] == "3 · pca component 3"  # not swept: the fit's label
+    fitted = load_synthesizer(own, threads=None).sliders.labels()
+    (own / "sliders.npz").write_bytes((own / "sliders.npz").read_bytes() + b"\0")  # other sliders than measured
+    assert load_synthesizer(own, threads=None, metrics=metrics).sliders.labels() == fitted
+    assert load_synthesizer(own, threads=None, metrics=tmp_path / "none.json").sliders.labels() == fitted
+
+
 def test_from_latent_projects_as_the_pca_module_does_bit_for_bit():
     from walkvae.analysis import pca
     from walkvae.synthesis.decode import SliderBasis

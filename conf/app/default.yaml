@@ -4,6 +4,9 @@ host: 127.0.0.1            # loopback only by default; pass --host 0.0.0.0 to ex
 allowed_hosts: [localhost, 127.0.0.1, "::1"]
 port: 8765
 model_dir: ${paths.models}/vae
+# An evaluation of the model (the evaluate stage's): when it measured the sliders served, their labels say
+# what they do ("turning: +16.2 deg/s per unit, measured (...)"); otherwise the labels the fit gives.
+metrics: ${analysis.evaluate.metrics}
 max_body_bytes: 262144     # requests larger than this are refused with 413 (240 clips of 20 latents fit)
 max_clips: 240             # longest timeline accepted by /api/bvh and the page (4 minutes)
 max_export_frames: 14640   # /api/bvh cost bound: clips x frames per clip (240 clips of 61 frames)

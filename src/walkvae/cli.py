@@ -45,13 +45,14 @@ def run_app(args: argparse.Namespace) -> int:
     if args.workers is not None:
         app["workers"] = args.workers
     app_params = {"synthesis": syn, "app": app, "skeleton": params.get("skeleton")}
-    worker = {"model_dir": str(model_dir), "params": app_params}
+    metrics = args.metrics or app.get("metrics")
+    worker = {"model_dir": str(model_dir), "metrics": metrics, "params": app_params}
     try:
         settings = AppSettings.from_params(app_params)
         app["allowed_hosts"] = list(with_bind_host(settings.allowed_hosts, host))  # the address served on
         settings = AppSettings.from_params(app_params)
         worker.update(fps=settings.fps, threads=settings.torch_threads)
-        synth = load_synthesizer(model_dir, fps=settings.fps, threads=settings.torch_threads)
+        synth = load_synthesizer(model_dir, fps=settings.fps, threads=settings.torch_threads, metrics=metrics)
     except (FileNotFoundError, ValueError, TypeError) as err:
         print(f"walkvae app: {err}", file=sys.stderr)
         return 2
@@ -190,6 +191,7 @@ def main(argv: list[str] | None = None) -> int:
                      "runs:/<run id>/model; default: app.model_dir, models/vae)")
     app.add_argument("--run-id", help="load the model directory logged by this MLflow run instead")
     app.add_argument("--tracking-uri", help="MLflow tracking URI (default: train.mlflow.tracking_uri or sqlite)")
+    app.add_argument("--metrics", help="an evaluation's metrics.json: measured slider labels (default: app.metrics)")
     app.add_argument("--host", help="bind address (default: app.host, 127.0.0.1)")
     app.add_argument("--port", type=int, help="TCP port (default: app.port)")
     app.add_argument("--workers", type=int, help="server processes, each with the model (default: app.workers, 1)")

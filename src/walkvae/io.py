@@ -340,3 +340,14 @@ def read_motions(path: str | os.PathLike) -> Iterator[tuple[str, Motion, dict]]:
                 source=clip_meta.get("path") or clip_meta.get("source", name),
             )
             yield name, motion, clip_meta
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes (which sliders file an evaluation measured)."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

@@ -513,7 +513,7 @@ def _evaluate_split(ctx: SplitContext, windows: Mapping[str, np.ndarray], rows: 
         return {
             "code": "vae_sliders",
             "identifiability": identifiable,
-            **{c: product[c] for c in ("C1", "C2", "C3", "C4") if c in product},
+            **{c: product[c] for c in ("C1", "C2", "C3", "C4", "effects") if c in product},
             "C5": cl.comparison_claims(by_code),
             "C6": cl.autoencoder_claim((out["recon"] or {}).get("mpjpe_local_cm"), ae_local, thr),
             "R": cl.reconstruction_claims(factors, rec_factors, groups, cfg.claims),

@@ -18,7 +18,7 @@ from walkvae.analysis.pca import Sliders, load_sliders, sliders_to_latent
 from walkvae.analysis.windows import load_windows
 from walkvae.features import local_frame as lf
 from walkvae.features.windows import FeatureConfig
-from walkvae.io import atomic_write_json, atomic_write_text
+from walkvae.io import atomic_write_json, atomic_write_text, file_sha256
 
 #: Figures written into the plots folder (DVC plots; also MLflow artifacts).
 FIGURES = {
@@ -163,6 +163,7 @@ def run_evaluation(
         )
     windows = load_windows(paths.windows, ["X", "split", "source", "clip"])
     result = evaluate(model, normalizer, sliders, windows, body, cfg, ae_model=ae, log=log, true_factors=true_factors)
+    result.metrics["sliders"]["file_sha256"] = file_sha256(paths.sliders)  # the app's measured labels check it
     _, figure_errors = make_figures(result, model, normalizer, sliders, body, paths, plot_cfg, log)
     result.metrics["failed_metrics"] += figure_errors
     atomic_write_json(paths.metrics, result.metrics)

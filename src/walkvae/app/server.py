@@ -259,6 +259,7 @@ class SliderApp:
             "match": s.match, "max_clips": s.max_clips, "joints": list(names), "parents": parents.tolist(),
             "basis": sl.basis.tolist(), "mean": sl.mean.tolist(), "scale": sl.scale.tolist(),
             "slider_method": sl.method, "slider_labels": sl.labels(),
+            "slider_labels_from": "measured" if sl.effects else "fit",
         }
 
     def clip(self, req: ClipRequest) -> dict:
@@ -548,7 +549,7 @@ def worker_app():
     from walkvae.synthesis.decode import load_synthesizer
 
     spec = json.loads(os.environ[WORKER_ENV])
-    synth = load_synthesizer(spec["model_dir"], fps=spec["fps"], threads=spec["threads"])
+    synth = load_synthesizer(spec["model_dir"], fps=spec["fps"], threads=spec["threads"], metrics=spec.get("metrics"))
     serving_torch()
     return asgi_app(synth, AppSettings.from_params(spec["params"]))
 

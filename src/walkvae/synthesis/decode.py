@@ -16,7 +16,7 @@ from __future__ import annotations
 import os
 import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property, partial
 from pathlib import Path
 
@@ -52,13 +52,18 @@ class SliderBasis:
     method: str = "pca"
     factors: tuple[str, ...] = ()
     factor_sd: np.ndarray | None = None
+    effects: dict | None = None  # slider number -> {"role", step_left, step_right, turning}: measured (evaluate)
 
     def labels(self) -> list[str]:
-        """What the page calls each slider: its factor and the change per slider unit where the method
-        measured one (``regression``), else its component number."""
+        """What the page calls each slider: what the evaluation measured it to do when there is a measurement
+        of these sliders (:func:`measured_effects`), else its factor and the change per slider unit where the
+        method fitted one (``regression``), else its component number."""
         out = []
         for k in range(self.n_sliders):
-            if k < len(self.factors) and self.factors[k] in FACTOR_LABELS and self.factor_sd is not None:
+            measured = (self.effects or {}).get(str(k + 1))
+            if measured:
+                out.append(f"{k + 1} · {effect_label(measured)}")
+            elif k < len(self.factors) and self.factors[k] in FACTOR_LABELS and self.factor_sd is not None:
                 name, unit, per = FACTOR_LABELS[self.factors[k]]
                 change = f" ({self.factor_sd[k] * per:+.1f} {unit} per unit)" if unit else ""
                 out.append(f"{k + 1} · {name}{change}")
@@ -267,13 +272,54 @@ class Synthesizer:
         return self.clip_from_latent(self.sliders.to_latent(sliders))
 
 
+ROLE_FACTORS = {"left": "step_left", "right": "step_right", "turning": "turning"}
+
+
+def effect_label(effect: dict) -> str:
+    """``"turning: +16.2 deg/s per unit, measured (left step +0.2 cm, right step -0.1 cm)"``: the role's own
+    factor first, the others after it."""
+    own = ROLE_FACTORS[effect["role"]]
+
+    def change(factor: str) -> str:
+        name, unit, per = FACTOR_LABELS[factor]
+        value = effect.get(factor)
+        return f"{name} ?" if value is None else f"{name} {value * per:+.1f} {unit}"
+
+    others = ", ".join(change(f) for f in ROLE_FACTORS.values() if f != own)
+    name, unit, per = FACTOR_LABELS[own]
+    value = effect.get(own)
+    head = f"{name}: ?" if value is None else f"{name}: {value * per:+.1f} {unit} per unit"
+    return f"{head}, measured ({others})"
+
+
+def measured_effects(slider_path: str | os.PathLike, metrics_path: str | os.PathLike | None) -> dict | None:
+    """What the evaluation measured each slider of ``slider_path`` to do (``claims.effects`` of
+    ``metrics.json``), or ``None`` when there is no such file or it measured another sliders file (its
+    ``sliders.file_sha256`` differs): the app then shows the fitted labels."""
+    import json
+
+    from walkvae.io import file_sha256
+
+    if metrics_path is None or not Path(metrics_path).is_file():
+        return None
+    try:
+        metrics = json.loads(Path(metrics_path).read_text())
+    except (OSError, ValueError):
+        return None
+    if (metrics.get("sliders") or {}).get("file_sha256") != file_sha256(slider_path):
+        return None
+    effects = (metrics.get("claims") or {}).get("effects")
+    return effects if isinstance(effects, dict) and effects else None
+
+
 def load_synthesizer(model_dir: str | os.PathLike, sliders: str | os.PathLike | None = None, fps: float = 60.0,
-                     threads: int | None = 1) -> Synthesizer:
+                     threads: int | None = 1, metrics: str | os.PathLike | None = None) -> Synthesizer:
     """A :class:`Synthesizer` from a trained model directory (``walkvae.models.load_trained``).
 
     The normaliser stats are the directory's own ``stats.npz`` (the ones the model was trained with);
     ``sliders`` defaults to ``<model_dir>/sliders.npz``. ``threads`` sets torch's intra-op threads for the
-    whole process (1 is fastest for batch-1 decodes); ``None`` leaves them alone.
+    whole process (1 is fastest for batch-1 decodes); ``None`` leaves them alone. ``metrics``: an
+    evaluation's ``metrics.json``; when it measured these sliders, the labels say what they do.
     """
     from walkvae.features.normalize import Normalizer
     from walkvae.models import load_trained
@@ -292,7 +338,11 @@ def load_synthesizer(model_dir: str | os.PathLike, sliders: str | os.PathLike | 
     if bad:
         raise ValueError(f"{model_dir}: the model's weights are not finite ({', '.join(bad[:3])}); retrain it")
     normalizer = Normalizer.load(model.stats_path)
-    return Synthesizer(model, normalizer, SliderBasis.load(slider_path), fps=fps)
+    basis = SliderBasis.load(slider_path)
+    effects = measured_effects(slider_path, metrics)
+    if effects:
+        basis = replace(basis, effects=effects)
+    return Synthesizer(model, normalizer, basis, fps=fps)
 
 
 def download_mlflow_model(run_id: str, tracking_uri: str | None = None, dst: str | os.PathLike | None = None,
