@@ -244,6 +244,8 @@ def test_regression_sliders_recover_the_latent_direction_of_each_factor():
     values = rng.normal(size=(10, 5))
     assert np.allclose(pca.latent_to_sliders(sl, pca.sliders_to_latent(sl, values)), values)
     np.testing.assert_allclose(sl.factor_sd[:3], factors.std(0), rtol=1e-6)
+    with pytest.raises(ValueError, match="at least 18 windows"):  # 3 per fitted coefficient (5 factors + 1)
+        pca.fit_regression_sliders(mu[:17], factors[:17], nuisance[:17], sl.factors)
 
 
 def test_regression_sliders_survive_a_save_and_load(tmp_path):
@@ -281,7 +283,7 @@ def test_decoded_sliders_change_one_decoded_factor_alone_where_regression_slider
     leak = (regression.scale[:, None] * regression.basis) @ decoder_map.T / sd
     assert abs(leak[2, 0]) > 0.3  # its turning slider lengthens the decoded left step
     with pytest.raises(ValueError, match="step_left"):
-        pca.fit_decoded_sliders(z[:50], decoded[:50], names, sd, offset)
+        pca.fit_decoded_sliders(z[:30], decoded[:30], names, sd, offset)
 
 
 def test_dephased_sliders_ignore_the_phase_directions():

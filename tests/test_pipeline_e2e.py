@@ -50,7 +50,10 @@ def check_pipeline_outputs(root) -> dict:
     assert len(metrics["latent"]["kl_per_dim"]) == 20
     vae = load_trained(root / "models" / "vae")
     sliders = np.load(root / "models" / "vae" / "sliders.npz")
-    assert sliders["basis"].shape == (3, vae.latent_dim)
+    # the default slider method: left step, right step, turning and the two stride-phase directions
+    assert str(sliders["method"]) == "regression" and sliders["basis"].shape == (5, vae.latent_dim)
+    roles = {effect["role"] for effect in metrics["claims"]["effects"].values()}  # what the app labels with
+    assert roles == {"left", "right", "turning"}
     for name in ("loss_curves.png", "slider_grid_first_pose.png", "retarget.png", "slider_sweeps.png"):
         assert (root / "reports" / "plots" / name).stat().st_size > 10_000, name
     claims = (root / "reports" / "claims.md").read_text()

@@ -35,6 +35,9 @@ import numpy as np
 from walkvae.io import write_npz
 
 
+MIN_ROWS_PER_COEFFICIENT = 3  # a fitted slider method refuses fewer observed windows per fitted coefficient
+
+
 @dataclass(frozen=True)
 class Sliders:
     """The slider ↔ latent mapping.
@@ -120,8 +123,10 @@ def fit_regression_sliders(
     if len(names) != covariates.shape[1]:
         raise ValueError(f"{len(names)} names for {covariates.shape[1]} factor and phase columns")
     keep = np.all(np.isfinite(covariates), axis=1) & np.all(np.isfinite(mu), axis=1)
-    if keep.sum() < 10 * (covariates.shape[1] + 1):
-        raise ValueError(f"regression sliders need more windows with every factor observed, got {int(keep.sum())}")
+    needed = MIN_ROWS_PER_COEFFICIENT * (covariates.shape[1] + 1)
+    if keep.sum() < needed:
+        raise ValueError(f"regression sliders need at least {needed} windows with every factor observed, "
+                         f"got {int(keep.sum())}")
     mu, covariates = mu[keep], covariates[keep]
     c_mean, c_sd = covariates.mean(axis=0), np.maximum(covariates.std(axis=0), 1e-12)
     design = np.concatenate([(covariates - c_mean) / c_sd, np.ones((len(mu), 1))], axis=1)
@@ -167,7 +172,7 @@ def fit_decoded_sliders(
     forward = np.empty((decoded.shape[1], z.shape[1]))  # A: factor change per unit latent change
     for k in range(decoded.shape[1]):
         keep = np.isfinite(decoded[:, k])
-        if keep.sum() < 10 * (z.shape[1] + 1):
+        if keep.sum() < MIN_ROWS_PER_COEFFICIENT * (z.shape[1] + 1):
             raise ValueError(f"decoded sliders: only {int(keep.sum())} decoded clips with {names[k]} observed")
         design = np.concatenate([centred[keep], np.ones((int(keep.sum()), 1))], axis=1)
         forward[k] = np.linalg.lstsq(design, decoded[keep, k], rcond=None)[0][:-1]
