@@ -34,10 +34,10 @@ def _job(root, name, c3_value, status, effects):
 
 
 def test_summary_over_seeds(tmp_path):
-    effects = np.eye(3, 5)
+    effects = np.eye(3, 4)
     _job(tmp_path, "0", 0.8, "pass", effects)
     other = effects * [[-2.0], [1.0], [1.0]]  # the left slider flipped and stronger: the same effect
-    other[2] = [0, 0, 1, 1, 0]  # the turning slider also changes cadence: 45° off
+    other[2] = [0, 0, 1, 1]  # the turning slider also changes speed: 45° off
     _job(tmp_path, "1", 0.6, "fail", other)
     files = [j / "reports" / "metrics.json" for j in runs.model_jobs(tmp_path)]
     summary = runs.summarize(files)

@@ -13,8 +13,8 @@ Each job's claims go into its own MLflow run, so ``python -m walkvae.compare --e
 ``summary`` reads every job's ``reports/metrics.json`` and writes ``summary.json`` and ``summary.md`` beside
 them: per claim the status of each job, and per claim test the mean, SD, min and max over jobs; and the
 stability of what the sliders do across seeds: per role (left, right, turning), the angle between two
-jobs' effect vectors of the slider in that role (its decoded change of step_left, step_right, turning,
-cadence and speed, in factor SDs) — the latent spaces of two trainings are not aligned, their effects on
+jobs' effect vectors of the slider in that role (its decoded change of step_left, step_right, turning
+and speed, in factor SDs) — the latent spaces of two trainings are not aligned, their effects on
 the gait are. (Principal angles between whole 3-slider effect subspaces in a 5-factor space would say
 little: two 3-d subspaces of a 5-d space always share a direction.)
 """
@@ -33,7 +33,10 @@ import numpy as np
 from walkvae.analysis.evaluate import CLAIM_IDS
 from walkvae.errors import WalkvaeError
 
-EFFECT_FACTORS = ("step_left", "step_right", "turning", "cadence", "speed")
+# Cadence is left out: a decoded clip with a spurious contact onset measures tens of steps per second, and
+# one such base setting dominates the mean change (a CMU + Bandai seed: cadence -5.3 SD from the turning
+# slider, the other factors within 0.4 SD of the other seeds').
+EFFECT_FACTORS = ("step_left", "step_right", "turning", "speed")
 
 
 class RunsError(WalkvaeError, RuntimeError):
