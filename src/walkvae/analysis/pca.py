@@ -34,7 +34,6 @@ import numpy as np
 
 from walkvae.io import write_npz
 
-
 MIN_ROWS_PER_COEFFICIENT = 3  # a fitted slider method refuses fewer observed windows per fitted coefficient
 
 
