@@ -28,8 +28,6 @@ from walkvae.features.local_frame import NUM_JOINTS
 from walkvae.models.conv_vae import ConvVAE
 
 SLIDERS_FILE = "sliders.npz"
-# Where a model directory may carry its own normaliser statistics (first match wins).
-
 
 #: How the page names a regression slider's factor: (name, unit, unit per metre / per deg/s).
 FACTOR_LABELS = {
