@@ -217,6 +217,7 @@ stages:
       - src/walkvae/analysis/baseline.py
       - src/walkvae/analysis/claims.py
       - src/walkvae/analysis/codes.py
+      - src/walkvae/analysis/decouple.py
       - src/walkvae/analysis/disentanglement.py
       - src/walkvae/analysis/encoding.py
       - src/walkvae/analysis/evaluate.py
@@ -271,6 +272,7 @@ stages:
       - src/walkvae/analysis/baseline.py
       - src/walkvae/analysis/claims.py
       - src/walkvae/analysis/codes.py
+      - src/walkvae/analysis/decouple.py
       - src/walkvae/analysis/disentanglement.py
       - src/walkvae/analysis/encoding.py
       - src/walkvae/analysis/evaluate.py

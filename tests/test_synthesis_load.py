@@ -7,6 +7,7 @@ import socket
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import httpx
 import numpy as np
@@ -137,6 +138,13 @@ def test_slider_labels_say_what_each_slider_was_made_for(tmp_path):
     assert labels[2].startswith("3 · turning (") and labels[3] == "4 · stride phase, cos"
     pca.save_sliders(pca.fit_sliders(mu, 3), tmp_path / "pca.npz")
     assert SliderBasis.load(tmp_path / "pca.npz").labels() == [f"{k} · pca component {k}" for k in (1, 2, 3)]
+    decoupled = replace(pca.fit_regression_sliders(mu, factors, phase, names), method="regression+decoupled",
+                        effect_per_unit=np.array([0.036, 0.017, 17.2]))  # what decoding measured, not the fit
+    pca.save_sliders(decoupled, tmp_path / "decoupled.npz")
+    labels = SliderBasis.load(tmp_path / "decoupled.npz").labels()
+    assert labels[:3] == ["1 · left step (+3.6 cm per unit decoded)", "2 · right step (+1.7 cm per unit decoded)",
+                          "3 · turning (+17.2 deg/s per unit decoded)"]
+    assert labels[3] == "4 · stride phase, cos"
 
 
 def test_labels_say_what_an_evaluation_measured_these_sliders_to_do(model_dir, tmp_path):

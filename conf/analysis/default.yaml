@@ -20,6 +20,13 @@ pca:
     rounds: 2
     samples: 2000
     range: 2.0
+  decouple:  # regression / decoded: re-mix the 3 factor sliders until, decoded, each changes its own factor alone
+    rounds: 0       # measure-and-re-mix rounds (0 = off); each decodes (sliders + helpers) x bases x len(values)
+    bases: 100      # random settings of the other sliders (N(0,1) clipped to ±base_range), not the evaluation's
+    values: [-2.0, -1.0, 0.0, 1.0, 2.0]
+    base_range: 2.0
+    ridge: 0.05     # relative to the pool's mean squared effect: keeps each slider near where it started
+    helpers: 8      # principal directions of the means outside the sliders' span, mixed in to cancel off-target effects
   split: train
   max_windows: 20000  # null = every window of the split
   out: ${analysis.model_dir}/sliders.npz

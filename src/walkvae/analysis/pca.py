@@ -56,6 +56,7 @@ class Sliders:
     factors: tuple[str, ...] = ()
     factor_mean: np.ndarray | None = None
     factor_sd: np.ndarray | None = None
+    effect_per_unit: np.ndarray | None = None  # [k]: own factor change per slider unit, measured by decoding
 
     @property
     def n_sliders(self) -> int:
@@ -225,6 +226,8 @@ def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> Non
         arrays["factors"] = np.array(sliders.factors)
         arrays["factor_mean"] = np.asarray(sliders.factor_mean, dtype=np.float32)
         arrays["factor_sd"] = np.asarray(sliders.factor_sd, dtype=np.float32)
+    if sliders.effect_per_unit is not None:
+        arrays["effect_per_unit"] = np.asarray(sliders.effect_per_unit, dtype=np.float32)
     arrays.update({k: np.asarray(v) for k, v in extra.items()})
     write_npz(path, arrays)
 
@@ -249,6 +252,8 @@ def load_sliders(path: str | Path) -> Sliders:
             described.update(factors=tuple(str(f) for f in data["factors"]),
                              factor_mean=data["factor_mean"].astype(np.float64),
                              factor_sd=data["factor_sd"].astype(np.float64))  # fmt: skip
+        if "effect_per_unit" in data:
+            described["effect_per_unit"] = data["effect_per_unit"].astype(np.float64)
         sliders = Sliders(basis, data["mean"].astype(np.float64), data["scale"].astype(np.float64), ev, ratio,
                           **described)  # fmt: skip
     if sliders.mean.shape != (sliders.latent_dim,) or sliders.scale.shape != (sliders.n_sliders,):

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from walkvae import tracking
-from walkvae.analysis import encoding, gait, pca
+from walkvae.analysis import decouple, encoding, gait, pca
 from walkvae.analysis.encoding import encode
 from walkvae.analysis.evaluate import EvalConfig
 from walkvae.analysis.ground_truth import source_true_factors
@@ -18,6 +18,7 @@ from walkvae.analysis.windows import load_windows, split_rows
 from walkvae.config import section
 
 METHODS = ("pca", "pca_dephased", "regression", "decoded")
+FACTOR_METHODS = ("regression", "decoded")  # fitted to SLIDER_FACTORS: the ones analysis.pca.decouple can re-mix
 SLIDER_FACTORS = (*gait.CLAIMED_FACTORS, "cos_phase", "sin_phase")  # what measured sliders are fitted to
 
 
@@ -67,6 +68,10 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
     method = pcfg["method"]
     if method not in METHODS:
         raise ValueError(f"analysis.pca.method must be one of {METHODS}, not {method!r}")
+    decoupling = decouple.DecoupleConfig.from_config(pcfg.get("decouple"))
+    if decoupling.rounds and method not in FACTOR_METHODS:
+        raise ValueError(f"analysis.pca.decouple.rounds={decoupling.rounds} needs a method fitted to the gait "
+                         f"factors {FACTOR_METHODS}, not {method!r}")  # fmt: skip
     model = load_model(model_dir, Path(cfg["stats"]))
     windows = load_windows(cfg["windows"], keys=("X", "split"))
     rows = split_rows(windows, pcfg["split"], cfg["windows"])
@@ -81,6 +86,10 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
         normalizer, body = Normalizer.load(cfg["stats"]), body_from_params(params)
         sliders = fit_measured(method, model, normalizer, x, body, int(pcfg["n_components"]), int(cfg["seed"]),
                                int(cfg["batch_size"]), pcfg["decoded_refit"])  # fmt: skip
+        if decoupling.rounds:
+            latents = encode(model, x, int(cfg["batch_size"]))[0]
+            sliders = decouple.decouple(sliders, model, normalizer, body, latents, decoupling, int(cfg["seed"]),
+                                        int(cfg["batch_size"]), log)  # fmt: skip
     pca.save_sliders(sliders, out, windows_used=np.asarray(rows[used], dtype=np.int64))
     ratio = ", ".join(f"{r:.3f}" for r in sliders.explained_variance_ratio)
     log(f"pca: {method} sliders from {len(used)} {pcfg['split']} windows, {sliders.latent_dim} → {sliders.n_sliders}; "

@@ -42,7 +42,8 @@ FACTOR_LABELS = {
 @dataclass(frozen=True)
 class SliderBasis:
     """The sliders of ``sliders.npz``: ``basis [k, c]`` (unit rows), ``mean [c]``, ``scale [k]``, and how they
-    were made (``method``; for ``regression`` the factor of each slider and its SD, ``factors`` / ``factor_sd``)."""
+    were made (``method``; for ``regression`` the factor of each slider and its SD, ``factors`` / ``factor_sd``;
+    for decoupled sliders also each one's decoded change of its factor per unit, ``effect_per_unit``)."""
 
     basis: np.ndarray
     mean: np.ndarray
@@ -50,6 +51,7 @@ class SliderBasis:
     method: str = "pca"
     factors: tuple[str, ...] = ()
     factor_sd: np.ndarray | None = None
+    effect_per_unit: np.ndarray | None = None  # [k]: own factor change per unit, measured by decoding (decoupled)
     effects: dict | None = None  # slider number -> {"role", step_left, step_right, turning}: measured (evaluate)
 
     def labels(self) -> list[str]:
@@ -63,7 +65,9 @@ class SliderBasis:
                 out.append(f"{k + 1} · {effect_label(measured)}")
             elif k < len(self.factors) and self.factors[k] in FACTOR_LABELS and self.factor_sd is not None:
                 name, unit, per = FACTOR_LABELS[self.factors[k]]
-                change = f" ({self.factor_sd[k] * per:+.1f} {unit} per unit)" if unit else ""
+                decoded = self.effect_per_unit is not None and k < len(self.effect_per_unit)
+                size, how = (self.effect_per_unit[k], " decoded") if decoded else (self.factor_sd[k], "")
+                change = f" ({size * per:+.1f} {unit} per unit{how})" if unit else ""
                 out.append(f"{k + 1} · {name}{change}")
             else:
                 out.append(f"{k + 1} · {self.method} component {k + 1}")
@@ -94,6 +98,8 @@ class SliderBasis:
                 if "factors" in data:
                     described.update(factors=tuple(str(f) for f in data["factors"]),
                                      factor_sd=np.asarray(data["factor_sd"], dtype=np.float64))
+                if "effect_per_unit" in data:
+                    described["effect_per_unit"] = np.asarray(data["effect_per_unit"], dtype=np.float64)
                 return cls(*arrays, **described)
         except KeyError as err:
             raise ValueError(f"{path}: missing array {err} (need basis, mean, scale)") from None
