@@ -105,6 +105,9 @@ def test_decouple_removes_what_the_decoder_leaks_into_the_other_factors(monkeypa
     np.testing.assert_allclose(out.effect_per_unit, np.diag(before) * sd, rtol=1e-3)  # in m and deg/s per unit
     np.testing.assert_allclose(out.basis[3:], sliders.basis[3:])  # the phase sliders are left as they are
     np.testing.assert_allclose(np.linalg.norm(out.basis, axis=1), 1.0)
+    windows = z[:50]  # still read as the fitted sliders read them
+    np.testing.assert_allclose(pca.latent_to_sliders(out, windows), pca.latent_to_sliders(sliders, windows), atol=1e-9)
+    assert not np.allclose(np.linalg.pinv(out.scale[:, None] * out.basis), out.readout, atol=1e-3)
     assert len(logged) == 2 and "fitted" in logged[0] and "after round 1/1: leak 0.000" in logged[1]
 
 

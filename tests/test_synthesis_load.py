@@ -139,9 +139,14 @@ def test_slider_labels_say_what_each_slider_was_made_for(tmp_path):
     pca.save_sliders(pca.fit_sliders(mu, 3), tmp_path / "pca.npz")
     assert SliderBasis.load(tmp_path / "pca.npz").labels() == [f"{k} · pca component {k}" for k in (1, 2, 3)]
     decoupled = replace(pca.fit_regression_sliders(mu, factors, phase, names), method="regression+decoupled",
-                        effect_per_unit=np.array([0.036, 0.017, 17.2]))  # what decoding measured, not the fit
+                        effect_per_unit=np.array([0.036, 0.017, 17.2]),  # what decoding measured, not the fit
+                        readout=rng.normal(size=(20, 5)))  # a latent reads as the fitted sliders read it
     pca.save_sliders(decoupled, tmp_path / "decoupled.npz")
-    labels = SliderBasis.load(tmp_path / "decoupled.npz").labels()
+    loaded = SliderBasis.load(tmp_path / "decoupled.npz")
+    z = rng.normal(size=(4, 20))
+    np.testing.assert_allclose(loaded.from_latent(z), (z - decoupled.mean) @ decoupled.readout, rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(pca.load_sliders(tmp_path / "decoupled.npz").readout, decoupled.readout, rtol=1e-6)
+    labels = loaded.labels()
     assert labels[:3] == ["1 · left step (+3.6 cm per unit decoded)", "2 · right step (+1.7 cm per unit decoded)",
                           "3 · turning (+17.2 deg/s per unit decoded)"]
     assert labels[3] == "4 · stride phase, cos"

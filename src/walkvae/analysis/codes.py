@@ -44,11 +44,13 @@ class Code:
             raise ValueError(f"code {self.name}: reading must be one of {READINGS}, not {self.reading!r}")
 
 
-def affine_latent_code(name, model, normalizer, mean, scale, basis, reading="paper", batch_size=512) -> Code:
-    """A code ``z = mean + (values · scale) @ basis`` in a model's latent space (``basis [K, C]`` unit rows)."""
+def affine_latent_code(name, model, normalizer, mean, scale, basis, reading="paper", batch_size=512,
+                       readout=None) -> Code:  # fmt: skip
+    """A code ``z = mean + (values · scale) @ basis`` in a model's latent space (``basis [K, C]`` unit rows),
+    read back by ``readout [C, K]`` (default: the pseudo-inverse; for orthonormal rows the projection / scale)."""
     mean, scale, basis = (np.asarray(v, dtype=np.float64) for v in (mean, scale, basis))
 
-    inverse = np.linalg.pinv(scale[:, None] * basis)  # for orthonormal rows: the projection / scale
+    inverse = np.linalg.pinv(scale[:, None] * basis) if readout is None else np.asarray(readout, dtype=np.float64)
 
     def enc(x):
         return (encode(model, x, batch_size)[0] - mean) @ inverse
@@ -63,7 +65,8 @@ def affine_latent_code(name, model, normalizer, mean, scale, basis, reading="pap
 def slider_code(name: str, model, normalizer, sliders: Sliders, batch_size: int = 512) -> Code:
     """The code of a sliders file (``z = mean + (s · scale) @ basis``)."""
     return affine_latent_code(
-        name, model, normalizer, sliders.mean, sliders.scale, sliders.basis, sliders.reading, batch_size
+        name, model, normalizer, sliders.mean, sliders.scale, sliders.basis, sliders.reading, batch_size,
+        sliders.readout,
     )
 
 

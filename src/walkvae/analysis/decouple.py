@@ -17,7 +17,9 @@ loses the others', with the helpers giving a change of one leg alone where the s
 step lengths are collinear). The ridge ``λ`` (``ridge`` × the pool's mean squared effect) keeps the mix
 near the slider it starts from. ``rounds`` repeats measurement and mix, as the decoder is only locally
 linear; every round's result is measured, and the sliders that leak least are kept (the fitted ones
-included). The other sliders are left as they are.
+included). The other sliders are left as they are. A latent still reads as the fitted sliders read it
+(``readout``: for regression sliders a window's factors in SDs, the encoder's view), since the re-mixed
+directions are made for generation and their least-squares coordinates mix the factors.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import numpy as np
 
 from walkvae.analysis import claims, gait
 from walkvae.analysis.encoding import decode
-from walkvae.analysis.pca import Sliders, sliders_to_latent
+from walkvae.analysis.pca import Sliders, projection, sliders_to_latent
 
 SEED_OFFSET = 10_000  # the bases of round r use seed + SEED_OFFSET·(r + 1): never the evaluation's bases
 
@@ -167,6 +169,7 @@ def decouple(sliders: Sliders, model, normalizer, body: gait.Body, latents: np.n
         raise ValueError(f"analysis.pca.decouple needs sliders fitted to {names} (a regression or decoded "
                          f"method), got method {sliders.method!r} with factors {sliders.factors}")  # fmt: skip
     sd, values = np.asarray(sliders.factor_sd[:k], dtype=np.float64), np.asarray(cfg.values)
+    readout = projection(sliders)  # a window keeps reading as the fitted sliders read it
     helpers = helper_steps(latents, sliders.scale[:, None] * sliders.basis, cfg.helpers)
     best, best_leak = sliders, float("inf")
     for r in range(cfg.rounds + 1):
@@ -180,7 +183,7 @@ def decouple(sliders: Sliders, model, normalizer, body: gait.Body, latents: np.n
         log(f"pca: decouple, {label}: leak {now:.3f}; decoded effect per slider unit (factor SDs; columns "
             f"{', '.join(names)}): {np.array2string(effects[:k], precision=3, suppress_small=True)}")  # fmt: skip
         if now < best_leak:
-            best, best_leak = replace(sliders, effect_per_unit=np.diag(effects[:k]) * sd), now
+            best, best_leak = replace(sliders, effect_per_unit=np.diag(effects[:k]) * sd, readout=readout), now
         if r < cfg.rounds:
             sliders = remix(sliders, mixing(effects, cfg.ridge), pool)
     if best.method != sliders.method or not np.array_equal(best.basis, sliders.basis):

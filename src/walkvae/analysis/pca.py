@@ -57,6 +57,7 @@ class Sliders:
     factor_mean: np.ndarray | None = None
     factor_sd: np.ndarray | None = None
     effect_per_unit: np.ndarray | None = None  # [k]: own factor change per slider unit, measured by decoding
+    readout: np.ndarray | None = None  # [c, k]: how a latent reads as slider values (None: the pseudo-inverse)
 
     @property
     def n_sliders(self) -> int:
@@ -208,8 +209,15 @@ def latent_to_sliders(sliders: Sliders, z: np.ndarray) -> np.ndarray:
     z = np.asarray(z, dtype=np.float64)
     if z.shape[-1] != sliders.latent_dim:
         raise ValueError(f"expected latents of size {sliders.latent_dim} in the last axis, got shape {z.shape}")
-    # z - mean = s @ (scale * basis): the least-squares s (for orthonormal rows, the projection / scale)
-    return (z - sliders.mean) @ np.linalg.pinv(sliders.scale[:, None] * sliders.basis)
+    return (z - sliders.mean) @ projection(sliders)
+
+
+def projection(sliders) -> np.ndarray:
+    """``[c, k]``: the sliders' ``readout`` where they have one (decoupled sliders read a latent as the sliders
+    they were fitted as), else the least-squares solution of z − mean = s @ (scale · basis) (for orthonormal
+    rows, the projection / scale)."""
+    readout = getattr(sliders, "readout", None)
+    return np.linalg.pinv(sliders.scale[:, None] * sliders.basis) if readout is None else readout
 
 
 def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> None:
@@ -228,6 +236,8 @@ def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> Non
         arrays["factor_sd"] = np.asarray(sliders.factor_sd, dtype=np.float32)
     if sliders.effect_per_unit is not None:
         arrays["effect_per_unit"] = np.asarray(sliders.effect_per_unit, dtype=np.float32)
+    if sliders.readout is not None:
+        arrays["readout"] = np.asarray(sliders.readout, dtype=np.float32)
     arrays.update({k: np.asarray(v) for k, v in extra.items()})
     write_npz(path, arrays)
 
@@ -252,8 +262,9 @@ def load_sliders(path: str | Path) -> Sliders:
             described.update(factors=tuple(str(f) for f in data["factors"]),
                              factor_mean=data["factor_mean"].astype(np.float64),
                              factor_sd=data["factor_sd"].astype(np.float64))  # fmt: skip
-        if "effect_per_unit" in data:
-            described["effect_per_unit"] = data["effect_per_unit"].astype(np.float64)
+        for optional in ("effect_per_unit", "readout"):
+            if optional in data:
+                described[optional] = data[optional].astype(np.float64)
         sliders = Sliders(basis, data["mean"].astype(np.float64), data["scale"].astype(np.float64), ev, ratio,
                           **described)  # fmt: skip
     if sliders.mean.shape != (sliders.latent_dim,) or sliders.scale.shape != (sliders.n_sliders,):

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from walkvae.analysis.pca import latent_to_sliders, sliders_to_latent
+from walkvae.analysis.pca import latent_to_sliders, projection, sliders_to_latent
 from walkvae.features.local_frame import NUM_JOINTS
 from walkvae.models.conv_vae import ConvVAE
 
@@ -52,6 +52,7 @@ class SliderBasis:
     factors: tuple[str, ...] = ()
     factor_sd: np.ndarray | None = None
     effect_per_unit: np.ndarray | None = None  # [k]: own factor change per unit, measured by decoding (decoupled)
+    readout: np.ndarray | None = None  # [c, k]: how a latent reads as slider values (decoupled: as fitted)
     effects: dict | None = None  # slider number -> {"role", step_left, step_right, turning}: measured (evaluate)
 
     def labels(self) -> list[str]:
@@ -98,8 +99,9 @@ class SliderBasis:
                 if "factors" in data:
                     described.update(factors=tuple(str(f) for f in data["factors"]),
                                      factor_sd=np.asarray(data["factor_sd"], dtype=np.float64))
-                if "effect_per_unit" in data:
-                    described["effect_per_unit"] = np.asarray(data["effect_per_unit"], dtype=np.float64)
+                for optional in ("effect_per_unit", "readout"):
+                    if optional in data:
+                        described[optional] = np.asarray(data[optional], dtype=np.float64)
                 return cls(*arrays, **described)
         except KeyError as err:
             raise ValueError(f"{path}: missing array {err} (need basis, mean, scale)") from None
@@ -112,7 +114,7 @@ class SliderBasis:
 
     def from_latent(self, latent: np.ndarray) -> np.ndarray:
         """Slider coordinates ``[..., k]`` of latents ``[..., c]``: :func:`walkvae.analysis.pca.latent_to_sliders`
-        with its pseudo-inverse computed once (the app asks three times a request), so the same numbers."""
+        with its projection computed once (the app asks three times a request), so the same numbers."""
         z = np.asarray(latent, dtype=np.float64)
         if z.shape[-1] != self.latent_dim:
             return latent_to_sliders(self, z)  # its error
@@ -120,8 +122,8 @@ class SliderBasis:
 
     @cached_property
     def _projection(self) -> np.ndarray:
-        """The pseudo-inverse ``[c, k]`` of ``scale * basis`` that :func:`latent_to_sliders` projects with."""
-        return np.linalg.pinv(self.scale[:, None] * self.basis)
+        """The ``[c, k]`` matrix :func:`latent_to_sliders` projects with (:func:`walkvae.analysis.pca.projection`)."""
+        return projection(self)
 
     def phase_sliders(self) -> list[int]:
         """The two sliders whose joint negation swaps the leading foot: the stride-phase sliders (cos φ, sin φ:
