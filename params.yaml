@@ -512,7 +512,7 @@ train:
     alpha: 1.0
     gamma: 1.0e-07
     tc: 0.0
-    root_weight: 1.0
+    root_weight: 10.0
   beta:
     max: 0.001
     midpoint: 60
@@ -551,6 +551,18 @@ analysis:
       rounds: 2
       samples: 2000
       range: 2.0
+    decouple:
+      rounds: 3
+      bases: 600
+      values:
+      - -2.0
+      - -1.0
+      - 0.0
+      - 1.0
+      - 2.0
+      base_range: 2.0
+      ridge: 0.05
+      helpers: 8
     split: train
     max_windows: 20000
     out: models/vae/sliders.npz
@@ -585,7 +597,7 @@ analysis:
         num_bins: 20
         lasso_alpha: 0.01
     claims:
-      base_points: 100
+      base_points: 500
       base_range: 2.0
       sweep_values:
       - -2.0

@@ -25,6 +25,7 @@ def test_the_ridge_keeps_collinear_sliders_near_where_they_start_and_a_helper_do
     assert mix.shape == (3, 4)
     after = mix @ with_helper
     assert abs(after[2, 1]) < 0.03 and after[2, 2] == pytest.approx(0.7, abs=0.05)
+    np.testing.assert_allclose(decouple.mixing(np.zeros((5, 3)), ridge=0.05), np.eye(3, 5))  # nothing measured
     with pytest.raises(ValueError, match="factor sliders first"):
         decouple.mixing(with_helper[:2], ridge=0.05)
 

@@ -21,8 +21,8 @@ pca:
     samples: 2000
     range: 2.0
   decouple:  # regression / decoded: re-mix the 3 factor sliders until, decoded, each changes its own factor alone
-    rounds: 0       # measure-and-re-mix rounds (0 = off); each decodes (sliders + helpers) x bases x len(values)
-    bases: 100      # random settings of the other sliders (N(0,1) clipped to ±base_range), not the evaluation's
+    rounds: 3       # measure-and-re-mix rounds (0 = off); each decodes (sliders + helpers) x bases x len(values)
+    bases: 600      # random settings of the other sliders (N(0,1) clipped to ±base_range), not the evaluation's
     values: [-2.0, -1.0, 0.0, 1.0, 2.0]
     base_range: 2.0
     ridge: 0.05     # relative to the pool's mean squared effect: keeps each slider near where it started
@@ -58,7 +58,10 @@ evaluate:
       num_bins: 20
       lasso_alpha: 0.01
   claims:  # ../shared/EVALUATION.md as tests (walkvae.analysis.claims)
-    base_points: 100  # random settings of the other sliders, N(0, 1) clipped to ±base_range
+    # random settings of the other sliders, N(0, 1) clipped to ±base_range. 500, not EVALUATION.md's minimum of
+    # 100: one base moves the steps by ~1.8 SD along a slider, so at 100 the off-target mean has an SE of
+    # ~0.18 SD against its 0.25 SD threshold (measured on CMU + Bandai; README, Decoupled sliders)
+    base_points: 500
     base_range: 2.0
     sweep_values: [-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0]  # the swept slider, crossing zero
     monotone_tol_sd: 0.02  # a step against the trend smaller than this (factor SDs) still counts as monotone

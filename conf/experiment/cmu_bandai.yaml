@@ -3,9 +3,9 @@
 # `python -m walkvae.config experiment=cmu_bandai && dvc repro`. Training is counted in optimiser steps,
 # so 9x the data does not mean 9x the CPU time: 4,000 steps of 64 windows (as many as 200 epochs of the
 # CMU set alone), the beta ramp in steps (midpoint at 30% of the steps, as 60 of 200 epochs by default).
-# Every train window is also mirrored left <-> right, and the root-velocity channels (the yaw rate: how much
-# the walk turns) weigh 10x in the MSE: with weight 1 the decoder shrank a reconstruction's turning to a third
-# and no slider could reach |rho(s3, turning)| 0.7 on held-out CMU subjects (README, Sliders).
+# Every train window is also mirrored left <-> right. The root-velocity channels (the yaw rate: how much the
+# walk turns) weigh 10x in the MSE, as by default: with weight 1 the decoder shrank a reconstruction's turning
+# to a third and no slider could reach |rho(s3, turning)| 0.7 on held-out CMU subjects (README, Sliders).
 # On one GPU (trainer=gpu) the same steps take minutes; raise train.steps there rather than the batch size,
 # which changes the noise of the optimiser.
 defaults:
@@ -13,8 +13,6 @@ defaults:
 
 train:
   steps: 4000
-  loss:
-    root_weight: 10.0
   augment:
     mirror: true
   beta:

@@ -17,6 +17,11 @@ train:
     experiment: walkvae-smoke
     log_model: false
 analysis:
+  pca:
+    decouple:
+      rounds: 1
+      bases: 10
+      helpers: 2
   evaluate:
     max_windows: 300
     baseline:

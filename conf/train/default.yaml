@@ -18,7 +18,9 @@ loss:                      # total = alpha·recon(MSE) + beta·KL + tc·TC + gam
   alpha: 1.0
   gamma: 1.0e-7
   tc: 0.0                  # extra weight on the total correlation (beta-TCVAE); same scale as beta.max
-  root_weight: 1.0         # weight of the root-velocity channels (vx, vz, yaw rate) in the MSE, body = 1
+  root_weight: 10.0        # weight of the root-velocity channels (vx, vz, yaw rate) in the MSE, body = 1; with 1
+                           # the decoder shrinks a window's turning and the turning slider fails on both data
+                           # sets (README, Sliders); experiment=paper: 1
 beta:                      # walkvae.models.beta_schedule.BetaSigmoid: 0 at start, sigmoid up to max
   max: 1.0e-3              # per-element MSE scale; ≈ β 2 of a textbook β-VAE (see lit_vae.py)
   midpoint: 60             # in `unit`s

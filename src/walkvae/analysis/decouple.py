@@ -122,7 +122,7 @@ def mixing(effects: np.ndarray, ridge: float) -> np.ndarray:
     p, k = effects.shape
     if p < k:
         raise ValueError(f"the pool ({p} directions) must hold the {k} factor sliders first")
-    lam = ridge * float(np.mean(np.sum(effects**2, axis=1)))
+    lam = ridge * float(np.mean(np.sum(effects**2, axis=1))) + 1e-12  # no effect measured at all: the identity
     target = np.diag(np.diag(effects[:k])) @ effects.T + lam * np.eye(k, p)  # [K, P]
     return np.linalg.solve(effects @ effects.T + lam * np.eye(p), target.T).T
 
