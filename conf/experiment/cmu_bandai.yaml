@@ -27,3 +27,8 @@ train:
 analysis:
   evaluate:
     sources: [cmu]
+    claims:
+      # the decoupled sliders' effects vary more from one setting of the others to the next here (a step
+      # length by ~1.8 SD along the turning sweep): at 500 bases the off-target mean's SE is 0.06-0.09 SD,
+      # a third of its 0.25 SD threshold; 1,600 bring it to 0.04-0.05 (README, Decoupled sliders)
+      base_points: 1600
