@@ -97,7 +97,7 @@ async def post_json(reader: asyncio.StreamReader, writer: asyncio.StreamWriter, 
     return status, await reader.readexactly(length)
 
 
-async def load_run(url: str, clients: int, duration: float, end_pose: list) -> dict:
+async def load_run(url: str, clients: int, duration: float, end_pose: list, n_sliders: int, limit: float) -> dict:
     host, port = url.removeprefix("http://").split(":")
     latencies, errors, kinds = [], 0, {}
     stop_at = time.monotonic() + duration
@@ -111,7 +111,7 @@ async def load_run(url: str, clients: int, duration: float, end_pose: list) -> d
         rng = np.random.default_rng(seed)
         conn = None
         while time.monotonic() < stop_at:
-            body = json.dumps({"sliders": rng.uniform(-2.5, 2.5, size=3).round(3).tolist(),
+            body = json.dumps({"sliders": rng.uniform(-limit, limit, size=n_sliders).round(3).tolist(),
                                "prev_end": end_pose}).encode()
             t0 = time.perf_counter()
             try:
@@ -199,10 +199,12 @@ def run_server(model_dir, workers: int, args, browser: bool) -> float | None:
             import httpx
 
             with httpx.Client(base_url=url, trust_env=False, timeout=30) as http:
-                first = http.post("/api/clip", json={"sliders": [0, 0, 0]}).json()
+                info = http.get("/api/info").json()  # as many sliders as the model has (3 PCA, 5 regression)
+                n_sliders, limit = int(info["num_sliders"]), min(2.5, float(info["slider_range"]))
+                first = http.post("/api/clip", json={"sliders": [0.0] * n_sliders}).json()
             end = decode_frames(first["frames"])[-1].astype(float).round(4).tolist()
             server_cpu, client_cpu = server_cpu_seconds(proc), time.process_time()
-            stats = asyncio.run(load_run(url, args.clients, args.duration, end))
+            stats = asyncio.run(load_run(url, args.clients, args.duration, end, n_sliders, limit))
             server_cpu, client_cpu = server_cpu_seconds(proc) - server_cpu, time.process_time() - client_cpu
             lat = (f"p50 {stats['p50']:.0f} ms  p95 {stats['p95']:.0f} ms  p99 {stats['p99']:.0f} ms"
                    if stats["requests"] else "no successful request")
