@@ -24,7 +24,7 @@ import numpy as np
 
 from walkvae.analysis import baseline as bl
 from walkvae.analysis.encoding import decode, encode
-from walkvae.analysis.pca import Sliders, fit_sliders
+from walkvae.analysis.pca import Sliders, fit_sliders, latent_steps, projection
 
 READINGS = ("paper", "monotone")
 
@@ -44,45 +44,33 @@ class Code:
             raise ValueError(f"code {self.name}: reading must be one of {READINGS}, not {self.reading!r}")
 
 
-def affine_latent_code(name, model, normalizer, mean, scale, basis, reading="paper", batch_size=512,
-                       readout=None) -> Code:  # fmt: skip
-    """A code ``z = mean + (values · scale) @ basis`` in a model's latent space (``basis [K, C]`` unit rows),
-    read back by ``readout [C, K]`` (default: the pseudo-inverse; for orthonormal rows the projection / scale)."""
-    mean, scale, basis = (np.asarray(v, dtype=np.float64) for v in (mean, scale, basis))
-
-    inverse = np.linalg.pinv(scale[:, None] * basis) if readout is None else np.asarray(readout, dtype=np.float64)
+def affine_latent_code(name, model, normalizer, mean, steps, readout, reading="paper", batch_size=512) -> Code:
+    """A code ``z = mean + values @ steps`` in a model's latent space (``steps [K, C]``: one unit of each
+    value), read back as ``(μ − mean) @ readout`` (``readout [C, K]``)."""
+    mean, steps, readout = (np.asarray(v, dtype=np.float64) for v in (mean, steps, readout))
 
     def enc(x):
-        return (encode(model, x, batch_size)[0] - mean) @ inverse
+        return (encode(model, x, batch_size)[0] - mean) @ readout
 
     def dec(values):
-        z = mean + (np.atleast_2d(values) * scale) @ basis
+        z = mean + np.atleast_2d(values) @ steps
         return normalizer.invert(decode(model, z, batch_size))
 
-    return Code(name, int(basis.shape[0]), reading, enc, dec)
+    return Code(name, int(steps.shape[0]), reading, enc, dec)
 
 
 def slider_code(name: str, model, normalizer, sliders: Sliders, batch_size: int = 512) -> Code:
-    """The code of a sliders file (``z = mean + (s · scale) @ basis``)."""
-    return affine_latent_code(
-        name, model, normalizer, sliders.mean, sliders.scale, sliders.basis, sliders.reading, batch_size,
-        sliders.readout,
-    )
+    """The code of a sliders file (``z = mean + s @ (scale · basis)``, read by :func:`pca.projection`)."""
+    return affine_latent_code(name, model, normalizer, sliders.mean, latent_steps(sliders), projection(sliders),
+                              sliders.reading, batch_size)  # fmt: skip
 
 
 def latent_axes_code(name: str, model, normalizer, x_train: np.ndarray, batch_size: int = 512) -> Code:
     """Every latent mean as a slider, standardised over the training windows ``x_train``."""
     mu = encode(model, x_train, batch_size)[0]
-    return affine_latent_code(
-        name,
-        model,
-        normalizer,
-        mu.mean(axis=0),
-        np.maximum(mu.std(axis=0), 1e-12),
-        np.eye(mu.shape[1]),
-        "paper",
-        batch_size,
-    )
+    sd = np.maximum(mu.std(axis=0), 1e-12)
+    return affine_latent_code(name, model, normalizer, mu.mean(axis=0), np.diag(sd), np.diag(1.0 / sd), "paper",
+                              batch_size)  # fmt: skip
 
 
 def pca_sliders_code(

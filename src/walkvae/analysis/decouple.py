@@ -31,7 +31,7 @@ import numpy as np
 
 from walkvae.analysis import claims, gait
 from walkvae.analysis.encoding import decode
-from walkvae.analysis.pca import Sliders, projection, sliders_to_latent
+from walkvae.analysis.pca import Sliders, latent_steps, projection, sliders_to_latent
 
 SEED_OFFSET = 10_000  # the bases of round r use seed + SEED_OFFSET·(r + 1): never the evaluation's bases
 
@@ -70,7 +70,6 @@ class DecoupleConfig:
         if not (np.isfinite(out.ridge) and out.ridge >= 0):
             raise ValueError(f"analysis.pca.decouple.ridge must be finite and >= 0, got {out.ridge}")
         return out
-
 
 
 def sweep_directions(model, normalizer, body: gait.Body, bases: np.ndarray, steps: np.ndarray, values: np.ndarray,
@@ -140,7 +139,7 @@ def helper_steps(latents: np.ndarray, steps: np.ndarray, n: int) -> np.ndarray:
 
 def remix(sliders: Sliders, mix: np.ndarray, pool: np.ndarray) -> Sliders:
     """The sliders whose first ``len(mix)`` latent steps are ``mix @ pool`` (the others unchanged)."""
-    steps = sliders.scale[:, None] * sliders.basis
+    steps = latent_steps(sliders)
     steps = np.concatenate([mix @ pool, steps[len(mix):]])
     scale = np.maximum(np.linalg.norm(steps, axis=1), 1e-12)
     total = float(np.sum(sliders.explained_variance) / np.sum(sliders.explained_variance_ratio))
@@ -170,11 +169,11 @@ def decouple(sliders: Sliders, model, normalizer, body: gait.Body, latents: np.n
                          f"method), got method {sliders.method!r} with factors {sliders.factors}")  # fmt: skip
     sd, values = np.asarray(sliders.factor_sd[:k], dtype=np.float64), np.asarray(cfg.values)
     readout = projection(sliders)  # a window keeps reading as the fitted sliders read it
-    helpers = helper_steps(latents, sliders.scale[:, None] * sliders.basis, cfg.helpers)
+    helpers = helper_steps(latents, latent_steps(sliders), cfg.helpers)
     best, best_leak = sliders, float("inf")
     for r in range(cfg.rounds + 1):
         settings = claims.base_settings(cfg.bases, sliders.n_sliders, cfg.base_range, seed + SEED_OFFSET * (r + 1))
-        pool = np.concatenate([sliders.scale[:, None] * sliders.basis, helpers if r < cfg.rounds else helpers[:0]])
+        pool = np.concatenate([latent_steps(sliders), helpers if r < cfg.rounds else helpers[:0]])
         bases = sweep_bases(sliders, settings, len(pool))
         sweeps = sweep_directions(model, normalizer, body, bases, pool, values, batch_size)
         effects = effect_matrix(base_effects(sweeps, values, sd, names))

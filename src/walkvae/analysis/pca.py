@@ -212,12 +212,18 @@ def latent_to_sliders(sliders: Sliders, z: np.ndarray) -> np.ndarray:
     return (z - sliders.mean) @ projection(sliders)
 
 
+def latent_steps(sliders) -> np.ndarray:
+    """``[k, c]``: the latent step of one unit of each slider (``scale · basis``)."""
+    return np.asarray(sliders.scale, dtype=np.float64)[:, None] * np.asarray(sliders.basis, dtype=np.float64)
+
+
 def projection(sliders) -> np.ndarray:
     """``[c, k]``: the sliders' ``readout`` where they have one (decoupled sliders read a latent as the sliders
-    they were fitted as), else the least-squares solution of z − mean = s @ (scale · basis) (for orthonormal
-    rows, the projection / scale)."""
-    readout = getattr(sliders, "readout", None)
-    return np.linalg.pinv(sliders.scale[:, None] * sliders.basis) if readout is None else readout
+    they were fitted as), else the least-squares solution of z − mean = s @ :func:`latent_steps` (for
+    orthonormal rows, the projection / scale)."""
+    if sliders.readout is None:
+        return np.linalg.pinv(latent_steps(sliders))
+    return np.asarray(sliders.readout, dtype=np.float64)
 
 
 def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> None:

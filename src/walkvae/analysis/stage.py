@@ -28,16 +28,16 @@ def decoded_factors(model, normalizer, z: np.ndarray, body, batch_size: int) -> 
     return gait.factor_matrix(gait.measure(clips, body), SLIDER_FACTORS)
 
 
-def fit_measured(method: str, model, normalizer, x: np.ndarray, body, n_components: int, seed: int,
-                 batch_size: int, refit: Mapping | None = None) -> pca.Sliders:  # fmt: skip
-    """The sliders of a method that needs the gait factors of the training windows ``x`` (measured here).
+def fit_measured(method: str, model, normalizer, x: np.ndarray, mu: np.ndarray, body, n_components: int,
+                 seed: int, batch_size: int, refit: Mapping | None = None) -> pca.Sliders:  # fmt: skip
+    """The sliders of a method that needs the gait factors of the training windows ``x`` (measured here;
+    ``mu`` their latent means).
 
     ``decoded``: after the fit on the decoded training means, ``refit["rounds"]`` times ``refit["samples"]``
     random slider settings (N(0, 1) clipped to ±``refit["range"]``: the settings a person and the claims
     use) are decoded and measured too, and the forward model is fitted again on both, so that it holds
     where the sliders are used and not only where the training windows encode."""
     measured = gait.measure(normalizer.invert(x), body)
-    mu = encode(model, x, batch_size)[0]
     phase = gait.factor_matrix(measured, ("cos_phase", "sin_phase"))
     if method == "pca_dephased":
         return pca.fit_dephased_sliders(mu, phase, n_components, seed)
@@ -77,18 +77,16 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
     rows = split_rows(windows, pcfg["split"], cfg["windows"])
     used = pca.subset(len(rows), pcfg["max_windows"], int(cfg["seed"]))
     x = windows["X"][rows[used]]
+    mu = encode(model, x, int(cfg["batch_size"]))[0]
     if method == "pca":
-        sliders = pca.fit_sliders(
-            encode(model, x, int(cfg["batch_size"]))[0], int(pcfg["n_components"]), int(cfg["seed"])
-        )
+        sliders = pca.fit_sliders(mu, int(pcfg["n_components"]), int(cfg["seed"]))
     else:
         log(f"pca: measuring the gait factors of {len(used)} {pcfg['split']} windows for the {method} sliders")
         normalizer, body = Normalizer.load(cfg["stats"]), body_from_params(params)
-        sliders = fit_measured(method, model, normalizer, x, body, int(pcfg["n_components"]), int(cfg["seed"]),
+        sliders = fit_measured(method, model, normalizer, x, mu, body, int(pcfg["n_components"]), int(cfg["seed"]),
                                int(cfg["batch_size"]), pcfg["decoded_refit"])  # fmt: skip
         if decoupling.rounds:
-            latents = encode(model, x, int(cfg["batch_size"]))[0]
-            sliders = decouple.decouple(sliders, model, normalizer, body, latents, decoupling, int(cfg["seed"]),
+            sliders = decouple.decouple(sliders, model, normalizer, body, mu, decoupling, int(cfg["seed"]),
                                         int(cfg["batch_size"]), log)  # fmt: skip
     pca.save_sliders(sliders, out, windows_used=np.asarray(rows[used], dtype=np.int64))
     ratio = ", ".join(f"{r:.3f}" for r in sliders.explained_variance_ratio)
