@@ -92,7 +92,8 @@ def test_a_decoded_clip_gets_the_factors_of_the_real_clip_it_came_from():
     a, b = gait.clip_factors(real, BODY), gait.clip_factors(decoded, BODY)
     for key in gait.FACTORS:
         assert a[key] == pytest.approx(b[key], abs=1e-4, nan_ok=True), key
-    assert a["step_left"] == pytest.approx(0.62, abs=0.005) and a["step_right"] == pytest.approx(0.48, abs=0.005)
+    # footprint to footprint (median ankle over each contact) is within a few mm of the walker's own step
+    assert a["step_left"] == pytest.approx(0.62, abs=0.01) and a["step_right"] == pytest.approx(0.48, abs=0.01)
     assert a["turning"] == pytest.approx(20.0, abs=0.5)
 
 
@@ -102,6 +103,40 @@ def test_a_foot_that_takes_no_step_is_nan_for_real_and_decoded_alike():
     stepped = [k for k in ("step_left", "step_right") if np.isfinite(f[k])]
     assert len(stepped) <= 1
     assert np.isnan(f["phase"]) and np.isnan(f["cadence"])
+
+
+def _track(points):
+    """An ankle track ``[T, 3]`` on the ground from planar (x, z) points."""
+    points = np.asarray(points, dtype=np.float64)
+    return np.stack([points[:, 0], np.zeros(len(points)), points[:, 1]], axis=1)
+
+
+def test_a_step_runs_from_footprint_to_footprint_so_a_landing_slide_barely_moves_it():
+    # the right foot stands at z = 0 (frames 0-9); the left lands at frame 5 sliding 8 mm a frame for two
+    # frames before it stops at z = 0.60, so its onset-frame distance is 0.584
+    left_c = np.zeros(12, dtype=bool)
+    left_c[5:12] = True
+    right_c = np.zeros(12, dtype=bool)
+    right_c[0:10] = True
+    left = _track([(0.1, 0.3)] * 5 + [(0.1, 0.584), (0.1, 0.592)] + [(0.1, 0.6)] * 5)
+    right = _track([(-0.1, 0.0)] * 12)
+    steps = gait.footprint_steps(left_c, left, right_c, right)
+    assert steps == pytest.approx([np.hypot(0.2, 0.6)])
+    # a contact under way at frame 0 is no onset, and an onset with no earlier contact of the other foot
+    # has no step
+    assert len(gait.footprint_steps(right_c, right, left_c, left)) == 0
+    assert len(gait.footprint_steps(left_c, left, np.zeros(12, dtype=bool), right)) == 0
+
+
+def test_monotone_is_judged_on_the_base_settings_where_the_factor_is_seen():
+    # a perfect code at stride phases where, at half the bases, the foot never steps in the window
+    values = np.linspace(-2.0, 2.0, 9)
+    y = np.tile(0.55 + 0.02 * values, (10, 1))
+    y[::2] = np.nan
+    out = cl.factor_effect(y, values, 0.1, magnitude=False, tol_sd=0.02)
+    assert out["n"] == 5 and out["monotone"] == 1.0 and out["sign_agreement"] == 1.0
+    y[1, 4] -= 0.05  # one seen base that turns back
+    assert cl.factor_effect(y, values, 0.1, magnitude=False, tol_sd=0.02)["monotone"] == pytest.approx(0.8)
 
 
 def test_phase_is_zero_at_a_left_onset_and_advances_half_a_cycle_per_step():

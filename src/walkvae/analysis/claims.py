@@ -7,12 +7,14 @@ windows). Per base setting and factor the change from the lowest to the highest 
 slope times the sweep's span (NaN points — a foot that does not step — left out); the *paper reading*
 of a step slider uses the slope against |value| on each side of zero instead, averaged over both sides.
 
-Per slider and factor: ``change_sd`` (mean change over base settings, in SDs of that factor over the real
-evaluated windows), ``per_unit``, ``sign_agreement`` (fraction of base settings whose change has the sign
-of the mean change), ``monotone`` (fraction whose successive changes never go against that sign by more
-than ``monotone_tol_sd``), ``cv`` (SD / |mean| of the change), ``spread_sd`` (SD of the change in factor
-SDs); for step sliders ``lead_flip`` (fraction of base settings × value pairs ±v, v ≥ 1, whose leading
-foot differs between +v and −v) and ``phase_shift`` (mean |φ(+v) − φ(−v)| / π: 1 = half a stride).
+Per slider and factor, over the base settings where the change is defined (``n``): ``change_sd`` (mean
+change, in SDs of that factor over the real evaluated windows), ``per_unit``, ``sign_agreement`` (fraction
+whose change has the sign of the mean change), ``monotone`` (fraction whose successive changes never go
+against that sign by more than ``monotone_tol_sd``; a base where a foot never steps along the sweep is
+not judged, as a perfect code at that stride phase would fail it), ``cv`` (SD / |mean| of the change),
+``spread_sd`` (SD of the change in factor SDs); for step sliders ``lead_flip`` (fraction of base settings
+× value pairs ±v, v ≥ 1, whose leading foot differs between +v and −v) and ``phase_shift`` (mean
+|φ(+v) − φ(−v)| / π: 1 = half a stride).
 
 **Encoding**: the slider values of the real held-out windows against the factors measured on them:
 Spearman ρ, and for the step sliders the partial ρ of each leg controlling for the other.
@@ -217,7 +219,8 @@ def changes(
 def factor_effect(y: np.ndarray, values: np.ndarray, sd: float, magnitude: bool, tol_sd: float) -> dict[str, float]:
     """The generation statistics of one factor ``y [B, V]`` (see the module docstring)."""
     delta, pieces = changes(y, values, magnitude)
-    delta = delta[np.isfinite(delta)]
+    observed = np.isfinite(delta)
+    delta = delta[observed]
     if len(delta) < 2 or not sd > 0:
         return dict.fromkeys(("change_sd", "per_unit", "sign_agreement", "monotone", "cv", "spread_sd", "n"), np.nan)
     mean = float(delta.mean())
@@ -225,6 +228,7 @@ def factor_effect(y: np.ndarray, values: np.ndarray, sd: float, magnitude: bool,
     mono = np.ones(len(y), dtype=bool)
     for _, piece in pieces:
         mono &= monotone_rows(piece, sign, tol_sd * sd)
+    mono = mono[observed]  # judged over the same base settings as the change: those where the factor is seen
     span = np.abs(values).max() if magnitude else values.max() - values.min()
     return {
         "change_sd": mean / sd,

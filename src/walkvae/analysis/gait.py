@@ -6,11 +6,16 @@ windows look like, so both are measured by the same function, :func:`measure`, o
 contacts found by :func:`walkvae.features.factors.clip_gait` (low *and* slow), and per clip:
 
 ``step_left`` / ``step_right``
-    mean planar ankle distance (m) at that foot's contact onsets inside the clip. **A clip in which a foot
-    makes no contact onset gets NaN** for that foot (its step is not observed), whether it is a real
-    window or a decoded clip; every statistic of that factor leaves such clips out and reports how many
-    it kept. (The windows file's own step proxies look at the clips around a window instead; nothing in
-    the claims uses them.)
+    mean step length (m) at that foot's contact onsets inside the clip: the planar distance between the
+    foot's *footprint* (its ankle's median position over the contact that begins there) and the other
+    foot's latest footprint before it (over its latest contact begun earlier, clipped to the clip). A
+    footprint is used rather than the ankles at the onset frame because a decoded landing foot still
+    slides: moving the detected onset by one frame moves the ankle by up to ``speed / fps`` (8 mm), a
+    jump as large as a slider's step between two sweep values. **A clip in which a foot makes no such
+    step gets NaN** for that foot (its step is not observed), whether it is a real window or a decoded
+    clip; every statistic of that factor leaves such clips out and reports how many it kept. (The
+    windows file's own step proxies look at the clips around a window instead; nothing in the claims
+    uses them.)
 ``turning``
     facing change over the clip divided by its duration (deg/s, + = left).
 ``cadence``
@@ -61,15 +66,38 @@ class Body:
         return per_foot[: len(self.roles.left_foot)] + per_foot[: len(self.roles.right_foot)]
 
 
-def clip_gait(feats: np.ndarray, body: Body) -> fac.ClipGait:
-    """Contacts, onsets and step lengths of one clip ``[T, 66]`` integrated from the origin."""
+def integrated_gait(feats: np.ndarray, body: Body) -> tuple[np.ndarray, fac.ClipGait]:
+    """Global positions ``[T, 21, 3]`` of one clip ``[T, 66]`` integrated from the origin, and its gait."""
     feats = np.asarray(feats, dtype=np.float64)
     positions = lf.integrate(feats, body.fps)
     yaw = np.concatenate([[0.0], np.cumsum(feats[:-1, lf.YAW_RATE] / body.fps)])
     origin = positions[:, body.roles.root].copy()
     origin[:, 1] = 0.0
     frame = lf.BodyFrame(origin=origin, yaw=yaw, ground=0.0)
-    return fac.clip_gait(positions, feats, frame, body.roles, body.contacts, body.fps)
+    return positions, fac.clip_gait(positions, feats, frame, body.roles, body.contacts, body.fps)
+
+
+def footprints(contacts: np.ndarray, ankle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start frames ``[S]`` of a foot's contacts ``[T]`` and its ankle's median position over each ``[S, 3]``
+    (the median, not the mean: the landing slide and the heel rise at either end of a contact move it less)."""
+    padded = np.concatenate([[False], np.asarray(contacts, dtype=bool), [False]])
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
+    starts, stops = edges[::2], edges[1::2]
+    points = np.array([np.median(ankle[a:b], axis=0) for a, b in zip(starts, stops, strict=True)]).reshape(-1, 3)
+    return starts, points
+
+
+def footprint_steps(contacts: np.ndarray, ankle: np.ndarray, other_contacts: np.ndarray,
+                    other_ankle: np.ndarray) -> np.ndarray:  # fmt: skip
+    """Step lengths ``[S]`` of a foot at its contact onsets (contacts begun after frame 0): the planar
+    distance from its footprint to the other foot's latest footprint begun before the onset (onsets with
+    none are left out). ``contacts`` / ``other_contacts`` ``[T]`` bool, ankles ``[T, 3]``."""
+    starts, points = footprints(contacts, ankle)
+    other_starts, other_points = footprints(other_contacts, other_ankle)
+    onset = starts > 0
+    previous = np.searchsorted(other_starts, starts[onset], side="left") - 1
+    seen = previous >= 0
+    return fac.planar_distance(points[onset][seen], other_points[previous[seen]])
 
 
 def stride_phase(onsets_left: np.ndarray, onsets_right: np.ndarray) -> float:
@@ -91,14 +119,17 @@ def stride_phase(onsets_left: np.ndarray, onsets_right: np.ndarray) -> float:
 def clip_factors(feats: np.ndarray, body: Body) -> dict[str, float]:
     """The factors (:data:`FACTORS`) of one clip ``[T, 66]`` (see the module docstring)."""
     feats = np.asarray(feats, dtype=np.float64)
-    gait = clip_gait(feats, body)
+    positions, gait = integrated_gait(feats, body)
+    ankle_left, ankle_right = positions[:, body.roles.left_foot[0]], positions[:, body.roles.right_foot[0]]
+    steps_left = footprint_steps(gait.contacts_left, ankle_left, gait.contacts_right, ankle_right)
+    steps_right = footprint_steps(gait.contacts_right, ankle_right, gait.contacts_left, ankle_left)
     duration = (len(feats) - 1) / body.fps
     merged = np.sort(np.concatenate([gait.onsets_left, gait.onsets_right]))
     first_l = gait.onsets_left[0] if len(gait.onsets_left) else np.inf
     first_r = gait.onsets_right[0] if len(gait.onsets_right) else np.inf
     return {
-        "step_left": float(gait.steps_left.mean()) if len(gait.steps_left) else float("nan"),
-        "step_right": float(gait.steps_right.mean()) if len(gait.steps_right) else float("nan"),
+        "step_left": float(steps_left.mean()) if len(steps_left) else float("nan"),
+        "step_right": float(steps_right.mean()) if len(steps_right) else float("nan"),
         "turning": float(np.degrees(gait.yaw[-1] - gait.yaw[0]) / duration),
         "cadence": float((len(merged) - 1) / ((merged[-1] - merged[0]) / body.fps))
         if len(merged) >= 2 and merged[-1] > merged[0]
