@@ -300,3 +300,18 @@ def test_dephased_sliders_ignore_the_phase_directions():
     assert np.abs(dephased.basis[:, :2]).max() < 0.05
     assert np.linalg.norm(dephased.basis[:, 2:5], axis=1).min() > 0.99
     assert dephased.method == "pca_dephased" and dephased.reading == "monotone"
+
+
+def test_slider_sweep_axes_hold_the_bands_not_one_odd_clip(tmp_path):
+    from walkvae.analysis import plots
+
+    values = np.linspace(-2.0, 2.0, 9)
+    cadence = np.tile(1.8 + 0.05 * values, (40, 1)) + np.random.default_rng(0).normal(0, 0.02, (40, 9))
+    cadence[0, 3] = 30.0  # one decoded clip measured at 30 steps/s, drawn as a single base
+    low, high = np.nanpercentile(cadence, [10, 90], axis=0)
+    lo, hi = plots.band_limits(low, high)
+    assert lo < low.min() and hi > high.max() and hi < 3.0
+    assert plots.band_limits(np.full(9, np.nan), np.full(9, np.nan)) is None
+    path = plots.slider_sweeps({"slider 1": {"cadence": cadence}}, values, ["cadence"], {"cadence": "steps/s"},
+                               tmp_path / "sweeps.png", "sweeps")  # fmt: skip
+    assert path.stat().st_size > 0

@@ -291,6 +291,17 @@ def clip_gif(
     return path
 
 
+def band_limits(low: np.ndarray, high: np.ndarray, margin: float = 0.25) -> tuple[float, float] | None:
+    """y-limits holding a 10–90 % band (``low``, ``high`` per x) with ``margin`` of its height either side;
+    None when the band is nowhere finite."""
+    finite = np.concatenate([low[np.isfinite(low)], high[np.isfinite(high)]])
+    if len(finite) == 0:
+        return None
+    lo, hi = float(finite.min()), float(finite.max())
+    pad = margin * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.05
+    return lo - pad, hi + pad
+
+
 def slider_sweeps(
     sweeps: Mapping[str, Mapping[str, np.ndarray]],
     values: Sequence[float],
@@ -317,6 +328,9 @@ def slider_sweeps(
                 ax.plot(values, row, color="0.4", lw=0.6, alpha=0.6)
             ax.plot(values, q[2], color="tab:purple", lw=2)
             ax.axvline(0.0, color="0.7", lw=0.8)
+            limits = band_limits(q[0], q[4])
+            if limits is not None:
+                ax.set_ylim(*limits)  # one odd decoded clip (a cadence of 30 steps/s) must not flatten the bands
             ax.set_xlabel(label, fontsize=8)
             ax.set_ylabel(f"{name} ({units.get(name, '')})", fontsize=8)
             ax.tick_params(labelsize=7)
