@@ -236,6 +236,12 @@ def test_run_id_is_read_from_the_model_dir(tmp_path):
     (tmp_path / "mlflow_run.json").write_text(json.dumps({"run_id": "abc123", "tracking_uri": "sqlite:///x.db"}))
     assert encoding.find_run_id(tmp_path) == "abc123"
     assert encoding.find_tracking_uri(tmp_path) == "sqlite:///x.db"
+    (tmp_path / "mlflow_run.json").write_text('{"run_id": "abc123",\n "tracking_uri": }')
+    with pytest.raises(ValueError, match=r"mlflow_run.json:2: not valid JSON"):
+        encoding.find_run_id(tmp_path)
+    (tmp_path / "mlflow_run.json").write_text('["abc123"]')
+    with pytest.raises(ValueError, match="expected a JSON object"):
+        encoding.find_run_id(tmp_path)
 
 
 def test_parents_from_the_skeleton_config():

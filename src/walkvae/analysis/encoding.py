@@ -12,10 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-#: Files in a model directory that may record the MLflow run it came from (first match wins).
-RUN_ID_FILES = ("mlflow_run.json", "run.json", "meta.json", "train_meta.json", "run_id.txt", "mlflow_run_id")
-#: Files in a model directory that may hold the normaliser stats it was trained with.
-STATS_FILES = ("stats.npz", "normalize_stats.npz", "normalizer.npz")
+from walkvae.models import MODEL_FILES
 
 
 def _dtype(model: torch.nn.Module) -> torch.dtype:
@@ -53,44 +50,29 @@ def decode(model: torch.nn.Module, z: np.ndarray, batch_size: int = 512) -> np.n
     return np.concatenate(out)
 
 
+def run_record(model_dir: str | Path) -> dict:
+    """The model directory's MLflow record (``mlflow_run.json``: run id, tracking URI …); ``{}`` when it has
+    none (a model trained without tracking), an error naming the file and line when it is not JSON."""
+    path = Path(model_dir) / MODEL_FILES["run"]
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}:{err.lineno}: not valid JSON ({err.msg})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    return data
+
+
 def find_run_id(model_dir: str | Path) -> str | None:
-    """The MLflow run id recorded in a model directory (``run_id`` / ``mlflow_run_id`` key or a text file)."""
-    model_dir = Path(model_dir)
-    for name in RUN_ID_FILES:
-        path = model_dir / name
-        if not path.is_file():
-            continue
-        text = path.read_text().strip()
-        if path.suffix == ".json":
-            try:
-                data = json.loads(text)
-            except json.JSONDecodeError as err:
-                raise ValueError(f"{path}:{err.lineno}: not valid JSON ({err.msg})") from None
-            for key in ("run_id", "mlflow_run_id"):
-                if isinstance(data, dict) and data.get(key):
-                    return str(data[key])
-                if isinstance(data, dict) and isinstance(data.get("mlflow"), dict) and data["mlflow"].get(key):
-                    return str(data["mlflow"][key])
-        elif text:
-            return text.split()[0]
-    return None
+    """The MLflow run id recorded in a model directory, if any."""
+    return str(run_record(model_dir).get("run_id") or "") or None
 
 
 def find_tracking_uri(model_dir: str | Path) -> str | None:
     """The MLflow tracking URI recorded beside the run id, if any."""
-    model_dir = Path(model_dir)
-    for name in RUN_ID_FILES:
-        path = model_dir / name
-        if path.is_file() and path.suffix == ".json":
-            try:
-                data = json.loads(path.read_text())
-            except json.JSONDecodeError:
-                continue
-            if isinstance(data, dict):
-                for node in (data, data.get("mlflow") if isinstance(data.get("mlflow"), dict) else {}):
-                    if node.get("tracking_uri"):
-                        return str(node["tracking_uri"])
-    return None
+    return str(run_record(model_dir).get("tracking_uri") or "") or None
 
 
 def check_stats(model_dir: str | Path, stats_path: str | Path, rtol: float = 1e-5) -> None:
@@ -100,8 +82,8 @@ def check_stats(model_dir: str | Path, stats_path: str | Path, rtol: float = 1e-
     A directory without its own copy passes (nothing to compare).
     """
     model_dir, stats_path = Path(model_dir), Path(stats_path)
-    own = next((model_dir / n for n in STATS_FILES if (model_dir / n).is_file()), None)
-    if own is None or own.resolve() == stats_path.resolve():
+    own = model_dir / MODEL_FILES["stats"]
+    if not own.is_file() or own.resolve() == stats_path.resolve():
         return
     if not stats_path.is_file():
         raise FileNotFoundError(f"{stats_path}: normaliser stats not found (run the normalize stage)")
