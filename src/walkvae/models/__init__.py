@@ -20,12 +20,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from walkvae.models.conv_vae import ConvVAE, kl_divergence
 
-__all__ = ["ConvVAE", "kl_divergence", "load_trained", "load_trained_parts", "MODEL_FILES"]
+__all__ = ["ConvVAE", "kl_divergence", "load_trained", "MODEL_FILES"]
 
 MODEL_FILES = {
     "weights": "vae.pt",
@@ -46,9 +45,8 @@ def model_kwargs(model_cfg: dict) -> dict:
 def load_trained(model_dir: str | Path, map_location: str | torch.device = "cpu") -> ConvVAE:
     """The trained :class:`ConvVAE` of a model directory, in eval mode (``encode``/``decode``, normalised space).
 
-    The module also carries ``.stats`` (``{"mean": [66], "std": [66]}`` float32, the normaliser stats it
-    was trained with), ``.stats_path`` (``<dir>/stats.npz``, for ``Normalizer.load``), ``.config`` (the
-    parsed ``config.json``) and ``.model_dir``.
+    The normaliser stats it was trained with are ``<dir>/stats.npz`` (``MODEL_FILES["stats"]``, for
+    ``Normalizer.load``); the model's arguments, training config and final metrics are ``config.json``.
     """
     model_dir = Path(model_dir)
     needed = (MODEL_FILES[k] for k in ("weights", "stats", "config"))
@@ -67,15 +65,4 @@ def load_trained(model_dir: str | Path, map_location: str | torch.device = "cpu"
     state = torch.load(model_dir / MODEL_FILES["weights"], map_location=map_location, weights_only=True)
     vae.load_state_dict(state)
     vae.eval()
-    with np.load(model_dir / MODEL_FILES["stats"], allow_pickle=False) as npz:
-        vae.stats = {"mean": npz["mean"].astype(np.float32), "std": npz["std"].astype(np.float32)}
-    vae.stats_path = model_dir / MODEL_FILES["stats"]
-    vae.config = config
-    vae.model_dir = model_dir
     return vae
-
-
-def load_trained_parts(model_dir: str | Path) -> tuple[ConvVAE, dict[str, np.ndarray], dict]:
-    """``(vae in eval mode, {"mean", "std"}, config)`` of a model directory."""
-    vae = load_trained(model_dir)
-    return vae, vae.stats, vae.config

@@ -328,7 +328,7 @@ def load_synthesizer(model_dir: str | os.PathLike, sliders: str | os.PathLike | 
     evaluation's ``metrics.json``; when it measured these sliders, the labels say what they do.
     """
     from walkvae.features.normalize import Normalizer
-    from walkvae.models import load_trained
+    from walkvae.models import MODEL_FILES, load_trained
 
     model_dir = Path(model_dir)
     if not model_dir.is_dir():
@@ -343,7 +343,7 @@ def load_synthesizer(model_dir: str | os.PathLike, sliders: str | os.PathLike | 
            if value.is_floating_point() and not torch.isfinite(value).all()]
     if bad:
         raise ValueError(f"{model_dir}: the model's weights are not finite ({', '.join(bad[:3])}); retrain it")
-    normalizer = Normalizer.load(model.stats_path)
+    normalizer = Normalizer.load(model_dir / MODEL_FILES["stats"])
     basis = SliderBasis.load(slider_path)
     effects = measured_effects(slider_path, metrics)
     if effects:
