@@ -15,13 +15,13 @@ from walkvae.features import local_frame
 from walkvae.motion import quat
 from walkvae.motion.fk import fk
 from walkvae.synthesis.decode import SliderBasis, Synthesizer
-from walkvae.synthesis.export import COMMON21_PARENTS
+from walkvae.synthesis.export import skeleton_conf_parts
 
 FPS = 60.0
 FRAMES = 61
 LATENT = 20
 PERIOD = 1.0 / 1.5  # seconds per gait cycle
-PARENTS = np.array(COMMON21_PARENTS)
+PARENTS = skeleton_conf_parts(None)[1]
 OFFSETS = np.array([
     [0, 0.95, 0], [0.09, -0.05, 0], [0, -0.42, 0], [0, -0.41, 0], [0, -0.06, 0.13],
     [-0.09, -0.05, 0], [0, -0.42, 0], [0, -0.41, 0], [0, -0.06, 0.13],

@@ -247,8 +247,28 @@ def test_run_id_is_read_from_the_model_dir(tmp_path):
 def test_parents_from_the_skeleton_config():
     parents = report.parents_from_skeleton(SKELETON)
     assert parents[:5] == [-1, 0, 1, 2, 3] and parents[lf.COMMON21.index("LeftArm")] == lf.COMMON21.index("Spine1")
-    with pytest.raises(KeyError, match="skeleton.joints"):
+    with pytest.raises(ValueError, match="skeleton.joints: missing"):
         report.parents_from_skeleton({})
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda j: j[3].update(parent="NoSuchJoint"), r"joints\[3\].parent: 'NoSuchJoint' of 'LeftFoot'"),
+    (lambda j: j[5].update(offset=[0.1, "x", 0.0]), r"joints\[5\].offset: expected 3 finite numbers"),
+    (lambda j: j[6].update(offset=[0.1, float("nan"), 0.0]), r"joints\[6\].offset"),
+    (lambda j: j[2].update(name="LeftUpLeg"), r"joints\[2\].name: 'LeftUpLeg' appears twice"),
+    (lambda j: j[0].update(parent="Spine"), r"joints\[0\].parent"),
+])
+def test_the_skeleton_config_reader_names_the_bad_entry(edit, message):
+    import copy
+
+    from walkvae.motion.skeleton import joints_from_config
+
+    names, parents, offsets = joints_from_config(SKELETON)
+    assert names == lf.COMMON21 and offsets.shape == (21, 3) and parents[0] == -1
+    bad = copy.deepcopy(dict(SKELETON))
+    edit(bad["joints"])
+    with pytest.raises(ValueError, match=message):
+        joints_from_config(bad)
 
 
 def test_true_factors_add_a_ground_truth_block(setup):

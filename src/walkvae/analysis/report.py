@@ -19,6 +19,7 @@ from walkvae.analysis.windows import load_windows
 from walkvae.features import local_frame as lf
 from walkvae.features.windows import FeatureConfig
 from walkvae.io import atomic_write_json, atomic_write_text, file_sha256
+from walkvae.motion.skeleton import joints_from_config
 
 #: Figures written into the plots folder (DVC plots; also MLflow artifacts).
 FIGURES = {
@@ -45,22 +46,13 @@ UNITS = {
 }
 
 
-def parents_from_skeleton(skeleton: Mapping, names: Sequence[str] = lf.COMMON21) -> list[int]:
-    """Parent indices (into ``names``) from the ``skeleton`` config section (``joints: [{name, parent}]``)."""
-    joints = skeleton.get("joints") if isinstance(skeleton, Mapping) else None
-    if not joints:
-        raise KeyError("params.yaml skeleton.joints is missing: the common skeleton's joints and parents are needed")
-    parent_of = {j["name"]: j.get("parent") for j in joints}
-    missing = [n for n in names if n not in parent_of]
-    if missing:
-        raise KeyError(f"params.yaml skeleton.joints lacks joint(s) {missing}")
-    out = []
-    for n in names:
-        p = parent_of[n]
-        if p is not None and p not in names:
-            raise KeyError(f"params.yaml skeleton.joints: parent {p!r} of {n!r} is not one of the common joints")
-        out.append(-1 if p is None else list(names).index(p))
-    return out
+def parents_from_skeleton(skeleton: Mapping) -> list[int]:
+    """Parent indices of the common skeleton's joints (:data:`lf.COMMON21` order) from the ``skeleton``
+    config section."""
+    names, parents, _ = joints_from_config(skeleton, "params.yaml skeleton")
+    if names != lf.COMMON21:
+        raise ValueError(f"params.yaml skeleton.joints: {names} differ from the features' 21-joint order {lf.COMMON21}")
+    return parents.tolist()
 
 
 def body_from_params(params: Mapping) -> Body:

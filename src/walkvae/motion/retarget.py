@@ -49,7 +49,7 @@ from walkvae.errors import WalkvaeError
 from walkvae.motion import quat
 from walkvae.motion.fk import fk, motion_fk
 from walkvae.motion.ik import two_bone
-from walkvae.motion.skeleton import Motion, Skeleton
+from walkvae.motion.skeleton import Motion, Skeleton, joints_from_config
 
 RIG_DIR = Path(__file__).resolve().parents[3] / "conf" / "rig"
 
@@ -89,15 +89,15 @@ class CommonSkeleton:
 def common_skeleton(cfg: dict) -> CommonSkeleton:
     """Build the common skeleton from the ``skeleton`` config section (``conf/skeleton/common21.yaml``)."""
     try:
-        joints = cfg["joints"]
-        names = tuple(j["name"] for j in joints)
-        parents = np.array([-1 if j["parent"] is None else names.index(j["parent"]) for j in joints])
-        offsets = np.array([j["offset"] for j in joints], dtype=np.float64)
+        names, parents, offsets = joints_from_config(cfg)
+    except ValueError as err:
+        raise RetargetError(f"skeleton config: {err}") from None
+    try:
         ground = cfg["ground"]
         toe, ankle = float(ground["toe_height_m"]), float(ground["ankle_height_m"])
     except (KeyError, TypeError, ValueError) as err:
         raise RetargetError(
-            f"skeleton config: missing or bad key ({err}); expected joints[name, parent, offset] and ground"
+            f"skeleton config: missing or bad key ({err}); expected ground.toe_height_m and ground.ankle_height_m"
         ) from None
     # Joints below a joint with several children carry animated translations (see _child_offsets).
     translating = {j for j in range(1, len(names)) if np.sum(parents == parents[j]) > 1} | {0}

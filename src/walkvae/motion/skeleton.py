@@ -125,3 +125,35 @@ class Motion:
 
     def with_values(self, **changes) -> Motion:
         return replace(self, **changes)
+
+
+def joints_from_config(cfg, where: str = "skeleton") -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+    """Names ``[J]``, parents ``[J]`` and rest offsets ``[J, 3]`` (m) of a skeleton config section
+    (``conf/skeleton/common21.yaml``: ``joints: [{name, parent, offset}, ...]``, parents before children).
+
+    The one reader of that section: a missing or bad entry is a ValueError naming ``where.joints[i].key``.
+    """
+    joints = cfg.get("joints") if hasattr(cfg, "get") else None
+    if not joints:
+        raise ValueError(f"{where}.joints: missing (a list of {{name, parent, offset}})")
+    names: list[str] = []
+    parents, offsets = [], []
+    for i, joint in enumerate(joints):
+        key = f"{where}.joints[{i}]"
+        if not hasattr(joint, "get") or not isinstance(joint.get("name"), str):
+            raise ValueError(f"{key}: expected {{name, parent, offset}}, got {joint!r}")
+        name, parent, offset = joint["name"], joint.get("parent"), joint.get("offset")
+        if name in names:
+            raise ValueError(f"{key}.name: {name!r} appears twice")
+        if (parent is None) != (i == 0) or (parent is not None and parent not in names):
+            raise ValueError(f"{key}.parent: {parent!r} of {name!r} must be an earlier joint (null for the root only)")
+        try:
+            vector = np.asarray(offset, dtype=np.float64)
+        except (TypeError, ValueError):
+            vector = np.empty(0)
+        if vector.shape != (3,) or not np.all(np.isfinite(vector)):
+            raise ValueError(f"{key}.offset: expected 3 finite numbers (m), got {offset!r}")
+        names.append(name)
+        parents.append(-1 if parent is None else names.index(parent))
+        offsets.append(vector)
+    return tuple(names), np.asarray(parents, dtype=np.int64), np.stack(offsets)

@@ -32,11 +32,9 @@ import numpy as np
 from walkvae.motion import quat
 from walkvae.motion.bvh import format_bvh
 from walkvae.motion.fk import fk
-from walkvae.motion.skeleton import Motion, Skeleton
+from walkvae.motion.skeleton import Motion, Skeleton, joints_from_config
 from walkvae.synthesis import body
 
-# Parents of the common skeleton's joints, in body.COMMON21 order (used when the skeleton conf has none).
-COMMON21_PARENTS = (-1, 0, 1, 2, 3, 0, 5, 6, 7, 0, 9, 10, 11, 10, 13, 14, 15, 10, 17, 18, 19)
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition")
 
 
@@ -71,37 +69,21 @@ class ExportOptions:
 
 
 def skeleton_conf_parts(conf: dict | None) -> tuple[tuple[str, ...], np.ndarray, np.ndarray | None]:
-    """Joint names, parents ``[J]`` and rest offsets ``[J, 3]`` (or ``None``) from the ``skeleton`` conf.
+    """Joint names, parents ``[J]`` and rest offsets ``[J, 3]`` of the ``skeleton`` conf
+    (:func:`walkvae.motion.skeleton.joints_from_config`); ``None``: the project's common skeleton
+    (``conf/skeleton/common21.yaml``) without its offsets, so that they are derived from the motion."""
+    if conf is None:
+        import yaml
 
-    Reads conf/skeleton/common21.yaml's ``joints: [{name, parent, offset}, ...]``; also accepts
-    ``names`` with ``parents`` (indices or names) and ``offsets`` (triples or a name -> triple mapping);
-    falls back to the common skeleton's names and parents without offsets.
-    """
-    conf = dict(conf or {})
-    joints = conf.get("joints")
-    if joints and isinstance(joints[0], dict):
-        try:
-            conf["names"] = [j["name"] for j in joints]
-            conf["parents"] = [j.get("parent") for j in joints]
-            conf["offsets"] = [j["offset"] for j in joints] if all("offset" in j for j in joints) else None
-        except (KeyError, TypeError) as err:
-            raise ValueError(f"skeleton conf: every joint needs a name and parent ({err})") from None
-        joints = None
-    names = tuple(conf.get("names") or joints or body.COMMON21)
+        from walkvae.config import CONF_DIR
+
+        names, parents, _ = joints_from_config(yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text()))
+        offsets = None
+    else:
+        names, parents, offsets = joints_from_config(conf)
     if names != body.COMMON21:
         raise ValueError(f"skeleton conf: joints {names} differ from the features' 21-joint order {body.COMMON21}")
-    parents = conf.get("parents")
-    if parents is None:
-        parents = COMMON21_PARENTS
-    elif isinstance(parents, dict):
-        parents = [-1 if parents.get(n) in (None, -1) else names.index(parents[n]) for n in names]
-    else:
-        parents = [p if isinstance(p, int) else (-1 if p is None else names.index(p)) for p in parents]
-    offsets = conf.get("offsets")
-    if isinstance(offsets, dict):
-        offsets = [offsets[n] for n in names] if all(n in offsets for n in names) else None
-    offsets = None if offsets is None else np.asarray(offsets, dtype=np.float64).reshape(len(names), 3)
-    return names, np.asarray(parents, dtype=np.int64), offsets
+    return names, parents, offsets
 
 
 def bone_lengths(positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
