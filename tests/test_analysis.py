@@ -159,6 +159,15 @@ def test_sliders_save_load(tmp_path):
     assert np.allclose(back.basis, sl.basis, atol=1e-6)
     with pytest.raises(FileNotFoundError, match="pca stage"):
         pca.load_sliders(tmp_path / "missing.npz")
+    np.savez(tmp_path / "no_scale.npz", basis=sl.basis, mean=sl.mean)
+    with pytest.raises(ValueError, match=r"no_scale.npz: missing array\(s\) \['scale'\]"):
+        pca.load_sliders(tmp_path / "no_scale.npz")
+    np.savez(tmp_path / "short.npz", basis=sl.basis, mean=sl.mean[:5], scale=sl.scale)
+    with pytest.raises(ValueError, match="short.npz: inconsistent shapes"):
+        pca.load_sliders(tmp_path / "short.npz")
+    (tmp_path / "text.npz").write_text("not an npz")
+    with pytest.raises(ValueError, match="text.npz: not a slider file"):
+        pca.load_sliders(tmp_path / "text.npz")
 
 
 @pytest.mark.parametrize("clip_mean", baseline.CLIP_MEANS)

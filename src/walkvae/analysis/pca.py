@@ -249,16 +249,23 @@ def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> Non
 
 
 def load_sliders(path: str | Path) -> Sliders:
-    """Read a ``sliders.npz`` written by :func:`save_sliders`, with an error naming a missing key."""
+    """Read a ``sliders.npz`` written by :func:`save_sliders` (the one reader of that file: the app's
+    :class:`walkvae.synthesis.decode.SliderBasis` is built from it), with a ValueError naming what is
+    missing or inconsistent. ``basis``, ``mean`` and ``scale`` are required; without ``explained_variance``
+    a slider's variance is its scale squared."""
     path = Path(path)
-    if not path.exists():
+    if not path.is_file():
         raise FileNotFoundError(f"{path}: no slider file (run the pca stage first)")
-    with np.load(path, allow_pickle=False) as data:
-        missing = [k for k in ("basis", "mean", "scale", "explained_variance") if k not in data]
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{path}: not a slider file ({err})") from None
+    with data:
+        missing = [k for k in ("basis", "mean", "scale") if k not in data]
         if missing:
-            raise KeyError(f"{path}: missing arrays {missing}")
-        basis = data["basis"].astype(np.float64)
-        ev = data["explained_variance"].astype(np.float64)
+            raise ValueError(f"{path}: missing array(s) {missing} (need basis, mean, scale)")
+        basis, mean, scale = (data[k].astype(np.float64) for k in ("basis", "mean", "scale"))
+        ev = data["explained_variance"].astype(np.float64) if "explained_variance" in data else scale**2
         ratio = data["explained_variance_ratio"].astype(np.float64) if "explained_variance_ratio" in data else ev * 0
         described = {
             "method": str(data["method"]) if "method" in data else "pca",
@@ -266,18 +273,15 @@ def load_sliders(path: str | Path) -> Sliders:
         }
         if "factors" in data:
             described.update(factors=tuple(str(f) for f in data["factors"]),
-                             factor_mean=data["factor_mean"].astype(np.float64),
+                             factor_mean=data["factor_mean"].astype(np.float64) if "factor_mean" in data else None,
                              factor_sd=data["factor_sd"].astype(np.float64))  # fmt: skip
         for optional in ("effect_per_unit", "readout"):
             if optional in data:
                 described[optional] = data[optional].astype(np.float64)
-        sliders = Sliders(basis, data["mean"].astype(np.float64), data["scale"].astype(np.float64), ev, ratio,
-                          **described)  # fmt: skip
-    if sliders.mean.shape != (sliders.latent_dim,) or sliders.scale.shape != (sliders.n_sliders,):
-        raise ValueError(
-            f"{path}: inconsistent shapes basis {basis.shape}, mean {sliders.mean.shape}, scale {sliders.scale.shape}"
-        )
-    return sliders
+    if basis.ndim != 2 or mean.shape != (basis.shape[1],) or scale.shape != (basis.shape[0],):
+        raise ValueError(f"{path}: inconsistent shapes basis {basis.shape}, mean {mean.shape}, scale {scale.shape} "
+                         "(need [k, c], [c], [k])")  # fmt: skip
+    return Sliders(basis, mean, scale, ev, ratio, **described)
 
 
 def fit_model_sliders(

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from walkvae.analysis.pca import latent_to_sliders, projection, sliders_to_latent
+from walkvae.analysis.pca import latent_to_sliders, load_sliders, projection, sliders_to_latent
 from walkvae.features.local_frame import NUM_JOINTS
 from walkvae.models.conv_vae import ConvVAE
 
@@ -92,21 +92,10 @@ class SliderBasis:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> SliderBasis:
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = (np.asarray(data[k], dtype=np.float64) for k in ("basis", "mean", "scale"))
-                described = {"method": str(data["method"])} if "method" in data else {}
-                if "factors" in data:
-                    described.update(factors=tuple(str(f) for f in data["factors"]),
-                                     factor_sd=np.asarray(data["factor_sd"], dtype=np.float64))
-                for optional in ("effect_per_unit", "readout"):
-                    if optional in data:
-                        described[optional] = np.asarray(data[optional], dtype=np.float64)
-                return cls(*arrays, **described)
-        except KeyError as err:
-            raise ValueError(f"{path}: missing array {err} (need basis, mean, scale)") from None
-        except OSError as err:
-            raise FileNotFoundError(f"{path}: cannot read slider basis ({err})") from None
+        """The sliders of a ``sliders.npz`` (read by :func:`walkvae.analysis.pca.load_sliders`)."""
+        s = load_sliders(path)
+        return cls(s.basis, s.mean, s.scale, method=s.method, factors=s.factors, factor_sd=s.factor_sd,
+                   effect_per_unit=s.effect_per_unit, readout=s.readout)  # fmt: skip
 
     def to_latent(self, sliders: np.ndarray) -> np.ndarray:
         """Latents ``[..., c]`` for sliders ``[..., k]`` (:func:`walkvae.analysis.pca.sliders_to_latent`)."""
