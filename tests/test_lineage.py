@@ -79,3 +79,18 @@ def test_a_training_run_records_its_data_and_code_and_logs_one_line_per_epoch(tm
     assert dataset.dataset.digest == md5 and dataset.dataset.name == "windows"
     assert windows.name in dataset.dataset.source
     assert {t.key: t.value for t in dataset.tags}["mlflow.data.context"] == "train"
+
+
+def test_a_fresh_sqlite_database_is_created_without_mlflow_info_lines(tmp_path):
+    """MLflow's "Creating initial MLflow database tables..." lines are held back; its logger is restored."""
+    import logging
+    import subprocess
+    import sys
+
+    uri = f"sqlite:///{tmp_path / 'fresh' / 'mlflow.db'}"
+    code = ("import logging; from walkvae import tracking; tracking.check_tracking(%r); "
+            "print(logging.getLogger('mlflow.store.db.utils').level)") % uri  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    assert (tmp_path / "fresh" / "mlflow.db").is_file()
+    assert "database tables" not in out.stderr and "INFO" not in out.stderr, out.stderr
+    assert out.stdout.split() == [str(logging.NOTSET)]

@@ -9,6 +9,7 @@ runs at a shared server instead. URIs are absolute so Hydra multirun jobs all wr
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 import os
 import re
@@ -53,6 +54,19 @@ def default_artifact_root(uri: str, configured: str | None = None) -> str | None
     return None
 
 
+@contextlib.contextmanager
+def quiet_database_setup() -> Iterator[None]:
+    """MLflow's INFO lines about creating and migrating a fresh sqlite database held back (its warnings and
+    errors still show): a first run should not open with database bookkeeping."""
+    logger = logging.getLogger("mlflow.store.db.utils")
+    level = logger.level
+    logger.setLevel(max(level, logging.WARNING))
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 def check_tracking(uri: str, timeout_s: float = 5.0) -> None:
     """Raise :class:`TrackingError` (with what to do) unless the backend at ``uri`` answers a query."""
     hint = "start the server or unset MLFLOW_TRACKING_URI / train.mlflow.tracking_uri to use the local sqlite db"
@@ -73,7 +87,7 @@ def check_tracking(uri: str, timeout_s: float = 5.0) -> None:
     try:
         from mlflow.tracking import MlflowClient
 
-        with lock:
+        with lock, quiet_database_setup():
             MlflowClient(tracking_uri=uri).search_experiments(max_results=1)
     except Exception as err:  # noqa: BLE001 - any failure means "does not answer"
         msg = f"MLflow tracking backend {uri} does not answer: {type(err).__name__}: {err}; {hint}"
