@@ -88,8 +88,8 @@ def test_a_fresh_sqlite_database_is_created_without_mlflow_info_lines(tmp_path):
     import sys
 
     uri = f"sqlite:///{tmp_path / 'fresh' / 'mlflow.db'}"
-    code = ("import logging; from walkvae import tracking; tracking.check_tracking(%r); "
-            "print(logging.getLogger('mlflow.store.db.utils').level)") % uri  # fmt: skip
+    code = (f"import logging; from walkvae import tracking; tracking.check_tracking({uri!r}); "
+            "print(logging.getLogger('mlflow.store.db.utils').level)")  # fmt: skip
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
     assert (tmp_path / "fresh" / "mlflow.db").is_file()
     assert "database tables" not in out.stderr and "INFO" not in out.stderr, out.stderr
