@@ -273,21 +273,17 @@ def test_the_skeleton_config_reader_names_the_bad_entry(edit, message):
 
 def test_true_factors_add_a_ground_truth_block(setup):
     _, _, model, arrays, body = setup
-    # Each clip's true factors: the mean of its windows' proxies (turning as a per-second rate).
-    table = {"cmu": {}}
+    # Each clip's true factors, as the features stage writes them per window: the mean of its windows' proxies
+    truths = {n: np.zeros(len(arrays["clip"])) for n in ("true_step_left", "true_step_right", "true_turning_deg_s",
+                                                        "true_speed", "true_cadence")}  # fmt: skip
     for clip in np.unique(arrays["clip"]):
         rows = arrays["clip"] == clip
-        table["cmu"][str(clip)] = {
-            "true_step_left": float(arrays["step_left"][rows].mean()),
-            "true_step_right": float(arrays["step_right"][rows].mean()),
-            "true_turning_deg_s": float(arrays["turning_deg"][rows].mean()),
-            "true_speed": float(arrays["speed"][rows].mean()),
-            "true_cadence": float(arrays["cadence"][rows].mean()),
-        }
+        for true, proxy in zip(truths, ("step_left", "step_right", "turning_deg", "speed", "cadence"), strict=True):
+            truths[true][rows] = float(arrays[proxy][rows].mean())
     sl = pca.fit_sliders(encoding.encode(model, arrays["X"])[0], 3)
     cfg = ev.EvalConfig(**{**SMALL, "splits": ("train",), "quality_samples": 5})
     normalizer = Normalizer.load(setup[0] / "stats.npz")
-    result = ev.evaluate(model, normalizer, sl, arrays, body, cfg, log=lambda s: None, true_factors=table)
+    result = ev.evaluate(model, normalizer, sl, {**arrays, **truths}, body, cfg, log=lambda s: None)
     block = result.metrics["disentanglement_true"]
     assert block["vae_sliders"]["factors"] == ["true_step_left", "true_step_right", "true_turning_deg_s"]
     assert block["latents"]["factors"][-1] == "true_cadence"

@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import yaml
 
-from walkvae.analysis.ground_truth import (
-    ground_truth_block,
-    read_true_factors,
-    source_true_factors,
-    true_names,
-    window_true_factors,
-)
+from walkvae.analysis.ground_truth import ground_truth_block, true_names, window_truths
 from walkvae.config import CONF_DIR, compose
+from walkvae.data.ingest import read_index
+from walkvae.features import factors as fac
 from walkvae.synthetic.dataset import SyntheticConfig, generate_dataset
 
 FACTORS = ["step_left", "step_right", "turning", "speed"]
@@ -54,28 +52,50 @@ def pipeline_windows(synthetic):
     return np.array(clips), {k: np.concatenate(v) for k, v in factors.items()}, fcfg
 
 
-def test_true_factors_read_from_the_index(synthetic, tmp_path):
-    table = read_true_factors(synthetic / "INDEX.tsv")
-    assert len(table) == 8 and set(table["syn01_001"]) >= {"true_step_left", "true_turning_deg_s", "true_speed"}
-    plain = tmp_path / "INDEX.tsv"
-    plain.write_text("file\tsubject\tcategory\n01_01.bvh\t01\twalk\n")
-    assert read_true_factors(plain) == {}
-    sources = {"synthetic": {"index": str(synthetic / "INDEX.tsv")}, "cmu": {"index": str(plain)}}
-    by_source = source_true_factors(sources)
-    assert list(by_source) == ["synthetic"]
-    got = window_true_factors(by_source, ["synthetic", "cmu"], ["syn01_001", "01_01"], ["true_step_left"])
-    assert got[0, 0] == table["syn01_001"]["true_step_left"] and np.isnan(got[1, 0])
+def index_truths(synthetic) -> dict[str, dict[str, float]]:
+    """clip -> true factors, as ingest carries the index columns in a clip's metadata."""
+    rows = read_index(synthetic / "INDEX.tsv")
+    return {Path(name).stem: fac.true_factors(row, f"INDEX.tsv {name}") for name, row in rows.items()}
+
+
+def test_the_windows_file_carries_each_clips_true_factors(synthetic):
+    from walkvae.features.windows import ClipInput, WindowSet
+
+    truth = index_truths(synthetic)
+    assert len(truth) == 8 and set(truth["syn01_001"]) == set(fac.TRUE_OF_PROXY.values())
+    windows = WindowSet(61)
+    factors = {k: np.zeros(2) for k in ("step_left", "step_right", "turning_deg", "speed", "cadence", "phase")}
+    x = np.zeros((2, 61, 66), np.float32)
+    windows.add(ClipInput("synthetic", "syn01_001", "syn01", np.zeros((70, 21, 3)), 60.0,
+                          truth=truth["syn01_001"]), "train", x, np.array([0, 5]), factors)  # fmt: skip
+    windows.add(ClipInput("cmu", "01_01", "01", np.zeros((70, 21, 3)), 60.0), "test", x, np.array([0, 5]), factors)
+    arrays = windows.arrays()
+    np.testing.assert_array_equal(arrays["true_step_left"][:2], truth["syn01_001"]["true_step_left"])
+    assert np.isnan(arrays["true_step_left"][2:]).all()
+    got = window_truths(arrays, np.array([0, 3]), ["true_speed", "true_nothing"])
+    assert got["true_speed"][0] == truth["syn01_001"]["true_speed"] and np.isnan(got["true_speed"][1])
+    assert np.isnan(got["true_nothing"]).all()
+    only_cmu = WindowSet(61)
+    only_cmu.add(ClipInput("cmu", "01_01", "01", np.zeros((70, 21, 3)), 60.0), "test", x, np.array([0, 5]), factors)
+    assert not any(k.startswith("true_") for k in only_cmu.arrays())  # a set without true factors has none
     assert true_names(FACTORS) == ["true_step_left", "true_step_right", "true_turning_deg_s", "true_speed"]
     with pytest.raises(KeyError, match="no true factor"):
         true_names(["stride"])
 
 
+def test_a_true_factor_that_is_no_number_names_its_clip():
+    with pytest.raises(ValueError, match=r"store.npz: clip syn01_001: true_step_left is 'abc'"):
+        fac.true_factors({"true_step_left": "abc"}, "store.npz: clip syn01_001")
+    with pytest.raises(ValueError, match="true_speed is 'nan'"):
+        fac.true_factors({"true_speed": "nan"}, "x")
+
+
 def test_proxies_through_the_pipeline_recover_the_true_factors(synthetic, pipeline_windows):
     """Factors round-trip: retargeted windows' proxies equal the true step lengths within 2 cm, turning within 5%."""
     clips, proxies, fcfg = pipeline_windows
-    table = {"synthetic": read_true_factors(synthetic / "INDEX.tsv")}
+    truth = index_truths(synthetic)
     names = true_names(FACTORS) + ["true_cadence"]
-    true = window_true_factors(table, ["synthetic"] * len(clips), clips, names)
+    true = np.array([[truth[c][n] for n in names] for c in clips])
     seconds = (fcfg.length - 1) / fcfg.fps
     assert np.abs(proxies["step_left"] - true[:, 0]).max() < 0.02
     assert np.abs(proxies["step_right"] - true[:, 1]).max() < 0.02
@@ -120,9 +140,6 @@ def test_scores_high_for_a_disentangled_code_and_low_for_noise():
         ground_truth_block({"good": good}, {"good": names}, nothing, groups)
 
 
-def test_an_index_without_factor_columns_has_no_true_factors(tmp_path):
+def test_an_index_without_factor_columns_has_no_true_factors():
     # CMU's index has a `true_fps` column: a frame rate, not a gait factor
-    index = tmp_path / "INDEX.tsv"
-    index.write_text("file\tsubject\tclip\ttrue_fps\n02_01.bvh\t02\t02_01\t120\n")
-    assert read_true_factors(index) == {}
-    assert source_true_factors({"cmu": {"index": str(index)}}) == {}
+    assert fac.true_factors({"file": "02_01.bvh", "subject": "02", "true_fps": "120"}, "INDEX.tsv:2") == {}

@@ -309,11 +309,10 @@ def code_blocks(ev: cl.CodeEvidence, factors, sds, cfg: EvalConfig) -> dict:
     }
 
 
-def _ground_truth(windows, rows, code_values, factors, groups, table, cfg) -> dict:
-    sources, clips = np.asarray(windows["source"])[rows], np.asarray(windows["clip"])[rows]
+def _ground_truth(windows, rows, code_values, factors, groups, cfg) -> dict:
     claimed = [gt.TRUE_OF_PROXY[f] for f in gait.CLAIMED_FACTORS]
     every = [*claimed, gt.TRUE_OF_PROXY["cadence"], gt.TRUE_OF_PROXY["speed"]]
-    truths = {n: gt.window_true_factors(table, sources, clips, [n])[:, 0] for n in every}
+    truths = gt.window_truths(windows, rows, every)
     code_factors = {name: (every[:4] if name == "latents" else claimed) for name in code_values}
     measured = {k: v for k, v in factors.items() if k in gt.TRUE_OF_PROXY}
     return gt.ground_truth_block(
@@ -339,12 +338,11 @@ def evaluate(
     cfg: EvalConfig,
     ae_model=None,
     log: Callable[[str], None] = print,
-    true_factors: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
 ) -> EvalResult:
     """All metrics of ``model`` + ``sliders`` on the windows' splits ``cfg.splits`` (normalised ``X``).
 
-    ``windows`` needs ``X``, ``split``, ``clip`` (and ``source``). ``true_factors`` (``source -> clip ->
-    true_* value``, :func:`walkvae.analysis.ground_truth.source_true_factors`) adds ``disentanglement_true``.
+    ``windows`` needs ``X``, ``split``, ``clip`` (and ``source``); where it carries true factors
+    (``true_*`` arrays, the synthetic set) they add ``disentanglement_true``.
     """
     failures = MetricFailures()
     split = np.asarray(windows["split"]).astype(str)
@@ -370,8 +368,7 @@ def evaluate(
         "groups": clip_groups(windows, train_rows),
     }
     codes = build_codes(model, normalizer, sliders, x_train, baselines, ae_model, cfg)
-    context = SplitContext(model, normalizer, sliders, body, cfg, baselines, ae_model, failures, codes, train,
-                           true_factors, log)  # fmt: skip
+    context = SplitContext(model, normalizer, sliders, body, cfg, baselines, ae_model, failures, codes, train, log)
 
     result = EvalResult(metrics={})
     evaluated = np.ones(len(split), dtype=bool)
@@ -413,7 +410,6 @@ class SplitContext:
     failures: MetricFailures
     codes: Mapping[str, cd.Code]
     train: Mapping[str, object]
-    true_factors: Mapping | None
     log: Callable[[str], None]
 
 
@@ -428,7 +424,6 @@ def _evaluate_split(ctx: SplitContext, windows: Mapping[str, np.ndarray], rows: 
         ctx.train,
         ctx.log,
     )
-    true_factors = ctx.true_factors
     run = failures.run
     x = np.asarray(windows["X"][rows], dtype=np.float64)
     feats = normalizer.invert(x)
@@ -485,9 +480,9 @@ def _evaluate_split(ctx: SplitContext, windows: Mapping[str, np.ndarray], rows: 
         )
     out["codes"] = code_out
     out["disentanglement"] = dis_out
-    if true_factors:
+    if gt.has_truths(windows):
         out["disentanglement_true"] = run(
-            "disentanglement_true", lambda: _ground_truth(windows, rows, enc_values, factors, groups, true_factors, cfg)
+            "disentanglement_true", lambda: _ground_truth(windows, rows, enc_values, factors, groups, cfg)
         )
     out["stability"] = run(
         "stability", lambda: pca_halves_angles(model, train["x"], train["groups"], sliders.n_sliders, cfg)

@@ -1,8 +1,10 @@
 """Disentanglement against **true** factors, where a source has them (the synthetic gait set).
 
 A source's index (``INDEX.tsv``) may carry ``true_*`` columns (``walkvae.synthetic``: ``true_step_left``,
-``true_step_right``, ``true_turning_deg_s``, ``true_cadence``, ``true_speed``), one value per clip. Every
-window of a clip gets its clip's values. Then, with the same scores as against the measured factors
+``true_step_right``, ``true_turning_deg_s``, ``true_cadence``, ``true_speed``), one value per clip. Ingest
+keeps them in the clip's metadata and the features stage gives every window its clip's values, as arrays of
+the windows file (``walkvae.features.windows``), so the evaluation reads nothing DVC does not track.
+Then, with the same scores as against the measured factors
 (:func:`walkvae.analysis.disentanglement.scores_with_null`, DCI on a split grouped by clip):
 
 ``disentanglement_true.<code>.{factors, mig, mig_null95, mig_excess, sap, ..., dci.*}``
@@ -17,74 +19,28 @@ which validates the factor measurement used on real data, where no true factors 
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 
 import numpy as np
 import scipy.stats
 
 from walkvae.analysis import disentanglement as dis
+from walkvae.features import factors as fac
 
-#: measured factor (``walkvae.analysis.gait``, same units) -> the true factor column it measures
-TRUE_OF_PROXY = {
-    "step_left": "true_step_left",
-    "step_right": "true_step_right",
-    "turning": "true_turning_deg_s",
-    "speed": "true_speed",
-    "cadence": "true_cadence",
-}
+TRUE_OF_PROXY = fac.TRUE_OF_PROXY  # measured factor -> the column of its true value
 
 
-def read_true_factors(index: str | Path) -> dict[str, dict[str, float]]:
-    """``clip -> {true factor column: value}`` from an index TSV (``clip`` column, else the file name's
-    stem), for the columns of :data:`TRUE_OF_PROXY`. Empty when the index has none of them."""
-    index = Path(index)
-    with open(index, newline="") as fh:
-        reader = csv.DictReader(fh, delimiter="\t")
-        # only the generator's factor columns: CMU's INDEX.tsv has a `true_fps` column, which is no factor
-        columns = [c for c in reader.fieldnames or [] if c in TRUE_OF_PROXY.values()]
-        if not columns:
-            return {}
-        out = {}
-        for line, row in enumerate(reader, start=2):
-            clip = row.get("clip") or Path(row.get("file", "")).stem
-            if not clip:
-                raise ValueError(f"{index}:{line}: row has neither a clip nor a file name")
-            try:
-                out[clip] = {c: float(row[c]) for c in columns}
-            except (TypeError, ValueError):
-                raise ValueError(f"{index}:{line}: a true_* value is not a number: {row}") from None
-    return out
+def window_truths(windows: Mapping[str, np.ndarray], rows: np.ndarray, names: Sequence[str]) -> dict[str, np.ndarray]:
+    """``name -> [len(rows)]``: the true factors ``names`` of the windows ``rows`` (NaN where the windows
+    file has none)."""
+    return {n: (np.asarray(windows[n], dtype=np.float64)[rows] if n in windows else np.full(len(rows), np.nan))
+            for n in names}  # fmt: skip
 
 
-def source_true_factors(sources: Mapping[str, Mapping]) -> dict[str, dict[str, dict[str, float]]]:
-    """``source -> clip -> true factors`` for every source in ``data.sources`` whose index has them."""
-    out = {}
-    for name, cfg in sources.items():
-        index = cfg.get("index")
-        if index and Path(index).is_file():
-            table = read_true_factors(index)
-            if table:
-                out[name] = table
-    return out
-
-
-def window_true_factors(
-    table: Mapping[str, Mapping[str, Mapping[str, float]]],
-    sources: Sequence[str],
-    clips: Sequence[str],
-    names: Sequence[str],
-) -> np.ndarray:
-    """``[N, K]`` true factors ``names`` of windows from ``sources [N]`` / ``clips [N]``; rows of windows
-    whose clip has none are NaN."""
-    out = np.full((len(clips), len(names)), np.nan)
-    for i, (source, clip) in enumerate(zip(sources, clips, strict=True)):
-        row = table.get(str(source), {}).get(str(clip))
-        if row is not None:
-            out[i] = [row.get(n, np.nan) for n in names]
-    return out
+def has_truths(windows: Mapping[str, np.ndarray]) -> bool:
+    """Whether the windows file carries true factors (the synthetic set)."""
+    return any(n in windows for n in TRUE_OF_PROXY.values())
 
 
 def true_names(proxy_names: Sequence[str]) -> list[str]:

@@ -138,7 +138,6 @@ def run_evaluation(
     artifact_path: str | None = None,
     tracking_uri: str | None = None,
     log: Callable[[str], None] = print,
-    true_factors: Mapping | None = None,
 ) -> dict:
     """Evaluate, write ``metrics.json``, its :func:`headline` and the figures, log them to an MLflow run of
     their own nested under the model's training run (:func:`log_evaluation`); the metrics."""
@@ -153,8 +152,8 @@ def run_evaluation(
             f"{paths.sliders}: sliders are for a {sliders.latent_dim}-d latent, "
             f"the model in {paths.model_dir} has {model.latent_dim}: rerun the pca stage"
         )
-    windows = load_windows(paths.windows, ["X", "split", "source", "clip"])
-    result = evaluate(model, normalizer, sliders, windows, body, cfg, ae_model=ae, log=log, true_factors=true_factors)
+    windows = load_windows(paths.windows)  # X, split, source, clip, and the true factors where there are any
+    result = evaluate(model, normalizer, sliders, windows, body, cfg, ae_model=ae, log=log)
     result.metrics["sliders"]["file_sha256"] = file_sha256(paths.sliders)  # the app's measured labels check it
     _, figure_errors = make_figures(result, model, normalizer, sliders, body, paths, plot_cfg, log)
     result.metrics["failed_metrics"] += figure_errors

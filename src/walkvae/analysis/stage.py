@@ -12,7 +12,6 @@ from walkvae import tracking
 from walkvae.analysis import decouple, encoding, gait, pca
 from walkvae.analysis.encoding import encode
 from walkvae.analysis.evaluate import EvalConfig
-from walkvae.analysis.ground_truth import source_true_factors
 from walkvae.analysis.report import Paths, body_from_params, load_model, run_evaluation
 from walkvae.analysis.windows import load_windows, split_rows
 from walkvae.config import section
@@ -137,5 +136,4 @@ def evaluate_stage(params: Mapping, paths: Paths, log: Callable[[str], None] = p
         fail_on_nan=bool(ecfg["fail_on_nan"]),
         tracking_uri=cfg["tracking_uri"],
         log=log,
-        true_factors=source_true_factors(section(params, "data.sources")),
     )

@@ -35,6 +35,33 @@ from walkvae.motion.conventions import GROUND_AXES, UP_AXIS
 FACTOR_KEYS = ("step_left", "step_right", "turning_deg", "speed", "cadence", "phase")
 
 
+#: measured factor -> the index column (``INDEX.tsv``, carried in a clip's metadata) of its true value:
+#: the synthetic set's generator writes them; CMU's ``true_fps`` is a frame rate, no factor.
+TRUE_OF_PROXY = {
+    "step_left": "true_step_left",
+    "step_right": "true_step_right",
+    "turning": "true_turning_deg_s",
+    "speed": "true_speed",
+    "cadence": "true_cadence",
+}
+
+
+def true_factors(meta: Mapping, where: str) -> dict[str, float]:
+    """The true factor columns (:data:`TRUE_OF_PROXY`) of a clip's metadata as numbers (none for a clip
+    whose index has none); a value that is no finite number is a ValueError naming ``where`` and the column."""
+    out = {}
+    for column in TRUE_OF_PROXY.values():
+        if column in meta:
+            try:
+                value = float(meta[column])
+            except (TypeError, ValueError):
+                value = float("nan")
+            if not np.isfinite(value):
+                raise ValueError(f"{where}: {column} is {meta[column]!r}, not a finite number")
+            out[column] = value
+    return out
+
+
 @dataclass(frozen=True)
 class ContactParams:
     """Contact thresholds (``features.contacts`` in conf).

@@ -31,6 +31,7 @@ SPLITS = ("train", "val", "test")
 STRING_KEYS = ("clip", "subject", "source", "split")
 FLOAT_KEYS = ("step_left", "step_right", "turning_deg", "speed", "cadence")
 INT_KEYS = ("phase", "start")
+TRUE_KEYS = tuple(fac.TRUE_OF_PROXY.values())  # NaN for a window whose clip has no true factors
 
 
 class ClipSkipped(ValueError):
@@ -120,6 +121,7 @@ class ClipInput:
     positions: np.ndarray
     fps: float
     names: Sequence[str] = lf.COMMON21
+    truth: Mapping[str, float] = field(default_factory=dict)  # true factors (synthetic set), by index column
 
 
 def window_starts(num_frames: int, length: int, stride: int) -> np.ndarray:
@@ -161,7 +163,7 @@ class WindowSet:
     def __init__(self, length: int):
         self.length = length
         self._X: list[np.ndarray] = []
-        self._columns: dict[str, list] = {k: [] for k in (*STRING_KEYS, *FLOAT_KEYS, *INT_KEYS)}
+        self._columns: dict[str, list] = {k: [] for k in (*STRING_KEYS, *FLOAT_KEYS, *INT_KEYS, *TRUE_KEYS)}
 
     def add(self, item: ClipInput, split: str, X: np.ndarray, starts: np.ndarray, factors: Mapping) -> None:
         n = len(X)
@@ -171,6 +173,8 @@ class WindowSet:
         for key in (*FLOAT_KEYS, "phase"):
             self._columns[key].extend(np.asarray(factors[key]).tolist())
         self._columns["start"].extend(np.asarray(starts).tolist())
+        for key in TRUE_KEYS:
+            self._columns[key].extend([item.truth.get(key, np.nan)] * n)
 
     def __len__(self) -> int:
         return sum(len(x) for x in self._X)
@@ -184,6 +188,10 @@ class WindowSet:
             out[key] = np.array(self._columns[key], dtype=np.float32)
         for key in INT_KEYS:
             out[key] = np.array(self._columns[key], dtype=np.int64)
+        for key in TRUE_KEYS:  # only where some clip has them (the synthetic set)
+            values = np.array(self._columns[key], dtype=np.float64)
+            if np.isfinite(values).any():
+                out[key] = values
         return out
 
 
@@ -200,6 +208,7 @@ def store_clips(path: str | os.PathLike, source: str) -> Iterator[ClipInput]:
             positions=global_positions(motion),
             fps=motion.fps,
             names=motion.skeleton.names,
+            truth=fac.true_factors(meta, f"{path}: clip {name}"),
         )
 
 
