@@ -50,8 +50,10 @@ def check_pipeline_outputs(root) -> dict:
     assert len(metrics["latent"]["kl_per_dim"]) == 20
     vae = load_trained(root / "models" / "vae")
     sliders = np.load(root / "models" / "vae" / "sliders.npz")
-    # the default slider method: left step, right step, turning and the two stride-phase directions
-    assert str(sliders["method"]) == "regression" and sliders["basis"].shape == (5, vae.latent_dim)
+    # the default slider method: left step, right step, turning and the two stride-phase directions,
+    # re-mixed by the decoupling when one of its rounds leaks less than the fitted sliders
+    assert str(sliders["method"]) in ("regression", "regression+decoupled")
+    assert sliders["basis"].shape == (5, vae.latent_dim)
     roles = {effect["role"] for effect in metrics["claims"]["effects"].values()}  # what the app labels with
     assert roles == {"left", "right", "turning"}
     for name in ("loss_curves.png", "slider_grid_first_pose.png", "retarget.png", "slider_sweeps.png"):
