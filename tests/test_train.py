@@ -292,7 +292,10 @@ def test_train_writes_model_dir_and_mlflow_run(synth, mlflow_env, tmp_path):
     x = torch.from_numpy(np.load(windows)["X"][:5])
     mu, logvar = vae.encode(x)
     assert vae.decode(mu).shape == (5, 61, 66)
-    assert vae.stats["mean"].shape == (66,) and vae.stats_path.is_file()
+    from walkvae.features.normalize import Normalizer
+    from walkvae.models import MODEL_FILES
+
+    assert Normalizer.load(out / MODEL_FILES["stats"]).mean.shape == (66,)  # the stats it was trained with
     metrics = json.loads((tmp_path / "one" / "metrics.json").read_text())
     assert {"val/recon", "val/kl", "val/l1", "val/beta", "val/total"} <= set(metrics) and metrics["epochs"] == 3
     assert metrics == {k: v for k, v in final.items() if not isinstance(v, str)}

@@ -93,7 +93,7 @@ def ground_truth_block(
 
     codes         ``name -> [N, C]`` codes of the windows
     code_factors  ``name -> true factor columns`` each code is scored against
-    truths        ``true column -> [N]`` (:func:`window_true_factors`); windows with a NaN are left out
+    truths        ``true column -> [N]`` (:func:`window_truths`); windows with a NaN are left out
     groups        ``[N]`` clip of each window (DCI's split keeps a clip on one side)
     measured      ``factor -> [N]`` measured factors, for ``measured_vs_true``
     """
