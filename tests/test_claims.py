@@ -12,6 +12,7 @@ from walkvae.analysis import disentanglement as dis
 from walkvae.analysis import gait
 from walkvae.analysis import stats as st
 from walkvae.analysis.codes import Code
+from walkvae.features import factors as fac
 
 CFG = cl.ClaimsConfig(base_points=16, bootstrap=30, sweep_values=(-2.0, -1.0, 0.0, 1.0, 2.0))
 ROLES = {"left": 0, "right": 1, "turning": 2}
@@ -120,12 +121,12 @@ def test_a_step_runs_from_footprint_to_footprint_so_a_landing_slide_barely_moves
     right_c[0:10] = True
     left = _track([(0.1, 0.3)] * 5 + [(0.1, 0.584), (0.1, 0.592)] + [(0.1, 0.6)] * 5)
     right = _track([(-0.1, 0.0)] * 12)
-    steps = gait.footprint_steps(left_c, left, right_c, right)
+    steps = fac.footprint_steps(left_c, left, right_c, right)
     assert steps == pytest.approx([np.hypot(0.2, 0.6)])
     # a contact under way at frame 0 is no onset, and an onset with no earlier contact of the other foot
     # has no step
-    assert len(gait.footprint_steps(right_c, right, left_c, left)) == 0
-    assert len(gait.footprint_steps(left_c, left, np.zeros(12, dtype=bool), right)) == 0
+    assert len(fac.footprint_steps(right_c, right, left_c, left)) == 0
+    assert len(fac.footprint_steps(left_c, left, np.zeros(12, dtype=bool), right)) == 0
 
 
 def test_monotone_is_judged_on_the_base_settings_where_the_factor_is_seen():

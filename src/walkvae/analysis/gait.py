@@ -77,29 +77,6 @@ def integrated_gait(feats: np.ndarray, body: Body) -> tuple[np.ndarray, fac.Clip
     return positions, fac.clip_gait(positions, feats, frame, body.roles, body.contacts, body.fps)
 
 
-def footprints(contacts: np.ndarray, ankle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Start frames ``[S]`` of a foot's contacts ``[T]`` and its ankle's median position over each ``[S, 3]``
-    (the median, not the mean: the landing slide and the heel rise at either end of a contact move it less)."""
-    padded = np.concatenate([[False], np.asarray(contacts, dtype=bool), [False]])
-    edges = np.flatnonzero(padded[1:] != padded[:-1])
-    starts, stops = edges[::2], edges[1::2]
-    points = np.array([np.median(ankle[a:b], axis=0) for a, b in zip(starts, stops, strict=True)]).reshape(-1, 3)
-    return starts, points
-
-
-def footprint_steps(contacts: np.ndarray, ankle: np.ndarray, other_contacts: np.ndarray,
-                    other_ankle: np.ndarray) -> np.ndarray:  # fmt: skip
-    """Step lengths ``[S]`` of a foot at its contact onsets (contacts begun after frame 0): the planar
-    distance from its footprint to the other foot's latest footprint begun before the onset (onsets with
-    none are left out). ``contacts`` / ``other_contacts`` ``[T]`` bool, ankles ``[T, 3]``."""
-    starts, points = footprints(contacts, ankle)
-    other_starts, other_points = footprints(other_contacts, other_ankle)
-    onset = starts > 0
-    previous = np.searchsorted(other_starts, starts[onset], side="left") - 1
-    seen = previous >= 0
-    return fac.planar_distance(points[onset][seen], other_points[previous[seen]])
-
-
 def stride_phase(onsets_left: np.ndarray, onsets_right: np.ndarray) -> float:
     """φ ∈ [0, 2π) at frame 0 from contact onset frames (left = 0, right = π), NaN with < 2 onsets."""
     frames = np.concatenate([onsets_left, onsets_right]).astype(np.float64)
@@ -121,8 +98,8 @@ def clip_factors(feats: np.ndarray, body: Body) -> dict[str, float]:
     feats = np.asarray(feats, dtype=np.float64)
     positions, gait = integrated_gait(feats, body)
     ankle_left, ankle_right = positions[:, body.roles.left_foot[0]], positions[:, body.roles.right_foot[0]]
-    steps_left = footprint_steps(gait.contacts_left, ankle_left, gait.contacts_right, ankle_right)
-    steps_right = footprint_steps(gait.contacts_right, ankle_right, gait.contacts_left, ankle_left)
+    steps_left = fac.footprint_steps(gait.contacts_left, ankle_left, gait.contacts_right, ankle_right)
+    steps_right = fac.footprint_steps(gait.contacts_right, ankle_right, gait.contacts_left, ankle_left)
     duration = (len(feats) - 1) / body.fps
     merged = np.sort(np.concatenate([gait.onsets_left, gait.onsets_right]))
     first_l = gait.onsets_left[0] if len(gait.onsets_left) else np.inf

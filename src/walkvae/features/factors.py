@@ -172,6 +172,28 @@ def planar_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(a[..., axes] - b[..., axes], axis=-1)
 
 
+def footprints(contacts: np.ndarray, ankle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start frames ``[S]`` of a foot's contacts ``[T]`` and its ankle's median position over each ``[S, 3]``
+    (the median, not the mean: the landing slide and the heel rise at either end of a contact move it less)."""
+    runs = _runs(np.asarray(contacts, dtype=bool), True)
+    starts = np.array([a for a, _ in runs], dtype=np.int64)
+    points = np.array([np.median(ankle[a:b], axis=0) for a, b in runs]).reshape(-1, 3)
+    return starts, points
+
+
+def footprint_steps(contacts: np.ndarray, ankle: np.ndarray, other_contacts: np.ndarray,
+                    other_ankle: np.ndarray) -> np.ndarray:  # fmt: skip
+    """Step lengths ``[S]`` of a foot at its contact onsets (contacts begun after frame 0): the planar
+    distance from its footprint to the other foot's latest footprint begun before the onset (onsets with
+    none are left out). ``contacts`` / ``other_contacts`` ``[T]`` bool, ankles ``[T, 3]``."""
+    starts, points = footprints(contacts, ankle)
+    other_starts, other_points = footprints(other_contacts, other_ankle)
+    onset = starts > 0
+    previous = np.searchsorted(other_starts, starts[onset], side="left") - 1
+    seen = previous >= 0
+    return planar_distance(points[onset][seen], other_points[previous[seen]])
+
+
 def clip_gait(
     positions: np.ndarray, feats: np.ndarray, frame: BodyFrame, roles: JointRoles, params: ContactParams, fps: float
 ) -> ClipGait:
