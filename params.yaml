@@ -756,6 +756,8 @@ app:
   max_export_frames: 14640
   max_concurrent_exports: 1
   workers: 1
+  http: httptools
+  loop: uvloop
   header_timeout_s: 10.0
   body_timeout_s: 20.0
   keep_alive_s: 5.0

@@ -1,6 +1,7 @@
 """The app under load: slider change -> new pose drawn in headless Chromium, and many concurrent clients.
 
     .venv/bin/python bench/app.py [--model models/vae] [--moves 200] [--clients 200] [--duration 60] [--workers 1 2]
+                                  [--http httptools h11]
 
 1. Browser: Debian's Chromium (Playwright) opens the page, pauses playback, then a script in the page
    moves a main slider ``--moves`` times, each move once the previous pose is on screen; the page times
@@ -11,7 +12,8 @@
    client) POST /api/clip (random sliders, appended after a previous end, the app's usual request) back
    to back for ``--duration`` seconds on 127.0.0.1: requests/s, latency percentiles, errors (target 0).
    Each request times out after 30 s; the run stops by itself. The load runs once per ``--workers`` count
-   (default 1 and 2 server processes), so their figures compare in one run. Target: 0 errors, p99 <= 300 ms.
+   (default 1 and 2 server processes; ``--http``: and once per HTTP parser), so their figures compare in one
+   run; it starts once every worker listens. Target: 0 errors, p99 <= 300 ms.
    Also the CPU time per request of the server (its processes) and of the load clients: on a busy machine
    latency measures the machine, CPU per request measures the server.
 
@@ -148,18 +150,23 @@ def main(argv=None) -> int:
     parser.add_argument("--skip-load", action="store_true")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2],
                         help="server processes; the load runs once per count (the browser on the first)")
+    parser.add_argument("--http", nargs="+", default=[None],
+                        help="HTTP parsers (httptools, h11) to compare; the load runs once per parser and count "
+                             "(default: app.http)")
     args = parser.parse_args(argv)
     params = project_params()
     model_dir, what = model_dir_or_untrained(args.model, params)
     print(f"app benchmark: {what}; server `walkvae app`; {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.2f} at start")
     p99 = {}
-    for k, workers in enumerate(args.workers):
-        p99[workers] = run_server(model_dir, workers, args, browser=k == 0 and not args.skip_browser)
+    servers = [(workers, http) for http in args.http for workers in args.workers]
+    for k, (workers, http) in enumerate(servers):
+        p99[server_name(workers, http)] = run_server(model_dir, workers, http, args,
+                                                     browser=k == 0 and not args.skip_browser)
     if len(p99) > 1 and all(p99.values()):
-        base = args.workers[0]
-        print("load p99 relative to " + f"{base} worker(s): " + ", ".join(
-            f"{w} workers {p / p99[base]:.2f}" for w, p in p99.items() if w != base))
+        base = next(iter(p99))
+        print(f"load p99 relative to {base}: " + ", ".join(f"{name} {p / p99[base]:.2f}" for name, p in p99.items()
+                                                          if name != base))
     print(f"load average at end {os.getloadavg()[0]:.2f}")
     return 0
 
@@ -180,12 +187,17 @@ def server_cpu_seconds(proc) -> float:
     return total
 
 
-def run_server(model_dir, workers: int, args, browser: bool) -> float | None:
-    """One server of ``workers`` processes: the browser latency (if asked) and the load; returns the load p99."""
+def server_name(workers: int, http: str | None) -> str:
+    return f"{workers} worker(s)" + (f", {http}" if http else "")
+
+
+def run_server(model_dir, workers: int, http: str | None, args, browser: bool) -> float | None:
+    """One server of ``workers`` processes (``http``: its parser, ``None`` for app.http): the browser latency
+    (if asked) and the load; returns the load p99."""
     port = free_port()
     url = f"http://127.0.0.1:{port}"
-    print(f"{workers} worker(s) on {url}:")
-    proc = start_server(model_dir, port, workers=workers)
+    print(f"{server_name(workers, http)} on {url}:")
+    proc = start_server(model_dir, port, workers=workers, extra_args=("--http", http) if http else ())
     p99 = None
     try:
         if browser:

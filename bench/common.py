@@ -52,19 +52,34 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(model_dir: Path, port: int, timeout_s: float = 120.0, workers: int = 1) -> subprocess.Popen:
-    """``walkvae app`` (``--workers``) in a child process, returned once ``/api/info`` answers."""
+def listening(proc: subprocess.Popen, workers: int) -> bool:
+    """Whether each of the ``workers`` worker processes of ``walkvae app`` listens (one worker: the server
+    itself). Each worker has a socket of its own, and connections made before one listens all go to the
+    others, so a load must not start before all of them do."""
+    import psutil
+
+    if workers == 1:
+        return True
+    children = [c for c in psutil.Process(proc.pid).children() if "spawn_main" in " ".join(c.cmdline())]
+    return len(children) == workers and all(
+        any(c.status == psutil.CONN_LISTEN for c in child.net_connections()) for child in children)
+
+
+def start_server(model_dir: Path, port: int, timeout_s: float = 120.0, workers: int = 1,
+                 extra_args: tuple[str, ...] = ()) -> subprocess.Popen:
+    """``walkvae app`` (``--workers``, then ``extra_args``) in a child process, returned once ``/api/info``
+    answers and every worker listens."""
     import httpx
 
     log = tempfile.TemporaryFile()  # a file, not a pipe: a full pipe would stall the server
     command = [sys.executable, "-m", "walkvae.cli", "app", "--model", str(model_dir), "--port", str(port),
-               "--workers", str(workers)]
+               "--workers", str(workers), *extra_args]
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=log)
     deadline = time.monotonic() + timeout_s
     with httpx.Client(trust_env=False, timeout=2) as http:
         while True:
             try:
-                if http.get(f"http://127.0.0.1:{port}/api/info").status_code == 200:
+                if http.get(f"http://127.0.0.1:{port}/api/info").status_code == 200 and listening(proc, workers):
                     return proc
             except httpx.HTTPError:
                 pass

@@ -254,6 +254,7 @@ def test_a_body_slower_than_the_timeout_gets_408():
     ("app", "max_clips", 0), ("app", "workers", 1.5), ("app", "header_timeout_s", float("nan")),
     ("app", "max_body_bytes", True), ("app", "allowed_hosts", "localhost"), ("app", "body_timeout_s", -1),
     ("synthesis", "fps", float("nan")), ("synthesis", "blend_frames", -1), ("synthesis", "torch_threads", 0),
+    ("app", "http", "nginx"), ("app", "loop", ["uvloop"]),
 ])
 def test_bad_app_settings_name_their_key(section, key, value):
     with pytest.raises(AppConfigError, match=rf"^{section}\.{key}: "):

@@ -1,8 +1,11 @@
-"""The app's server process: connection timeouts and header limits of the guarded h11 protocol on a live
-uvicorn server, a model of NaN weights refused at start, and ``walkvae app --workers 2``."""
+"""The app's server process: connection timeouts and header limits of both guarded protocols (httptools,
+h11) on a live uvicorn server, a model of NaN weights refused at start, and ``walkvae app --workers 2``
+with the connections spread over its workers."""
 
 from __future__ import annotations
 
+import dataclasses
+import os
 import socket
 import subprocess
 import sys
@@ -17,12 +20,19 @@ from app_server import free_port, running_app
 from walkvae.app.server import AppSettings
 
 SETTINGS = AppSettings(header_timeout_s=0.3, keep_alive_s=0.3, max_header_bytes=2048)
+PIECES_STATUS = {"httptools": b"431", "h11": b"400"}  # headers in pieces: our count, h11's own bound
 
 
-@pytest.fixture(scope="module")
-def port():
-    with running_app(SETTINGS) as port:
-        yield port
+@pytest.fixture(scope="module", params=sorted(PIECES_STATUS))
+def served(request):
+    """``(http protocol, port)`` of the test app served with each guarded protocol."""
+    with running_app(dataclasses.replace(SETTINGS, http=request.param)) as port:
+        yield request.param, port
+
+
+@pytest.fixture
+def port(served):
+    return served[1]
 
 
 def closed_within(sock: socket.socket, seconds: float) -> tuple[bool, bytes]:
@@ -70,19 +80,41 @@ def test_a_prompt_request_is_served_then_the_idle_connection_closed(port):
     assert closed and received.startswith(b"HTTP/1.1 200") and b"x-frame-options: DENY" in received
 
 
-def test_oversized_headers_and_foreign_hosts_are_refused(port):
+def test_oversized_headers_and_foreign_hosts_are_refused(served):
+    http, port = served
     with socket.create_connection(("127.0.0.1", port)) as sock:
         sock.sendall(b"GET /api/info HTTP/1.1\r\nHost: localhost\r\nX-Big: " + b"a" * 4000 + b"\r\n\r\n")
         _, received = closed_within(sock, 5)
     assert received.startswith(b"HTTP/1.1 431")
-    with socket.create_connection(("127.0.0.1", port)) as sock:  # headers in pieces: h11's own bound
+    with socket.create_connection(("127.0.0.1", port)) as sock:  # headers that never end
         sock.sendall(b"GET /api/info HTTP/1.1\r\nHost: localhost\r\nX-Big: " + b"a" * 4000)
         _, received = closed_within(sock, 5)
-    assert received.startswith(b"HTTP/1.1 400")
+    assert received.startswith(b"HTTP/1.1 " + PIECES_STATUS[http])
     with socket.create_connection(("127.0.0.1", port)) as sock:
         sock.sendall(request("evil.example"))
         _, received = closed_within(sock, 5)
     assert received.startswith(b"HTTP/1.1 400") and b"is not allowed" in received
+
+
+def test_headers_are_bounded_across_reads_and_bodies_are_not_counted_as_headers(served):
+    http, port = served
+    with socket.create_connection(("127.0.0.1", port)) as sock:  # many small reads, none over the bound
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        sock.sendall(b"GET /api/info HTTP/1.1\r\nHost: localhost\r\n")
+        received = b""
+        for _ in range(40):  # within the header deadline; until the server answers (sending on would reset)
+            sock.sendall(b"X-Many: " + b"b" * 90 + b"\r\n")
+            if received := closed_within(sock, 0.003)[1]:
+                break
+        received += closed_within(sock, 5)[1]
+    assert received.startswith(b"HTTP/1.1 " + PIECES_STATUS[http])
+    body = b'{"sliders": [0.5, 0.0, 0.0], "pad": "' + b"c" * 60000 + b'"}'  # refused by the app (422), not as headers
+    post = (b"POST /api/clip HTTP/1.1\r\nHost: localhost\r\nContent-Type: application/json\r\n"
+            b"Content-Length: %d\r\n\r\n%s" % (len(body), body))
+    with socket.create_connection(("127.0.0.1", port)) as sock:  # two requests pipelined in one write
+        sock.sendall(post + request())
+        _, received = closed_within(sock, 5)
+    assert received.startswith(b"HTTP/1.1 422") and received.count(b"HTTP/1.1 200") == 1
 
 
 def untrained_model_dir(tmp_path: Path) -> Path:
@@ -133,9 +165,39 @@ def test_workers_option_serves_from_several_processes(tmp_path):
             assert len(workers) == 2
             clip = http.post(f"http://127.0.0.1:{port}/api/clip", json={"sliders": [0, 0, 0]})
             assert clip.status_code == 200 and clip.json()["num_frames"] == 61
+        while not all(any(c.status == psutil.CONN_LISTEN for c in w.net_connections()) for w in workers):
+            assert time.monotonic() < deadline, "a worker never listened"  # each loads the model first
+            time.sleep(0.2)
+        listening = [{os.readlink(f"/proc/{w.pid}/fd/{c.fd}") for c in w.net_connections()
+                      if c.status == psutil.CONN_LISTEN} for w in workers]
+        assert all(len(s) == 1 for s in listening) and len(set.union(*listening)) == 2, listening  # a socket each
+        clients = [socket.create_connection(("127.0.0.1", port)) for _ in range(40)]  # all at once, as a load
+        try:
+            for sock in clients:  # each connection served, so each has been accepted by a worker
+                sock.sendall(b"GET /api/info HTTP/1.1\r\nHost: localhost\r\n\r\n")
+                sock.settimeout(10)
+                assert sock.recv(16).startswith(b"HTTP/1.1 200")
+            served = [sum(c.status == psutil.CONN_ESTABLISHED and c.laddr.port == port for c in w.net_connections())
+                      for w in workers]
+            assert sum(served) == 40 and min(served) >= 8, served  # one shared socket gave one worker nearly all
+        finally:
+            for sock in clients:
+                sock.close()
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_a_port_in_use_is_one_line_and_exit_2(tmp_path):
+    model_dir = untrained_model_dir(tmp_path)
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        done = subprocess.run([sys.executable, "-m", "walkvae.cli", "app", "--model", str(model_dir), "--port",
+                               str(port), "--workers", "2"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert f"app.port: cannot listen on 127.0.0.1:{port}" in done.stderr and "Traceback" not in done.stderr
 
 
 def test_serving_processes_decode_without_onednn():

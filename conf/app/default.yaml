@@ -11,11 +11,13 @@ max_body_bytes: 262144     # requests larger than this are refused with 413 (240
 max_clips: 240             # longest timeline accepted by /api/bvh and the page (4 minutes)
 max_export_frames: 14640   # /api/bvh cost bound: clips x frames per clip (240 clips of 61 frames)
 max_concurrent_exports: 1  # /api/bvh exports at once per worker; more get 503 (they must not starve /api/clip)
-workers: 1                 # server processes (--workers N), each loads the model; 2 on a 2-core machine
-# uvicorn/h11 connection limits: a connection is closed when its request headers take longer than
+workers: 1                 # server processes (--workers N), each loads the model and its own socket; 2 on 2 cores
+http: httptools            # HTTP parser: httptools (C, 15 % less CPU per request) or h11 (pure Python)
+loop: uvloop               # event loop: uvloop (libuv) or asyncio
+# uvicorn connection limits: a connection is closed when its request headers take longer than
 # header_timeout_s (an idle new connection too) or after keep_alive_s idle; a body slower than body_timeout_s
-# gets 408; headers over max_header_bytes get 431 (400 when they arrive in pieces); beyond max_connections
-# open connections, 503.
+# gets 408; headers over max_header_bytes get 431 (with http: h11, 400 when they arrive in pieces); beyond
+# max_connections open connections, 503.
 header_timeout_s: 10.0
 body_timeout_s: 20.0
 keep_alive_s: 5.0

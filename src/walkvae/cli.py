@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from walkvae.config import PARAMS_FILE, compose, load_params
+from walkvae.errors import WalkvaeError
 
 
 def project_params() -> dict:
@@ -42,8 +43,9 @@ def run_app(args: argparse.Namespace) -> int:
         return 2
     host = args.host or app.get("host", "127.0.0.1")
     port = int(args.port or app.get("port", 8765))
-    if args.workers is not None:
-        app["workers"] = args.workers
+    for key in ("workers", "http", "loop"):
+        if getattr(args, key) is not None:
+            app[key] = getattr(args, key)
     app_params = {"synthesis": syn, "app": app, "skeleton": params.get("skeleton")}
     metrics = args.metrics or app.get("metrics")
     worker = {"model_dir": str(model_dir), "metrics": metrics, "params": app_params}
@@ -59,7 +61,11 @@ def run_app(args: argparse.Namespace) -> int:
     workers = f", {settings.workers} workers" if settings.workers > 1 else ""
     shown = model_dir if model == str(model_dir) else f"{model} ({model_dir})"
     print(f"walkvae app: model {shown} -> open http://{host}:{port}/ (Ctrl-C to stop{workers})", flush=True)
-    serve(synth, settings, host=host, port=port, worker_spec=worker)
+    try:
+        serve(synth, settings, host=host, port=port, worker_spec=worker)
+    except WalkvaeError as err:  # the port cannot be bound, or a worker cannot start
+        print(f"walkvae app: {err}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -195,6 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     app.add_argument("--host", help="bind address (default: app.host, 127.0.0.1)")
     app.add_argument("--port", type=int, help="TCP port (default: app.port)")
     app.add_argument("--workers", type=int, help="server processes, each with the model (default: app.workers, 1)")
+    app.add_argument("--http", help="HTTP parser: httptools or h11 (default: app.http)")
+    app.add_argument("--loop", help="event loop: uvloop or asyncio (default: app.loop)")
     app.set_defaults(func=run_app)
     rig = sub.add_parser("rig", help="draft and check rig maps (conf/rig/<rig>.yaml)")
     rig_sub = rig.add_subparsers(dest="rig_command", required=True)

@@ -39,14 +39,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import h11
 import numpy as np
 from fastapi import FastAPI, HTTPException, Request
 from fastapi.responses import FileResponse, Response
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, ValidationError
-from uvicorn.protocols.http.h11_impl import H11Protocol
 
+from walkvae.app.protocols import PROTOCOLS, SECURITY_HEADERS
 from walkvae.errors import WalkvaeError
 from walkvae.synthesis import body, export, sequence
 from walkvae.synthesis.decode import Synthesizer
@@ -56,14 +55,7 @@ FRAMES_ENCODING = "float32-le-base64"
 MAX_COORD = 1e4  # metres: a previous end further than 10 km from the origin is refused
 MAX_INT_DIGITS = 30  # a JSON integer longer than this is refused before int() sees it (4,300 digits raise)
 LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "::1")
-SECURITY_HEADERS = [
-    (b"x-content-type-options", b"nosniff"),
-    (b"x-frame-options", b"DENY"),
-    (b"content-security-policy", b"default-src 'self'; img-src 'self' data: blob:; object-src 'none'; "
-                                 b"base-uri 'none'; form-action 'none'; frame-ancestors 'none'"),
-    (b"referrer-policy", b"no-referrer"),
-    (b"cross-origin-opener-policy", b"same-origin"),
-]
+LOOPS = ("uvloop", "asyncio")  # app.loop: uvicorn's event loops (uvloop: libuv, less CPU per request)
 WORKER_ENV = "WALKVAE_APP_WORKER"  # the spec a worker process builds its app from (see worker_app)
 
 
@@ -104,6 +96,8 @@ class AppSettings:
     max_header_bytes: int = 16384
     max_connections: int = 1000
     workers: int = 1
+    http: str = "httptools"
+    loop: str = "uvloop"
     export: export.ExportOptions = export.ExportOptions()
     skeleton: dict | None = field(default=None, hash=False)
 
@@ -132,9 +126,18 @@ class AppSettings:
             max_header_bytes=_setting(app, "app", "max_header_bytes", 16384, int),
             max_connections=_setting(app, "app", "max_connections", 1000, int),
             workers=_setting(app, "app", "workers", 1, int),
+            http=_choice(app, "app", "http", "httptools", tuple(PROTOCOLS)),
+            loop=_choice(app, "app", "loop", "uvloop", LOOPS),
             export=_export_options(syn.get("export") or {}),
             skeleton=params.get("skeleton") or None,
         )
+
+
+def _choice(section: dict, where: str, key: str, default: str, choices: tuple[str, ...]) -> str:
+    value = section.get(key, default)
+    if value not in choices:
+        raise AppConfigError(f"{where}.{key}: {value!r} is not one of {', '.join(choices)}")
+    return value
 
 
 def _export_options(section: dict) -> export.ExportOptions:
@@ -408,8 +411,8 @@ def host_name(header: bytes) -> str:
 class Guard:
     """ASGI middleware: 400 for a ``Host`` header not in ``allowed_hosts`` (so a page on another site cannot
     drive a local server through DNS rebinding; ``*`` allows any), 431 for headers over
-    ``max_header_bytes`` (h11 bounds only headers that arrive in pieces), and the security headers on
-    every response."""
+    ``max_header_bytes`` (headers that arrive in pieces are bounded by the protocol,
+    :mod:`walkvae.app.protocols`), and the security headers on every response."""
 
     def __init__(self, app, allowed_hosts: tuple[str, ...] = LOOPBACK_HOSTS, max_header_bytes: int = 16384):
         self.app, self.allowed = app, frozenset(h.lower() for h in allowed_hosts)
@@ -497,45 +500,6 @@ def asgi_app(synth: Synthesizer, settings: AppSettings | None = None):
     return Guard(limited, settings.allowed_hosts, settings.max_header_bytes)
 
 
-class GuardedH11Protocol(H11Protocol):
-    """uvicorn's h11 protocol with a header deadline: a connection is closed when a request's headers are
-    not complete ``header_timeout_s`` (an attribute of the uvicorn config) after its first byte, or after
-    the connection opened (uvicorn alone waits for ever on a slow or silent client)."""
-
-    def __init__(self, config, *args, **kwargs):
-        super().__init__(config, *args, **kwargs)
-        self.header_timeout_s = float(getattr(config, "header_timeout_s", AppSettings.header_timeout_s))
-        self.header_deadline: asyncio.TimerHandle | None = None
-
-    def connection_made(self, transport) -> None:
-        super().connection_made(transport)
-        self._arm_header_deadline()
-
-    def data_received(self, data: bytes) -> None:
-        if self.header_deadline is None and self.conn.their_state is h11.IDLE:
-            self._arm_header_deadline()  # the first bytes of the next request on a kept-alive connection
-        super().data_received(data)
-        if self.conn.their_state is not h11.IDLE:
-            self._disarm_header_deadline()
-
-    def connection_lost(self, exc) -> None:
-        self._disarm_header_deadline()
-        super().connection_lost(exc)
-
-    def _arm_header_deadline(self) -> None:
-        self.header_deadline = self.loop.call_later(self.header_timeout_s, self._headers_too_slow)
-
-    def _disarm_header_deadline(self) -> None:
-        if self.header_deadline is not None:
-            self.header_deadline.cancel()
-            self.header_deadline = None
-
-    def _headers_too_slow(self) -> None:
-        self.header_deadline = None
-        if not self.transport.is_closing():
-            self.transport.close()
-
-
 def with_bind_host(hosts: tuple[str, ...], bind: str) -> tuple[str, ...]:
     """The allowed hosts plus the address the server binds to when that is one address (not 0.0.0.0 or ::)."""
     bind = host_name(f"[{bind}]".encode() if ":" in bind else bind.encode())
@@ -570,20 +534,24 @@ def uvicorn_config(app, settings: AppSettings, host: str, port: int, log_level: 
     import uvicorn
 
     config = uvicorn.Config(
-        app, host=host, port=port, log_level=log_level, http=GuardedH11Protocol, factory=isinstance(app, str),
+        app, host=host, port=port, log_level=log_level, http=PROTOCOLS[settings.http], loop=settings.loop,
+        factory=isinstance(app, str),
         workers=settings.workers, timeout_keep_alive=settings.keep_alive_s, limit_concurrency=settings.max_connections,
         h11_max_incomplete_event_size=settings.max_header_bytes, server_header=False, proxy_headers=False,
     )
-    config.header_timeout_s = settings.header_timeout_s  # read by GuardedH11Protocol (pickled to workers)
+    # read by the guarded protocols of walkvae.app.protocols (pickled to worker processes with the config)
+    config.header_timeout_s, config.max_header_bytes = settings.header_timeout_s, settings.max_header_bytes
     return config
 
 
 def serve(synth: Synthesizer, settings: AppSettings, host: str = "127.0.0.1", port: int = 8765,
           log_level: str = "warning", worker_spec: dict | None = None) -> None:
     """Run the app with uvicorn until interrupted: in this process, or in ``settings.workers`` processes
-    that each load the model from ``worker_spec`` (see :func:`worker_app`)."""
+    that each load the model from ``worker_spec`` (see :func:`worker_app`), each on its own socket of the
+    port (:mod:`walkvae.app.workers`: the kernel spreads the connections over them)."""
     import uvicorn
-    from uvicorn.supervisors import Multiprocess
+
+    from walkvae.app.workers import WorkerPool, reuse_port_sockets
 
     if not (0 < port < 65536) or not math.isfinite(port):
         raise AppConfigError(f"app.port: {port} is not a TCP port")
@@ -595,4 +563,12 @@ def serve(synth: Synthesizer, settings: AppSettings, host: str = "127.0.0.1", po
         raise AppConfigError("app.workers > 1 needs the model's worker spec (run `walkvae app --workers N`)")
     os.environ[WORKER_ENV] = json.dumps(worker_spec)
     config = uvicorn_config(f"{__name__}:worker_app", settings, host, port, log_level)
-    Multiprocess(config, sockets=[config.bind_socket()]).run()
+    try:
+        sockets = reuse_port_sockets(host, port, settings.workers)
+    except OSError as err:
+        raise AppConfigError(f"app.port: {err.strerror or err}") from None
+    try:
+        WorkerPool(config, sockets).run()
+    finally:
+        for sock in sockets:
+            sock.close()
