@@ -251,12 +251,12 @@ def test_launcher_config_composes():
     ],
 )
 def test_bad_config_fails_before_training_naming_the_key(synth, mlflow_env, tmp_path, override, key):
+    from walkvae.config import ParamsError
     from walkvae.train import ConfigError, train
 
     windows, stats = synth
-    cfg = compose([*tiny_overrides(tmp_path, windows, stats, "bad"), override])
-    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
-        train(cfg)
+    with pytest.raises((ConfigError, ParamsError), match=key.replace(".", r"\.")):  # NaN: refused composing
+        train(compose([*tiny_overrides(tmp_path, windows, stats, "bad"), override]))
     assert not (tmp_path / "mlflow.db").exists()  # stopped before even touching the tracking store
 
 

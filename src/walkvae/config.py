@@ -4,6 +4,10 @@
 (DVC does the same on ``dvc exp run -S key=value``), and ``python -m walkvae.config --check`` fails when
 ``params.yaml`` is stale. Stage scripts read ``params.yaml`` through :func:`load_params`.
 
+No configuration value is NaN or infinite: :func:`compose`, :func:`load_params` and training's own Hydra
+entry refuse one with a :class:`ParamsError` naming its key (a NaN slips through every ``x < 0`` check:
+``train.beta.max=nan`` trained to "FINISHED" with NaN weights).
+
 The project root is ``$WALKVAE_PROJECT_ROOT`` when set (a copy of the project run with this installation, as
 the end-to-end tests do), else the current directory when it is a walkvae project (DVC runs every stage
 there, also in the temporary copy of a ``dvc exp run --temp`` or a queued experiment, whose params.yaml is
@@ -13,11 +17,40 @@ the experiment's), else the checkout this package lives in.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
 
 import yaml
+
+from walkvae.errors import WalkvaeError
+
+
+class ParamsError(WalkvaeError, ValueError):
+    """A configuration value that no stage can use (the message names the key)."""
+
+
+def non_finite_keys(tree, prefix: str = "") -> list[tuple[str, float]]:
+    """``(dotted key, value)`` of every NaN or infinite number in a nested dict/list (``a.b[2]``)."""
+    if isinstance(tree, dict):
+        return [hit for key, value in tree.items() for hit in non_finite_keys(value, f"{prefix}{key}.")]
+    if isinstance(tree, list | tuple):
+        return [hit for i, value in enumerate(tree) for hit in non_finite_keys(value, f"{prefix.rstrip('.')}[{i}].")]
+    if isinstance(tree, float) and not math.isfinite(tree):
+        return [(prefix.rstrip("."), tree)]
+    return []
+
+
+def check_finite(params: dict, where: str) -> dict:
+    """``params``, or a :class:`ParamsError` naming the first NaN or infinite value (and how many there are)."""
+    bad = non_finite_keys(params)
+    if bad:
+        key, value = bad[0]
+        more = f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""
+        raise ParamsError(f"{where}: {key} = {value!r} is not a finite number{more}; no setting may be NaN or "
+                          "infinite")
+    return params
 
 
 def project_root() -> Path:
@@ -43,7 +76,8 @@ def compose(overrides: list[str] | None = None, config_name: str = "config") -> 
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = hydra_compose(config_name=config_name, overrides=list(overrides or []))
-    return OmegaConf.to_container(cfg, resolve=True)
+    where = "conf/" + (f" with {' '.join(overrides)}" if overrides else "")
+    return check_finite(OmegaConf.to_container(cfg, resolve=True), where)
 
 
 def params_text(params: dict) -> str:
@@ -52,7 +86,7 @@ def params_text(params: dict) -> str:
 
 def load_params(path: str | Path = PARAMS_FILE) -> dict:
     with open(path) as fh:
-        return yaml.safe_load(fh)
+        return check_finite(yaml.safe_load(fh), str(path))
 
 
 def section(params: dict, dotted: str):
@@ -70,7 +104,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true", help="fail if params.yaml differs from conf/")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. resample.fps=30")
     args = parser.parse_args(argv)
-    text = params_text(compose(args.overrides))
+    from hydra.errors import HydraException
+
+    try:
+        text = params_text(compose(args.overrides))
+    except (ParamsError, HydraException) as err:  # a NaN, or an override of a key conf/ does not have
+        print(f"walkvae.config: {' '.join(str(err).split())}", file=sys.stderr)
+        return 2
     if args.check:
         current = PARAMS_FILE.read_text() if PARAMS_FILE.exists() else ""
         if yaml.safe_load(current) != yaml.safe_load(text):

@@ -27,7 +27,7 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from walkvae.config import CONF_DIR, PROJECT_ROOT
+from walkvae.config import CONF_DIR, PROJECT_ROOT, ParamsError, check_finite
 from walkvae.errors import WalkvaeError
 from walkvae.io import atomic_path, atomic_torch_save, atomic_write_json, staged_files
 
@@ -344,7 +344,7 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
     folder in a Hydra multirun). Raises :class:`ConfigError` or :class:`~walkvae.tracking.TrackingError`
     before training when the config or the tracking backend is unusable.
     """
-    cfg = _to_dict(cfg)
+    cfg = check_finite(_to_dict(cfg), "the training config")
     validate_config(cfg)
     from walkvae.tracking import check_tracking, tracking_uri
 
@@ -455,7 +455,7 @@ def main(cfg: DictConfig) -> float:
 
     try:
         return float(train(cfg)["val/total"])
-    except (ConfigError, TrainingError, TrackingError, WindowsFileError, FileNotFoundError) as err:
+    except (ConfigError, ParamsError, TrainingError, TrackingError, WindowsFileError, FileNotFoundError) as err:
         print(f"walkvae.train: {err}", file=sys.stderr)
         sys.exit(2)
 

@@ -1,0 +1,56 @@
+"""No configuration value may be NaN or infinite: conf/ composed with overrides, params.yaml as a stage reads
+it, and training's config, each refused with the key named."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from walkvae.config import PROJECT_ROOT, ParamsError, compose, load_params, non_finite_keys, params_text
+
+
+def test_non_finite_keys_names_nested_dict_and_list_entries():
+    tree = {"a": {"b": float("nan"), "c": [1.0, float("-inf")], "ok": "nan"}, "d": True, "e": 3, "f": None}
+    assert [key for key, _ in non_finite_keys(tree)] == ["a.b", "a.c[1]"]
+    assert non_finite_keys({"x": [{"y": 1e308}], "z": "inf"}) == []
+
+
+@pytest.mark.parametrize(("override", "key"), [
+    ("analysis.pca.decouple.ridge=nan", "analysis.pca.decouple.ridge"),
+    ("synthetic.factors.step_length_m=[0.5,inf]", r"synthetic\.factors\.step_length_m\[1\]"),
+    ("app.keep_alive_s=inf", "app.keep_alive_s"),
+    ("train.beta.max=-inf", "train.beta.max"),
+])
+def test_composing_a_non_finite_override_names_its_key(override, key):
+    with pytest.raises(ParamsError, match=rf"^conf/ with {override.split('=')[0]}=.*: {key} = "):
+        compose([override])
+
+
+def test_a_params_file_with_a_non_finite_value_names_the_file_and_key(tmp_path):
+    path = tmp_path / "params.yaml"
+    path.write_text("features:\n  normalize:\n    eps: .nan\n  fps: [60, .inf]\n")
+    with pytest.raises(ParamsError, match=r"params\.yaml: features\.normalize\.eps = nan .*\(and 1 more\)"):
+        load_params(path)
+
+
+def test_a_stage_reading_a_non_finite_param_stops_with_one_line(tmp_path):
+    params = compose(["data=cmu"])
+    text = params_text(params).replace("  fps: 60.0\n", "  fps: .nan\n", 1)
+    assert "fps: .nan\n" in text
+    (tmp_path / "params.yaml").write_text(text)
+    run = subprocess.run([sys.executable, "pipelines/retarget.py", str(tmp_path / "params.yaml")], cwd=PROJECT_ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 2, run.stderr[-2000:]
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("retarget: ") and "is not a finite number" in lines[0]
+
+
+def test_regenerating_params_with_a_nan_override_writes_nothing(tmp_path):
+    before = (PROJECT_ROOT / "params.yaml").read_bytes()
+    run = subprocess.run([sys.executable, "-m", "walkvae.config", "analysis.pca.decouple.ridge=nan"],
+                         cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 2 and "analysis.pca.decouple.ridge = nan" in run.stderr
+    assert "Traceback" not in run.stderr
+    assert (PROJECT_ROOT / "params.yaml").read_bytes() == before
