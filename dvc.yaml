@@ -178,6 +178,7 @@ stages:
       - src/walkvae/models/beta_schedule.py
       - src/walkvae/models/callbacks.py
       - src/walkvae/models/conv_vae.py
+      - src/walkvae/models/directory.py
       - src/walkvae/models/lit_vae.py
       - src/walkvae/models/plots.py
       - src/walkvae/models/progress.py
@@ -241,6 +242,7 @@ stages:
       - src/walkvae/io.py
       - src/walkvae/models/__init__.py
       - src/walkvae/models/conv_vae.py
+      - src/walkvae/models/directory.py
       - src/walkvae/models/plots.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/fk.py
@@ -296,6 +298,7 @@ stages:
       - src/walkvae/io.py
       - src/walkvae/models/__init__.py
       - src/walkvae/models/conv_vae.py
+      - src/walkvae/models/directory.py
       - src/walkvae/models/plots.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/fk.py

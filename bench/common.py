@@ -39,10 +39,10 @@ def model_dir_or_untrained(model: str | None, params: dict) -> tuple[Path, str]:
     """``(directory, description)``: the given trained model, or a fresh one of the default model config."""
     if model:
         return Path(model), f"trained model {model}"
-    from walkvae.synthesis.decode import write_untrained_model_dir
+    from walkvae.models.directory import write_untrained
 
     mean, std = tpose_stats(params)
-    path = write_untrained_model_dir(Path(tempfile.mkdtemp(prefix="walkvae-bench-")), params["model"], mean, std)
+    path = write_untrained(Path(tempfile.mkdtemp(prefix="walkvae-bench-")), params["model"], mean, std)
     return path, f"freshly initialised model of the default config ({params['model'].get('channels')} channels)"
 
 

@@ -120,14 +120,14 @@ def test_headers_are_bounded_across_reads_and_bodies_are_not_counted_as_headers(
 def untrained_model_dir(tmp_path: Path) -> Path:
     from walkvae.config import compose
     from walkvae.features.local_frame import NUM_CHANNELS
-    from walkvae.synthesis.decode import write_untrained_model_dir
+    from walkvae.models.directory import write_untrained
 
-    return write_untrained_model_dir(tmp_path / "vae", compose()["model"], np.zeros(NUM_CHANNELS),
+    return write_untrained(tmp_path / "vae", compose()["model"], np.zeros(NUM_CHANNELS),
                                      np.ones(NUM_CHANNELS))
 
 
 def test_a_model_of_nan_weights_is_refused_at_load(tmp_path):
-    from walkvae.models import MODEL_FILES
+    from walkvae.models.directory import MODEL_FILES
     from walkvae.synthesis.decode import load_synthesizer
 
     model_dir = untrained_model_dir(tmp_path)

@@ -18,6 +18,7 @@ from walkvae.analysis import evaluate as ev
 from walkvae.features import local_frame as lf
 from walkvae.features import windows as win
 from walkvae.features.normalize import Normalizer
+from walkvae.models import directory
 
 pytestmark = pytest.mark.slow  # the whole evaluation on constructed walks (~30 s)
 
@@ -227,21 +228,21 @@ def test_stats_from_another_data_version_are_refused(setup, tmp_path):
     other = Normalizer.load(root / "stats.npz")
     Normalizer(other.mean + 0.1, other.std).save(tmp_path / "stats.npz")
     with pytest.raises(ValueError, match="another data version"):
-        encoding.check_stats(model_dir, tmp_path / "stats.npz")
-    encoding.check_stats(model_dir, root / "stats.npz")
+        directory.check_stats(model_dir, tmp_path / "stats.npz")
+    directory.check_stats(model_dir, root / "stats.npz")
 
 
 def test_run_id_is_read_from_the_model_dir(tmp_path):
-    assert encoding.find_run_id(tmp_path) is None
+    assert directory.find_run_id(tmp_path) is None
     (tmp_path / "mlflow_run.json").write_text(json.dumps({"run_id": "abc123", "tracking_uri": "sqlite:///x.db"}))
-    assert encoding.find_run_id(tmp_path) == "abc123"
-    assert encoding.find_tracking_uri(tmp_path) == "sqlite:///x.db"
+    assert directory.find_run_id(tmp_path) == "abc123"
+    assert directory.find_tracking_uri(tmp_path) == "sqlite:///x.db"
     (tmp_path / "mlflow_run.json").write_text('{"run_id": "abc123",\n "tracking_uri": }')
     with pytest.raises(ValueError, match=r"mlflow_run.json:2: not valid JSON"):
-        encoding.find_run_id(tmp_path)
+        directory.find_run_id(tmp_path)
     (tmp_path / "mlflow_run.json").write_text('["abc123"]')
     with pytest.raises(ValueError, match="expected a JSON object"):
-        encoding.find_run_id(tmp_path)
+        directory.find_run_id(tmp_path)
 
 
 def test_parents_from_the_skeleton_config():

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import run_in_copy, run_pipeline_copy
-from walkvae.models import load_trained
+from walkvae.models.directory import load_trained
 
 pytestmark = pytest.mark.slow
 

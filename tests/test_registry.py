@@ -13,7 +13,8 @@ import pytest
 import synthesis_doubles as doubles
 from walkvae import cli, compare, tracking
 from walkvae.analysis import report
-from walkvae.synthesis.decode import load_synthesizer, resolve_model_dir, write_untrained_model_dir
+from walkvae.models.directory import resolve, write_untrained
+from walkvae.synthesis.decode import load_synthesizer
 
 pytestmark = pytest.mark.slow  # an sqlite MLflow store
 
@@ -44,7 +45,7 @@ def training_run(client, exp: str, model_dir, uri: str, **params) -> str:
 
 def model_dir(path, seed: int = 0):
     feats = doubles.encode_features(doubles.walker_positions(0.0))
-    return write_untrained_model_dir(path, TINY, feats.mean(0), feats.std(0) + 1e-3, seed=seed)
+    return write_untrained(path, TINY, feats.mean(0), feats.std(0) + 1e-3, seed=seed)
 
 
 # ------------------------------------------------------------------------------------------- registry
@@ -63,14 +64,14 @@ def test_a_registered_model_loads_by_alias_version_and_run_uri(store, tmp_path):
     assert tracking.run_of_model_uri("models:/walkvae/1", uri) == first
     assert tracking.run_of_model_uri(f"runs:/{first}/model", uri) == first
     z = np.array([1.0, -0.5, 0.25])
-    by_alias = load_synthesizer(resolve_model_dir("models:/walkvae@pipeline", uri, tmp_path / "dl1"), threads=None)
-    by_run = load_synthesizer(resolve_model_dir(f"runs:/{second}/model", uri, tmp_path / "dl2"), threads=None)
+    by_alias = load_synthesizer(resolve("models:/walkvae@pipeline", uri, tmp_path / "dl1"), threads=None)
+    by_run = load_synthesizer(resolve(f"runs:/{second}/model", uri, tmp_path / "dl2"), threads=None)
     local = load_synthesizer(tmp_path / "b", threads=None)
     assert np.allclose(by_alias.clip_from_sliders(z), local.clip_from_sliders(z))
     assert np.allclose(by_run.clip_from_sliders(z), local.clip_from_sliders(z))
-    old = load_synthesizer(resolve_model_dir("models:/walkvae/1", uri, tmp_path / "dl3"), threads=None)
+    old = load_synthesizer(resolve("models:/walkvae/1", uri, tmp_path / "dl3"), threads=None)
     assert not np.allclose(old.clip_from_sliders(z), local.clip_from_sliders(z))  # version 1: the other model
-    assert resolve_model_dir(tmp_path / "b") == tmp_path / "b"  # a folder stays a folder
+    assert resolve(tmp_path / "b") == tmp_path / "b"  # a folder stays a folder
 
     with pytest.raises(LookupError, match="not in the Model Registry"):
         tracking.run_of_model_uri("models:/walkvae@nope", uri)
@@ -160,3 +161,13 @@ def test_compare_reads_evaluation_runs_with_their_training_runs_params(store, tm
                                   log=lambda _: None)
     rows = compare.fetch_runs("walkvae", "eval/test/recon/mpjpe_cm", uri)
     assert sorted((r.params["model.latent_dim"], r.value) for r in rows) == [("10", 10.0), ("3", 3.0)]
+
+
+def test_downloading_a_model_prints_nothing(store, tmp_path, capfd):
+    """No MLflow progress bar (``Downloading artifacts: 100%|...``) in the app's log."""
+    uri, client, exp = store
+    run = training_run(client, exp, model_dir(tmp_path / "a"), uri)
+    capfd.readouterr()
+    assert (resolve(f"runs:/{run}/model", uri, tmp_path / "dl") / "sliders.npz").is_file()
+    out = capfd.readouterr()
+    assert out.err == "" and out.out == "", out

@@ -21,8 +21,9 @@ from walkvae.io import (
     write_motions,
     write_npz,
 )
-from walkvae.models import MODEL_FILES, ConvVAE, load_trained
+from walkvae.models import ConvVAE
 from walkvae.models.callbacks import EpochHistory, ResumeCheckpoint, portable_checkpoint
+from walkvae.models.directory import MODEL_FILES, load_trained
 from walkvae.motion.skeleton import Motion, Skeleton
 from walkvae.tracking import source_tags
 

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import synthesis_doubles as doubles
-from walkvae.synthesis.decode import load_synthesizer, load_synthesizer_from_mlflow, write_untrained_model_dir
+from walkvae.models.directory import write_untrained
+from walkvae.synthesis.decode import load_synthesizer, load_synthesizer_from_mlflow
 
 TINY = {"n_frames": 61, "n_channels": 66, "latent_dim": 20, "filter_width": 5, "channels": [4, 4, 4],
         "dropout": 0.0, "variational": True}
@@ -23,7 +24,7 @@ TINY = {"n_frames": 61, "n_channels": 66, "latent_dim": 20, "filter_width": 5, "
 @pytest.fixture(scope="module")
 def model_dir(tmp_path_factory):
     feats = doubles.encode_features(doubles.walker_positions(0.0))
-    return write_untrained_model_dir(tmp_path_factory.mktemp("vae"), TINY, feats.mean(0), feats.std(0) + 1e-3)
+    return write_untrained(tmp_path_factory.mktemp("vae"), TINY, feats.mean(0), feats.std(0) + 1e-3)
 
 
 def test_load_from_model_dir_decodes_metres(model_dir):
@@ -92,7 +93,7 @@ def test_the_stats_are_the_model_directorys_own(model_dir, tmp_path):
     import shutil
 
     from walkvae.config import compose
-    from walkvae.models import MODEL_FILES
+    from walkvae.models.directory import MODEL_FILES
 
     target = tmp_path / "vae"
     shutil.copytree(model_dir, target)

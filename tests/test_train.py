@@ -17,9 +17,9 @@ import torch
 
 from walkvae.config import PROJECT_ROOT, compose
 from walkvae.data.synthetic import write_synthetic
-from walkvae.models import load_trained
 from walkvae.models.beta_schedule import sigmoid_beta
 from walkvae.models.conv_vae import ConvVAE, kl_divergence, receptive_field, total_correlation
+from walkvae.models.directory import load_trained
 from walkvae.models.lit_vae import LitVAE, channel_weights
 from walkvae.tracking import source_tags
 
@@ -293,7 +293,7 @@ def test_train_writes_model_dir_and_mlflow_run(synth, mlflow_env, tmp_path):
     mu, logvar = vae.encode(x)
     assert vae.decode(mu).shape == (5, 61, 66)
     from walkvae.features.normalize import Normalizer
-    from walkvae.models import MODEL_FILES
+    from walkvae.models.directory import MODEL_FILES
 
     assert Normalizer.load(out / MODEL_FILES["stats"]).mean.shape == (66,)  # the stats it was trained with
     metrics = json.loads((tmp_path / "one" / "metrics.json").read_text())

@@ -31,13 +31,14 @@ def default_tracking_uri(params: dict) -> str:
 
 def run_app(args: argparse.Namespace) -> int:
     from walkvae.app.server import AppSettings, serve, with_bind_host
-    from walkvae.synthesis.decode import load_synthesizer, resolve_model_dir
+    from walkvae.models import directory
+    from walkvae.synthesis.decode import load_synthesizer
 
     params = project_params()
     syn, app = params.get("synthesis") or {}, dict(params.get("app") or {})
     model = f"runs:/{args.run_id}/model" if args.run_id else args.model or app.get("model_dir", "models/vae")
     try:  # a model URI: its training run's model directory, downloaded
-        model_dir = resolve_model_dir(model, args.tracking_uri or default_tracking_uri(params))
+        model_dir = directory.resolve(model, args.tracking_uri or default_tracking_uri(params))
     except (LookupError, OSError) as err:
         print(f"walkvae app: {err}", file=sys.stderr)  # the message names the URI
         return 2

@@ -76,7 +76,7 @@ def compose(overrides: list[str] | None = None, config_name: str = "config") -> 
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = hydra_compose(config_name=config_name, overrides=list(overrides or []))
-    where = "conf/" + (f" with {' '.join(overrides)}" if overrides else "")
+    where = f"{CONF_DIR.name}/" + (f" with {' '.join(overrides)}" if overrides else "")
     return check_finite(OmegaConf.to_container(cfg, resolve=True), where)
 
 

@@ -58,13 +58,14 @@ def evaluate_jobs(root: Path, overrides: Sequence[str] = ()) -> list[Path]:
     """pca + evaluate of every job under ``root``; the metrics files written."""
     from walkvae.analysis.stage import evaluate_stage, evaluation_paths, fit_sliders_stage
     from walkvae.config import compose
+    from walkvae.models.directory import MODEL_FILES
 
     params = compose(list(overrides))
     written = []
     for job in model_jobs(root):
         model_dir, reports = job / "vae", job / "reports"
         print(f"runs: evaluating {job}")
-        fit_sliders_stage(params, model_dir, model_dir / "sliders.npz")
+        fit_sliders_stage(params, model_dir, model_dir / MODEL_FILES["sliders"])
         evaluate_stage(params, evaluation_paths(params, model_dir, reports))
         written.append(reports / "metrics.json")
     return written

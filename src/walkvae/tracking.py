@@ -67,6 +67,23 @@ def quiet_database_setup() -> Iterator[None]:
         logger.setLevel(level)
 
 
+@contextlib.contextmanager
+def no_download_progress_bar() -> Iterator[None]:
+    """MLflow's artifact progress bar (``Downloading artifacts: 100%|...``, one line per file on stderr)
+    off while the block runs: a model directory of a few files downloads in a moment, and the log that
+    follows should show what the app serves, not a bar."""
+    key = "MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR"
+    before = os.environ.get(key)
+    os.environ[key] = "false"
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = before
+
+
 def check_tracking(uri: str, timeout_s: float = 5.0) -> None:
     """Raise :class:`TrackingError` (with what to do) unless the backend at ``uri`` answers a query."""
     hint = "start the server or unset MLFLOW_TRACKING_URI / train.mlflow.tracking_uri to use the local sqlite db"

@@ -29,7 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from walkvae.config import CONF_DIR, PROJECT_ROOT, ParamsError, check_finite
 from walkvae.errors import WalkvaeError
-from walkvae.io import atomic_path, atomic_torch_save, atomic_write_json, staged_files
+from walkvae.io import atomic_write_json, staged_files
 
 
 class ConfigError(WalkvaeError, ValueError):
@@ -229,30 +229,20 @@ def _epoch_logger(client, run_id: str):
 
 def _write_model_dir(out_dir: Path, lit, ckpt_file: Path, stats_file: Path, config: dict, history: list[dict],
                      run_info: dict) -> None:
-    """Write every file :func:`walkvae.models.load_trained` needs (each file atomically). All but
-    ``mlflow_run.json`` (the run id, not a DVC output) are byte-reproducible functions of the training."""
+    """The model directory of a finished training (:func:`walkvae.models.directory.write_trained`) and its
+    loss figure. All but ``mlflow_run.json`` (the run id, not a DVC output) are byte-reproducible."""
     import torch
 
-    from walkvae.models import MODEL_FILES
+    from walkvae.models import directory
     from walkvae.models.callbacks import portable_checkpoint
     from walkvae.models.plots import plot_loss_curves
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    net = lit.net.eval()
-    state = {k: v.detach().cpu() for k, v in net.state_dict().items()}
-    atomic_torch_save(state, out_dir / MODEL_FILES["weights"])
-    atomic_torch_save({k: v for k, v in state.items() if k.startswith(("fc_dec.", "decoder."))},
-                      out_dir / MODEL_FILES["decoder"])
-    checkpoint = torch.load(ckpt_file, map_location="cpu", weights_only=False)
-    atomic_torch_save(portable_checkpoint(checkpoint), out_dir / MODEL_FILES["checkpoint"])
-    with atomic_path(out_dir / MODEL_FILES["stats"]) as tmp:
-        shutil.copyfile(stats_file, tmp)
-    atomic_write_json(out_dir / MODEL_FILES["config"], config)
-    atomic_write_json(out_dir / MODEL_FILES["run"], run_info)
-    atomic_write_json(out_dir / "history.json", history)
+    state = {k: v.detach().cpu() for k, v in lit.net.eval().state_dict().items()}
+    checkpoint = portable_checkpoint(torch.load(ckpt_file, map_location="cpu", weights_only=False))
+    directory.write_trained(out_dir, state, checkpoint, stats_file, config, history, run_info)
     title = (f"latent {config['model']['latent_dim']}, width {config['model']['filter_width']}, "
              f"β max {config['train']['beta']['max']:g}")
-    plot_loss_curves(history, out_dir / MODEL_FILES["figure"], title=title)
+    plot_loss_curves(history, out_dir / directory.MODEL_FILES["figure"], title=title)
 
 
 def _log_mlflow_outputs(uri: str, run_id: str, cfg: dict, out_dir: Path, lit, dm, final: dict,
@@ -262,16 +252,15 @@ def _log_mlflow_outputs(uri: str, run_id: str, cfg: dict, out_dir: Path, lit, dm
     import torch
     from mlflow.models import infer_signature
 
-    from walkvae.models import MODEL_FILES
+    from walkvae.models.directory import MODEL_FILES
 
     client = mlflow.tracking.MlflowClient(uri)
     now = int(time.time() * 1000)
     scalars = {**{f"final/{k}": v for k, v in final.items()}, **{f"timing/{k}": v for k, v in timing.items()}}
     client.log_batch(run_id, metrics=[mlflow.entities.Metric(k, float(v), now, 0)
                                       for k, v in scalars.items() if isinstance(v, int | float)])
-    for key in ("config", "figure", "stats", "checkpoint", "weights", "decoder", "run"):
+    for key in ("config", "figure", "stats", "checkpoint", "weights", "decoder", "run", "history"):
         client.log_artifact(run_id, str(out_dir / MODEL_FILES[key]), artifact_path="model_dir")
-    client.log_artifact(run_id, str(out_dir / "history.json"), artifact_path="model_dir")
     client.log_text(run_id, OmegaConf.to_yaml(OmegaConf.create(cfg)), "config.yaml")
     if cfg["train"]["mlflow"].get("log_model", True):
         net = lit.net.eval().cpu()

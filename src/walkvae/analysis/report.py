@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from walkvae import tracking
-from walkvae.analysis import encoding, plots
+from walkvae.analysis import plots
 from walkvae.analysis.evaluate import Body, EvalConfig, EvalResult, evaluate, integrate_all
 from walkvae.analysis.latent import correlation_matrix
 from walkvae.analysis.pca import Sliders, load_sliders, sliders_to_latent
@@ -19,6 +19,7 @@ from walkvae.analysis.windows import load_windows
 from walkvae.features import local_frame as lf
 from walkvae.features.windows import FeatureConfig
 from walkvae.io import atomic_write_json, atomic_write_text, file_sha256
+from walkvae.models import directory
 from walkvae.motion.skeleton import joints_from_config
 
 #: Figures written into the plots folder (DVC plots; also MLflow artifacts).
@@ -122,11 +123,10 @@ def headline_path(metrics_file: Path) -> Path:
 
 
 def load_model(model_dir: Path, stats: Path):
-    """``walkvae.models.load_trained`` after checking the model was trained on these normaliser stats."""
-    from walkvae.models import load_trained
+    """``walkvae.models.directory.load_trained`` after checking the model was trained on these normaliser stats."""
 
-    encoding.check_stats(model_dir, stats)
-    return load_trained(model_dir)
+    directory.check_stats(model_dir, stats)
+    return directory.load_trained(model_dir)
 
 
 def run_evaluation(
@@ -179,11 +179,11 @@ def log_evaluation(paths: Paths, metrics: Mapping, splits: Sequence[str], tracki
     the model again, or on other data, adds a run beside it. The metrics (``eval/<split>/…``), the reports
     and the figures (artifacts under ``evaluation/``); returns the run id (None when the model directory
     records no run)."""
-    parent = encoding.find_run_id(paths.model_dir)
+    parent = directory.find_run_id(paths.model_dir)
     if not parent:
         log(f"evaluate: {paths.model_dir} records no MLflow run id; nothing logged to MLflow")
         return None
-    uri = encoding.find_tracking_uri(paths.model_dir) or tracking_uri
+    uri = directory.find_tracking_uri(paths.model_dir) or tracking_uri
     split_names = set(splits[1:])
     top = {k: v for k, v in metrics.items() if k not in split_names}
     numbers = tracking.numeric_metrics(top, f"eval/{splits[0]}/", bools=True)
@@ -326,7 +326,7 @@ def make_figures(
             log(f"evaluate: figure {FIGURES[key]} failed: {type(err).__name__}: {err}")
             errors.append({"key": f"figures.{FIGURES[key]}", "reason": f"{type(err).__name__}: {err}"})
 
-    history_file = paths.model_dir / "history.json"
+    history_file = paths.model_dir / directory.MODEL_FILES["history"]
 
     def loss(path):
         from walkvae.models.plots import plot_loss_curves

@@ -15,6 +15,7 @@ from walkvae.analysis.evaluate import EvalConfig
 from walkvae.analysis.report import Paths, body_from_params, load_model, run_evaluation
 from walkvae.analysis.windows import load_windows, split_rows
 from walkvae.config import section
+from walkvae.models import directory
 
 METHODS = ("pca", "pca_dephased", "regression", "decoded")
 FACTOR_METHODS = ("regression", "decoded")  # fitted to SLIDER_FACTORS: the ones analysis.pca.decouple can re-mix
@@ -91,14 +92,14 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
     ratio = ", ".join(f"{r:.3f}" for r in sliders.explained_variance_ratio)
     log(f"pca: {method} sliders from {len(used)} {pcfg['split']} windows, {sliders.latent_dim} → {sliders.n_sliders}; "
         f"explained variance ratio {ratio} → {out}")  # fmt: skip
-    run_id = encoding.find_run_id(model_dir)
+    run_id = directory.find_run_id(model_dir)
     if run_id:
         metrics = {
             f"pca/explained_variance_ratio/{i + 1}": float(r) for i, r in enumerate(sliders.explained_variance_ratio)
         }
         metrics.update({f"pca/scale/{i + 1}": float(s) for i, s in enumerate(sliders.scale)})
         tags = {f"analysis.pca.{k}": v for k, v in pcfg.items()}
-        uri = encoding.find_tracking_uri(model_dir) or cfg["tracking_uri"]
+        uri = directory.find_tracking_uri(model_dir) or cfg["tracking_uri"]
         tracking.log_to_run(run_id, uri, metrics, tags, [out], artifact_path=cfg["artifact_path"])
         log(f"pca: logged to MLflow run {run_id}")
     return sliders
@@ -108,7 +109,8 @@ def evaluation_paths(params: Mapping, model_dir: Path | None = None, reports: Pa
     """The evaluate stage's paths; ``model_dir`` / ``reports`` put the model and every output elsewhere."""
     cfg, ecfg = section(params, "analysis"), section(params, "analysis.evaluate")
     model_dir = Path(cfg["model_dir"]) if model_dir is None else Path(model_dir)
-    sliders = Path(section(params, "analysis.pca.out")) if reports is None else model_dir / "sliders.npz"
+    own_sliders = model_dir / directory.MODEL_FILES["sliders"]
+    sliders = Path(section(params, "analysis.pca.out")) if reports is None else own_sliders
 
     def out(key: str, name: str) -> Path:
         return Path(ecfg[key]) if reports is None else Path(reports) / name

@@ -14,7 +14,6 @@ A :class:`Synthesizer` is loaded from a trained model directory (the DVC ``train
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from functools import cached_property, partial
@@ -26,8 +25,6 @@ import torch
 from walkvae.analysis.pca import latent_to_sliders, load_sliders, projection, sliders_to_latent
 from walkvae.features.local_frame import NUM_JOINTS
 from walkvae.models.conv_vae import ConvVAE
-
-SLIDERS_FILE = "sliders.npz"
 
 #: How the page names a regression slider's factor: (name, unit, unit per metre / per deg/s).
 FACTOR_LABELS = {
@@ -309,7 +306,7 @@ def measured_effects(slider_path: str | os.PathLike, metrics_path: str | os.Path
 
 def load_synthesizer(model_dir: str | os.PathLike, sliders: str | os.PathLike | None = None, fps: float = 60.0,
                      threads: int | None = 1, metrics: str | os.PathLike | None = None) -> Synthesizer:
-    """A :class:`Synthesizer` from a trained model directory (``walkvae.models.load_trained``).
+    """A :class:`Synthesizer` from a trained model directory (``walkvae.models.directory.load_trained``).
 
     The normaliser stats are the directory's own ``stats.npz`` (the ones the model was trained with);
     ``sliders`` defaults to ``<model_dir>/sliders.npz``. ``threads`` sets torch's intra-op threads for the
@@ -317,14 +314,14 @@ def load_synthesizer(model_dir: str | os.PathLike, sliders: str | os.PathLike | 
     evaluation's ``metrics.json``; when it measured these sliders, the labels say what they do.
     """
     from walkvae.features.normalize import Normalizer
-    from walkvae.models import MODEL_FILES, load_trained
+    from walkvae.models.directory import MODEL_FILES, load_trained
 
     model_dir = Path(model_dir)
     if not model_dir.is_dir():
         raise FileNotFoundError(f"{model_dir}: model directory not found (train it with `dvc repro pca`)")
     if threads is not None:
         torch.set_num_threads(int(threads))
-    slider_path = Path(sliders) if sliders is not None else model_dir / SLIDERS_FILE
+    slider_path = Path(sliders) if sliders is not None else model_dir / MODEL_FILES["sliders"]
     if not slider_path.is_file():
         raise FileNotFoundError(f"{slider_path}: slider basis not found (run the pca stage: `dvc repro pca`)")
     model = load_trained(model_dir)
@@ -340,76 +337,8 @@ def load_synthesizer(model_dir: str | os.PathLike, sliders: str | os.PathLike | 
     return Synthesizer(model, normalizer, basis, fps=fps)
 
 
-def download_mlflow_model(run_id: str, tracking_uri: str | None = None, dst: str | os.PathLike | None = None,
-                          artifact_path: str | None = None) -> Path:
-    """Download a run's model directory and return the folder that holds ``sliders.npz``.
-
-    The train and pca stages log the model directory under the artifact path ``model_dir``; other
-    layouts work too (``artifact_path=None`` then downloads every artifact of the run).
-    """
-    import mlflow
-
-    dst = Path(dst or tempfile.mkdtemp(prefix=f"walkvae-{run_id[:8]}-"))
-    paths = [artifact_path] if artifact_path is not None else ["model_dir", None]
-    for i, path in enumerate(paths):
-        try:
-            local = Path(mlflow.artifacts.download_artifacts(run_id=run_id, artifact_path=path, dst_path=str(dst),
-                                                             tracking_uri=tracking_uri))
-            break
-        except (OSError, mlflow.exceptions.MlflowException):
-            if i == len(paths) - 1:
-                raise
-    candidates = sorted(p.parent for p in local.rglob(SLIDERS_FILE))
-    if not candidates:
-        raise FileNotFoundError(f"MLflow run {run_id}: no {SLIDERS_FILE} among its artifacts under {local}")
-    return candidates[0]
-
-
-def resolve_model_dir(model: str | os.PathLike, tracking_uri: str | None = None,
-                      dst: str | os.PathLike | None = None) -> Path:
-    """A local model directory for ``model``: a folder as it is; an MLflow model URI
-    (``models:/walkvae@pipeline``, ``models:/walkvae/3``, ``runs:/<run id>/model``) by downloading the
-    model directory its training run logged (the weights, stats and config, and the sliders the pca stage
-    added) with :func:`download_mlflow_model`."""
-    from walkvae.tracking import is_model_uri, run_of_model_uri
-
-    if not is_model_uri(str(model)):
-        return Path(model)
-    import mlflow
-
-    run_id = run_of_model_uri(str(model), tracking_uri)
-    try:
-        return download_mlflow_model(run_id, tracking_uri, dst)
-    except mlflow.exceptions.MlflowException as err:
-        raise LookupError(f"{model}: the model directory of its run {run_id} cannot be downloaded "
-                          f"({err.message})") from None
-
-
 def load_synthesizer_from_mlflow(run_id: str, tracking_uri: str | None = None, **kwargs) -> Synthesizer:
     """A :class:`Synthesizer` from the model directory logged as artifacts of an MLflow run."""
-    return load_synthesizer(download_mlflow_model(run_id, tracking_uri), **kwargs)
+    from walkvae.models import directory
 
-
-def write_untrained_model_dir(dst: str | os.PathLike, model_config: dict, mean: np.ndarray, std: np.ndarray,
-                              seed: int = 0) -> Path:
-    """A model directory with a freshly initialised VAE (for benchmarks and smoke tests, not for use).
-
-    Same files as the train stage writes (``vae.pt``, ``stats.npz``, ``config.json``) plus a random
-    orthonormal ``sliders.npz``, so :func:`load_synthesizer` takes the real loading path.
-    """
-    import json
-
-    from walkvae.models import MODEL_FILES, ConvVAE, model_kwargs
-
-    dst = Path(dst)
-    dst.mkdir(parents=True, exist_ok=True)
-    torch.manual_seed(seed)
-    vae = ConvVAE(**model_kwargs(model_config))
-    torch.save(vae.state_dict(), dst / MODEL_FILES["weights"])
-    np.savez(dst / MODEL_FILES["stats"], mean=np.asarray(mean, np.float32), std=np.asarray(std, np.float32))
-    (dst / MODEL_FILES["config"]).write_text(json.dumps({"model": model_kwargs(model_config), "untrained": True}))
-    rng = np.random.default_rng(seed)
-    basis = np.linalg.qr(rng.normal(size=(vae.latent_dim, 3)))[0].T
-    np.savez(dst / SLIDERS_FILE, basis=basis, mean=np.zeros(vae.latent_dim), scale=np.ones(3),
-             explained_variance=np.ones(3))
-    return dst
+    return load_synthesizer(directory.download(run_id, tracking_uri), **kwargs)
