@@ -50,6 +50,22 @@ def model_kwargs(model_cfg: dict) -> dict:
     return {k: v for k, v in model_cfg.items() if not str(k).startswith("_")}
 
 
+def build_model(model_cfg: dict) -> torch.nn.Module:
+    """The model a ``model`` config section describes: its ``_target_`` class instantiated with the other
+    keys (Hydra's ``instantiate``, plain lists), or a :class:`ConvVAE` when it names none (model
+    directories written before the target was kept). A target that is no ``nn.Module`` with ``encode``
+    and ``decode`` is a ValueError naming ``model._target_``."""
+    if "_target_" not in model_cfg:
+        return ConvVAE(**model_kwargs(model_cfg))
+    from hydra.utils import instantiate
+
+    model = instantiate(dict(model_cfg), _convert_="all")
+    if not (isinstance(model, torch.nn.Module) and callable(getattr(model, "encode", None))
+            and callable(getattr(model, "decode", None))):
+        raise ValueError(f"model._target_: {model_cfg['_target_']} is not an nn.Module with encode() and decode()")
+    return model
+
+
 def read_json_object(path: Path) -> dict:
     """A JSON object from ``path``, or a ValueError naming the file (and line) when it is not one."""
     try:
@@ -64,8 +80,9 @@ def read_json_object(path: Path) -> dict:
 # ------------------------------------------------------------------------------------------------ reading
 
 
-def load_trained(model_dir: str | Path, map_location: str | torch.device = "cpu") -> ConvVAE:
-    """The trained :class:`ConvVAE` of a model directory, in eval mode (``encode``/``decode``, normalised space).
+def load_trained(model_dir: str | Path, map_location: str | torch.device = "cpu") -> torch.nn.Module:
+    """The trained model of a model directory (:func:`build_model` of its config, a :class:`ConvVAE` by
+    default), in eval mode (``encode``/``decode``, normalised space).
 
     The normaliser stats it was trained with are ``<dir>/stats.npz`` (``MODEL_FILES["stats"]``, for
     ``Normalizer.load``); the model's arguments, training config and final metrics are ``config.json``.
@@ -80,7 +97,7 @@ def load_trained(model_dir: str | Path, map_location: str | torch.device = "cpu"
     config = read_json_object(config_path)
     if "model" not in config:
         raise ValueError(f"{config_path}: no 'model' key (the ConvVAE arguments)")
-    vae = ConvVAE(**model_kwargs(config["model"]))
+    vae = build_model(config["model"])
     state = torch.load(model_dir / MODEL_FILES["weights"], map_location=map_location, weights_only=True)
     vae.load_state_dict(state)
     vae.eval()
@@ -159,10 +176,10 @@ def write_untrained(dst: str | os.PathLike, model_config: dict, mean: np.ndarray
     dst = Path(dst)
     dst.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
-    vae = ConvVAE(**model_kwargs(model_config))
+    vae = build_model(model_config)
     torch.save(vae.state_dict(), dst / MODEL_FILES["weights"])
     np.savez(dst / MODEL_FILES["stats"], mean=np.asarray(mean, np.float32), std=np.asarray(std, np.float32))
-    (dst / MODEL_FILES["config"]).write_text(json.dumps({"model": model_kwargs(model_config), "untrained": True}))
+    (dst / MODEL_FILES["config"]).write_text(json.dumps({"model": dict(model_config), "untrained": True}))
     rng = np.random.default_rng(seed)
     basis = np.linalg.qr(rng.normal(size=(vae.latent_dim, 3)))[0].T
     np.savez(dst / MODEL_FILES["sliders"], basis=basis, mean=np.zeros(vae.latent_dim), scale=np.ones(3),

@@ -26,17 +26,17 @@ import torch
 from torch import nn
 
 from walkvae.errors import WalkvaeError
-from walkvae.models.conv_vae import ConvVAE, kl_divergence, total_correlation
+from walkvae.models.conv_vae import kl_divergence, total_correlation
 
 ROOT_CHANNELS = 3  # the last channels of a clip: root vx, vz and yaw rate (walkvae.features.local_frame)
 
 
-def build_net(net: Mapping[str, Any] | nn.Module) -> ConvVAE:
-    """A ConvVAE from a config mapping (with or without ``_target_``) or an existing module."""
-    if isinstance(net, nn.Module):
-        return net
-    kwargs = {k: v for k, v in dict(net).items() if not k.startswith("_")}
-    return ConvVAE(**kwargs)
+def build_net(net: Mapping[str, Any] | nn.Module) -> nn.Module:
+    """The network: an existing module, or the one a config mapping names (``walkvae.models.directory.build_model``:
+    its ``_target_`` instantiated, a ConvVAE without one)."""
+    from walkvae.models.directory import build_model
+
+    return net if isinstance(net, nn.Module) else build_model(dict(net))
 
 
 def channel_weights(n_channels: int, root_weight: float) -> torch.Tensor:
