@@ -110,14 +110,20 @@ def test_next_clip_equals_the_step_by_step_reference(synth, match, blend_frames)
             np.testing.assert_array_equal(seam.latent, ref_seam.latent)
 
 
-def test_rotate_y_equals_the_features_one_bit_for_bit():
+def test_rotate_y_is_the_rotation_matrix_bit_for_bit():
+    """The one rotation about +Y (features, integration, the app): the products and sums of the matrix
+    ``[[c, 0, s], [0, 1, 0], [-s, 0, c]]`` exactly, for every broadcast the code uses."""
     rng = np.random.default_rng(5)
     v = rng.normal(size=(7, 21, 3))
     for vectors, angle in ((v, rng.normal(size=(7, 1))), (v, np.float64(0.3)), (v, rng.normal(size=(4, 1, 1))),
                            (v[0], rng.normal(size=(5, 1))), (v[0, 0], rng.normal(size=6))):
-        fast = body.rotate_y(vectors, angle)
-        np.testing.assert_array_equal(fast, local_frame.rotate_y(vectors, angle))
-        assert fast.shape[-1] == 3 and fast.flags.c_contiguous
+        c, s = np.cos(angle), np.sin(angle)
+        x, y, z = np.broadcast_arrays(vectors[..., 0], vectors[..., 1], vectors[..., 2], c)[:3]
+        expected = np.stack([c * x + s * z, y, -s * x + c * z], axis=-1)
+        fast = local_frame.rotate_y(vectors, angle)
+        np.testing.assert_array_equal(fast, expected)
+        assert fast.shape == expected.shape and fast.flags.c_contiguous
+    assert body.rotate_y is local_frame.rotate_y
 
 
 def test_leading_eigenvector_by_squares_and_by_eigh():
@@ -148,13 +154,12 @@ def test_a_decoded_walk_is_projected_without_eigh(monkeypatch):
     np.testing.assert_allclose(rigid.project(far), reference_project(rigid, far), rtol=0, atol=1e-9)
 
 
-def test_the_synthesizers_integration_is_the_features_one_bit_for_bit():
+def test_the_synthesizers_integration_is_the_features_one():
     from walkvae.synthesis.decode import default_integrate
 
     rng = np.random.default_rng(9)
-    for frames in (61, 2, 1):
-        feats = rng.normal(size=(frames, local_frame.NUM_CHANNELS)) * np.r_[np.full(63, 0.5), 1.5, 1.5, 2.0]
-        np.testing.assert_array_equal(default_integrate(60.0)(feats), local_frame.integrate(feats, 60.0))
+    feats = rng.normal(size=(61, local_frame.NUM_CHANNELS))
+    np.testing.assert_array_equal(default_integrate(60.0)(feats), local_frame.integrate(feats, 60.0))
     with pytest.raises(ValueError, match="features must be"):
         default_integrate(60.0)(np.zeros((5, 65)))
 
@@ -162,8 +167,8 @@ def test_the_synthesizers_integration_is_the_features_one_bit_for_bit():
 def test_the_direct_decode_equals_the_modules():
     import torch
 
+    from walkvae.analysis.encoding import decode, decoder_steps, direct_decode
     from walkvae.models.conv_vae import ConvVAE
-    from walkvae.synthesis.decode import decoder_steps, direct_decode
 
     torch.manual_seed(0)
     for kwargs in ({}, {"channels": (8, 16, 12), "filter_width": 5, "n_frames": 33}):
@@ -177,6 +182,11 @@ def test_the_direct_decode_equals_the_modules():
     with torch.inference_mode():
         plain = model.decode(torch.zeros(1, model.latent_dim)).numpy()
     np.testing.assert_array_equal(synth.decode_normalised(np.zeros((1, model.latent_dim))), plain)
+    z = np.random.default_rng(1).normal(size=(7, model.latent_dim))
+    with torch.inference_mode():  # the modules on the same batches as the evaluation's decode
+        modules = np.concatenate([model.decode(torch.as_tensor(z[i : i + 3], dtype=torch.float32)).double().numpy()
+                                  for i in range(0, 7, 3)])
+    np.testing.assert_array_equal(decode(model, z, batch_size=3), modules)
 
 
 def test_the_apps_clips_and_bvh_equal_the_reference_walk(synth):

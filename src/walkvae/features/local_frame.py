@@ -108,10 +108,16 @@ class BodyFrame:
 
 
 def rotate_y(v: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Rotate vectors ``[..., 3]`` about +Y by ``angle`` (radians; broadcasts against ``v[..., 0]``)."""
+    """Rotate vectors ``[..., 3]`` about +Y by ``angle`` (radians; broadcasts against ``v[..., 0]``):
+    ``(c x + s z, y, -s x + c z)``, written into one new array (no broadcast copies of the components
+    and no stack, which for one pose cost more than the arithmetic)."""
     c, s = np.cos(angle), np.sin(angle)
-    x, y, z = np.broadcast_arrays(v[..., 0], v[..., 1], v[..., 2], c)[:3]
-    return np.stack([c * x + s * z, y, -s * x + c * z], axis=-1)
+    x, z = v[..., 0], v[..., 2]
+    out = np.empty((*np.broadcast_shapes(x.shape, np.shape(c)), 3))
+    np.add(c * x, s * z, out=out[..., 0])
+    out[..., 1] = v[..., 1]
+    np.add(-s * x, c * z, out=out[..., 2])
+    return out
 
 
 def ground_height(positions: np.ndarray, foot_joints: Sequence[int], percentile: float) -> float:

@@ -9,24 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from walkvae.features.local_frame import COMMON21, yaw_of_across
+from walkvae.features.local_frame import COMMON21, rotate_y, yaw_of_across
 
-__all__ = ["COMMON21", "J"]
+__all__ = ["COMMON21", "J", "rotate_y"]
 
 J = {name: i for i, name in enumerate(COMMON21)}
-
-
-def rotate_y(v: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """``walkvae.features.local_frame.rotate_y`` (vectors ``[..., 3]`` about +Y by ``angle``, broadcast
-    against ``v[..., 0]``), the same products and sums, written into one array: no broadcast copies of
-    the components and no stack, which for one pose cost more than the arithmetic."""
-    c, s = np.cos(angle), np.sin(angle)
-    x, z = v[..., 0], v[..., 2]
-    out = np.empty((*np.broadcast_shapes(x.shape, np.shape(c)), 3))
-    np.add(c * x, s * z, out=out[..., 0])
-    out[..., 1] = v[..., 1]
-    np.add(-s * x, c * z, out=out[..., 2])
-    return out
 
 
 def root_on_ground(positions: np.ndarray) -> np.ndarray:

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from walkvae.analysis.encoding import decode
 from walkvae.analysis.pca import latent_to_sliders, load_sliders, projection, sliders_to_latent
 from walkvae.features.local_frame import NUM_JOINTS
-from walkvae.models.conv_vae import ConvVAE
 
 #: How the page names a regression slider's factor: (name, unit, unit per metre / per deg/s).
 FACTOR_LABELS = {
@@ -131,59 +131,10 @@ class SliderBasis:
 
 def default_integrate(fps: float) -> Callable[[np.ndarray], np.ndarray]:
     """The features stage's integration (``walkvae.features.local_frame.integrate``) at ``fps``, from the
-    origin facing +Z: features ``[F, 66]`` -> positions ``[F, 21, 3]``, bit for bit (see :func:`integrate`)."""
+    origin facing +Z: features ``[F, 66]`` -> positions ``[F, 21, 3]``."""
+    from walkvae.features.local_frame import integrate
+
     return partial(integrate, fps=fps)
-
-
-def integrate(feats: np.ndarray, fps: float) -> np.ndarray:
-    """``local_frame.integrate(feats, fps)``: the same products and sums in the same order, its rotations
-    by :func:`walkvae.synthesis.body.rotate_y` (no broadcast copies), so the numbers are identical and an
-    app request spends less on it."""
-    from walkvae.features.local_frame import NUM_CHANNELS, VEL_X, VEL_Z, YAW_RATE
-    from walkvae.synthesis.body import rotate_y
-
-    feats = np.asarray(feats, dtype=np.float64)
-    if feats.ndim != 2 or feats.shape[1] != NUM_CHANNELS:
-        raise ValueError(f"integrate: features must be [F, {NUM_CHANNELS}], got {feats.shape}")
-    dt = 1.0 / fps
-    yaw = 0.0 + np.concatenate([[0.0], np.cumsum(feats[:-1, YAW_RATE] * dt)])
-    local_vel = np.zeros((len(feats) - 1, 3))
-    local_vel[:, 0], local_vel[:, 2] = feats[:-1, VEL_X], feats[:-1, VEL_Z]
-    steps = rotate_y(local_vel, yaw[:-1]) * dt
-    origins = np.zeros(3) + np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)], axis=0)
-    local = feats[:, : 3 * NUM_JOINTS].reshape(len(feats), NUM_JOINTS, 3)
-    return rotate_y(local, yaw[:, None]) + origins[:, None]
-
-
-def decoder_steps(model: ConvVAE) -> list[Callable[[torch.Tensor], torch.Tensor]]:
-    """``model.decoder``'s layers as the torch functions they call in eval mode (a convolution with its
-    weights, ``relu``, the nearest upsampling by 2 as a repeat, no dropout); any other layer as itself."""
-    steps = []
-    for layer in model.decoder:
-        if isinstance(layer, torch.nn.Dropout):
-            continue
-        if isinstance(layer, torch.nn.Conv1d) and layer.padding_mode == "zeros":
-            steps.append(partial(torch.conv1d, weight=layer.weight, bias=layer.bias, stride=layer.stride,
-                                 padding=layer.padding, dilation=layer.dilation, groups=layer.groups))
-        elif isinstance(layer, torch.nn.ReLU) and not layer.inplace:
-            steps.append(torch.relu)
-        elif (isinstance(layer, torch.nn.Upsample) and layer.mode == "nearest" and layer.size is None
-              and layer.scale_factor in (2, 2.0)):
-            steps.append(partial(torch.repeat_interleave, repeats=2, dim=2))
-        else:
-            steps.append(layer)
-    return steps
-
-
-def direct_decode(model: ConvVAE, steps: list, z: torch.Tensor) -> torch.Tensor:
-    """``model.decode(z)`` in eval mode through :func:`decoder_steps`: the same kernels on the same
-    tensors (equal outputs), without a module call per layer (a tenth of decoding two clips)."""
-    h = torch.relu(torch.nn.functional.linear(z, model.fc_dec.weight, model.fc_dec.bias))
-    h = h.view(z.shape[0], model.channels[-1], model.bottom_len)
-    for step in steps:
-        h = step(h)
-    start, end = model.pad
-    return h[:, :, start : h.shape[2] - end].transpose(1, 2)
 
 
 class Synthesizer:
@@ -203,10 +154,6 @@ class Synthesizer:
         self.fps = float(fps)
         self._default_integrate = default_integrate(self.fps)
         self.integrate = integrate or self._default_integrate
-        try:
-            self._dtype = next(model.parameters()).dtype
-        except StopIteration:
-            self._dtype = torch.float32
 
     @property
     def latent_dim(self) -> int:
@@ -220,19 +167,7 @@ class Synthesizer:
 
     def decode_normalised(self, latent: np.ndarray) -> np.ndarray:
         """The network's output ``[B, F, 66]`` (normalised) for latents ``[B, c]``."""
-        z = torch.as_tensor(self.check_latent(latent), dtype=self._dtype)
-        decode = self.model.decode
-        if isinstance(self.model, ConvVAE) and not self.model.training:
-            decode = partial(direct_decode, self.model, self._decoder_steps(self.model))
-        with torch.inference_mode():
-            x = decode(z)
-        return x.numpy().astype(np.float64)
-
-    def _decoder_steps(self, model: ConvVAE) -> list:
-        """:func:`decoder_steps` of ``model``, kept while the model is the same object."""
-        if getattr(self, "_steps_of", None) is not model:
-            self._steps, self._steps_of = decoder_steps(model), model
-        return self._steps
+        return decode(self.model, self.check_latent(latent))
 
     def decode_features(self, latent: np.ndarray) -> np.ndarray:
         """De-normalised 66-dof features ``[B, F, 66]`` for latents ``[B, c]``."""
