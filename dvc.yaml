@@ -4,7 +4,7 @@
 # a `dvc exp run --temp/--queue` runs them in a temporary copy of the project, which has no .venv.
 stages:
   synthesize:
-    cmd: python pipelines/synthesize.py
+    cmd: PYTHONPATH=src python pipelines/synthesize.py
     deps:
       - pipelines/synthesize.py
       - src/walkvae/config.py
@@ -30,7 +30,7 @@ stages:
     plots:
       - reports/plots/synthetic.png
   ingest:
-    cmd: python pipelines/ingest.py
+    cmd: PYTHONPATH=src python pipelines/ingest.py
     deps:
       - pipelines/ingest.py
       - conf/rig
@@ -62,7 +62,7 @@ stages:
     outs:
       - data/ingest
   resample:
-    cmd: python pipelines/resample.py
+    cmd: PYTHONPATH=src python pipelines/resample.py
     deps:
       - pipelines/resample.py
       - src/walkvae/config.py
@@ -83,7 +83,7 @@ stages:
     outs:
       - data/resample
   retarget:
-    cmd: python pipelines/retarget.py
+    cmd: PYTHONPATH=src python pipelines/retarget.py
     deps:
       - pipelines/retarget.py
       - conf/rig
@@ -114,7 +114,7 @@ stages:
     plots:
       - reports/plots/retarget.png
   features:
-    cmd: python pipelines/features.py
+    cmd: PYTHONPATH=src python pipelines/features.py
     deps:
       - pipelines/features.py
       - src/walkvae/config.py
@@ -146,7 +146,7 @@ stages:
       - data/features/manifest.json:
           cache: false
   normalize:
-    cmd: python pipelines/normalize.py
+    cmd: PYTHONPATH=src python pipelines/normalize.py
     deps:
       - pipelines/normalize.py
       - src/walkvae/config.py
@@ -162,7 +162,7 @@ stages:
       - data/normalize/stats.npz
       - data/normalize/windows.npz
   train:
-    cmd: python pipelines/train.py
+    cmd: PYTHONPATH=src python pipelines/train.py
     deps:
       - pipelines/train.py
       - src/walkvae/config.py
@@ -211,7 +211,7 @@ stages:
       - models/vae/loss_curves.png:
           cache: false
   pca:
-    cmd: python pipelines/pca.py
+    cmd: PYTHONPATH=src python pipelines/pca.py
     deps:
       - pipelines/pca.py
       - src/walkvae/analysis/__init__.py
@@ -267,7 +267,7 @@ stages:
     outs:
       - models/vae/sliders.npz
   evaluate:
-    cmd: python pipelines/evaluate.py
+    cmd: PYTHONPATH=src python pipelines/evaluate.py
     deps:
       - pipelines/evaluate.py
       - src/walkvae/analysis/__init__.py

@@ -1,6 +1,6 @@
 """The README's DVC experiment grid: experiments queued with ``dvc exp run --queue`` and run by
 ``dvc queue start`` in temporary copies of the project (no .venv there, workers spawned as ``dvc`` from
-PATH), then compared by ``dvc exp show``."""
+PATH), each running the code of its copy, then compared by ``dvc exp show``."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import time
 import pytest
 
 from conftest import pipeline_env, run_pipeline_copy
+from walkvae.config import PROJECT_ROOT
 
 pytestmark = pytest.mark.slow
 
@@ -26,6 +27,8 @@ def test_two_queued_smoke_experiments_run_and_show(tmp_path):
     # As a user runs it: in the project, the environment activated, no project root forced by the
     # environment (each queued experiment must read the params.yaml of its own temporary copy).
     env = {k: v for k, v in pipeline_env(root).items() if k != "WALKVAE_PROJECT_ROOT"}
+    # each experiment must run the code of its own copy, not the checkout the environment has installed
+    (root / "src" / "walkvae" / "__init__.py").write_text('print(f"walkvae code: {__file__}")\n')
     run(root, "git", "add", "-A", env=env)
     run(root, "git", "commit", "-qm", "smoke pipeline", env=env)
     params_before = (root / "params.yaml").read_text()
@@ -40,7 +43,10 @@ def test_two_queued_smoke_experiments_run_and_show(tmp_path):
             break
         assert time.monotonic() < deadline, status
         time.sleep(5)
-    assert status.count("Success") == 2, status + run(root, "dvc", "queue", "logs", "epochs1", env=env)
+    logs = run(root, "dvc", "queue", "logs", "epochs1", env=env)
+    assert status.count("Success") == 2, status + logs
+    ran = {line.split("walkvae code: ", 1)[1].strip() for line in logs.splitlines() if "walkvae code: " in line}
+    assert ran and not any(path.startswith((str(PROJECT_ROOT / "src"), str(root / "src"))) for path in ran), ran
     shown = json.loads(run(root, "dvc", "exp", "show", "--json", env=env))
     runs = {}
     for commit in shown:
