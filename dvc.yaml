@@ -1,7 +1,9 @@
 # The code deps of each stage (pipelines/, src/, conf/ entries) are generated from its script's imports:
-# `python -m walkvae.dvcgraph --write` (tests/test_dvcgraph.py fails when they are stale). Data deps are by hand.
+# `python -m walkvae.dvcgraph --write` (tests/test_dvcgraph.py fails when they are stale). Data deps are by hand,
+# every data path templated from the params key the stage reads it from (`paths.*` moves them all).
 # Commands run `python` from PATH, the project's environment activated (`make`, `source .venv/bin/activate`):
-# a `dvc exp run --temp/--queue` runs them in a temporary copy of the project, which has no .venv.
+# a `dvc exp run --temp/--queue` runs them in a temporary copy of the project, which has no .venv; with
+# PYTHONPATH=src, so that they run that copy's walkvae, not the one the environment installed.
 stages:
   synthesize:
     cmd: PYTHONPATH=src python pipelines/synthesize.py
@@ -26,9 +28,9 @@ stages:
     params:
       - synthetic
     outs:
-      - data/synthetic
+      - ${synthetic.out_dir}
     plots:
-      - reports/plots/synthetic.png
+      - ${synthetic.plot}
   ingest:
     cmd: PYTHONPATH=src python pipelines/ingest.py
     deps:
@@ -60,7 +62,7 @@ stages:
       - ingest.tpose_blend_max_s
       - ingest.bvh
     outs:
-      - data/ingest
+      - ${ingest.out_dir}
   resample:
     cmd: PYTHONPATH=src python pipelines/resample.py
     deps:
@@ -74,14 +76,14 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/resample.py
       - src/walkvae/motion/skeleton.py
-      - data/ingest
+      - ${ingest.out_dir}
     params:
       - data.sources
       - ingest.out_dir
       - resample.fps
       - resample.out_dir
     outs:
-      - data/resample
+      - ${resample.out_dir}
   retarget:
     cmd: PYTHONPATH=src python pipelines/retarget.py
     deps:
@@ -104,15 +106,15 @@ stages:
       - src/walkvae/motion/rig_check.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
-      - data/resample
+      - ${retarget.in_dir}
     params:
       - data.sources
       - skeleton
       - retarget
     outs:
-      - data/retarget
+      - ${retarget.out_dir}
     plots:
-      - reports/plots/retarget.png
+      - ${retarget.plot.out}
   features:
     cmd: PYTHONPATH=src python pipelines/features.py
     deps:
@@ -128,7 +130,7 @@ stages:
       - src/walkvae/motion/fk.py
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
-      - data/retarget
+      - ${features.in_dir}
     params:
       - data.sources
       - features.in_dir
@@ -142,8 +144,8 @@ stages:
       - features.splits
       - retarget.report
     outs:
-      - data/features/windows.npz
-      - data/features/manifest.json:
+      - ${features.out_dir}/windows.npz
+      - ${features.out_dir}/manifest.json:
           cache: false
   normalize:
     cmd: PYTHONPATH=src python pipelines/normalize.py
@@ -155,12 +157,12 @@ stages:
       - src/walkvae/features/normalize.py
       - src/walkvae/io.py
       - src/walkvae/motion/skeleton.py
-      - data/features/windows.npz
+      - ${features.normalize.in_path}
     params:
       - features.normalize
     outs:
-      - data/normalize/stats.npz
-      - data/normalize/windows.npz
+      - ${features.normalize.out_dir}/stats.npz
+      - ${features.normalize.out_dir}/windows.npz
   train:
     cmd: PYTHONPATH=src python pipelines/train.py
     deps:
@@ -186,8 +188,8 @@ stages:
       - src/walkvae/motion/skeleton.py
       - src/walkvae/tracking.py
       - src/walkvae/train.py
-      - data/normalize/windows.npz
-      - data/normalize/stats.npz
+      - ${train.data.windows}
+      - ${train.data.stats}
     params:
       - model
       - trainer
@@ -196,19 +198,19 @@ stages:
       # files, not the folder: the pca stage writes models/vae/sliders.npz beside them. Every out is a pure
       # function of the deps and params; models/vae/mlflow_run.json (this run's MLflow id) is written beside
       # them but is no out, so that a re-run with nothing changed leaves dvc.lock as it was.
-      - models/vae/vae.pt
-      - models/vae/decoder.pt
-      - models/vae/model.ckpt
-      - models/vae/stats.npz
-      - models/vae/config.json:
+      - ${train.out_dir}/vae.pt
+      - ${train.out_dir}/decoder.pt
+      - ${train.out_dir}/model.ckpt
+      - ${train.out_dir}/stats.npz
+      - ${train.out_dir}/config.json:
           cache: false
-      - models/vae/history.json:
+      - ${train.out_dir}/history.json:
           cache: false
     metrics:
-      - reports/train_metrics.json:
+      - ${train.metrics_file}:
           cache: false
     plots:
-      - models/vae/loss_curves.png:
+      - ${train.out_dir}/loss_curves.png:
           cache: false
   pca:
     cmd: PYTHONPATH=src python pipelines/pca.py
@@ -250,11 +252,11 @@ stages:
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
       - src/walkvae/tracking.py
-      - data/normalize/windows.npz
-      - data/normalize/stats.npz
-      - models/vae/vae.pt
-      - models/vae/config.json
-      - models/vae/stats.npz
+      - ${analysis.windows}
+      - ${analysis.stats}
+      - ${analysis.model_dir}/vae.pt
+      - ${analysis.model_dir}/config.json
+      - ${analysis.model_dir}/stats.npz
     params:
       - analysis.model_dir
       - analysis.windows
@@ -265,7 +267,7 @@ stages:
       - analysis.artifact_path
       - analysis.pca
     outs:
-      - models/vae/sliders.npz
+      - ${analysis.pca.out}
   evaluate:
     cmd: PYTHONPATH=src python pipelines/evaluate.py
     deps:
@@ -306,13 +308,13 @@ stages:
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
       - src/walkvae/tracking.py
-      - data/normalize/windows.npz
-      - data/normalize/stats.npz
-      - models/vae/vae.pt
-      - models/vae/config.json
-      - models/vae/stats.npz
-      - models/vae/history.json
-      - models/vae/sliders.npz
+      - ${analysis.windows}
+      - ${analysis.stats}
+      - ${analysis.model_dir}/vae.pt
+      - ${analysis.model_dir}/config.json
+      - ${analysis.model_dir}/stats.npz
+      - ${analysis.model_dir}/history.json
+      - ${analysis.pca.out}
     params:
       - analysis
       - data.sources
@@ -323,31 +325,31 @@ stages:
     # the DVC metric is the dozen numbers a person compares (dvc metrics show/diff, dvc exp show); the full
     # report beside it is an out
     metrics:
-      - reports/headline.json:
+      - ${paths.reports}/headline.json:
           cache: false
     outs:
-      - reports/metrics.json:
+      - ${analysis.evaluate.metrics}:
           cache: false
-      - reports/claims.md:
+      - ${analysis.evaluate.claims_table}:
           cache: false
     plots:
-      - reports/plots/loss_curves.png:
+      - ${analysis.evaluate.plots}/loss_curves.png:
           cache: false
-      - reports/plots/slider_grid_first_pose.png:
+      - ${analysis.evaluate.plots}/slider_grid_first_pose.png:
           cache: false
-      - reports/plots/slider_strips.png:
+      - ${analysis.evaluate.plots}/slider_strips.png:
           cache: false
-      - reports/plots/slider_vs_proxy.png:
+      - ${analysis.evaluate.plots}/slider_vs_proxy.png:
           cache: false
-      - reports/plots/latent_correlation.png:
+      - ${analysis.evaluate.plots}/latent_correlation.png:
           cache: false
-      - reports/plots/slider_proxy_spearman.png:
+      - ${analysis.evaluate.plots}/slider_proxy_spearman.png:
           cache: false
-      - reports/plots/slider_extremes.gif:
+      - ${analysis.evaluate.plots}/slider_extremes.gif:
           cache: false
-      - reports/plots/slider_sweeps.png:
+      - ${analysis.evaluate.plots}/slider_sweeps.png:
           cache: false
-      - reports/plots/pca5_sweeps.png:
+      - ${analysis.evaluate.plots}/pca5_sweeps.png:
           cache: false
-      - reports/plots/phase_circle.png:
+      - ${analysis.evaluate.plots}/phase_circle.png:
           cache: false

@@ -81,3 +81,28 @@ def test_write_regenerates_the_code_deps_and_keeps_the_rest(tmp_path):
                                            "src/walkvae/pkg/__init__.py", "src/walkvae/pkg/b.py",
                                            "src/walkvae/pkg/rig.yaml", "data/in"]
     assert dvcgraph.main(["--check", "--root", str(root)]) == 0
+
+
+def test_every_data_path_in_dvc_yaml_follows_the_paths_in_params(tmp_path):
+    """dvc.yaml's data deps, outs, metrics and plots are templated from params.yaml: moved with
+    ``paths.*``, each lands under the new folder (a literal would silently disconnect DVC from the stage)."""
+    import shutil
+
+    from dvc.repo import Repo
+
+    from walkvae.analysis.report import headline_path
+    from walkvae.config import compose, params_text
+
+    params = compose(["paths.data=d2", "paths.models=m2", "paths.reports=r2"])
+    shutil.copy(ROOT / "dvc.yaml", tmp_path / "dvc.yaml")
+    (tmp_path / "params.yaml").write_text(params_text(params))
+    Repo.init(str(tmp_path), no_scm=True)
+    stages = {stage.name: stage for stage in Repo(str(tmp_path)).index.stages}
+    assert set(stages) == set(yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"])
+    for name, stage in stages.items():
+        data = [p.def_path for p in [*stage.deps, *stage.outs]
+                if not p.def_path.startswith(dvcgraph.CODE_PREFIXES) and p.def_path != "params.yaml"]
+        assert data, name
+        assert all(path.startswith(("d2/", "m2/", "r2/")) for path in data), (name, data)
+    headline = [o.def_path for o in stages["evaluate"].outs if o.def_path.endswith("headline.json")]
+    assert headline == [str(headline_path(params["analysis"]["evaluate"]["metrics"]))]

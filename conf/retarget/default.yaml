@@ -42,7 +42,7 @@ checks:
   min_bone_m: 0.02                 # bones shorter than this on the common skeleton are not length-checked
   bind_legs_max_deg: 120.0         # bind legs (hip -> ankle) from straight down (0 to 3; Bandai 87, its hips layout given; +Y bones: 180)
 plot:
-  out: reports/plots/retarget.png
+  out: ${paths.reports}/plots/retarget.png
   # Preferred clip per source for the figure (the first retargeted clip when absent).
   clips:
     cmu: "02_01"
