@@ -11,7 +11,7 @@ stages:
       - pipelines/synthesize.py
       - src/walkvae/config.py
       - src/walkvae/errors.py
-      - src/walkvae/io.py
+      - src/walkvae/files.py
       - src/walkvae/motion/bvh.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/fk.py
@@ -41,15 +41,14 @@ stages:
       - src/walkvae/data/ingest.py
       - src/walkvae/data/tpose.py
       - src/walkvae/errors.py
+      - src/walkvae/files.py
       - src/walkvae/io.py
       - src/walkvae/motion/bvh.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/fk.py
       - src/walkvae/motion/ik.py
       - src/walkvae/motion/quat.py
-      - src/walkvae/motion/resample.py
       - src/walkvae/motion/retarget.py
-      - src/walkvae/motion/rig_check.py
       - src/walkvae/motion/skeleton.py
       - ${data.ingest_dep}
     params:
@@ -71,6 +70,7 @@ stages:
       - src/walkvae/data/__init__.py
       - src/walkvae/data/resample_stage.py
       - src/walkvae/errors.py
+      - src/walkvae/files.py
       - src/walkvae/io.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/quat.py
@@ -92,8 +92,10 @@ stages:
       - src/walkvae/config.py
       - src/walkvae/data/__init__.py
       - src/walkvae/data/ingest.py
+      - src/walkvae/data/retarget_stage.py
       - src/walkvae/data/tpose.py
       - src/walkvae/errors.py
+      - src/walkvae/files.py
       - src/walkvae/io.py
       - src/walkvae/motion/bvh.py
       - src/walkvae/motion/conventions.py
@@ -102,7 +104,6 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/resample.py
       - src/walkvae/motion/retarget.py
-      - src/walkvae/motion/retarget_figure.py
       - src/walkvae/motion/rig_check.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
@@ -125,6 +126,7 @@ stages:
       - src/walkvae/features/factors.py
       - src/walkvae/features/local_frame.py
       - src/walkvae/features/windows.py
+      - src/walkvae/files.py
       - src/walkvae/io.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/motion/fk.py
@@ -155,8 +157,7 @@ stages:
       - src/walkvae/errors.py
       - src/walkvae/features/__init__.py
       - src/walkvae/features/normalize.py
-      - src/walkvae/io.py
-      - src/walkvae/motion/skeleton.py
+      - src/walkvae/files.py
       - ${features.normalize.in_path}
     params:
       - features.normalize
@@ -175,7 +176,7 @@ stages:
       - src/walkvae/features/local_frame.py
       - src/walkvae/features/mirror.py
       - src/walkvae/features/normalize.py
-      - src/walkvae/io.py
+      - src/walkvae/files.py
       - src/walkvae/models/__init__.py
       - src/walkvae/models/beta_schedule.py
       - src/walkvae/models/callbacks.py
@@ -185,7 +186,6 @@ stages:
       - src/walkvae/models/plots.py
       - src/walkvae/models/progress.py
       - src/walkvae/motion/conventions.py
-      - src/walkvae/motion/skeleton.py
       - src/walkvae/tracking.py
       - src/walkvae/train.py
       - ${train.data.windows}
@@ -241,6 +241,7 @@ stages:
       - src/walkvae/features/local_frame.py
       - src/walkvae/features/normalize.py
       - src/walkvae/features/windows.py
+      - src/walkvae/files.py
       - src/walkvae/io.py
       - src/walkvae/models/__init__.py
       - src/walkvae/models/conv_vae.py
@@ -297,6 +298,7 @@ stages:
       - src/walkvae/features/local_frame.py
       - src/walkvae/features/normalize.py
       - src/walkvae/features/windows.py
+      - src/walkvae/files.py
       - src/walkvae/io.py
       - src/walkvae/models/__init__.py
       - src/walkvae/models/conv_vae.py

@@ -17,7 +17,7 @@ from pathlib import Path
 from walkvae.config import load_params, section
 from walkvae.errors import run_stage
 from walkvae.features.windows import FeatureConfig, build_windows, retarget_left_out, store_clips, summarize
-from walkvae.io import atomic_write_json, write_npz
+from walkvae.files import atomic_write_json, write_npz
 
 
 def main() -> int:

@@ -9,7 +9,7 @@ import numpy as np
 from walkvae.config import load_params, section
 from walkvae.errors import run_stage
 from walkvae.features.normalize import normalize_windows
-from walkvae.io import write_npz
+from walkvae.files import write_npz
 
 
 def main() -> int:

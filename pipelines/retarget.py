@@ -13,17 +13,10 @@ import sys
 from pathlib import Path
 
 from walkvae.config import load_params, section
+from walkvae.data.retarget_stage import retarget_store, summarize, write_figure
 from walkvae.errors import run_stage
-from walkvae.io import atomic_write_json
-from walkvae.motion.retarget import (
-    RetargetSettings,
-    RigCache,
-    check_source_rigs,
-    common_skeleton,
-    retarget_store,
-    summarize,
-)
-from walkvae.motion.retarget_figure import write_figure
+from walkvae.files import atomic_write_json
+from walkvae.motion.retarget import RetargetSettings, RigCache, check_source_rigs, common_skeleton
 from walkvae.motion.rig_check import CheckSettings
 
 

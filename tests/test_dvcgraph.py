@@ -106,3 +106,21 @@ def test_every_data_path_in_dvc_yaml_follows_the_paths_in_params(tmp_path):
         assert all(path.startswith(("d2/", "m2/", "r2/")) for path in data), (name, data)
     headline = [o.def_path for o in stages["evaluate"].outs if o.def_path.endswith("headline.json")]
     assert headline == [str(headline_path(params["analysis"]["evaluate"]["metrics"]))]
+
+
+def test_import_cycles_are_found_round_any_loop():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a", "d"}, "d": set(), "e": {"e2"}, "e2": {"e"}, "f": {"a"}}
+    assert dvcgraph.import_cycles(graph) == [["a", "b", "c"], ["e", "e2"]]
+    assert dvcgraph.import_cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_the_package_has_no_import_cycle_and_motion_imports_no_stage_code():
+    """``motion/`` is the pure core (quaternions, FK/IK, BVH, retargeting): it imports nothing of the
+    stages, the clip store, the features or the analysis; no two modules import each other."""
+    graph = dvcgraph.import_graph(ROOT / "src")
+    assert dvcgraph.import_cycles(graph) == []
+    allowed = ("walkvae.motion", "walkvae.errors", "walkvae.files")
+    outside = {m: sorted(d for d in deps if not d.startswith(allowed))
+               for m, deps in graph.items() if m.startswith("walkvae.motion")}
+    assert {m: d for m, d in outside.items() if d} == {}
+    assert not [d for d in graph["walkvae.files"] if d != "walkvae"]  # the leaf every writer uses

@@ -7,7 +7,8 @@ import os
 import numpy as np
 import pytest
 
-from walkvae.io import ClipReader, atomic_path, read_motions, write_motions
+from walkvae.files import atomic_path
+from walkvae.io import ClipReader, read_motions, write_motions
 from walkvae.motion import quat
 from walkvae.motion.skeleton import Motion, Skeleton
 
@@ -65,7 +66,7 @@ def test_npy_members_are_what_numpy_writes(array):
     import io
     import zipfile
 
-    from walkvae.io import write_npy_member
+    from walkvae.files import write_npy_member
 
     buffer, expected = io.BytesIO(), io.BytesIO()
     with zipfile.ZipFile(buffer, "w") as zf:

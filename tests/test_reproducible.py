@@ -13,14 +13,8 @@ import numpy as np
 import pytest
 import torch
 
-from walkvae.io import (
-    ZIP_EPOCH,
-    ClipReader,
-    atomic_torch_save,
-    save_figure,
-    write_motions,
-    write_npz,
-)
+from walkvae.files import ZIP_EPOCH, atomic_torch_save, save_figure, write_npz
+from walkvae.io import ClipReader, write_motions
 from walkvae.models import ConvVAE
 from walkvae.models.callbacks import EpochHistory, ResumeCheckpoint, portable_checkpoint
 from walkvae.models.directory import MODEL_FILES, load_trained

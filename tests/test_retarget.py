@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from walkvae.config import compose, params_text
+from walkvae.data.retarget_stage import retarget_store
 from walkvae.io import read_motions, write_motions
 from walkvae.motion import quat
 from walkvae.motion.bvh import read_bvh
@@ -28,7 +29,6 @@ from walkvae.motion.retarget import (
     load_rig,
     rest_pose,
     retarget,
-    retarget_store,
     rig_from_config,
     smooth_envelope,
     source_points,

@@ -11,11 +11,12 @@ import yaml
 
 from walkvae.cli import main
 from walkvae.config import CONF_DIR, compose
+from walkvae.data.retarget_stage import retarget_store
 from walkvae.io import write_motions
 from walkvae.motion.bvh import read_bvh
 from walkvae.motion.conventions import CMU_UNIT_M
 from walkvae.motion.resample import resample
-from walkvae.motion.retarget import RetargetSettings, RigCache, common_skeleton, retarget_store
+from walkvae.motion.retarget import RetargetSettings, RigCache, common_skeleton
 from walkvae.motion.rig_check import CheckSettings
 
 pytestmark = pytest.mark.mocap

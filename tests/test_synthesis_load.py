@@ -157,7 +157,7 @@ def test_labels_say_what_an_evaluation_measured_these_sliders_to_do(model_dir, t
     import json
     import shutil
 
-    from walkvae.io import file_sha256
+    from walkvae.files import file_sha256
 
     own = tmp_path / "vae"
     shutil.copytree(model_dir, own)

@@ -72,7 +72,7 @@ def run_app(args: argparse.Namespace) -> int:
 
 def run_rig_draft(args: argparse.Namespace) -> int:
     from walkvae.config import PROJECT_ROOT
-    from walkvae.io import atomic_write_text
+    from walkvae.files import atomic_write_text
     from walkvae.motion import retarget as rt
     from walkvae.motion.bvh import BVHError, read_bvh
     from walkvae.motion.fk import motion_fk
@@ -135,8 +135,9 @@ def run_rig_check(args: argparse.Namespace) -> int:
 
     from walkvae.config import CONF_DIR, PROJECT_ROOT, compose
     from walkvae.data.ingest import Source, SourceConfigError, select_files, tpose_settings
+    from walkvae.data.retarget_stage import check_files
     from walkvae.motion import retarget as rt
-    from walkvae.motion.rig_check import CheckSettings, check_files, format_figures
+    from walkvae.motion.rig_check import CheckSettings, format_figures
 
     def fail(message: str) -> int:
         print(f"walkvae rig check: {message}", file=sys.stderr)

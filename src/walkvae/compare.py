@@ -118,7 +118,7 @@ def heatmap_png(pivoted, row_key: str, col_key: str, metric: str, title: str, pa
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from walkvae.io import save_figure
+    from walkvae.files import save_figure
 
     r_vals, c_vals, matrix, _ = pivoted
     fig, ax = plt.subplots(figsize=(1.8 + 1.1 * len(c_vals), 1.4 + 0.8 * len(r_vals)))
@@ -231,7 +231,7 @@ def compare(
     run_ids: Sequence[str] | None = None,
 ) -> dict[str, Path]:
     """Write the CSV, markdown and heatmap of ``metric`` for ``experiment``; returns their paths."""
-    from walkvae.io import atomic_write_text
+    from walkvae.files import atomic_write_text
 
     rows = fetch_runs(experiment, metric, tracking_uri, stat, run_ids)
     pivoted = pivot(rows, row_key, col_key, agg)

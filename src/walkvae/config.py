@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
             print("params.yaml is stale: run `python -m walkvae.config` to regenerate it from conf/", file=sys.stderr)
             return 1
         return 0
-    from walkvae.io import atomic_write_text
+    from walkvae.files import atomic_write_text
 
     atomic_write_text(PARAMS_FILE, text)
     return 0

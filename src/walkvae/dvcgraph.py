@@ -135,6 +135,60 @@ def import_closure(script: Path, root: Path) -> Closure:
     return Closure(tuple(sorted(modules)), tuple(sorted(files)))
 
 
+def import_graph(src: Path) -> dict[str, set[str]]:
+    """Every walkvae module under ``src`` -> the walkvae modules it imports (imports inside functions
+    included; a package's own ``__init__`` left out of its modules' edges)."""
+    graph = {}
+    for path in sorted((src / PACKAGE).rglob("*.py")):
+        name = module_name(src, path)
+        imported = imported_modules(ast.parse(path.read_text(), str(path)), src, name)
+        graph[name] = {m for m in imported if m != name and not name.startswith(m + ".")}
+    return graph
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The groups of modules that import each other, directly or round a loop (the strongly connected
+    components of more than one module, each sorted), iteratively (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    cycles = []
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph.get(root, ()))))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, edges = work[-1]
+            child = next(edges, None)
+            if child is not None:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(graph.get(child, ())))))
+                elif child in on_stack:
+                    low[node] = min(low[node], index[child])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                group = []
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    group.append(member)
+                    if member == node:
+                        break
+                if len(group) > 1:
+                    cycles.append(sorted(group))
+    return cycles
+
+
 def stage_scripts(dvc_yaml: dict) -> dict[str, str]:
     """Stage name -> the ``pipelines/*.py`` script its ``cmd`` runs."""
     out = {}

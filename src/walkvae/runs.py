@@ -161,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     sm.add_argument("root", type=Path)
     sm.add_argument("--out", type=Path, default=None, help="folder for summary.json / .md (default: root)")
     args = parser.parse_args(argv)
-    from walkvae.io import atomic_write_json, atomic_write_text
+    from walkvae.files import atomic_write_json, atomic_write_text
 
     try:
         if args.command == "evaluate":

@@ -29,7 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from walkvae.config import CONF_DIR, PROJECT_ROOT, ParamsError, check_finite
 from walkvae.errors import WalkvaeError
-from walkvae.io import atomic_write_json, staged_files
+from walkvae.files import atomic_write_json, staged_files
 
 
 class ConfigError(WalkvaeError, ValueError):

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from walkvae.io import write_npz
+from walkvae.files import write_npz
 
 MIN_ROWS_PER_COEFFICIENT = 3  # a fitted slider method refuses fewer observed windows per fitted coefficient
 

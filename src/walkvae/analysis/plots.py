@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from walkvae.io import atomic_path, save_figure  # noqa: E402
+from walkvae.files import atomic_path, save_figure  # noqa: E402
 from walkvae.motion.stickfig import LEFT_COLOUR, MID_COLOUR, RIGHT_COLOUR
 
 LEFT, RIGHT, TRUNK = LEFT_COLOUR, RIGHT_COLOUR, MID_COLOUR  # one colour convention for every stick figure

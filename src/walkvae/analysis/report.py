@@ -18,7 +18,7 @@ from walkvae.analysis.pca import Sliders, load_sliders, sliders_to_latent
 from walkvae.analysis.windows import load_windows
 from walkvae.features import local_frame as lf
 from walkvae.features.windows import FeatureConfig
-from walkvae.io import atomic_write_json, atomic_write_text, file_sha256
+from walkvae.files import atomic_write_json, atomic_write_text, file_sha256
 from walkvae.models import directory
 from walkvae.motion.skeleton import joints_from_config
 

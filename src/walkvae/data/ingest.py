@@ -27,7 +27,8 @@ import numpy as np
 
 from walkvae.data.tpose import blend_end, blend_window, leading_positions
 from walkvae.errors import WalkvaeError
-from walkvae.io import atomic_write_json, write_motions
+from walkvae.files import atomic_write_json
+from walkvae.io import write_motions
 from walkvae.motion.bvh import DEFAULT_LIMITS, BVHError, BVHLimits, read_bvh
 from walkvae.motion.skeleton import Motion
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from walkvae.io import write_npz
+from walkvae.files import write_npz
 
 
 def synthetic_windows(n: int = 256, n_frames: int = 61, n_channels: int = 66, seed: int = 0,

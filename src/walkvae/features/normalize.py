@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from walkvae.io import write_npz
+from walkvae.files import write_npz
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from walkvae.io import atomic_path, atomic_torch_save, atomic_write_json
+from walkvae.files import atomic_path, atomic_torch_save, atomic_write_json
 from walkvae.models.conv_vae import ConvVAE
 
 MODEL_FILES = {

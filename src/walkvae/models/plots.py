@@ -7,13 +7,13 @@ from pathlib import Path
 
 def plot_loss_curves(history: list[dict], path: str | Path, title: str = "") -> Path:
     """Plot per-epoch ``train/val recon``, ``val kl`` and ``β`` from an :class:`EpochHistory` list to a PNG
-    (written atomically, reproducibly: :func:`walkvae.io.save_figure`)."""
+    (written atomically, reproducibly: :func:`walkvae.files.save_figure`)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from walkvae.io import save_figure
+    from walkvae.files import save_figure
 
     ep = [r["epoch"] + 1 for r in history]
 

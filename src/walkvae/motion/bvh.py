@@ -776,6 +776,6 @@ def format_bvh(motion: Motion, unit_scale: float = 1.0) -> str:
 
 def write_bvh(motion: Motion, path: str | os.PathLike, unit_scale: float = 1.0) -> None:
     """Write a motion as BVH atomically (temporary file, then rename)."""
-    from walkvae.io import atomic_write_text
+    from walkvae.files import atomic_write_text
 
     atomic_write_text(Path(path), format_bvh(motion, unit_scale))

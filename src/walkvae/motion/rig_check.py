@@ -343,27 +343,3 @@ def check_trace(trace: RetargetTrace, common: CommonSkeleton, settings: CheckSet
     """The figures and warnings of one retargeted clip."""
     fig = clip_figures(trace, common, settings)
     return ClipCheck(trace.motion.source, trace.motion.num_frames, fig, warnings(fig, settings))
-
-
-def check_files(paths, source, rig, common: CommonSkeleton, retarget_settings, tpose, fps: float,
-                settings: CheckSettings | None = None) -> list[ClipCheck]:  # fmt: skip
-    """Read, drop the T-pose, resample and retarget each BVH file of ``paths`` as the pipeline does
-    (``source``: a :class:`walkvae.data.ingest.Source` for the unit scale, fps and T-pose handling),
-    then check it. A file that cannot be read or retargeted gives a warning with the error."""
-    from walkvae.data.ingest import drop_tpose
-    from walkvae.motion.bvh import BVHError, read_bvh
-    from walkvae.motion.resample import resample
-    from walkvae.motion.retarget import RetargetError, retarget_trace
-
-    out = []
-    for path in paths:
-        try:
-            motion = read_bvh(path, source.unit_scale, fps=source.fps)
-            motion = resample(drop_tpose(motion, source, tpose)[0], fps)
-            trace = retarget_trace(motion, rig, common, retarget_settings, clip=path.stem)
-        except (BVHError, RetargetError, KeyError, ValueError) as err:
-            out.append(ClipCheck(path.stem, 0, None, [f"retarget failed: {err}"]))
-            continue
-        check = check_trace(trace, common, settings)
-        out.append(ClipCheck(path.stem, check.frames, check.figures, check.warnings))
-    return out

@@ -35,7 +35,7 @@ def retarget_figure(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from walkvae.io import save_figure
+    from walkvae.files import save_figure
 
     fig, axes = plt.subplots(
         2, len(panels), figsize=(5.5 * len(panels), 8), squeeze=False, gridspec_kw={"height_ratios": [1.3, 1]}

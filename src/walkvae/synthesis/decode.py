@@ -225,7 +225,7 @@ def measured_effects(slider_path: str | os.PathLike, metrics_path: str | os.Path
     ``sliders.file_sha256`` differs): the app then shows the fitted labels."""
     import json
 
-    from walkvae.io import file_sha256
+    from walkvae.files import file_sha256
 
     if metrics_path is None or not Path(metrics_path).is_file():
         return None

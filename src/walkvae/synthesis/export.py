@@ -396,6 +396,6 @@ def write_bvh_positions(path: str | os.PathLike, positions: np.ndarray, fps: flo
                         skeleton_conf: dict | None = None, options: ExportOptions | None = None,
                         offsets: np.ndarray | None = None) -> None:
     """Write :func:`bvh_text` to ``path`` atomically."""
-    from walkvae.io import atomic_write_text
+    from walkvae.files import atomic_write_text
 
     atomic_write_text(path, bvh_text(positions, fps, skeleton_conf, options, offsets))

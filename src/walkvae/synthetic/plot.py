@@ -20,7 +20,7 @@ def stick_figure(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from walkvae.io import save_figure
+    from walkvae.files import save_figure
 
     global_rot, pos = motion_fk(motion)
     ends = end_site_positions(motion, global_rot, pos)
