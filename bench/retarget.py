@@ -21,7 +21,10 @@ with the Motionbuilder map plus ``bind_pose: none`` and ``up_axis: auto`` ("decl
 Motionbuilder map as it is ("undeclared"), each compared with the Motionbuilder clip on its own map.
 
     .venv/bin/python bench/retarget.py [--clips 02_01 07_01] [--bandai 40] [--save F] [--baseline F] [--per-joint]
-                                       [--odd-bind]
+                                       [--odd-bind] [--flexion]
+
+``--flexion`` compares the knee and elbow flexion of the two files themselves (each on its own joints,
+relative to its bind): a gap there is in the motion the files hold, which no retarget can close.
 
 Targets (issue 12): Motionbuilder vs Daz-style ≤ 2 cm mean and ≤ 4 cm p95 over all joints, step
 lengths within 2 cm, turning within 1° per window.
@@ -39,9 +42,10 @@ from walkvae.config import PROJECT_ROOT, compose
 from walkvae.data.ingest import Source, drop_tpose, tpose_settings
 from walkvae.features import local_frame as lf
 from walkvae.features.windows import ClipInput, FeatureConfig, clip_windows
+from walkvae.motion import quat
 from walkvae.motion import retarget as rt
 from walkvae.motion.bvh import read_bvh
-from walkvae.motion.fk import global_positions
+from walkvae.motion.fk import fk, global_positions, motion_fk
 from walkvae.motion.resample import resample
 
 GROUPS = {
@@ -159,6 +163,37 @@ def odd_bind_rows(names, mb_root: Path, mb_src, tpose, fps: float, common, setti
                 {k: group_table(np.concatenate(v)) for k, v in dist.items()})  # fmt: skip
 
 
+#: Joint angles that mean the same on any rig: (name, the three common joints whose mapped source points make it).
+FLEXIONS = {"knee": ("UpLeg", "Leg", "Foot"), "elbow": ("Arm", "ForeArm", "Hand")}
+
+
+def flexions(motion, rig, common) -> dict[str, np.ndarray]:
+    """Knee and elbow flexion per frame (degrees, both sides pooled ``[F, 2]``) of a source file, measured
+    on its own mapped points and relative to its bind pose: what the file says the limb does, before any
+    retarget. Two files of one capture should agree; where they do not, no retarget can make them."""
+    g_rot, g_pos = motion_fk(motion)
+    bound = rt.bind_map(rig, motion.skeleton, common)
+    zero = quat.identity((1, motion.skeleton.num_joints))
+    bind = rt.source_points(zero, fk(zero, motion.skeleton.offsets[None], motion.skeleton.parents)[1], bound)
+    points = rt.source_points(g_rot, g_pos, bound)
+    index = common.skeleton.names.index
+    out = {}
+    for name, (a, b, c) in FLEXIONS.items():
+        angle = []
+        for side in ("Left", "Right"):
+            ia, ib, ic = (index(side + j) for j in (a, b, c))
+            angle.append(bend_deg(points, ia, ib, ic) - bend_deg(bind, ia, ib, ic)[0])
+        out[name] = np.stack(angle, axis=-1)
+    return out
+
+
+def bend_deg(points: np.ndarray, a: int, b: int, c: int) -> np.ndarray:
+    """Angle ``[F]`` (degrees) between the bones a->b and b->c of points ``[F, J, 3]``."""
+    u, v = points[:, b] - points[:, a], points[:, c] - points[:, b]
+    cos = np.sum(u * v, axis=-1) / (np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
 def features_of(motion, rig, common, settings, fcfg: FeatureConfig, clip: str) -> np.ndarray:
     out, _ = rt.retarget(motion, rig, common, settings, clip)
     positions = global_positions(out)
@@ -173,6 +208,9 @@ def main() -> None:
     parser.add_argument("--save", type=Path, help="store every clip's features here (npz)")
     parser.add_argument("--baseline", type=Path, help="compare with the features stored by --save")
     parser.add_argument("--per-joint", action="store_true", help="also print each joint's mean distance and offset")
+    parser.add_argument("--flexion", action="store_true",
+                        help="also compare the two files' own knee and elbow flexion (no retarget): where the "
+                        "files disagree, the motion itself differs")
     parser.add_argument("--odd-bind", action="store_true",
                         help="also the Motionbuilder clips on a +Y-bone, root-on-hip-line, mixed-order, "
                         "partly Z-up rig")
@@ -190,6 +228,7 @@ def main() -> None:
 
     saved: dict[str, np.ndarray] = {}
     distances, offsets, steps, turns, reports = [], [], [], [], {"cmu": [], "cmu_daz": []}
+    flexion_gaps: dict[str, list] = {}
     started = time.perf_counter()
     for name in names:
         mb, mb_drop = read_clip(mb_root / f"{name}.bvh", mb_src, tpose)
@@ -206,6 +245,11 @@ def main() -> None:
             results[key] = (feats, factors)
             reports[key].append(report)
             saved[f"{key}/{name}"] = feats
+        if args.flexion:
+            mb_flex, dz_flex = (flexions(resample(m, fps), rt.load_rig(RIGS[key], common), common)
+                                for key, m in (("cmu", mb.frames(0, n)), ("cmu_daz", dz.frames(0, n))))
+            for joint in FLEXIONS:
+                flexion_gaps.setdefault(joint, []).append((mb_flex[joint] - dz_flex[joint]).ravel())
         (fa, ka), (fb, kb) = results["cmu"], results["cmu_daz"]
         distances.append(joint_distances(fa, fb))
         offsets.append(joint_offsets(fa, fb))
@@ -243,6 +287,12 @@ def main() -> None:
           f"p95 {100 * np.percentile(s, 95):.2f} cm, max {100 * s.max():.2f} cm ({len(s)} window-legs)")
     print(f"turning per window |cmu - cmu_daz|: mean {t.mean():.2f}°, p95 {np.percentile(t, 95):.2f}°, "
           f"max {t.max():.2f}°")
+    if flexion_gaps:
+        print("\nthe files' own flexion, Motionbuilder minus Daz-style, relative to each bind (deg, both sides):")
+        for joint, gaps in flexion_gaps.items():
+            g = np.concatenate(gaps)
+            print(f"  {joint:6s} mean {g.mean():+.2f}, |gap| mean {np.abs(g).mean():.2f}, "
+                  f"p95 {np.percentile(np.abs(g), 95):.2f}")
     worst = sorted(zip(names, [x.mean() for x in distances], strict=True), key=lambda x: -x[1])[:5]
     print("worst clips (mean cm): " + ", ".join(f"{c} {100 * m:.1f}" for c, m in worst))
     print("\nretarget report, mean over clips:")
