@@ -188,6 +188,53 @@ def test_workers_option_serves_from_several_processes(tmp_path):
         proc.wait(timeout=30)
 
 
+@pytest.mark.slow
+def test_a_worker_that_dies_is_started_again_on_its_socket(tmp_path):
+    import signal
+
+    import httpx
+    import psutil
+
+    model_dir = untrained_model_dir(tmp_path)
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "walkvae.cli", "app", "--model", str(model_dir), "--port",
+                             str(port), "--workers", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+    def listening_workers() -> dict[int, str]:
+        out = {}
+        for child in psutil.Process(proc.pid).children():
+            try:
+                if "spawn_main" in " ".join(child.cmdline()):
+                    for c in child.net_connections():
+                        if c.status == psutil.CONN_LISTEN:
+                            out[child.pid] = os.readlink(f"/proc/{child.pid}/fd/{c.fd}")
+            except (psutil.NoSuchProcess, FileNotFoundError):
+                continue
+        return out
+
+    try:
+        deadline = time.monotonic() + 120
+        while len(before := listening_workers()) < 2:
+            assert proc.poll() is None and time.monotonic() < deadline, "the workers did not start"
+            time.sleep(0.3)
+        victim = min(before)
+        os.kill(victim, signal.SIGKILL)
+        while True:  # a new worker, on the socket the dead one had
+            after = listening_workers()
+            if len(after) == 2 and victim not in after:
+                break
+            assert proc.poll() is None and time.monotonic() < deadline, "the dead worker was not replaced"
+            time.sleep(0.3)
+        assert set(after.values()) == set(before.values())
+        with httpx.Client(trust_env=False, timeout=10) as http:
+            for _ in range(20):  # new connections hash onto both sockets; every one is served
+                assert http.get(f"http://127.0.0.1:{port}/api/info", headers={"Connection": "close"}).status_code == 200
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+    assert b"died; starting it again" in proc.stderr.read()
+
+
 def test_a_port_in_use_is_one_line_and_exit_2(tmp_path):
     model_dir = untrained_model_dir(tmp_path)
     with socket.socket() as busy:
