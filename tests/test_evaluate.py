@@ -113,7 +113,7 @@ def metrics(setup):
     root, model_dir, model, _, body = setup
     cfg = ev.EvalConfig(**SMALL)
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr("walkvae.models.load_trained", lambda d: model)
+        mp.setattr("walkvae.models.directory.load_trained", lambda d: model)
         # The same stand-in as the "autoencoder" baseline: baseline.ae must equal recon.
         out = report.run_evaluation(
             _paths(root, model_dir, ae_model_dir=model_dir), body, cfg, {"grid_values": [-2, 0, 2]}, log=lambda s: None
@@ -317,7 +317,9 @@ def test_headline_of_a_partial_evaluation_has_nulls_not_errors():
 
 
 def test_the_evaluate_stage_metric_is_the_headline_and_the_full_report_an_out():
-    stage = yaml.safe_load((Path(__file__).resolve().parents[1] / "dvc.yaml").read_text())["stages"]["evaluate"]
-    assert [next(iter(m)) for m in stage["metrics"]] == ["reports/headline.json"]
-    outs = [next(iter(o)) if isinstance(o, dict) else o for o in stage["outs"]]
-    assert "reports/metrics.json" in outs
+    from dvc.repo import Repo
+
+    stages = Repo(str(Path(__file__).resolve().parents[1])).index.stages  # dvc.yaml resolved from params.yaml
+    stage = next(s for s in stages if s.name == "evaluate")
+    assert [o.def_path for o in stage.outs if o.metric] == ["reports/headline.json"]
+    assert "reports/metrics.json" in [o.def_path for o in stage.outs if not (o.metric or o.plot)]
