@@ -325,12 +325,12 @@ def test_train_writes_model_dir_and_mlflow_run(synth, mlflow_env, tmp_path):
 
 
 def train_stage_outs() -> list[str]:
-    """The train stage's DVC outs (and metrics, plots) in dvc.yaml, relative to the model directory."""
-    import yaml
+    """The file names of the train stage's DVC outs (metrics and plots included), dvc.yaml resolved from
+    params.yaml."""
+    from dvc.repo import Repo
 
-    stage = yaml.safe_load((PROJECT_ROOT / "dvc.yaml").read_text())["stages"]["train"]
-    entries = [next(iter(e)) if isinstance(e, dict) else e for key in ("outs", "metrics", "plots") for e in stage[key]]
-    return sorted(Path(e).name for e in entries)
+    stage = next(s for s in Repo(str(PROJECT_ROOT)).index.stages if s.name == "train")
+    return sorted(Path(o.def_path).name for o in stage.outs)
 
 
 @pytest.mark.slow
