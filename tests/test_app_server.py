@@ -139,46 +139,62 @@ def test_a_model_of_nan_weights_is_refused_at_load(tmp_path):
         load_synthesizer(model_dir)
 
 
+def app_with_workers(tmp_path: Path, workers: int = 2) -> tuple[subprocess.Popen, int]:
+    """``walkvae app --workers N`` on a free port with an untrained model: the process and the port."""
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "walkvae.cli", "app", "--model", str(untrained_model_dir(tmp_path)),
+                             "--port", str(port), "--workers", str(workers)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    return proc, port
+
+
+def listening_workers(proc: subprocess.Popen) -> dict[int, str]:
+    """Worker pid -> the listening socket it holds (``socket:[inode]``), for the workers listening now."""
+    import psutil
+
+    out = {}
+    for child in psutil.Process(proc.pid).children():
+        try:
+            if "spawn_main" in " ".join(child.cmdline()):  # a worker, not the resource tracker
+                for c in child.net_connections():
+                    if c.status == psutil.CONN_LISTEN:
+                        out[child.pid] = os.readlink(f"/proc/{child.pid}/fd/{c.fd}")
+        except (psutil.NoSuchProcess, FileNotFoundError):
+            continue
+    return out
+
+
+def wait_for_workers(proc: subprocess.Popen, workers: int, deadline: float, exclude: int | None = None) -> dict:
+    """:func:`listening_workers` once ``workers`` of them (none of them ``exclude``) listen."""
+    while True:
+        found = listening_workers(proc)
+        if len(found) == workers and exclude not in found:
+            return found
+        assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+        assert time.monotonic() < deadline, f"{len(found)} of {workers} workers listen"
+        time.sleep(0.3)
+
+
 @pytest.mark.slow
 def test_workers_option_serves_from_several_processes(tmp_path):
     import httpx
     import psutil
 
-    model_dir = untrained_model_dir(tmp_path)
-    port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "walkvae.cli", "app", "--model", str(model_dir), "--port",
-                             str(port), "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc, port = app_with_workers(tmp_path)
     try:
-        deadline = time.monotonic() + 120
+        listening = wait_for_workers(proc, 2, time.monotonic() + 120)  # each loads the model first
+        assert len(set(listening.values())) == 2, listening  # a socket each
         with httpx.Client(trust_env=False, timeout=5) as http:
-            while True:
-                try:
-                    res = http.get(f"http://127.0.0.1:{port}/api/info")
-                    if res.status_code == 200:
-                        break
-                except httpx.HTTPError:
-                    pass
-                assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read().decode()[-2000:]
-                time.sleep(0.5)
-            children = psutil.Process(proc.pid).children(recursive=True)
-            workers = [p for p in children if "spawn_main" in " ".join(p.cmdline())]  # not the resource tracker
-            assert len(workers) == 2
             clip = http.post(f"http://127.0.0.1:{port}/api/clip", json={"sliders": [0, 0, 0]})
             assert clip.status_code == 200 and clip.json()["num_frames"] == 61
-        while not all(any(c.status == psutil.CONN_LISTEN for c in w.net_connections()) for w in workers):
-            assert time.monotonic() < deadline, "a worker never listened"  # each loads the model first
-            time.sleep(0.2)
-        listening = [{os.readlink(f"/proc/{w.pid}/fd/{c.fd}") for c in w.net_connections()
-                      if c.status == psutil.CONN_LISTEN} for w in workers]
-        assert all(len(s) == 1 for s in listening) and len(set.union(*listening)) == 2, listening  # a socket each
         clients = [socket.create_connection(("127.0.0.1", port)) for _ in range(40)]  # all at once, as a load
         try:
             for sock in clients:  # each connection served, so each has been accepted by a worker
                 sock.sendall(b"GET /api/info HTTP/1.1\r\nHost: localhost\r\n\r\n")
                 sock.settimeout(10)
                 assert sock.recv(16).startswith(b"HTTP/1.1 200")
-            served = [sum(c.status == psutil.CONN_ESTABLISHED and c.laddr.port == port for c in w.net_connections())
-                      for w in workers]
+            served = [sum(c.status == psutil.CONN_ESTABLISHED and c.laddr.port == port
+                          for c in psutil.Process(pid).net_connections()) for pid in listening]
             assert sum(served) == 40 and min(served) >= 8, served  # one shared socket gave one worker nearly all
         finally:
             for sock in clients:
@@ -193,38 +209,14 @@ def test_a_worker_that_dies_is_started_again_on_its_socket(tmp_path):
     import signal
 
     import httpx
-    import psutil
 
-    model_dir = untrained_model_dir(tmp_path)
-    port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "walkvae.cli", "app", "--model", str(model_dir), "--port",
-                             str(port), "--workers", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-
-    def listening_workers() -> dict[int, str]:
-        out = {}
-        for child in psutil.Process(proc.pid).children():
-            try:
-                if "spawn_main" in " ".join(child.cmdline()):
-                    for c in child.net_connections():
-                        if c.status == psutil.CONN_LISTEN:
-                            out[child.pid] = os.readlink(f"/proc/{child.pid}/fd/{c.fd}")
-            except (psutil.NoSuchProcess, FileNotFoundError):
-                continue
-        return out
-
+    proc, port = app_with_workers(tmp_path)
     try:
         deadline = time.monotonic() + 120
-        while len(before := listening_workers()) < 2:
-            assert proc.poll() is None and time.monotonic() < deadline, "the workers did not start"
-            time.sleep(0.3)
+        before = wait_for_workers(proc, 2, deadline)
         victim = min(before)
         os.kill(victim, signal.SIGKILL)
-        while True:  # a new worker, on the socket the dead one had
-            after = listening_workers()
-            if len(after) == 2 and victim not in after:
-                break
-            assert proc.poll() is None and time.monotonic() < deadline, "the dead worker was not replaced"
-            time.sleep(0.3)
+        after = wait_for_workers(proc, 2, deadline, exclude=victim)  # a new worker, on the dead one's socket
         assert set(after.values()) == set(before.values())
         with httpx.Client(trust_env=False, timeout=10) as http:
             for _ in range(20):  # new connections hash onto both sockets; every one is served
