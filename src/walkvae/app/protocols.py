@@ -34,14 +34,24 @@ DEFAULT_MAX_HEADER_BYTES = 16384
 
 
 class HeaderDeadline:
-    """The header deadline of a protocol: armed at a request's first byte (or when the connection opens),
-    disarmed once its headers are complete; when it expires the connection is closed."""
+    """The header deadline of a uvicorn protocol (a mixin before it): armed when the connection opens and
+    at a request's first byte, disarmed once its headers are complete; when it expires the connection is
+    closed. Also reads ``max_header_bytes`` from the config."""
 
     header_deadline: asyncio.TimerHandle | None = None
 
-    def _read_guard_settings(self, config) -> None:
+    def __init__(self, config, *args, **kwargs):
+        super().__init__(config, *args, **kwargs)
         self.header_timeout_s = float(getattr(config, "header_timeout_s", DEFAULT_HEADER_TIMEOUT_S))
         self.max_header_bytes = int(getattr(config, "max_header_bytes", DEFAULT_MAX_HEADER_BYTES))
+
+    def connection_made(self, transport) -> None:
+        super().connection_made(transport)
+        self._arm_header_deadline()
+
+    def connection_lost(self, exc) -> None:
+        self._disarm_header_deadline()
+        super().connection_lost(exc)
 
     def _arm_header_deadline(self) -> None:
         if self.header_deadline is None:
@@ -61,24 +71,12 @@ class HeaderDeadline:
 class GuardedH11Protocol(HeaderDeadline, H11Protocol):
     """uvicorn's h11 protocol with the header deadline."""
 
-    def __init__(self, config, *args, **kwargs):
-        super().__init__(config, *args, **kwargs)
-        self._read_guard_settings(config)
-
-    def connection_made(self, transport) -> None:
-        super().connection_made(transport)
-        self._arm_header_deadline()
-
     def data_received(self, data: bytes) -> None:
         if self.conn.their_state is h11.IDLE:
             self._arm_header_deadline()  # the first bytes of the next request on a kept-alive connection
         super().data_received(data)
         if self.conn.their_state is not h11.IDLE:
             self._disarm_header_deadline()
-
-    def connection_lost(self, exc) -> None:
-        self._disarm_header_deadline()
-        super().connection_lost(exc)
 
 
 def headers_too_large_response(limit: int) -> bytes:
@@ -96,12 +94,7 @@ class GuardedHttpToolsProtocol(HeaderDeadline, HttpToolsProtocol):
 
     def __init__(self, config, *args, **kwargs):
         super().__init__(config, *args, **kwargs)
-        self._read_guard_settings(config)
         self.awaiting_headers, self.header_bytes, self.requests_ended, self.refused = True, 0, 0, False
-
-    def connection_made(self, transport) -> None:
-        super().connection_made(transport)
-        self._arm_header_deadline()
 
     def data_received(self, data: bytes) -> None:
         if self.refused:
@@ -126,10 +119,6 @@ class GuardedHttpToolsProtocol(HeaderDeadline, HttpToolsProtocol):
         self.awaiting_headers, self.header_bytes = True, 0
         self.requests_ended += 1
         super().on_message_complete()
-
-    def connection_lost(self, exc) -> None:
-        self._disarm_header_deadline()
-        super().connection_lost(exc)
 
     def _refuse_headers(self) -> None:
         self.refused = True

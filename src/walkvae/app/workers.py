@@ -20,7 +20,6 @@ import threading
 
 from walkvae.errors import WalkvaeError
 
-HEALTHCHECK_S = 5.0
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 logger = logging.getLogger("uvicorn.error")
@@ -77,7 +76,7 @@ class WorkerPool:
         from uvicorn.config import STARTUP_FAILURE
 
         for index, process in enumerate(self.processes):
-            if self.stop.is_set() or process.is_alive(timeout=HEALTHCHECK_S):
+            if self.stop.is_set() or process.is_alive(timeout=self.config.timeout_worker_healthcheck):
                 continue
             process.kill()
             process.join()
