@@ -547,6 +547,9 @@ analysis:
   pca:
     method: regression
     n_components: 3
+    readout: regression
+    phase_free: true
+    phase_dial: true
     decoded_refit:
       rounds: 2
       samples: 2000
@@ -610,6 +613,7 @@ analysis:
       - 1.5
       - 2.0
       monotone_tol_sd: 0.02
+      phase_dial: true
       bootstrap: 200
       null_permutations: 50
       thresholds:

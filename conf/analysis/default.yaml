@@ -16,6 +16,12 @@ pca:
   # output change one factor alone, from the factors measured on decoded training means (+ 2 phase sliders).
   method: regression  # the claims' best on held-out subjects (see README, Sliders); experiment=paper: pca
   n_components: 3     # pca / pca_dephased only
+  # regression / decoded only (experiment=paper: inverse, false, false; README, The phase dial):
+  readout: regression  # how a window reads as slider values: regression = its factors predicted from the latent
+                       # means (in factor SDs); inverse = the least-squares coordinates of its mean in the sliders
+  phase_free: true     # each factor slider's latent step taken out of the plane of the two phase sliders
+  phase_dial: true     # the two phase sliders are a dial: random settings put them on the training windows'
+                       # median radius at a uniform angle (decoupling, claims, quality), not at N(0, 1) each
   decoded_refit:  # decoded: fit again on decoded random slider settings (N(0,1) clipped to ±range)
     rounds: 2
     samples: 2000
@@ -65,6 +71,8 @@ evaluate:
     base_range: 2.0
     sweep_values: [-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0]  # the swept slider, crossing zero
     monotone_tol_sd: 0.02  # a step against the trend smaller than this (factor SDs) still counts as monotone
+    phase_dial: true  # the sliders' phase dial (analysis.pca.phase_dial) in the bases and quality samples;
+                      # false: N(0, 1) for the phase sliders too (EVALUATION.md's letter; README, The phase dial)
     bootstrap: 200  # resamples (clips for encoding, base settings for generation) for the 95% intervals
     null_permutations: 50
     thresholds:  # the project's goals (EVALUATION.md): never loosen one to make a run pass

@@ -36,6 +36,7 @@ import numpy as np
 from walkvae.analysis import gait
 from walkvae.analysis import stats as st
 from walkvae.analysis.codes import Code
+from walkvae.analysis.pca import random_settings
 
 ROLES = {"left": "step_left", "right": "step_right", "turning": "turning"}
 OTHER_LEG = {"step_left": "step_right", "step_right": "step_left"}
@@ -74,6 +75,7 @@ class ClaimsConfig:
     base_range: float = 2.0
     sweep_values: tuple[float, ...] = (-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0)
     monotone_tol_sd: float = 0.02
+    phase_dial: bool = True  # a code's phase sliders drawn on its dial (False: N(0, 1) like the other sliders)
     bootstrap: int = 200
     null_permutations: int = 50
     seed: int = 0
@@ -86,6 +88,7 @@ class ClaimsConfig:
             "base_range",
             "sweep_values",
             "monotone_tol_sd",
+            "phase_dial",
             "bootstrap",
             "null_permutations",
             "thresholds",
@@ -109,6 +112,7 @@ class ClaimsConfig:
             base_range=float(cfg.get("base_range", cls.base_range)),
             sweep_values=values,
             monotone_tol_sd=float(cfg.get("monotone_tol_sd", cls.monotone_tol_sd)),
+            phase_dial=cfg.get("phase_dial", cls.phase_dial),
             bootstrap=int(cfg.get("bootstrap", cls.bootstrap)),
             null_permutations=int(cfg.get("null_permutations", cls.null_permutations)),
             seed=int(seed),
@@ -116,6 +120,8 @@ class ClaimsConfig:
         )
         if out.base_points < 2:
             raise ValueError("analysis.evaluate.claims.base_points must be >= 2")
+        if not isinstance(out.phase_dial, bool):
+            raise ValueError(f"analysis.evaluate.claims.phase_dial must be true or false, got {out.phase_dial!r}")
         numbers = {"base_range": out.base_range, "monotone_tol_sd": out.monotone_tol_sd, "sweep_values": values}
         numbers.update({f"thresholds.{k}": v for k, v in out.thresholds.__dict__.items()})
         for key, value in numbers.items():
@@ -148,15 +154,14 @@ def data_sds(factors: Mapping[str, np.ndarray]) -> dict[str, float]:
 # Generation
 
 
-def base_settings(n: int, k: int, limit: float, seed: int) -> np.ndarray:
-    """``[n, k]`` random slider settings: N(0, 1) clipped to ±limit."""
-    return np.clip(np.random.default_rng(seed).normal(size=(n, k)), -limit, limit)
-
-
 def sweep(code: Code, slider: int, body: gait.Body, cfg: ClaimsConfig) -> dict[str, np.ndarray]:
-    """Factors ``{name: [B, V]}`` of slider ``slider`` swept over ``cfg.sweep_values`` from random bases."""
+    """Factors ``{name: [B, V]}`` of slider ``slider`` swept over ``cfg.sweep_values`` from random bases
+    (:func:`walkvae.analysis.pca.random_settings`; the code's phase on its dial unless ``cfg.phase_dial`` is
+    off)."""
     values = np.asarray(cfg.sweep_values)
-    bases = base_settings(cfg.base_points, code.n_sliders, cfg.base_range, cfg.seed + 1000 * slider + 1)
+    radius = code.phase_radius if cfg.phase_dial else None
+    bases = random_settings(cfg.base_points, code.n_sliders, cfg.base_range, cfg.seed + 1000 * slider + 1,
+                            code.phase, radius)  # fmt: skip
     settings = np.repeat(bases[:, None, :], len(values), axis=1)
     settings[:, :, slider] = values[None, :]
     feats = code.decode(settings.reshape(-1, code.n_sliders))

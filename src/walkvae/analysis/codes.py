@@ -38,15 +38,19 @@ class Code:
     reading: str
     encode: Callable[[np.ndarray], np.ndarray]
     decode: Callable[[np.ndarray], np.ndarray]
+    phase: tuple[int, int] | None = None  # the columns of a stride-phase dial (cos φ, sin φ), if the code has one
+    phase_radius: float | None = None  # its radius: random settings put the phase on that circle
 
     def __post_init__(self) -> None:
         if self.reading not in READINGS:
             raise ValueError(f"code {self.name}: reading must be one of {READINGS}, not {self.reading!r}")
 
 
-def affine_latent_code(name, model, normalizer, mean, steps, readout, reading="paper", batch_size=512) -> Code:
+def affine_latent_code(name, model, normalizer, mean, steps, readout, reading="paper", batch_size=512,
+                       phase=None, phase_radius=None) -> Code:  # fmt: skip
     """A code ``z = mean + values @ steps`` in a model's latent space (``steps [K, C]``: one unit of each
-    value), read back as ``(μ − mean) @ readout`` (``readout [C, K]``)."""
+    value), read back as ``(μ − mean) @ readout`` (``readout [C, K]``), with the phase dial ``phase`` /
+    ``phase_radius`` of :class:`Code`."""
     mean, steps, readout = (np.asarray(v, dtype=np.float64) for v in (mean, steps, readout))
 
     def enc(x):
@@ -56,13 +60,15 @@ def affine_latent_code(name, model, normalizer, mean, steps, readout, reading="p
         z = mean + np.atleast_2d(values) @ steps
         return normalizer.invert(decode(model, z, batch_size))
 
-    return Code(name, int(steps.shape[0]), reading, enc, dec)
+    return Code(name, int(steps.shape[0]), reading, enc, dec, phase, phase_radius)
 
 
 def slider_code(name: str, model, normalizer, sliders: Sliders, batch_size: int = 512) -> Code:
-    """The code of a sliders file (``z = mean + s @ (scale · basis)``, read by :func:`pca.projection`)."""
+    """The code of a sliders file (``z = mean + s @ (scale · basis)``, read by :func:`pca.projection`, its
+    phase dial where it has one)."""
+    dial = sliders.phase_columns if sliders.phase_radius is not None else None
     return affine_latent_code(name, model, normalizer, sliders.mean, latent_steps(sliders), projection(sliders),
-                              sliders.reading, batch_size)  # fmt: skip
+                              sliders.reading, batch_size, dial, sliders.phase_radius)  # fmt: skip
 
 
 def latent_axes_code(name: str, model, normalizer, x_train: np.ndarray, batch_size: int = 512) -> Code:

@@ -31,7 +31,7 @@ import numpy as np
 
 from walkvae.analysis import claims, gait
 from walkvae.analysis.encoding import decode
-from walkvae.analysis.pca import Sliders, latent_steps, projection, sliders_to_latent
+from walkvae.analysis.pca import Sliders, latent_steps, projection, random_settings, sliders_to_latent, with_steps
 
 SEED_OFFSET = 10_000  # the bases of round r use seed + SEED_OFFSET·(r + 1): never the evaluation's bases
 
@@ -141,11 +141,8 @@ def remix(sliders: Sliders, mix: np.ndarray, pool: np.ndarray) -> Sliders:
     """The sliders whose first ``len(mix)`` latent steps are ``mix @ pool`` (the others unchanged)."""
     steps = latent_steps(sliders)
     steps = np.concatenate([mix @ pool, steps[len(mix):]])
-    scale = np.maximum(np.linalg.norm(steps, axis=1), 1e-12)
-    total = float(np.sum(sliders.explained_variance) / np.sum(sliders.explained_variance_ratio))
     method = sliders.method if sliders.method.endswith("+decoupled") else f"{sliders.method}+decoupled"
-    return replace(sliders, basis=steps / scale[:, None], scale=scale, explained_variance=scale**2,
-                   explained_variance_ratio=scale**2 / total, method=method)  # fmt: skip
+    return with_steps(sliders, steps, method)
 
 
 def leak(effects: np.ndarray) -> float:
@@ -172,7 +169,7 @@ def decouple(sliders: Sliders, model, normalizer, body: gait.Body, latents: np.n
     helpers = helper_steps(latents, latent_steps(sliders), cfg.helpers)
     best, best_leak = sliders, float("inf")
     for r in range(cfg.rounds + 1):
-        settings = claims.base_settings(cfg.bases, sliders.n_sliders, cfg.base_range, seed + SEED_OFFSET * (r + 1))
+        settings = random_settings(cfg.bases, sliders.n_sliders, cfg.base_range, seed + SEED_OFFSET * (r + 1))
         pool = np.concatenate([latent_steps(sliders), helpers if r < cfg.rounds else helpers[:0]])
         bases = sweep_bases(sliders, settings, len(pool))
         sweeps = sweep_directions(model, normalizer, body, bases, pool, values, batch_size)

@@ -60,7 +60,7 @@ from walkvae.analysis import quality as qual
 from walkvae.analysis import stats as st
 from walkvae.analysis.encoding import decode, encode
 from walkvae.analysis.gait import Body
-from walkvae.analysis.pca import Sliders, fit_sliders, sliders_to_latent, subset
+from walkvae.analysis.pca import Sliders, dial_settings, fit_sliders, sliders_to_latent, subset
 from walkvae.features import local_frame as lf
 
 __all__ = ["Body", "EvalConfig", "EvalResult", "evaluate"]
@@ -168,11 +168,6 @@ def reconstruction(true_feats: np.ndarray, rec_feats: np.ndarray, fps: float, x_
     if x_true is not None and x_rec is not None:
         out["mse_normalised"] = float(np.mean((np.asarray(x_true) - np.asarray(x_rec)) ** 2))
     return out
-
-
-def random_slider_settings(n: int, k: int, limit: float, seed: int) -> np.ndarray:
-    """``[n, k]`` slider values drawn from N(0, 1), clipped to ±``limit``."""
-    return np.clip(np.random.default_rng(seed).normal(size=(n, k)), -limit, limit)
 
 
 def quality_block(positions: np.ndarray, body: Body, heights: Sequence[float] | None = None) -> dict:
@@ -489,7 +484,7 @@ def _evaluate_split(ctx: SplitContext, windows: Mapping[str, np.ndarray], rows: 
     )
 
     def quality():
-        settings = random_slider_settings(cfg.quality_samples, sliders.n_sliders, cfg.quality_range, cfg.seed + 2)
+        settings = dial_settings(sliders, cfg.quality_samples, cfg.quality_range, cfg.seed + 2, cfg.claims.phase_dial)
         gen = normalizer.invert(decode(model, sliders_to_latent(sliders, settings), cfg.batch_size))
         q_rows = subset(len(rows), cfg.quality_samples, cfg.seed)
         return {

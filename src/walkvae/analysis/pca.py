@@ -23,6 +23,11 @@ Either way ``z = mean + (s * scale) @ basis`` with unit-length basis rows:
     the same geometry gives the regression directions; measured on the decoder's output instead, the
     sliders ask for what the decoder does with a latent, not for what the encoder made of a window, which
     is what a slider is asked in generation. Sliders 4 and 5 are the phase directions. Reading: monotone.
+
+A fitted method's sliders are then shaped (``analysis.pca``, :mod:`walkvae.analysis.stage`): read by a
+:func:`regression_readout`, decoupled (:mod:`walkvae.analysis.decouple`), made :func:`phase_free` and given
+a :func:`phase_dial`, so that a random setting (:func:`random_settings`) puts the stride phase on the circle
+of the training windows instead of drawing its two sliders from N(0, 1).
 """
 
 from __future__ import annotations
@@ -35,6 +40,8 @@ import numpy as np
 from walkvae.files import write_npz
 
 MIN_ROWS_PER_COEFFICIENT = 3  # a fitted slider method refuses fewer observed windows per fitted coefficient
+PHASE_FACTORS = ("cos_phase", "sin_phase")  # the stride phase's two sliders of a fitted method, in this order
+READOUTS = ("regression", "inverse")  # how a latent reads as slider values (see :func:`regression_readout`)
 
 
 @dataclass(frozen=True)
@@ -58,10 +65,19 @@ class Sliders:
     factor_sd: np.ndarray | None = None
     effect_per_unit: np.ndarray | None = None  # [k]: own factor change per slider unit, measured by decoding
     readout: np.ndarray | None = None  # [c, k]: how a latent reads as slider values (None: the pseudo-inverse)
+    phase_radius: float | None = None  # the phase sliders as a dial at this radius (None: two free sliders)
 
     @property
     def n_sliders(self) -> int:
         return int(self.basis.shape[0])
+
+    @property
+    def phase_columns(self) -> tuple[int, int] | None:
+        """The columns of the stride phase's two sliders (cos φ, sin φ), or None for a method without them."""
+        if not set(PHASE_FACTORS) <= set(self.factors):
+            return None
+        cos, sin = (self.factors.index(f) for f in PHASE_FACTORS)
+        return cos, sin
 
     @property
     def latent_dim(self) -> int:
@@ -196,6 +212,87 @@ def fit_decoded_sliders(
     )
 
 
+def with_steps(sliders: Sliders, steps: np.ndarray, method: str) -> Sliders:
+    """The sliders whose latent steps (one unit each, :func:`latent_steps`) are ``steps [K, C]``."""
+    steps = np.asarray(steps, dtype=np.float64)
+    scale = np.maximum(np.linalg.norm(steps, axis=1), 1e-12)
+    total = float(np.sum(sliders.explained_variance) / np.sum(sliders.explained_variance_ratio))
+    return replace(sliders, basis=steps / scale[:, None], scale=scale, explained_variance=scale**2,
+                   explained_variance_ratio=scale**2 / total, method=method)  # fmt: skip
+
+
+def phase_free(sliders: Sliders) -> Sliders:
+    """The sliders with each non-phase slider's latent step projected out of the plane of the two phase
+    sliders' steps (:attr:`Sliders.phase_columns`).
+
+    A fitted step slider holds the phase fixed on average over the training windows, but a step with a
+    component in the phase plane turns the phase angle by an amount that depends on where on the phase
+    circle the setting is: + at one stride phase, − half a stride later. Decoded, the steps then enter and
+    leave the one-second clip along the sweep, and the slider's effect changes with the setting of the
+    others. Out of the plane it moves every setting's phase point alike."""
+    columns = sliders.phase_columns
+    if columns is None:
+        raise ValueError(f"phase-free sliders need the phase sliders {PHASE_FACTORS}; method {sliders.method!r} "
+                         f"has factors {sliders.factors}")  # fmt: skip
+    steps = latent_steps(sliders)
+    plane, _ = np.linalg.qr(steps[list(columns)].T)
+    others = [k for k in range(sliders.n_sliders) if k not in columns]
+    steps[others] -= (steps[others] @ plane) @ plane.T
+    return with_steps(sliders, steps, f"{sliders.method}+phase-free")
+
+
+def regression_readout(mu: np.ndarray, covariates: np.ndarray, sliders: Sliders) -> np.ndarray:
+    """``[C, K]``: the least-squares prediction of the standardised factors (``(f − factor_mean) /
+    factor_sd``, the sliders' own units) from the centred latent means ``mu [N, C]`` of windows whose
+    factors are ``covariates [N, K]`` (rows with a non-finite value left out).
+
+    The ``inverse`` readout (the least-squares coordinates of a latent in the sliders' steps) answers
+    "which slider setting makes this latent"; a regression slider's steps are fitted the other way round,
+    means on factors, so that inverse mixes a window's factors where the latent encodes them nonlinearly
+    (synthetic seed 0: its left-step coordinate correlates 0.49 with the windows' left steps). This readout
+    answers "what are this window's factors", which is what a window's slider values are read as."""
+    mu, covariates = np.asarray(mu, dtype=np.float64), np.asarray(covariates, dtype=np.float64)
+    keep = np.all(np.isfinite(covariates), axis=1) & np.all(np.isfinite(mu), axis=1)
+    if keep.sum() < MIN_ROWS_PER_COEFFICIENT * (mu.shape[1] + 1):
+        raise ValueError(f"a regression readout needs at least {MIN_ROWS_PER_COEFFICIENT * (mu.shape[1] + 1)} "
+                         f"windows with every factor observed, got {int(keep.sum())}")  # fmt: skip
+    target = (covariates[keep] - sliders.factor_mean) / sliders.factor_sd
+    return np.linalg.lstsq(mu[keep] - sliders.mean, target, rcond=None)[0]
+
+
+def phase_dial(sliders: Sliders, mu: np.ndarray) -> Sliders:
+    """The sliders with :attr:`Sliders.phase_radius` set to the median radius of the latent means ``mu``
+    (the training windows) in the phase sliders' coordinates: a random setting then draws the phase as an
+    angle on that circle (:func:`random_settings`). At N(0, 1) the two phase sliders fall inside radius 0.5
+    in 12 % of the settings, where the decoded clip hardly steps (synthetic seed 0: a left step in 38 % of
+    them, against 92 % on the circle); the training windows lie between radius 1.0 and 2.0 (5th–95th
+    percentiles, same model)."""
+    columns = sliders.phase_columns
+    if columns is None:
+        raise ValueError(f"a phase dial needs the phase sliders {PHASE_FACTORS}; method {sliders.method!r} has "
+                         f"factors {sliders.factors}")  # fmt: skip
+    coords = latent_to_sliders(sliders, mu)[:, list(columns)]
+    return replace(sliders, phase_radius=float(np.median(np.hypot(coords[:, 0], coords[:, 1]))))
+
+
+def random_settings(n: int, k: int, limit: float, seed: int, phase: tuple[int, int] | None = None,
+                    radius: float | None = None) -> np.ndarray:  # fmt: skip
+    """``[n, k]`` random slider settings: N(0, 1) clipped to ±``limit``; with ``phase`` (two columns) and
+    ``radius``, those two columns instead ``radius · (cos θ, sin θ)`` for a uniform θ (the same seed gives
+    the same values in the other columns either way)."""
+    out = np.clip(np.random.default_rng(seed).normal(size=(n, k)), -limit, limit)
+    if phase is not None and radius is not None:
+        theta = np.random.default_rng([seed, 1]).uniform(0.0, 2.0 * np.pi, n)
+        out[:, phase[0]], out[:, phase[1]] = radius * np.cos(theta), radius * np.sin(theta)
+    return out
+
+
+def dial_settings(sliders: Sliders, n: int, limit: float, seed: int, dial: bool = True) -> np.ndarray:
+    """:func:`random_settings` for these sliders, the phase on its dial where they have one and ``dial``."""
+    radius = sliders.phase_radius if dial else None
+    return random_settings(n, sliders.n_sliders, limit, seed, sliders.phase_columns, radius)
+
+
 def sliders_to_latent(sliders: Sliders, values: np.ndarray) -> np.ndarray:
     """Latent vectors ``[..., C]`` for slider values ``[..., K]``: mean + (values · scale) @ basis."""
     values = np.asarray(values, dtype=np.float64)
@@ -244,6 +341,8 @@ def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> Non
         arrays["effect_per_unit"] = np.asarray(sliders.effect_per_unit, dtype=np.float32)
     if sliders.readout is not None:
         arrays["readout"] = np.asarray(sliders.readout, dtype=np.float32)
+    if sliders.phase_radius is not None:
+        arrays["phase_radius"] = np.array(sliders.phase_radius, dtype=np.float32)
     arrays.update({k: np.asarray(v) for k, v in extra.items()})
     write_npz(path, arrays)
 
@@ -278,6 +377,10 @@ def load_sliders(path: str | Path) -> Sliders:
         for optional in ("effect_per_unit", "readout"):
             if optional in data:
                 described[optional] = data[optional].astype(np.float64)
+        if "phase_radius" in data:
+            described["phase_radius"] = float(data["phase_radius"])
+            if not (np.isfinite(described["phase_radius"]) and described["phase_radius"] > 0):
+                raise ValueError(f"{path}: phase_radius must be finite and > 0, got {described['phase_radius']}")
     if basis.ndim != 2 or mean.shape != (basis.shape[1],) or scale.shape != (basis.shape[0],):
         raise ValueError(f"{path}: inconsistent shapes basis {basis.shape}, mean {mean.shape}, scale {scale.shape} "
                          "(need [k, c], [c], [k])")  # fmt: skip

@@ -4,6 +4,7 @@ and :mod:`walkvae.runs` (every job of a sweep or a seeds experiment) run the sam
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ from walkvae.models import directory
 
 METHODS = ("pca", "pca_dephased", "regression", "decoded")
 FACTOR_METHODS = ("regression", "decoded")  # fitted to SLIDER_FACTORS: the ones analysis.pca.decouple can re-mix
-SLIDER_FACTORS = (*gait.CLAIMED_FACTORS, "cos_phase", "sin_phase")  # what measured sliders are fitted to
+SLIDER_FACTORS = (*gait.CLAIMED_FACTORS, *pca.PHASE_FACTORS)  # what measured sliders are fitted to
 
 
 def decoded_factors(model, normalizer, z: np.ndarray, body, batch_size: int) -> np.ndarray:
@@ -28,24 +29,22 @@ def decoded_factors(model, normalizer, z: np.ndarray, body, batch_size: int) -> 
     return gait.factor_matrix(gait.measure(clips, body), SLIDER_FACTORS)
 
 
-def fit_measured(method: str, model, normalizer, x: np.ndarray, mu: np.ndarray, body, n_components: int,
+def fit_measured(method: str, model, normalizer, covariates: np.ndarray, mu: np.ndarray, body, n_components: int,
                  seed: int, batch_size: int, refit: Mapping | None = None) -> pca.Sliders:  # fmt: skip
-    """The sliders of a method that needs the gait factors of the training windows ``x`` (measured here;
-    ``mu`` their latent means).
+    """The sliders of a method fitted to the gait factors of the training windows: ``covariates`` (their
+    :data:`SLIDER_FACTORS`, measured), ``mu`` their latent means.
 
     ``decoded``: after the fit on the decoded training means, ``refit["rounds"]`` times ``refit["samples"]``
     random slider settings (N(0, 1) clipped to ±``refit["range"]``: the settings a person and the claims
     use) are decoded and measured too, and the forward model is fitted again on both, so that it holds
     where the sliders are used and not only where the training windows encode."""
-    measured = gait.measure(normalizer.invert(x), body)
-    phase = gait.factor_matrix(measured, ("cos_phase", "sin_phase"))
+    k = len(gait.CLAIMED_FACTORS)
+    factors, phase = covariates[:, :k], covariates[:, k:]
     if method == "pca_dephased":
         return pca.fit_dephased_sliders(mu, phase, n_components, seed)
-    factors = gait.factor_matrix(measured, gait.CLAIMED_FACTORS)
     if method != "decoded":
         return pca.fit_regression_sliders(mu, factors, phase, SLIDER_FACTORS)
-    real = np.concatenate([factors, phase], axis=1)
-    sd, mean = np.nanstd(real, axis=0), np.nanmean(real, axis=0)
+    sd, mean = np.nanstd(covariates, axis=0), np.nanmean(covariates, axis=0)
     z, decoded = mu, decoded_factors(model, normalizer, mu, body, batch_size)
     sliders = pca.fit_decoded_sliders(z, decoded, SLIDER_FACTORS, sd, mean)
     refit = refit or {"rounds": 0}
@@ -59,6 +58,34 @@ def fit_measured(method: str, model, normalizer, x: np.ndarray, mu: np.ndarray, 
     return sliders
 
 
+def read_as_factors(sliders: pca.Sliders, mu: np.ndarray, covariates: np.ndarray, readout: str) -> pca.Sliders:
+    """The fitted sliders with the ``analysis.pca.readout`` they are read by, fixed now: decoupling and
+    :func:`walkvae.analysis.pca.phase_free` change the steps, not how a window reads."""
+    if readout == "regression":
+        return replace(sliders, readout=pca.regression_readout(mu, covariates, sliders))
+    return replace(sliders, readout=pca.projection(sliders))
+
+
+def check_method_settings(pcfg: Mapping, decoupling: decouple.DecoupleConfig) -> None:
+    """Refuse ``analysis.pca`` settings that the method cannot take, naming the key."""
+    method = pcfg["method"]
+    if method not in METHODS:
+        raise ValueError(f"analysis.pca.method must be one of {METHODS}, not {method!r}")
+    if pcfg["readout"] not in pca.READOUTS:
+        raise ValueError(f"analysis.pca.readout must be one of {pca.READOUTS}, not {pcfg['readout']!r}")
+    for key in ("phase_free", "phase_dial"):
+        if not isinstance(pcfg[key], bool):
+            raise ValueError(f"analysis.pca.{key} must be true or false, got {pcfg[key]!r}")
+    asked = {"decouple.rounds": (decoupling.rounds, decoupling.rounds > 0),
+             "phase_free": (pcfg["phase_free"], pcfg["phase_free"]),
+             "phase_dial": (pcfg["phase_dial"], pcfg["phase_dial"]),
+             "readout": (pcfg["readout"], pcfg["readout"] == "regression")}  # fmt: skip
+    for key, (value, on) in asked.items():
+        if on and method not in FACTOR_METHODS:
+            raise ValueError(f"analysis.pca.{key}={value} needs a method fitted to the gait factors "
+                             f"{FACTOR_METHODS}, not {method!r} (experiment=paper: pca without it)")  # fmt: skip
+
+
 def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable[[str], None] = print) -> pca.Sliders:
     """Encode the ``analysis.pca`` split of the windows, fit the sliders (``analysis.pca.method``), write
     ``out``, log them to MLflow."""
@@ -66,12 +93,8 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
 
     cfg, pcfg = section(params, "analysis"), section(params, "analysis.pca")
     method = pcfg["method"]
-    if method not in METHODS:
-        raise ValueError(f"analysis.pca.method must be one of {METHODS}, not {method!r}")
     decoupling = decouple.DecoupleConfig.from_config(pcfg.get("decouple"))
-    if decoupling.rounds and method not in FACTOR_METHODS:
-        raise ValueError(f"analysis.pca.decouple.rounds={decoupling.rounds} needs a method fitted to the gait "
-                         f"factors {FACTOR_METHODS}, not {method!r}")  # fmt: skip
+    check_method_settings(pcfg, decoupling)
     model = load_model(model_dir, Path(cfg["stats"]))
     windows = load_windows(cfg["windows"], keys=("X", "split"))
     rows = split_rows(windows, pcfg["split"], cfg["windows"])
@@ -83,15 +106,23 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
     else:
         log(f"pca: measuring the gait factors of {len(used)} {pcfg['split']} windows for the {method} sliders")
         normalizer, body = Normalizer.load(cfg["stats"]), body_from_params(params)
-        sliders = fit_measured(method, model, normalizer, x, mu, body, int(pcfg["n_components"]), int(cfg["seed"]),
-                               int(cfg["batch_size"]), pcfg["decoded_refit"])  # fmt: skip
+        covariates = gait.factor_matrix(gait.measure(normalizer.invert(x), body), SLIDER_FACTORS)
+        sliders = fit_measured(method, model, normalizer, covariates, mu, body, int(pcfg["n_components"]),
+                               int(cfg["seed"]), int(cfg["batch_size"]), pcfg["decoded_refit"])  # fmt: skip
+        if method in FACTOR_METHODS:
+            sliders = read_as_factors(sliders, mu, covariates, pcfg["readout"])
         if decoupling.rounds:
             sliders = decouple.decouple(sliders, model, normalizer, body, mu, decoupling, int(cfg["seed"]),
                                         int(cfg["batch_size"]), log)  # fmt: skip
+        if pcfg["phase_free"]:  # after the decoupling: measured that way round (README, The phase dial)
+            sliders = pca.phase_free(sliders)
+        if pcfg["phase_dial"]:
+            sliders = pca.phase_dial(sliders, mu)
     pca.save_sliders(sliders, out, windows_used=np.asarray(rows[used], dtype=np.int64))
     ratio = ", ".join(f"{r:.3f}" for r in sliders.explained_variance_ratio)
-    log(f"pca: {method} sliders from {len(used)} {pcfg['split']} windows, {sliders.latent_dim} → {sliders.n_sliders}; "
-        f"explained variance ratio {ratio} → {out}")  # fmt: skip
+    dial = "" if sliders.phase_radius is None else f"; phase dial radius {sliders.phase_radius:.2f}"
+    log(f"pca: {sliders.method} sliders from {len(used)} {pcfg['split']} windows, {sliders.latent_dim} → "
+        f"{sliders.n_sliders}; explained variance ratio {ratio}{dial} → {out}")  # fmt: skip
     run_id = directory.find_run_id(model_dir)
     if run_id:
         metrics = {
