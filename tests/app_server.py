@@ -21,12 +21,14 @@ def free_port() -> int:
 
 
 @contextmanager
-def running_app(settings: AppSettings) -> Iterator[int]:
-    """The app of the procedural test walker with ``settings``, served until the block ends; its port."""
+def running_app(settings: AppSettings, synth=None) -> Iterator[int]:
+    """The app of ``synth`` (default: the procedural test walker) with ``settings``, served until the block
+    ends; its port."""
     import uvicorn
 
     port = free_port()
-    server = uvicorn.Server(uvicorn_config(asgi_app(doubles.make_synthesizer(), settings), settings, "127.0.0.1", port))
+    synth = doubles.make_synthesizer() if synth is None else synth
+    server = uvicorn.Server(uvicorn_config(asgi_app(synth, settings), settings, "127.0.0.1", port))
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     deadline = time.monotonic() + 20

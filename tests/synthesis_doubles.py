@@ -94,9 +94,18 @@ class WalkerVAE(torch.nn.Module):
         return torch.as_tensor(np.stack(out), dtype=torch.float32)
 
 
-def make_synthesizer() -> Synthesizer:
+DIAL_FACTORS = ("step_left", "step_right", "turning", "cos_phase", "sin_phase")
+
+
+def make_synthesizer(phase_radius: float | None = None) -> Synthesizer:
+    """The procedural walker's synthesizer: 3 PCA-like sliders, or with ``phase_radius`` 5 fitted ones
+    whose last two (the stride phase) are a dial of that radius."""
     feats = encode_features(walker_positions(0.0))
     normalizer = Normalizer(feats.mean(axis=0), feats.std(axis=0) + 0.1)
-    basis = np.eye(3, LATENT)
-    sliders = SliderBasis(basis, np.zeros(LATENT), np.ones(3))
+    if phase_radius is None:
+        sliders = SliderBasis(np.eye(3, LATENT), np.zeros(LATENT), np.ones(3))
+    else:
+        sliders = SliderBasis(np.eye(5, LATENT), np.zeros(LATENT), np.ones(5), method="regression+decoupled",
+                              factors=DIAL_FACTORS, factor_sd=np.array([0.08, 0.08, 20.0, 0.7, 0.7]),
+                              phase_radius=phase_radius)  # fmt: skip
     return Synthesizer(WalkerVAE(normalizer), normalizer, sliders, fps=FPS)

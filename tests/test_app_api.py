@@ -38,6 +38,16 @@ def test_page_and_info(client):
     assert info["slider_range"] == SETTINGS.slider_range
     assert info["slider_method"] == "pca" and info["slider_labels"] == [f"{k} · pca component {k}" for k in (1, 2, 3)]
     assert info["slider_labels_from"] == "fit"  # no evaluation of these sliders given
+    assert info["phase_dial"] is None  # PCA sliders have no phase sliders to turn into a dial
+
+
+def test_info_gives_the_phase_dial_of_fitted_sliders():
+    app = asgi_app(doubles.make_synthesizer(phase_radius=1.3), SETTINGS)
+    with TestClient(app, base_url="http://localhost:8765") as c:
+        info = c.get("/api/info").json()
+    assert info["num_sliders"] == 5 and info["phase_dial"] == {"sliders": [3, 4], "radius": 1.3}
+    assert info["slider_labels"][:3] == ["1 · left step (+8.0 cm per unit)", "2 · right step (+8.0 cm per unit)",
+                                         "3 · turning (+20.0 deg/s per unit)"]  # fmt: skip
 
 
 def test_clip_then_appended_clip_continue(client, synth):

@@ -8,7 +8,9 @@ from pathlib import Path
 
 import pytest
 
+import synthesis_doubles as doubles
 from app_server import running_app
+from walkvae.app.server import AppSettings
 from walkvae.motion.bvh import read_bvh
 
 CHROMIUM = os.environ.get("WALKVAE_CHROMIUM", "/usr/bin/chromium")
@@ -20,8 +22,6 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 @pytest.fixture(scope="module")
 def server_url():
-    from walkvae.app.server import AppSettings
-
     with running_app(AppSettings()) as port:
         yield f"http://127.0.0.1:{port}"
 
@@ -92,3 +92,25 @@ def test_sliders_add_frames_and_bvh_download(server_url, browser, tmp_path):
     assert not errors, errors
     assert page.evaluate("window.walkvae.errors") == 0
     page.close()
+
+
+def test_the_stride_phase_is_one_dial_on_the_training_windows_circle(browser):
+    with running_app(AppSettings(), doubles.make_synthesizer(phase_radius=1.3)) as port:
+        page = browser.new_page(viewport={"width": 1280, "height": 760})
+        errors = []
+        page.on("pageerror", lambda err: errors.append(str(err)))
+        page.goto(f"http://127.0.0.1:{port}/")
+        page.wait_for_function("() => window.walkvae && window.walkvae.ready", timeout=20000)
+        assert page.locator("#slider-3").count() == 0 and page.locator("#slider-4").count() == 0
+        assert page.locator("#phase-dial").count() == 1
+        first = page.evaluate("window.walkvae.clips[0].spec.sliders")
+        assert first[3] == pytest.approx(1.3) and first[4] == pytest.approx(0.0)  # the dial at 0°, not the origin
+        page.click("#play")
+        page.wait_for_function("() => !window.walkvae.playing")
+        drag_slider(page, "#phase-dial", 0.75)  # about 270°
+        page.wait_for_function("() => window.walkvae.latencies.length > 0 && !window.walkvae.busy")
+        cos, sin = page.evaluate("window.walkvae.clips[0].spec.sliders")[3:]
+        assert (cos**2 + sin**2) ** 0.5 == pytest.approx(1.3, abs=1e-6) and sin < -1.0
+        assert 180 < float(page.locator("#phase-dial").input_value()) < 360
+        assert not errors, errors
+        page.close()

@@ -7,7 +7,8 @@ number belongs (no coercion); bodies over ``app.max_body_bytes`` get 413, bodies
 ``app.allowed_hosts`` 400):
 
 ``GET  /``            the page (``static/index.html``); ``GET /static/<file>`` its assets, nothing else.
-``GET  /api/info``    sizes, ranges, fps, joint names and parents, the slider basis (for the page).
+``GET  /api/info``    sizes, ranges, fps, joint names and parents, the slider basis and its phase dial
+                      (for the page).
 ``POST /api/clip``    one clip to append: ``{"sliders": [3]}`` or ``{"latents": [c]}`` (finite, within
                       ``±synthesis.slider_range`` / ``±synthesis.latent_range``), optionally ``"prev_end"``
                       (the previous clip's last frame, ``[21][3]`` metres, finite, ``|x| <= 1e4``),
@@ -262,7 +263,7 @@ class SliderApp:
             "match": s.match, "max_clips": s.max_clips, "joints": list(names), "parents": parents.tolist(),
             "basis": sl.basis.tolist(), "mean": sl.mean.tolist(), "scale": sl.scale.tolist(),
             "slider_method": sl.method, "slider_labels": sl.labels(),
-            "slider_labels_from": "measured" if sl.effects else "fit",
+            "slider_labels_from": "measured" if sl.effects else "fit", "phase_dial": sl.phase_dial(),
         }
 
     def clip(self, req: ClipRequest) -> dict:

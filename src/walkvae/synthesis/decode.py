@@ -51,6 +51,7 @@ class SliderBasis:
     effect_per_unit: np.ndarray | None = None  # [k]: own factor change per unit, measured by decoding (decoupled)
     readout: np.ndarray | None = None  # [c, k]: how a latent reads as slider values (decoupled: as fitted)
     effects: dict | None = None  # slider number -> {"role", step_left, step_right, turning}: measured (evaluate)
+    phase_radius: float | None = None  # the two phase sliders as a dial at this radius (analysis.pca.phase_dial)
 
     def labels(self) -> list[str]:
         """What the page calls each slider: what the evaluation measured it to do when there is a measurement
@@ -92,7 +93,7 @@ class SliderBasis:
         """The sliders of a ``sliders.npz`` (read by :func:`walkvae.analysis.pca.load_sliders`)."""
         s = load_sliders(path)
         return cls(s.basis, s.mean, s.scale, method=s.method, factors=s.factors, factor_sd=s.factor_sd,
-                   effect_per_unit=s.effect_per_unit, readout=s.readout)  # fmt: skip
+                   effect_per_unit=s.effect_per_unit, readout=s.readout, phase_radius=s.phase_radius)  # fmt: skip
 
     def to_latent(self, sliders: np.ndarray) -> np.ndarray:
         """Latents ``[..., c]`` for sliders ``[..., k]`` (:func:`walkvae.analysis.pca.sliders_to_latent`)."""
@@ -118,6 +119,13 @@ class SliderBasis:
         if "cos_phase" in self.factors and "sin_phase" in self.factors:
             return [self.factors.index("cos_phase"), self.factors.index("sin_phase")]
         return [0, 1]
+
+    def phase_dial(self) -> dict | None:
+        """``{"sliders": [cos, sin], "radius": r}``: the page shows the two phase sliders as one stride-phase
+        dial on that circle (the training windows' radius), or None where the sliders have no dial."""
+        if self.phase_radius is None or not {"cos_phase", "sin_phase"} <= set(self.factors):
+            return None
+        return {"sliders": self.phase_sliders(), "radius": float(self.phase_radius)}
 
     def swap_leading_leg(self, latent: np.ndarray) -> np.ndarray:
         """Latents ``[..., c]`` with the two :meth:`phase_sliders` negated.

@@ -27,36 +27,57 @@ async function api(path, payload) {
 }
 
 // ---- sliders ------------------------------------------------------------------------------------
-function makeSlider(parent, label, range, onInput) {
+function makeSlider(parent, label, { min, max, step = 0.01, digits = 2 }, onInput) {
   const row = document.createElement("label");
   const name = document.createElement("span");
   name.textContent = label;
   const input = document.createElement("input");
-  Object.assign(input, { type: "range", min: -range, max: range, step: 0.01, value: 0 });
+  Object.assign(input, { type: "range", min, max, step, value: 0 });
   const out = document.createElement("output");
-  out.textContent = "0.00";
-  input.addEventListener("input", () => { out.textContent = Number(input.value).toFixed(2); onInput(performance.now()); });
+  out.textContent = (0).toFixed(digits);
+  input.addEventListener("input", () => { out.textContent = Number(input.value).toFixed(digits); onInput(performance.now()); });
   row.append(name, input, out);
   parent.append(row);
-  return { input, set(v) { const c = Math.max(-range, Math.min(range, v)); input.value = c; out.textContent = c.toFixed(2); } };
+  return { input, set(v) { const c = Math.max(min, Math.min(max, v)); input.value = c; out.textContent = c.toFixed(digits); } };
 }
 
-let mainSliders = [], latentSliders = [];
+// The two stride-phase sliders of a fitted basis are one dial (info.phase_dial): an angle on the circle
+// of the training windows, so that no setting is a clip that hardly steps. mainSliders[k] is null for them.
+let mainSliders = [], latentSliders = [], phaseDial = null;
+function sliderValues() {
+  const values = mainSliders.map((s) => (s ? Number(s.input.value) : 0));
+  if (phaseDial) {
+    const angle = (Number(phaseDial.control.input.value) * Math.PI) / 180;
+    values[phaseDial.sliders[0]] = phaseDial.radius * Math.cos(angle);
+    values[phaseDial.sliders[1]] = phaseDial.radius * Math.sin(angle);
+  }
+  return values;
+}
+
 function buildSliders(info) {
   $("sliders").replaceChildren();
   $("latents").replaceChildren();
+  const dial = info.phase_dial, range = { min: -info.slider_range, max: info.slider_range };
+  const onSliders = (t0) => edit({ sliders: sliderValues() }, t0);
   mainSliders = Array.from({ length: info.num_sliders }, (_, i) =>
-    makeSlider($("sliders"), (info.slider_labels || [])[i] || `slider ${i + 1}`, info.slider_range,
-      (t0) => edit({ sliders: mainSliders.map((s) => Number(s.input.value)) }, t0)));
-  mainSliders.forEach((s, i) => { s.input.id = `slider-${i}`; });
+    dial && dial.sliders.includes(i) ? null
+      : makeSlider($("sliders"), (info.slider_labels || [])[i] || `slider ${i + 1}`, range, onSliders));
+  mainSliders.forEach((s, i) => { if (s) s.input.id = `slider-${i}`; });
+  phaseDial = dial ? { ...dial, control: makeSlider($("sliders"), "stride phase (°)",
+    { min: 0, max: 360, step: 1, digits: 0 }, onSliders) } : null;
+  if (phaseDial) phaseDial.control.input.id = "phase-dial";
   latentSliders = Array.from({ length: info.latent_dim }, (_, i) =>
-    makeSlider($("latents"), `z${i + 1}`, info.latent_range,
+    makeSlider($("latents"), `z${i + 1}`, { min: -info.latent_range, max: info.latent_range },
       (t0) => edit({ latents: latentSliders.map((s) => Number(s.input.value)) }, t0)));
   latentSliders.forEach((s, i) => { s.input.id = `latent-${i}`; });
 }
 
 function showSpec(resp) {
   resp.requested_sliders.forEach((v, i) => mainSliders[i] && mainSliders[i].set(v));
+  if (phaseDial) {
+    const [c, s] = phaseDial.sliders.map((k) => resp.requested_sliders[k]);
+    phaseDial.control.set((((Math.atan2(s, c) * 180) / Math.PI) + 360) % 360);
+  }
   resp.requested_latent.forEach((v, i) => latentSliders[i] && latentSliders[i].set(v));
 }
 
@@ -134,8 +155,9 @@ function addFrames() {
 
 function reset() {
   enqueue({ kind: "reset", run: async () => {
-    mainSliders.forEach((s) => s.set(0));
-    const clip = await decode({ sliders: mainSliders.map(() => 0) }, null);
+    mainSliders.forEach((s) => s && s.set(0));
+    if (phaseDial) phaseDial.control.set(0);
+    const clip = await decode({ sliders: sliderValues() }, null);
     W.clips = [clip];
     showSpec(clip);
     W.frame = 0;
