@@ -62,8 +62,9 @@ def test_the_regression_readout_reads_a_windows_factors_where_the_inverse_one_mi
     r_inverse = [np.corrcoef(by_inverse[:, j], standard[:, j])[0, 1] for j in range(5)]
     assert min(r_regression) > 0.99 and max(r_inverse) < 0.9
     np.testing.assert_allclose(by_regression.std(0), 1.0, atol=0.02)  # in the factors' SDs, as the sliders are
-    with pytest.raises(ValueError, match="regression readout needs at least"):
-        pca.regression_readout(mu[:20], factors[:20], sliders)
+    with pytest.raises(ValueError, match="readout needs at least 18 windows with every factor observed, got 10"):
+        pca.regression_readout(mu[:10], factors[:10], sliders)
+    assert pca.regression_readout(mu[:18], factors[:18], sliders).shape == (10, 5)  # what the sliders' fit needs
 
 
 def test_the_phase_dial_is_the_training_windows_median_radius_and_random_settings_lie_on_it(tmp_path):

@@ -51,9 +51,11 @@ def check_pipeline_outputs(root) -> dict:
     vae = load_trained(root / "models" / "vae")
     sliders = np.load(root / "models" / "vae" / "sliders.npz")
     # the default slider method: left step, right step, turning and the two stride-phase directions,
-    # re-mixed by the decoupling when one of its rounds leaks less than the fitted sliders
-    assert str(sliders["method"]) in ("regression", "regression+decoupled")
+    # re-mixed by the decoupling when one of its rounds leaks less than the fitted sliders, then phase-free,
+    # with the phase on a dial of the training windows' radius
+    assert str(sliders["method"]) in ("regression+phase-free", "regression+decoupled+phase-free")
     assert sliders["basis"].shape == (5, vae.latent_dim)
+    assert 0.5 < float(sliders["phase_radius"]) < 3.0
     roles = {effect["role"] for effect in metrics["claims"]["effects"].values()}  # what the app labels with
     assert roles == {"left", "right", "turning"}
     for name in ("loss_curves.png", "slider_grid_first_pose.png", "retarget.png", "slider_sweeps.png"):

@@ -253,11 +253,12 @@ def regression_readout(mu: np.ndarray, covariates: np.ndarray, sliders: Sliders)
     answers "what are this window's factors", which is what a window's slider values are read as."""
     mu, covariates = np.asarray(mu, dtype=np.float64), np.asarray(covariates, dtype=np.float64)
     keep = np.all(np.isfinite(covariates), axis=1) & np.all(np.isfinite(mu), axis=1)
-    if keep.sum() < MIN_ROWS_PER_COEFFICIENT * (mu.shape[1] + 1):
-        raise ValueError(f"a regression readout needs at least {MIN_ROWS_PER_COEFFICIENT * (mu.shape[1] + 1)} "
-                         f"windows with every factor observed, got {int(keep.sum())}")  # fmt: skip
+    needed = MIN_ROWS_PER_COEFFICIENT * (covariates.shape[1] + 1)  # as many as the sliders' own fit needs
+    if keep.sum() < needed:
+        raise ValueError(f"a regression readout needs at least {needed} windows with every factor observed, "
+                         f"got {int(keep.sum())}")  # fmt: skip
     target = (covariates[keep] - sliders.factor_mean) / sliders.factor_sd
-    return np.linalg.lstsq(mu[keep] - sliders.mean, target, rcond=None)[0]
+    return np.linalg.lstsq(mu[keep] - sliders.mean, target, rcond=None)[0]  # fewer windows than latents: min-norm
 
 
 def phase_dial(sliders: Sliders, mu: np.ndarray) -> Sliders:
