@@ -76,7 +76,7 @@ function showSpec(resp) {
   resp.requested_sliders.forEach((v, i) => mainSliders[i] && mainSliders[i].set(v));
   if (phaseDial) {
     const [c, s] = phaseDial.sliders.map((k) => resp.requested_sliders[k]);
-    phaseDial.control.set((((Math.atan2(s, c) * 180) / Math.PI) + 360) % 360);
+    phaseDial.control.set((Math.round((Math.atan2(s, c) * 180) / Math.PI) + 360) % 360);  // 0 … 359
   }
   resp.requested_latent.forEach((v, i) => latentSliders[i] && latentSliders[i].set(v));
 }
