@@ -20,8 +20,9 @@ pca:
   readout: regression  # how a window reads as slider values: regression = its factors predicted from the latent
                        # means (in factor SDs); inverse = the least-squares coordinates of its mean in the sliders
   phase_free: true     # each factor slider's latent step taken out of the plane of the two phase sliders
-  phase_dial: true     # the two phase sliders are a dial: random settings put them on the training windows'
-                       # median radius at a uniform angle (decoupling, claims, quality), not at N(0, 1) each
+  phase_dial: true     # the two phase sliders are a dial: the claims' and quality's random settings put them on
+                       # the training windows' median radius at a uniform angle, not at N(0, 1) each (set after
+                       # the decoupling, whose own settings stay N(0, 1))
   decoded_refit:  # decoded: fit again on decoded random slider settings (N(0,1) clipped to ±range)
     rounds: 2
     samples: 2000

@@ -44,6 +44,15 @@ PHASE_FACTORS = ("cos_phase", "sin_phase")  # the stride phase's two sliders of 
 READOUTS = ("regression", "inverse")  # how a latent reads as slider values (see :func:`regression_readout`)
 
 
+def phase_columns(factors: tuple[str, ...]) -> tuple[int, int] | None:
+    """The columns of the stride phase's two sliders (cos φ, sin φ) among a slider file's ``factors``, or
+    None for a method without them."""
+    if not set(PHASE_FACTORS) <= set(factors):
+        return None
+    cos, sin = (factors.index(f) for f in PHASE_FACTORS)
+    return cos, sin
+
+
 @dataclass(frozen=True)
 class Sliders:
     """The slider ↔ latent mapping.
@@ -73,11 +82,8 @@ class Sliders:
 
     @property
     def phase_columns(self) -> tuple[int, int] | None:
-        """The columns of the stride phase's two sliders (cos φ, sin φ), or None for a method without them."""
-        if not set(PHASE_FACTORS) <= set(self.factors):
-            return None
-        cos, sin = (self.factors.index(f) for f in PHASE_FACTORS)
-        return cos, sin
+        """The columns of the stride phase's two sliders (:func:`phase_columns`)."""
+        return phase_columns(self.factors)
 
     @property
     def latent_dim(self) -> int:
@@ -221,6 +227,15 @@ def with_steps(sliders: Sliders, steps: np.ndarray, method: str) -> Sliders:
                    explained_variance_ratio=scale**2 / total, method=method)  # fmt: skip
 
 
+def required_phase_columns(sliders: Sliders, who_needs: str) -> tuple[int, int]:
+    """:attr:`Sliders.phase_columns`, or a ValueError "<who_needs> the phase sliders …"."""
+    columns = sliders.phase_columns
+    if columns is None:
+        raise ValueError(f"{who_needs} the phase sliders {PHASE_FACTORS}; method {sliders.method!r} has "
+                         f"factors {sliders.factors}")  # fmt: skip
+    return columns
+
+
 def phase_free(sliders: Sliders) -> Sliders:
     """The sliders with each non-phase slider's latent step projected out of the plane of the two phase
     sliders' steps (:attr:`Sliders.phase_columns`).
@@ -230,10 +245,7 @@ def phase_free(sliders: Sliders) -> Sliders:
     circle the setting is: + at one stride phase, − half a stride later. Decoded, the steps then enter and
     leave the one-second clip along the sweep, and the slider's effect changes with the setting of the
     others. Out of the plane it moves every setting's phase point alike."""
-    columns = sliders.phase_columns
-    if columns is None:
-        raise ValueError(f"phase-free sliders need the phase sliders {PHASE_FACTORS}; method {sliders.method!r} "
-                         f"has factors {sliders.factors}")  # fmt: skip
+    columns = required_phase_columns(sliders, "phase-free sliders need")
     steps = latent_steps(sliders)
     plane, _ = np.linalg.qr(steps[list(columns)].T)
     others = [k for k in range(sliders.n_sliders) if k not in columns]
@@ -268,10 +280,7 @@ def phase_dial(sliders: Sliders, mu: np.ndarray) -> Sliders:
     in 12 % of the settings, where the decoded clip hardly steps (synthetic seed 0: a left step in 38 % of
     them, against 92 % on the circle); the training windows lie between radius 1.0 and 2.0 (5th–95th
     percentiles, same model)."""
-    columns = sliders.phase_columns
-    if columns is None:
-        raise ValueError(f"a phase dial needs the phase sliders {PHASE_FACTORS}; method {sliders.method!r} has "
-                         f"factors {sliders.factors}")  # fmt: skip
+    columns = required_phase_columns(sliders, "a phase dial needs")
     coords = latent_to_sliders(sliders, mu)[:, list(columns)]
     return replace(sliders, phase_radius=float(np.median(np.hypot(coords[:, 0], coords[:, 1]))))
 

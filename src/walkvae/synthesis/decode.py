@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from walkvae.analysis.encoding import decode
-from walkvae.analysis.pca import latent_to_sliders, load_sliders, projection, sliders_to_latent
+from walkvae.analysis.pca import latent_to_sliders, load_sliders, phase_columns, projection, sliders_to_latent
 from walkvae.features.local_frame import NUM_JOINTS
 
 #: How the page names a regression slider's factor: (name, unit, unit per metre / per deg/s).
@@ -116,14 +116,13 @@ class SliderBasis:
         """The two sliders whose joint negation swaps the leading foot: the stride-phase sliders (cos φ, sin φ:
         negated, φ + π) of a basis fitted to the factors, else sliders 1 and 2 (the paper's reading, where a
         step slider's sign is its phase)."""
-        if "cos_phase" in self.factors and "sin_phase" in self.factors:
-            return [self.factors.index("cos_phase"), self.factors.index("sin_phase")]
-        return [0, 1]
+        columns = phase_columns(self.factors)
+        return [0, 1] if columns is None else list(columns)
 
     def phase_dial(self) -> dict | None:
         """``{"sliders": [cos, sin], "radius": r}``: the page shows the two phase sliders as one stride-phase
         dial on that circle (the training windows' radius), or None where the sliders have no dial."""
-        if self.phase_radius is None or not {"cos_phase", "sin_phase"} <= set(self.factors):
+        if self.phase_radius is None or phase_columns(self.factors) is None:
             return None
         return {"sliders": self.phase_sliders(), "radius": float(self.phase_radius)}
 
