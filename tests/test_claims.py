@@ -3,18 +3,23 @@ with exactly known factors (tests/gait_oracle.py)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from conf_sections import conf_section
 from gait_oracle import BODY, OracleCode, walker_features
 from walkvae.analysis import claims as cl
 from walkvae.analysis import disentanglement as dis
 from walkvae.analysis import gait
 from walkvae.analysis import stats as st
 from walkvae.analysis.codes import Code
+from walkvae.config import ParamsError
 from walkvae.features import factors as fac
 
-CFG = cl.ClaimsConfig(base_points=16, bootstrap=30, sweep_values=(-2.0, -1.0, 0.0, 1.0, 2.0))
+CLAIMS = cl.ClaimsConfig.from_config(conf_section("analysis.evaluate.claims"), seed=0)
+CFG = replace(CLAIMS, base_points=16, bootstrap=30, sweep_values=(-2.0, -1.0, 0.0, 1.0, 2.0))
 ROLES = {"left": 0, "right": 1, "turning": 2}
 N_WINDOWS = 120
 
@@ -184,10 +189,23 @@ def test_quantile_bins_hold_equal_counts():
     assert np.bincount(dis.histogram_discretize(values[:, None], 10)[:, 0]).max() == 990  # equal width lumps them
 
 
+def test_claims_config_is_the_composed_one():
+    assert CLAIMS.base_points == 500 and CLAIMS.thresholds.recon_sd_ratio == (0.8, 1.25)
+
+
 def test_bad_claims_config_names_the_key():
-    with pytest.raises(KeyError, match="analysis.evaluate.claims: unknown"):
-        cl.ClaimsConfig.from_config({"base_pionts": 10})
+    claims = conf_section("analysis.evaluate.claims")
+    with pytest.raises(ParamsError, match=r"analysis\.evaluate\.claims\.base_pointz: unknown key \(known: base_points"):
+        cl.ClaimsConfig.from_config({**claims, "base_pointz": 10}, seed=0)
+    with pytest.raises(ParamsError, match=r"analysis\.evaluate\.claims\.bootstrap: missing"):
+        cl.ClaimsConfig.from_config({k: v for k, v in claims.items() if k != "bootstrap"}, seed=0)
+    thresholds = claims["thresholds"]
+    with pytest.raises(ParamsError, match=r"analysis\.evaluate\.claims\.thresholds\.turning_rh: unknown key"):
+        cl.ClaimsConfig.from_config({**claims, "thresholds": {**thresholds, "turning_rh": 0.5}}, seed=0)
+    without_cv = {k: v for k, v in thresholds.items() if k != "cv"}
+    with pytest.raises(ParamsError, match=r"analysis\.evaluate\.claims\.thresholds\.cv: missing"):
+        cl.ClaimsConfig.from_config({**claims, "thresholds": without_cv}, seed=0)
     with pytest.raises(ValueError, match="crossing zero"):
-        cl.ClaimsConfig.from_config({"sweep_values": [0.5, 1.0, 1.5, 2.0, 2.5]})
+        cl.ClaimsConfig.from_config({**claims, "sweep_values": [0.5, 1.0, 1.5, 2.0, 2.5]}, seed=0)
     with pytest.raises(ValueError, match="claims.thresholds.turning_rho must be finite"):
-        cl.ClaimsConfig.from_config({"thresholds": {"turning_rho": float("nan")}})
+        cl.ClaimsConfig.from_config({**claims, "thresholds": {**thresholds, "turning_rho": float("nan")}}, seed=0)

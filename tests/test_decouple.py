@@ -1,11 +1,16 @@
 """Decoupled sliders: the effect matrix, the mix, the helper directions and the rounds, on a decoder whose
 factors are a known function of the latent."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from conf_sections import conf_section
 from walkvae.analysis import decouple, pca
+from walkvae.config import ParamsError
 
+DECOUPLE = decouple.DecoupleConfig.from_config(conf_section("analysis.pca.decouple"))
 NAMES = ("step_left", "step_right", "turning", "cos_phase", "sin_phase")
 
 
@@ -97,7 +102,7 @@ def test_decouple_removes_what_the_decoder_leaks_into_the_other_factors(monkeypa
 
     before = effects(sliders)
     assert abs(before[2, 1]) > 0.5  # the turning slider lengthens the decoded right step
-    cfg = decouple.DecoupleConfig(rounds=1, bases=20, ridge=1e-6, helpers=4)
+    cfg = replace(DECOUPLE, rounds=1, bases=20, ridge=1e-6, helpers=4)
     logged = []
     out = decouple.decouple(sliders, None, None, None, z, cfg, seed=0, log=logged.append)
     after = effects(out)
@@ -134,7 +139,7 @@ def test_decouple_keeps_the_fitted_sliders_when_the_re_mixed_ones_leak_more(monk
     monkeypatch.setattr(decouple, "sweep_directions", sweeps_that_get_worse)
     z, sliders = _regression_sliders(rng, windows_map, c)
     logged = []
-    out = decouple.decouple(sliders, None, None, None, z, decouple.DecoupleConfig(rounds=1, helpers=2), 0,
+    out = decouple.decouple(sliders, None, None, None, z, replace(DECOUPLE, rounds=1, bases=100, helpers=2), 0,
                             log=logged.append)
     assert out.method == "regression" and np.array_equal(out.basis, sliders.basis)
     assert "keeps the sliders with the least leak" in logged[-1]
@@ -145,11 +150,15 @@ def test_decouple_refuses_sliders_without_factors_and_bad_settings():
     rng = np.random.default_rng(3)
     plain = pca.fit_sliders(rng.normal(size=(200, 6)), 3)
     with pytest.raises(ValueError, match="needs sliders fitted to"):
-        decouple.decouple(plain, None, None, None, rng.normal(size=(200, 6)), decouple.DecoupleConfig(rounds=1), 0)
-    with pytest.raises(KeyError, match="analysis.pca.decouple: unknown key.*'round'"):
-        decouple.DecoupleConfig.from_config({"round": 2})
+        decouple.decouple(plain, None, None, None, rng.normal(size=(200, 6)), replace(DECOUPLE, rounds=1), 0)
+    cfg = conf_section("analysis.pca.decouple")
+    with pytest.raises(ParamsError, match=r"analysis\.pca\.decouple\.round: unknown key \(known: rounds, bases"):
+        decouple.DecoupleConfig.from_config({**cfg, "round": 2})
+    with pytest.raises(ParamsError, match=r"analysis\.pca\.decouple\.ridge: missing"):
+        decouple.DecoupleConfig.from_config({k: v for k, v in cfg.items() if k != "ridge"})
+    with pytest.raises(ParamsError, match=r"analysis\.pca\.decouple: expected a mapping"):
+        decouple.DecoupleConfig.from_config(None)
     with pytest.raises(ValueError, match="decouple.values"):
-        decouple.DecoupleConfig.from_config({"values": [1.0, -1.0, 0.0]})
+        decouple.DecoupleConfig.from_config({**cfg, "values": [1.0, -1.0, 0.0]})
     with pytest.raises(ValueError, match="bases >= 2"):
-        decouple.DecoupleConfig.from_config({"bases": 1})
-    assert decouple.DecoupleConfig.from_config(None).rounds == 0
+        decouple.DecoupleConfig.from_config({**cfg, "bases": 1})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ import torch
 import yaml
 from PIL import Image
 
+from conf_sections import conf_section
 from features_helpers import constructed_walk
 from walkvae import tracking
 from walkvae.analysis import encoding, pca, report
@@ -69,7 +71,9 @@ def setup(tmp_path_factory):
     root = tmp_path_factory.mktemp("eval")
     rng = np.random.default_rng(0)
     splits = {"sources": {"cmu": {"train": ["01", "02", "03", "04"], "val": ["05"], "test": ["06"]}}}
-    cfg = win.FeatureConfig.from_config({"window": {"length": 61, "stride": 15}, "splits": splits})
+    features = conf_section("features")
+    cfg = win.FeatureConfig.from_config({**features, "window": {"length": 61, "stride": 15},
+                                         "splits": {**features["splits"], **splits}})  # fmt: skip
     arrays, _ = win.build_windows(_clips(rng), cfg)
     norm = Normalizer.fit(arrays["X"][arrays["split"] == "train"])
     arrays["X"] = norm.apply(arrays["X"]).astype(np.float32)
@@ -98,25 +102,29 @@ def _paths(root, model_dir, out="reports", ae_model_dir=None):
     )
 
 
+ANALYSIS = conf_section("analysis")
+EVAL = ev.EvalConfig.from_config(ANALYSIS["evaluate"], batch_size=ANALYSIS["batch_size"], seed=ANALYSIS["seed"])
 SMALL = dict(
     max_windows=None,
     quality_samples=40,
     max_train_windows=None,
     null_permutations=10,
-    dci=ev.dis.DCIConfig(n_estimators=10),
-    claims=ev.cl.ClaimsConfig(base_points=12, bootstrap=20, sweep_values=(-2.0, -1.0, 0.0, 1.0, 2.0)),
+    contact_heights=None,
+    dci=replace(EVAL.dci, n_estimators=10),
+    claims=replace(EVAL.claims, base_points=12, bootstrap=20, sweep_values=(-2.0, -1.0, 0.0, 1.0, 2.0)),
 )
 
 
 @pytest.fixture(scope="module")
 def metrics(setup):
     root, model_dir, model, _, body = setup
-    cfg = ev.EvalConfig(**SMALL)
+    cfg = replace(EVAL, **SMALL)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr("walkvae.models.directory.load_trained", lambda d: model)
         # The same stand-in as the "autoencoder" baseline: baseline.ae must equal recon.
+        plots = {**ANALYSIS["evaluate"]["plots_cfg"], "grid_values": [-2, 0, 2]}
         out = report.run_evaluation(
-            _paths(root, model_dir, ae_model_dir=model_dir), body, cfg, {"grid_values": [-2, 0, 2]}, log=lambda s: None
+            _paths(root, model_dir, ae_model_dir=model_dir), body, cfg, plots, log=lambda s: None
         )
     return out
 
@@ -282,7 +290,7 @@ def test_true_factors_add_a_ground_truth_block(setup):
         for true, proxy in zip(truths, ("step_left", "step_right", "turning_deg", "speed", "cadence"), strict=True):
             truths[true][rows] = float(arrays[proxy][rows].mean())
     sl = pca.fit_sliders(encoding.encode(model, arrays["X"])[0], 3)
-    cfg = ev.EvalConfig(**{**SMALL, "splits": ("train",), "quality_samples": 5})
+    cfg = replace(EVAL, **{**SMALL, "splits": ("train",), "quality_samples": 5})
     normalizer = Normalizer.load(setup[0] / "stats.npz")
     result = ev.evaluate(model, normalizer, sl, {**arrays, **truths}, body, cfg, log=lambda s: None)
     block = result.metrics["disentanglement_true"]

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import csv
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from conf_sections import conf_section
 from features_helpers import constructed_walk
+from walkvae.config import ParamsError
 from walkvae.features import factors as fac
 from walkvae.features import local_frame as lf
 from walkvae.features import windows as win
@@ -89,10 +92,12 @@ def test_integrate_recovers_cmu_fk_positions_to_1mm(mocap_root, clip):
 
 # ---------------------------------------------------------------- factors
 
+CONTACTS = fac.ContactParams.from_config(conf_section("features.contacts"))
+
 
 def _gait(positions):
     X, frame = lf.features(positions, FPS, ROLES, sigma_s=0.333)
-    return fac.clip_gait(positions, X, frame, ROLES, fac.ContactParams(), FPS)
+    return fac.clip_gait(positions, X, frame, ROLES, CONTACTS, FPS)
 
 
 def test_contacts_and_step_lengths_of_an_asymmetric_straight_walk():
@@ -147,6 +152,7 @@ def test_clean_contacts_fills_gaps_and_drops_blips():
 
 # ---------------------------------------------------------------- windows and splits
 
+FEATURES = win.FeatureConfig.from_config(conf_section("features"))
 SPLITS_CFG = {
     "sources": {"cmu": {"train": ["07", "16"], "val": ["12"], "test": ["05"]}},
     "unlisted": "hash",
@@ -164,9 +170,24 @@ def test_split_rule_named_and_hashed():
     assert 40 < counts["val"] < 80 and 40 < counts["test"] < 80
     assert win.SplitRule.from_config({**SPLITS_CFG, "unlisted": "train"}).split("bandai", "x") == "train"
     with pytest.raises(ValueError, match="both"):
-        win.SplitRule.from_config({"sources": {"cmu": {"train": ["07"], "test": ["07"]}}})
+        win.SplitRule.from_config({**SPLITS_CFG, "sources": {"cmu": {"train": ["07"], "test": ["07"]}}})
     with pytest.raises(KeyError, match="unknown split"):
-        win.SplitRule.from_config({"sources": {"cmu": {"holdout": ["07"]}}})
+        win.SplitRule.from_config({**SPLITS_CFG, "sources": {"cmu": {"holdout": ["07"]}}})
+
+
+def test_features_config_refuses_unknown_and_missing_keys_by_their_dotted_path():
+    features = conf_section("features")
+    with pytest.raises(ParamsError, match=r"^features\.windw: unknown key \(known: splits, in_dir"):
+        win.FeatureConfig.from_config({**features, "windw": {"length": 61, "stride": 10}})
+    with pytest.raises(ParamsError, match=r"^features\.window\.stride: missing"):
+        win.FeatureConfig.from_config({**features, "window": {"length": 61}})
+    with pytest.raises(ParamsError, match=r"^features\.contacts\.speeed: unknown key"):
+        win.FeatureConfig.from_config({**features, "contacts": {**features["contacts"], "speeed": 0.4}})
+    without = {k: v for k, v in features["contacts"].items() if k != "min_gap_s"}
+    with pytest.raises(ParamsError, match=r"^features\.contacts\.min_gap_s: missing"):
+        win.FeatureConfig.from_config({**features, "contacts": without})
+    with pytest.raises(ParamsError, match=r"^features\.splits\.hash_fractions\.test: missing"):
+        win.SplitRule.from_config({**SPLITS_CFG, "hash_fractions": {"val": 0.3}})
 
 
 def _clips():
@@ -183,7 +204,7 @@ def _clips():
 
 
 def test_windows_have_no_subject_overlap_and_the_manifest_lists_every_clip():
-    cfg = win.FeatureConfig(length=61, stride=10, splits=win.SplitRule.from_config(SPLITS_CFG))
+    cfg = replace(FEATURES, length=61, stride=10, splits=win.SplitRule.from_config(SPLITS_CFG))
     arrays, manifest = win.build_windows(_clips(), cfg)
     assert arrays["X"].shape[1:] == (61, 66) and arrays["X"].dtype == np.float32
     n = len(arrays["X"])
@@ -244,7 +265,7 @@ def test_integrate_recovers_retargeted_fk_positions_to_1mm(mocap_root):
     X, frame = lf.features(positions, FPS, ROLES, sigma_s=0.333)
     back = lf.integrate(X.astype(np.float32), FPS, origin=frame.origin[0], yaw0=frame.yaw[0])
     assert np.linalg.norm(back - positions, axis=-1).max() <= 1e-3
-    gait = fac.clip_gait(positions, X, frame, ROLES, fac.ContactParams(), FPS)
+    gait = fac.clip_gait(positions, X, frame, ROLES, CONTACTS, FPS)
     turn = np.degrees(frame.yaw[-1] - frame.yaw[0])
     assert -110 < turn < -70  # a right turn is negative
     assert len(gait.onsets_left) >= 2 and len(gait.onsets_right) >= 2

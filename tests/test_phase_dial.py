@@ -1,13 +1,17 @@
 """Phase-free sliders, the regression readout and the phase dial (``analysis.pca.{phase_free, readout,
 phase_dial}``): what each does to a fitted method's sliders, and where random settings are drawn."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from conf_sections import conf_section
 from walkvae.analysis import claims, decouple, pca
 from walkvae.analysis.codes import Code
 from walkvae.analysis.stage import check_method_settings
 
+CLAIMS = claims.ClaimsConfig.from_config(conf_section("analysis.evaluate.claims"), seed=0)
 NAMES = ("step_left", "step_right", "turning", "cos_phase", "sin_phase")
 
 
@@ -111,7 +115,7 @@ def test_the_claims_sweep_a_slider_from_bases_with_the_codes_phase_on_its_dial(m
     for radius, dial in ((1.3, True), (1.3, False), (None, True)):
         seen.clear()
         code = Code("dial", 5, "monotone", lambda x: x, decode, phase=(3, 4), phase_radius=radius)
-        claims.sweep(code, 0, body=None, cfg=claims.ClaimsConfig(base_points=200, phase_dial=dial))
+        claims.sweep(code, 0, body=None, cfg=replace(CLAIMS, base_points=200, phase_dial=dial))
         (settings,) = seen
         np.testing.assert_allclose(settings[:, :, 0], np.broadcast_to(np.linspace(-2, 2, 9), (200, 9)))  # swept
         radii = np.hypot(settings[:, :, 3], settings[:, :, 4])
@@ -120,7 +124,7 @@ def test_the_claims_sweep_a_slider_from_bases_with_the_codes_phase_on_its_dial(m
         else:
             assert radii.std() > 0.3 and radii.min() < 0.3  # N(0, 1) each
     with pytest.raises(ValueError, match="claims.phase_dial must be true or false"):
-        claims.ClaimsConfig.from_config({"phase_dial": "yes"})
+        claims.ClaimsConfig.from_config({**conf_section("analysis.evaluate.claims"), "phase_dial": "yes"}, seed=0)
 
 
 @pytest.mark.parametrize(
@@ -136,6 +140,7 @@ def test_the_claims_sweep_a_slider_from_bases_with_the_codes_phase_on_its_dial(m
 )
 def test_settings_a_method_cannot_take_are_refused_by_key(change, message):
     paper = {"method": "pca", "readout": "inverse", "phase_free": False, "phase_dial": False}
-    check_method_settings(paper, decouple.DecoupleConfig())
+    no_rounds = replace(decouple.DecoupleConfig.from_config(conf_section("analysis.pca.decouple")), rounds=0)
+    check_method_settings(paper, no_rounds)
     with pytest.raises(ValueError, match=message):
-        check_method_settings({**paper, **change}, decouple.DecoupleConfig())
+        check_method_settings({**paper, **change}, no_rounds)

@@ -29,7 +29,7 @@ Every number comes with a bootstrap interval: over base settings for generation,
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -37,6 +37,7 @@ from walkvae.analysis import gait
 from walkvae.analysis import stats as st
 from walkvae.analysis.codes import Code
 from walkvae.analysis.pca import random_settings
+from walkvae.config import strict_section
 
 ROLES = {"left": "step_left", "right": "step_right", "turning": "turning"}
 OTHER_LEG = {"step_left": "step_right", "step_right": "step_left"}
@@ -48,75 +49,63 @@ SWEEP_FACTORS = (*gait.FACTORS, *DERIVED)
 class Thresholds:
     """The goals of ``../shared/EVALUATION.md`` (``analysis.evaluate.claims.thresholds``)."""
 
-    change_sd: float = 1.0
-    sign_agreement: float = 0.95
-    monotone: float = 0.9
-    off_target_sd: float = 0.25
-    turning_rho: float = 0.7
-    leg_ratio: float = 3.0
-    lead_flip: float = 0.9
-    partial_rho_own: float = 0.5
-    partial_rho_other: float = 0.2
-    identifiable_r: float = 0.5
-    cv: float = 0.5
-    vae_over_ae_mpjpe: float = 1.5
-    recon_r: float = 0.8
-    recon_sd_ratio: tuple[float, float] = (0.8, 1.25)
-    skating_over_real: float = 1.2
-    bone_std_cm: float = 0.5
-    acceleration_rel: float = 0.3
+    change_sd: float
+    sign_agreement: float
+    monotone: float
+    off_target_sd: float
+    turning_rho: float
+    leg_ratio: float
+    lead_flip: float
+    partial_rho_own: float
+    partial_rho_other: float
+    identifiable_r: float
+    cv: float
+    vae_over_ae_mpjpe: float
+    recon_r: float
+    recon_sd_ratio: tuple[float, float]
+    skating_over_real: float
+    bone_std_cm: float
+    acceleration_rel: float
+
+    @classmethod
+    def from_config(cls, cfg: Mapping, where: str = "analysis.evaluate.claims.thresholds") -> Thresholds:
+        thr = strict_section(cfg, [f.name for f in fields(cls)], where)
+        return cls(**{k: tuple(float(x) for x in v) if k == "recon_sd_ratio" else float(v) for k, v in thr.items()})
 
 
 @dataclass(frozen=True)
 class ClaimsConfig:
-    """``analysis.evaluate.claims`` (see ``conf/analysis/default.yaml``)."""
+    """``analysis.evaluate.claims`` (see ``conf/analysis/default.yaml``); ``seed`` is ``analysis.seed``."""
 
-    base_points: int = 100
-    base_range: float = 2.0
-    sweep_values: tuple[float, ...] = (-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0)
-    monotone_tol_sd: float = 0.02
-    phase_dial: bool = True  # a code's phase sliders drawn on its dial (False: N(0, 1) like the other sliders)
-    bootstrap: int = 200
-    null_permutations: int = 50
-    seed: int = 0
-    thresholds: Thresholds = field(default_factory=Thresholds)
+    base_points: int
+    base_range: float
+    sweep_values: tuple[float, ...]
+    monotone_tol_sd: float
+    phase_dial: bool  # a code's phase sliders drawn on its dial (False: N(0, 1) like the other sliders)
+    bootstrap: int
+    null_permutations: int
+    seed: int
+    thresholds: Thresholds
 
     @classmethod
-    def from_config(cls, cfg: Mapping, seed: int = 0) -> ClaimsConfig:
-        known = {
-            "base_points",
-            "base_range",
-            "sweep_values",
-            "monotone_tol_sd",
-            "phase_dial",
-            "bootstrap",
-            "null_permutations",
-            "thresholds",
-        }
-        unknown = set(cfg) - known
-        if unknown:
-            raise KeyError(f"analysis.evaluate.claims: unknown key(s) {sorted(unknown)} (known: {sorted(known)})")
-        thr = dict(cfg.get("thresholds") or {})
-        unknown = set(thr) - set(Thresholds.__dataclass_fields__)
-        if unknown:
-            raise KeyError(f"analysis.evaluate.claims.thresholds: unknown key(s) {sorted(unknown)}")
-        if "recon_sd_ratio" in thr:
-            thr["recon_sd_ratio"] = tuple(float(v) for v in thr["recon_sd_ratio"])
-        values = tuple(float(v) for v in cfg.get("sweep_values", cls.sweep_values))
+    def from_config(cls, cfg: Mapping, seed: int) -> ClaimsConfig:
+        where = "analysis.evaluate.claims"
+        cfg = strict_section(cfg, [f.name for f in fields(cls) if f.name != "seed"], where)
+        values = tuple(float(v) for v in cfg["sweep_values"])
         if len(values) < 5 or not (min(values) < 0 < max(values)) or list(values) != sorted(values):
             raise ValueError(
                 f"analysis.evaluate.claims.sweep_values must be >= 5 ascending values crossing zero, got {values}"
             )
         out = cls(
-            base_points=int(cfg.get("base_points", cls.base_points)),
-            base_range=float(cfg.get("base_range", cls.base_range)),
+            base_points=int(cfg["base_points"]),
+            base_range=float(cfg["base_range"]),
             sweep_values=values,
-            monotone_tol_sd=float(cfg.get("monotone_tol_sd", cls.monotone_tol_sd)),
-            phase_dial=cfg.get("phase_dial", cls.phase_dial),
-            bootstrap=int(cfg.get("bootstrap", cls.bootstrap)),
-            null_permutations=int(cfg.get("null_permutations", cls.null_permutations)),
+            monotone_tol_sd=float(cfg["monotone_tol_sd"]),
+            phase_dial=cfg["phase_dial"],
+            bootstrap=int(cfg["bootstrap"]),
+            null_permutations=int(cfg["null_permutations"]),
             seed=int(seed),
-            thresholds=Thresholds(**{k: (float(v) if not isinstance(v, tuple) else v) for k, v in thr.items()}),
+            thresholds=Thresholds.from_config(cfg["thresholds"], f"{where}.thresholds"),
         )
         if out.base_points < 2:
             raise ValueError("analysis.evaluate.claims.base_points must be >= 2")

@@ -25,13 +25,14 @@ directions are made for generation and their least-squares coordinates mix the f
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from walkvae.analysis import claims, gait
 from walkvae.analysis.encoding import decode
 from walkvae.analysis.pca import Sliders, latent_steps, projection, random_settings, sliders_to_latent, with_steps
+from walkvae.config import strict_section
 
 SEED_OFFSET = 10_000  # the bases of round r use seed + SEED_OFFSET·(r + 1): never the evaluation's bases
 
@@ -40,27 +41,23 @@ SEED_OFFSET = 10_000  # the bases of round r use seed + SEED_OFFSET·(r + 1): ne
 class DecoupleConfig:
     """``analysis.pca.decouple`` (see ``conf/analysis/default.yaml``)."""
 
-    rounds: int = 0
-    bases: int = 100
-    values: tuple[float, ...] = (-2.0, -1.0, 0.0, 1.0, 2.0)
-    base_range: float = 2.0
-    ridge: float = 0.05
-    helpers: int = 8
+    rounds: int
+    bases: int
+    values: tuple[float, ...]
+    base_range: float
+    ridge: float
+    helpers: int
 
     @classmethod
-    def from_config(cls, cfg: Mapping | None) -> DecoupleConfig:
-        cfg = dict(cfg or {})
-        unknown = set(cfg) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise KeyError(f"analysis.pca.decouple: unknown key(s) {sorted(unknown)} "
-                           f"(known: {sorted(cls.__dataclass_fields__)})")  # fmt: skip
+    def from_config(cls, cfg: Mapping) -> DecoupleConfig:
+        cfg = strict_section(cfg, [f.name for f in fields(cls)], "analysis.pca.decouple")
         out = cls(
-            rounds=int(cfg.get("rounds", cls.rounds)),
-            bases=int(cfg.get("bases", cls.bases)),
-            values=tuple(float(v) for v in cfg.get("values", cls.values)),
-            base_range=float(cfg.get("base_range", cls.base_range)),
-            ridge=float(cfg.get("ridge", cls.ridge)),
-            helpers=int(cfg.get("helpers", cls.helpers)),
+            rounds=int(cfg["rounds"]),
+            bases=int(cfg["bases"]),
+            values=tuple(float(v) for v in cfg["values"]),
+            base_range=float(cfg["base_range"]),
+            ridge=float(cfg["ridge"]),
+            helpers=int(cfg["helpers"]),
         )
         if out.rounds < 0 or out.bases < 2 or out.helpers < 0:
             raise ValueError(f"analysis.pca.decouple: rounds and helpers must be >= 0 and bases >= 2, "

@@ -61,6 +61,7 @@ from walkvae.analysis import stats as st
 from walkvae.analysis.encoding import decode, encode
 from walkvae.analysis.gait import Body
 from walkvae.analysis.pca import Sliders, dial_settings, fit_sliders, sliders_to_latent, subset
+from walkvae.config import strict_section
 from walkvae.features import local_frame as lf
 
 __all__ = ["Body", "EvalConfig", "EvalResult", "evaluate"]
@@ -70,58 +71,47 @@ __all__ = ["Body", "EvalConfig", "EvalResult", "evaluate"]
 class EvalConfig:
     """The ``analysis.evaluate`` settings the library uses (see ``conf/analysis/default.yaml``)."""
 
-    splits: Sequence[str] = ("test", "val")
-    sources: Sequence[str] | None = None  # evaluate only windows of these sources (None = all)
-    max_windows: int | None = 4000
-    batch_size: int = 512
-    seed: int = 0
-    baseline_components: Sequence[int] = (5, 20)
-    clip_mean: str = "scalar"
-    max_train_windows: int | None = 8000
-    active_threshold: float = 0.01
-    num_bins: int = 20
-    binning: str = "quantile"
-    null_permutations: int = 50
-    max_points: int | None = 3000
-    dci: dis.DCIConfig = field(default_factory=dis.DCIConfig)
-    claims: cl.ClaimsConfig = field(default_factory=cl.ClaimsConfig)
-    quality_samples: int = 500
-    quality_range: float = 2.0
-    contact_heights: Sequence[float] | None = None  # per foot joint (ankle, toe); None = the features' own
+    splits: Sequence[str]
+    sources: Sequence[str] | None  # evaluate only windows of these sources (None = all)
+    max_windows: int | None
+    batch_size: int
+    seed: int
+    baseline_components: Sequence[int]
+    clip_mean: str
+    max_train_windows: int | None
+    active_threshold: float
+    num_bins: int
+    binning: str
+    null_permutations: int
+    max_points: int | None
+    dci: dis.DCIConfig
+    claims: cl.ClaimsConfig
+    quality_samples: int
+    quality_range: float
+    contact_heights: Sequence[float] | None  # per foot joint (ankle, toe); None = the features' own
 
     @classmethod
-    def from_config(cls, cfg: Mapping, batch_size: int = 512, seed: int = 0) -> EvalConfig:
-        known = {
-            "splits",
-            "sources",
-            "metrics",
-            "claims_table",
-            "plots",
-            "ae_model_dir",
-            "max_windows",
-            "fail_on_nan",
-            "baseline",
-            "latent",
-            "disentanglement",
-            "claims",
-            "quality",
-            "plots_cfg",
-        }
-        unknown = set(cfg) - known
-        if unknown:
-            raise KeyError(f"analysis.evaluate: unknown key(s) {sorted(unknown)} (known: {sorted(known)})")
-        base, dcfg, qcfg = cfg["baseline"], cfg["disentanglement"], cfg["quality"]
-        d = dcfg["dci"]
+    def from_config(cls, cfg: Mapping, batch_size: int, seed: int) -> EvalConfig:
+        """From ``analysis.evaluate``; ``batch_size`` and ``seed`` are ``analysis.batch_size`` and ``.seed``."""
+        where = "analysis.evaluate"
+        cfg = strict_section(cfg, EVALUATE_KEYS, where)
+        base = strict_section(cfg["baseline"], ("components", "clip_mean", "max_train_windows"), f"{where}.baseline")
+        latent = strict_section(cfg["latent"], ("active_threshold",), f"{where}.latent")
+        dcfg = strict_section(cfg["disentanglement"], ("num_bins", "binning", "null_permutations", "max_points", "dci"),
+                              f"{where}.disentanglement")  # fmt: skip
+        d = strict_section(dcfg["dci"], ("model", "n_estimators", "max_depth", "num_bins", "lasso_alpha"),
+                           f"{where}.disentanglement.dci")  # fmt: skip
+        qcfg = strict_section(cfg["quality"], ("samples", "range", "contact_heights"), f"{where}.quality")
         return cls(
             splits=tuple(cfg["splits"]),
-            sources=tuple(str(s) for s in cfg["sources"]) if cfg.get("sources") else None,
+            sources=tuple(str(s) for s in cfg["sources"]) if cfg["sources"] else None,
             max_windows=cfg["max_windows"],
             batch_size=int(batch_size),
             seed=int(seed),
             baseline_components=tuple(int(k) for k in base["components"]),
             clip_mean=str(base["clip_mean"]),
             max_train_windows=base["max_train_windows"],
-            active_threshold=float(cfg["latent"]["active_threshold"]),
+            active_threshold=float(latent["active_threshold"]),
             num_bins=int(dcfg["num_bins"]),
             binning=str(dcfg["binning"]),
             null_permutations=int(dcfg["null_permutations"]),
@@ -137,8 +127,14 @@ class EvalConfig:
             claims=cl.ClaimsConfig.from_config(cfg["claims"], seed=int(seed)),
             quality_samples=int(qcfg["samples"]),
             quality_range=float(qcfg["range"]),
-            contact_heights=tuple(float(h) for h in qcfg["contact_heights"]) if qcfg.get("contact_heights") else None,
+            contact_heights=tuple(float(h) for h in qcfg["contact_heights"]) if qcfg["contact_heights"] else None,
         )
+
+
+#: The keys of ``analysis.evaluate``: :class:`EvalConfig`'s and those the stage reads itself (its outputs,
+#: the autoencoder to compare with, ``fail_on_nan``, the figures' ``plots_cfg``).
+EVALUATE_KEYS = ("splits", "sources", "metrics", "claims_table", "plots", "ae_model_dir", "max_windows",
+                 "fail_on_nan", "baseline", "latent", "disentanglement", "claims", "quality", "plots_cfg")  # fmt: skip
 
 
 # ----------------------------------------------------------------------------------------------------------

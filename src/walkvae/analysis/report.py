@@ -16,6 +16,7 @@ from walkvae.analysis.evaluate import Body, EvalConfig, EvalResult, evaluate, in
 from walkvae.analysis.latent import correlation_matrix
 from walkvae.analysis.pca import Sliders, load_sliders, sliders_to_latent
 from walkvae.analysis.windows import load_windows
+from walkvae.config import section, strict_section
 from walkvae.features import local_frame as lf
 from walkvae.features.windows import FeatureConfig
 from walkvae.files import atomic_write_json, atomic_write_text, file_sha256
@@ -58,10 +59,10 @@ def parents_from_skeleton(skeleton: Mapping) -> list[int]:
 
 def body_from_params(params: Mapping) -> Body:
     """The :class:`Body` (fps, parents, joint roles, contact thresholds) of the composed params."""
-    fcfg = FeatureConfig.from_config(params.get("features") or {})
+    fcfg = FeatureConfig.from_config(section(params, "features"))
     return Body(
         fps=fcfg.fps,
-        parents=parents_from_skeleton(params.get("skeleton") or {}),
+        parents=parents_from_skeleton(section(params, "skeleton")),
         roles=lf.JointRoles.from_names(lf.COMMON21, fcfg.roles),
         contacts=fcfg.contacts,
     )
@@ -292,6 +293,11 @@ def claims_markdown(claims: Mapping, metrics: Mapping | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: ``analysis.evaluate.plots_cfg``: the slider values of the grid figure, the frames of the strips, the
+#: slider value of the GIF's extremes and its frame rate.
+PLOT_KEYS = ("grid_values", "strip_frames", "gif_fps", "gif_extreme")
+
+
 def make_figures(
     result: EvalResult,
     model,
@@ -305,11 +311,12 @@ def make_figures(
     """Draw every figure into ``paths.plots``; ``({figure: path}, [{"key", "reason"} of figures that failed])``."""
     from walkvae.analysis.encoding import decode
 
+    plot_cfg = strict_section(plot_cfg, PLOT_KEYS, "analysis.evaluate.plots_cfg")
     out_dir = paths.plots
     out_dir.mkdir(parents=True, exist_ok=True)
     names = lf.COMMON21
-    values = [float(v) for v in plot_cfg.get("grid_values", [-2, -1, 0, 1, 2])]
-    frames = [int(f) for f in plot_cfg.get("strip_frames", [0, 15, 30, 45, 60])]
+    values = [float(v) for v in plot_cfg["grid_values"]]
+    frames = [int(f) for f in plot_cfg["strip_frames"]]
     k = sliders.n_sliders
     written: dict[str, str] = {}
     errors: list[dict[str, str]] = []
@@ -406,7 +413,7 @@ def make_figures(
         )
 
     def gif(path):
-        ext = float(plot_cfg.get("gif_extreme", 2.0))
+        ext = float(plot_cfg["gif_extreme"])
         settings = np.zeros((2 * k, k))
         labels = []
         for s in range(k):
@@ -422,7 +429,7 @@ def make_figures(
             names,
             path,
             fps=body.fps,
-            gif_fps=float(plot_cfg.get("gif_fps", 20)),
+            gif_fps=float(plot_cfg["gif_fps"]),
             columns=k,
         )
 

@@ -15,7 +15,7 @@ from walkvae.analysis.encoding import encode
 from walkvae.analysis.evaluate import EvalConfig
 from walkvae.analysis.report import Paths, body_from_params, load_model, run_evaluation
 from walkvae.analysis.windows import load_windows, split_rows
-from walkvae.config import section
+from walkvae.config import section, strict_section
 from walkvae.models import directory
 
 METHODS = ("pca", "pca_dephased", "regression", "decoded")
@@ -47,8 +47,10 @@ def fit_measured(method: str, model, normalizer, covariates: np.ndarray, mu: np.
     sd, mean = np.nanstd(covariates, axis=0), np.nanmean(covariates, axis=0)
     z, decoded = mu, decoded_factors(model, normalizer, mu, body, batch_size)
     sliders = pca.fit_decoded_sliders(z, decoded, SLIDER_FACTORS, sd, mean)
-    refit = refit or {"rounds": 0}
-    rng, limit = np.random.default_rng(seed), float(refit.get("range", 2.0))
+    if refit is None:
+        return sliders
+    refit = strict_section(refit, ("rounds", "samples", "range"), "analysis.pca.decoded_refit")
+    rng, limit = np.random.default_rng(seed), float(refit["range"])
     for _ in range(int(refit["rounds"])):
         settings = np.clip(rng.standard_normal((int(refit["samples"]), sliders.n_sliders)), -limit, limit)
         at = pca.sliders_to_latent(sliders, settings)
@@ -93,7 +95,7 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
 
     cfg, pcfg = section(params, "analysis"), section(params, "analysis.pca")
     method = pcfg["method"]
-    decoupling = decouple.DecoupleConfig.from_config(pcfg.get("decouple"))
+    decoupling = decouple.DecoupleConfig.from_config(pcfg["decouple"])
     check_method_settings(pcfg, decoupling)
     model = load_model(model_dir, Path(cfg["stats"]))
     windows = load_windows(cfg["windows"], keys=("X", "split"))

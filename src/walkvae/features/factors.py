@@ -24,11 +24,12 @@ feet's first joints (the ankles) at that frame. Per window, :func:`window_factor
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.ndimage import minimum_filter1d
 
+from walkvae.config import strict_section
 from walkvae.features.local_frame import VEL_X, VEL_Z, BodyFrame, JointRoles
 from walkvae.motion.conventions import GROUND_AXES, UP_AXIS
 
@@ -75,22 +76,16 @@ class ContactParams:
     min_gap_s      gaps between contacts shorter than this are filled (s)
     """
 
-    heights: tuple[float, ...] = (0.06, 0.04)
-    speed: float = 0.5
-    min_contact_s: float = 0.05
-    min_gap_s: float = 0.05
-    local_ground_s: float | None = 1.0
+    heights: tuple[float, ...]
+    speed: float
+    min_contact_s: float
+    min_gap_s: float
+    local_ground_s: float | None
 
     @classmethod
     def from_config(cls, cfg: Mapping) -> ContactParams:
-        known = {"heights", "speed", "min_contact_s", "min_gap_s", "local_ground_s"}
-        unknown = set(cfg) - known
-        if unknown:
-            raise KeyError(f"features.contacts: unknown key(s) {sorted(unknown)} (known: {sorted(known)})")
-        values = dict(cfg)
-        if "heights" in values:
-            values["heights"] = tuple(float(h) for h in values["heights"])
-        return cls(**values)
+        values = strict_section(cfg, [f.name for f in fields(cls)], "features.contacts")
+        return cls(**{**values, "heights": tuple(float(h) for h in values["heights"])})
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from walkvae.config import strict_section
 from walkvae.features import factors as fac
 from walkvae.features import local_frame as lf
 from walkvae.io import read_motions
@@ -42,14 +43,15 @@ class ClipSkipped(ValueError):
 class SplitRule:
     """Subject -> split (see the module docstring)."""
 
-    named: dict[tuple[str, str], str] = field(default_factory=dict)
-    unlisted: str = "hash"
-    hash_fractions: tuple[float, float] = (0.15, 0.15)  # val, test
+    named: dict[tuple[str, str], str]
+    unlisted: str
+    hash_fractions: tuple[float, float]  # val, test
 
     @classmethod
     def from_config(cls, cfg: Mapping) -> SplitRule:
+        cfg = strict_section(cfg, ("sources", "unlisted", "hash_fractions"), "features.splits")
         named: dict[tuple[str, str], str] = {}
-        for source, lists in (cfg.get("sources") or {}).items():
+        for source, lists in (cfg["sources"] or {}).items():
             for split, subjects in (lists or {}).items():
                 if split not in SPLITS:
                     raise KeyError(f"features.splits.sources.{source}: unknown split {split!r} (use {SPLITS})")
@@ -60,11 +62,11 @@ class SplitRule:
                             f"features.splits.sources.{source}: subject {subject!r} is in both {named[key]} and {split}"
                         )
                     named[key] = split
-        unlisted = cfg.get("unlisted", "hash")
+        unlisted = cfg["unlisted"]
         if unlisted not in (*SPLITS, "hash"):
             raise ValueError(f"features.splits.unlisted must be hash, train, val or test, not {unlisted!r}")
-        fractions = cfg.get("hash_fractions", {"val": 0.15, "test": 0.15})
-        val, test = float(fractions.get("val", 0.0)), float(fractions.get("test", 0.0))
+        fractions = strict_section(cfg["hash_fractions"], ("val", "test"), "features.splits.hash_fractions")
+        val, test = float(fractions["val"]), float(fractions["test"])
         if val < 0 or test < 0 or val + test > 1:
             raise ValueError(f"features.splits.hash_fractions: val {val} and test {test} must be >= 0 and sum to <= 1")
         return cls(named=named, unlisted=unlisted, hash_fractions=(val, test))
@@ -84,31 +86,37 @@ class SplitRule:
 class FeatureConfig:
     """The ``features`` section of the params that the library needs."""
 
-    fps: float = 60.0
-    facing_sigma_s: float = 0.333
-    ground_percentile: float = 5.0
-    roles: Mapping[str, object] = field(default_factory=dict)
-    contacts: fac.ContactParams = field(default_factory=fac.ContactParams)
-    length: int = 61
-    stride: int = 10
-    splits: SplitRule = field(default_factory=SplitRule)
+    fps: float
+    facing_sigma_s: float
+    ground_percentile: float
+    roles: Mapping[str, object]
+    contacts: fac.ContactParams
+    length: int
+    stride: int
+    splits: SplitRule
 
     @classmethod
     def from_config(cls, cfg: Mapping) -> FeatureConfig:
-        window = cfg.get("window", {})
-        length, stride = int(window.get("length", 61)), int(window.get("stride", 10))
+        cfg = strict_section(cfg, FEATURES_KEYS, "features")
+        window = strict_section(cfg["window"], ("length", "stride"), "features.window")
+        length, stride = int(window["length"]), int(window["stride"])
         if length < 2 or stride < 1:
             raise ValueError(f"features.window: length {length} must be >= 2 and stride {stride} >= 1")
         return cls(
-            fps=float(cfg.get("fps", 60.0)),
-            facing_sigma_s=float(cfg.get("facing_sigma_s", 0.333)),
-            ground_percentile=float(cfg.get("ground_percentile", 5.0)),
-            roles=dict(cfg.get("joints") or {}),
-            contacts=fac.ContactParams.from_config(cfg.get("contacts") or {}),
+            fps=float(cfg["fps"]),
+            facing_sigma_s=float(cfg["facing_sigma_s"]),
+            ground_percentile=float(cfg["ground_percentile"]),
+            roles=dict(cfg["joints"]),
+            contacts=fac.ContactParams.from_config(cfg["contacts"]),
             length=length,
             stride=stride,
-            splits=SplitRule.from_config(cfg.get("splits") or {}),
+            splits=SplitRule.from_config(cfg["splits"]),
         )
+
+
+#: The keys of ``features``: :class:`FeatureConfig`'s, the stage's folders and ``normalize`` (the next stage's).
+FEATURES_KEYS = ("splits", "in_dir", "out_dir", "fps", "facing_sigma_s", "ground_percentile", "joints", "contacts",
+                 "window", "normalize")  # fmt: skip
 
 
 @dataclass(frozen=True)
