@@ -44,7 +44,7 @@ def _retargeter(params: dict):
         from walkvae.motion import retarget as rt
 
         common = rt.common_skeleton(params["skeleton"])
-        settings = rt.RetargetSettings.from_config(params.get("retarget", {}))
+        settings = rt.RetargetSettings.from_config(params["retarget"])
         rigs = params.get("retarget", {}).get("rigs")
         cache: dict = {}
 

@@ -31,8 +31,8 @@ def main(argv: list[str] | None = None) -> int:
     sources = section(params, "data.sources")
     common = common_skeleton(section(params, "skeleton"))
     settings = RetargetSettings.from_config(cfg)
-    rigs = RigCache(common, cfg.get("rigs"), Path(cfg["rig_dir"]))
-    checks = CheckSettings.from_config(cfg.get("checks"))  # ValueError: one line, exit 2 (run_stage also=)
+    rigs = RigCache(common, cfg["rigs"], Path(cfg["rig_dir"]))
+    checks = CheckSettings.from_config(cfg["checks"])  # ParamsError or ValueError: one line, exit 2 (run_stage also=)
     check_source_rigs(sources, rigs)  # RetargetError: one line, exit 2 (run_stage)
     in_dir, out_dir = Path(cfg["in_dir"]), Path(cfg["out_dir"])
     entries = []

@@ -260,7 +260,8 @@ def test_integrate_recovers_retargeted_fk_positions_to_1mm(mocap_root):
     with open(CONF_DIR / "skeleton" / "common21.yaml") as fh:
         common = rt.common_skeleton(yaml.safe_load(fh))
     motion = resample(read_bvh(mocap_root / "cmu" / "16_19.bvh", unit_scale=CMU_UNIT_M), FPS)  # 90-degree right turn
-    retargeted, _ = rt.retarget(motion, rt.load_rig("cmu_motionbuilder", common), common, clip="16_19")
+    retargeted, _ = rt.retarget(motion, rt.load_rig("cmu_motionbuilder", common), common,
+                                 rt.RetargetSettings.from_config(conf_section("retarget")), clip="16_19")
     positions = lf.reorder_joints(global_positions(retargeted), retargeted.skeleton.names)
     X, frame = lf.features(positions, FPS, ROLES, sigma_s=0.333)
     back = lf.integrate(X.astype(np.float32), FPS, origin=frame.origin[0], yaw0=frame.yaw[0])

@@ -43,7 +43,7 @@ def pipeline_windows(synthetic):
     clips, factors = [], {k: [] for k in ("step_left", "step_right", "turning_deg", "speed", "cadence")}
     for path in sorted(synthetic.glob("*.bvh")):
         motion = resample(read_bvh(path, 0.056444), 60.0)
-        moved, _ = retarget_clip(motion, "cmu_motionbuilder", common, settings, cfg["retarget"].get("rigs"))
+        moved, _ = retarget_clip(motion, "cmu_motionbuilder", common, settings, cfg["retarget"]["rigs"])
         item = ClipInput("synthetic", path.stem, path.stem[:5], global_positions(moved), 60.0, moved.skeleton.names)
         _, starts, f = clip_windows(item, fcfg)
         clips += [path.stem] * len(starts)

@@ -19,9 +19,18 @@ from walkvae.motion.conventions import CMU_UNIT_M
 from walkvae.motion.fk import fk, global_positions
 from walkvae.motion.rebind import ORDERS, Y_TO_Z_UP, odd_bind, z_up
 from walkvae.motion.resample import resample
-from walkvae.motion.retarget import RetargetError, common_skeleton, load_rig, retarget, retarget_trace, rig_from_config
+from walkvae.motion.retarget import (
+    RetargetError,
+    RetargetSettings,
+    common_skeleton,
+    load_rig,
+    retarget,
+    retarget_trace,
+    rig_from_config,
+)
 
 FPS = 60.0
+RETARGET = RetargetSettings.from_config(compose()["retarget"])
 HIPS = ("LeftUpLeg", "RightUpLeg")
 
 
@@ -96,19 +105,19 @@ def test_declared_map_retargets_odd_rigs_as_the_original(mocap_root, tmp_path, p
         write_bvh(z_up(odd) if turn else odd, tmp_path / f"{name}.bvh", 0.01)
         converted = resample(read_bvh(tmp_path / f"{name}.bvh", 0.01), FPS)
         original = resample(motion, FPS)
-        trace = retarget_trace(converted, declared, common)
+        trace = retarget_trace(converted, declared, common, RETARGET)
         assert trace.report["file_up_axis"] == up
         result = body_local(trace.motion, params)
-        same_keys = body_local(retarget(original, no_bind, common)[0], params)
+        same_keys = body_local(retarget(original, no_bind, common, RETARGET)[0], params)
         assert np.abs(result - same_keys).max() < 1e-3, name
-        reference = body_local(retarget(original, mb, common)[0], params)
+        reference = body_local(retarget(original, mb, common, RETARGET)[0], params)
         distance = np.linalg.norm(result - reference, axis=-1)
         assert distance.mean() < 0.02, (name, distance.mean())
         # Legs and body well under that; the shoulders carry the subject's bind layout difference.
         legs = [lf.COMMON21.index(f"{side}{j}") for side in ("Left", "Right") for j in ("UpLeg", "Leg", "Foot")]
         assert distance[:, legs].mean() < 0.015, name
         # The map without the keys retargets the same file badly (and rig check says so).
-        wrong = body_local(retarget(converted, undeclared, common)[0], params)
+        wrong = body_local(retarget(converted, undeclared, common, RETARGET)[0], params)
         assert np.linalg.norm(wrong - reference, axis=-1).mean() > 0.10, name
 
 
@@ -160,10 +169,10 @@ def test_z_up_file_of_a_t_pose_rig_needs_only_up_axis(mocap_root, params, common
     """The up axis alone: the Motionbuilder clip turned to Z-up (its bind a Z-up T-pose) retargets with
     ``up_axis: z`` or ``auto`` exactly as the Y-up clip does; read as Y-up it lies on its back."""
     motion = resample(cmu_file_clip(mocap_root, "02_02", 240), FPS)
-    reference = body_local(retarget(motion, load_rig("cmu_motionbuilder", common), common)[0], params)
+    reference = body_local(retarget(motion, load_rig("cmu_motionbuilder", common), common, RETARGET)[0], params)
     for up in ("z", "auto"):
         rig = rig_from_config("mb_z", mb_cfg(up_axis=up), common)
-        result = body_local(retarget(z_up(motion), rig, common)[0], params)
+        result = body_local(retarget(z_up(motion), rig, common, RETARGET)[0], params)
         assert np.abs(result - reference).max() < 1e-6, up
-    wrong = body_local(retarget(z_up(motion), load_rig("cmu_motionbuilder", common), common)[0], params)
+    wrong = body_local(retarget(z_up(motion), load_rig("cmu_motionbuilder", common), common, RETARGET)[0], params)
     assert np.linalg.norm(wrong - reference, axis=-1).mean() > 0.1

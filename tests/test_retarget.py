@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import copy
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from walkvae.config import compose, params_text
+from conf_sections import conf_section
+from walkvae.config import ParamsError, compose, params_text
 from walkvae.data.retarget_stage import retarget_store
 from walkvae.io import read_motions, write_motions
 from walkvae.motion import quat
@@ -33,9 +35,11 @@ from walkvae.motion.retarget import (
     smooth_envelope,
     source_points,
 )
+from walkvae.motion.rig_check import CheckSettings
 from walkvae.motion.skeleton import Motion, Skeleton
 
 PROJECT = Path(__file__).resolve().parents[1]
+RETARGET = RetargetSettings.from_config(conf_section("retarget"))
 FPS = 60.0
 
 
@@ -127,7 +131,7 @@ def test_cmu_on_its_own_skeleton_reproduces_fk(mocap_root, common):
     motion = cmu_clip(mocap_root, "02_01")
     rig = load_rig("cmu_motionbuilder", common)
     own = own_skeleton(motion, rig, common)
-    out, report = retarget(motion, rig, own)
+    out, report = retarget(motion, rig, own, RETARGET)
     src = mapped_source(motion, rig, common)
     got = global_positions(out)
     err = np.linalg.norm((got - got[:, :1]) - report["scale"] * (src - src[:, :1]), axis=-1)
@@ -143,7 +147,7 @@ def test_cmu_on_mean_skeleton_keeps_bone_directions_and_reaches_targets(mocap_ro
     rig = load_rig("cmu_motionbuilder", common)
     src = mapped_source(motion, rig, common)
     sk = common.skeleton
-    out, _ = retarget(motion, rig, common, RetargetSettings(ik_legs=False, ik_arms=False))
+    out, _ = retarget(motion, rig, common, replace(RETARGET, ik_legs=False, ik_arms=False))
     got = global_positions(out)
     single = [c for c in range(1, 21) if len(sk.children(sk.parents[c])) == 1]
     d_got = got[:, single] - got[:, sk.parents[single]]
@@ -151,7 +155,7 @@ def test_cmu_on_mean_skeleton_keeps_bone_directions_and_reaches_targets(mocap_ro
     cos = np.sum(d_got * d_src, -1) / np.linalg.norm(d_got, axis=-1) / np.linalg.norm(d_src, axis=-1)
     assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 0.1
     # With IK the toes and wrists sit on their targets.
-    _, report = retarget(motion, rig, common)
+    _, report = retarget(motion, rig, common, RETARGET)
     assert report["feet_residual_mean_m"] < 1e-3 and report["hands_residual_max_m"] < 1e-3
 
 
@@ -184,7 +188,7 @@ def test_rest_pose_compensation_two_rigs_same_result(mocap_root, common):
     np.testing.assert_allclose(global_positions(other), global_positions(motion), atol=1e-9)  # same motion
     assert np.abs(other.skeleton.offsets - motion.skeleton.offsets).max() > 0.05  # different bind pose
     rig = load_rig("cmu_motionbuilder", common)
-    a, _ = retarget(motion, rig, common)
+    a, _ = retarget(motion, rig, common, RETARGET)
     # Rig B's bind pose is no T-pose; like any such rig its file declares where its hips' and chest's
     # children point at rest (here: rig A's layout). Every other bone is compensated automatically.
     layouts = rest_pose(rig, motion.skeleton, bind_map(rig, motion.skeleton, common), common).layouts
@@ -193,13 +197,14 @@ def test_rest_pose_compensation_two_rigs_same_result(mocap_root, common):
         sk.names[c]: d.tolist() for j, dirs in layouts.items() for c, d in zip(sk.children(j), dirs, strict=True)
     }
     rig_b = rig_from_config("rig_b", {**rig_cfg("cmu_motionbuilder"), "rest_directions": rest_directions}, common)
-    b, _ = retarget(other, rig_b, common)
+    b, _ = retarget(other, rig_b, common, RETARGET)
     assert np.abs(global_positions(a) - global_positions(b)).max() < 1e-6
     # Declaring rig A's own layout changes nothing for rig A.
     a2, _ = retarget(
         motion,
         rig_from_config("rig_a", {**rig_cfg("cmu_motionbuilder"), "rest_directions": rest_directions}, common),
         common,
+        RETARGET,
     )
     assert np.abs(global_positions(a2) - global_positions(a)).max() < 1e-9
     # Copying the local rotations without compensation bends the limbs wrongly.
@@ -271,6 +276,30 @@ def test_rig_with_unmapped_required_joint(common):
         load_rig("nope", common)
 
 
+def test_retarget_settings_refuse_unknown_and_missing_keys_by_their_dotted_path():
+    cfg = conf_section("retarget")
+    with pytest.raises(ParamsError, match=r"^retarget\.ground_percentil: unknown key \(known: rigs, in_dir"):
+        RetargetSettings.from_config({**cfg, "ground_percentil": 5.0})
+    with pytest.raises(ParamsError, match=r"^retarget\.ik\.leg: unknown key.*; missing retarget\.ik\.legs$"):
+        ik = {**{k: v for k, v in cfg["ik"].items() if k != "legs"}, "leg": True}
+        RetargetSettings.from_config({**cfg, "ik": ik})
+    with pytest.raises(ParamsError, match=r"^retarget\.contact\.speed_mps: missing"):
+        RetargetSettings.from_config({**cfg, "contact": {"height_m": 0.03}})
+    with pytest.raises(ParamsError, match=r"^retarget\.ground_percentile: missing"):
+        RetargetSettings.from_config({k: v for k, v in cfg.items() if k != "ground_percentile"})
+
+
+def test_a_rig_map_may_leave_out_only_its_documented_optional_keys(common):
+    mb = rig_cfg("cmu_motionbuilder")
+    rig = rig_from_config("mb", {"joints": mb["joints"]}, common)
+    assert (rig.required, rig.rest_directions, rig.up_axis, rig.bind_pose) == ((), {}, "y", "rest")
+    with pytest.raises(ParamsError, match=r"^retarget\.rigs\.mb\.up_axsi: unknown key \(known: joints, required"):
+        rig_from_config("mb", {**mb, "up_axsi": "z"}, common)
+    joints = {**mb["joints"], "LeftHand": {"joint": "LeftHand", "offset": [0.0, 0.0, 0.0]}}
+    with pytest.raises(ParamsError, match=r"^retarget\.rigs\.mb\.joints\.LeftHand\.offset: unknown key"):
+        rig_from_config("mb", {**mb, "joints": joints}, common)
+
+
 def toy_motion(names=("Hips", "UpperLeg_L"), frames: int = 4) -> Motion:
     sk = Skeleton(names, np.array([-1, 0]), np.array([[0, 1, 0], [0.1, -0.1, 0]]), (("Xposition",), ("Xrotation",)))
     pos = np.broadcast_to(sk.offsets, (frames, 2, 3)).copy()
@@ -280,10 +309,10 @@ def toy_motion(names=("Hips", "UpperLeg_L"), frames: int = 4) -> Motion:
 def test_joint_map_naming_a_joint_the_rig_lacks(common):
     rig = load_rig("bandai", common)
     with pytest.raises(RetargetError, match=r"rig 'bandai', clip 'toy'.*required source joint"):
-        retarget(toy_motion(), rig, common, clip="toy")
+        retarget(toy_motion(), rig, common, RETARGET, clip="toy")
     lenient = rig_from_config("bandai_lenient", {**copy.deepcopy(rig_cfg("bandai")), "required": []}, common)
     with pytest.raises(RetargetError, match=r"rig 'bandai_lenient', clip 'toy': joint map LeftLeg -> 'LowerLeg_L'"):
-        retarget(toy_motion(), lenient, common, clip="toy")
+        retarget(toy_motion(), lenient, common, RETARGET, clip="toy")
 
 
 def rig_cfg(name: str) -> dict:
@@ -300,7 +329,8 @@ def test_store_goes_on_past_bad_clips_and_reports_them(mocap_root, common, tmp_p
     ]
     write_motions(tmp_path / "in.npz", iter(items))
     entries = retarget_store(
-        tmp_path / "in.npz", tmp_path / "out.npz", "bandai", "bandai", RigCache(common), RetargetSettings()
+        tmp_path / "in.npz", tmp_path / "out.npz", "bandai", "bandai", RigCache(common), RETARGET,
+        CheckSettings.from_config(conf_section("retarget.checks")),
     )
     status = {e["clip"]: e for e in entries}
     assert status["good"]["status"] == "ok"

@@ -9,8 +9,9 @@ import copy
 import pytest
 import yaml
 
+from conf_sections import conf_section
 from walkvae.cli import main
-from walkvae.config import CONF_DIR, compose
+from walkvae.config import CONF_DIR, ParamsError, compose
 from walkvae.data.retarget_stage import retarget_store
 from walkvae.io import write_motions
 from walkvae.motion.bvh import read_bvh
@@ -18,6 +19,9 @@ from walkvae.motion.conventions import CMU_UNIT_M
 from walkvae.motion.resample import resample
 from walkvae.motion.retarget import RetargetSettings, RigCache, common_skeleton
 from walkvae.motion.rig_check import CheckSettings
+
+RETARGET = RetargetSettings.from_config(conf_section("retarget"))
+CHECKS = CheckSettings.from_config(conf_section("retarget.checks"))
 
 pytestmark = pytest.mark.mocap
 
@@ -108,11 +112,14 @@ def test_bad_input_is_one_line(tmp_path, capsys):
 
 
 def test_check_settings_from_config():
-    assert CheckSettings.from_config(compose()["retarget"]["checks"]) == CheckSettings()
-    with pytest.raises(ValueError, match="retarget.checks: unknown key"):
-        CheckSettings.from_config({"pelvis_pich_max_deg": 3})
+    checks = conf_section("retarget.checks")
+    assert CheckSettings.from_config(checks).scale_range == (0.6, 1.6)
+    with pytest.raises(ParamsError, match=r"retarget\.checks\.pelvis_pich_max_deg: unknown key \(known: pelvis_pitch"):
+        CheckSettings.from_config({**checks, "pelvis_pich_max_deg": 3})
+    with pytest.raises(ParamsError, match=r"retarget\.checks\.min_bone_m: missing"):
+        CheckSettings.from_config({k: v for k, v in checks.items() if k != "min_bone_m"})
     with pytest.raises(ValueError, match=r"retarget.checks.scale_range: expected \[low, high\]"):
-        CheckSettings.from_config({"scale_range": [1.0]})
+        CheckSettings.from_config({**checks, "scale_range": [1.0]})
 
 
 def test_retarget_stage_reports_the_same_warnings(mocap_root, common, tmp_path):
@@ -128,8 +135,7 @@ def test_retarget_stage_reports_the_same_warnings(mocap_root, common, tmp_path):
     cache = RigCache(common, rigs)
 
     def entry(rig: str, store: str = "in.npz") -> dict:
-        (e,) = retarget_store(tmp_path / store, tmp_path / f"out_{rig}.npz", "cmu", rig, cache, RetargetSettings(),
-                              CheckSettings())  # fmt: skip
+        (e,) = retarget_store(tmp_path / store, tmp_path / f"out_{rig}.npz", "cmu", rig, cache, RETARGET, CHECKS)
         return e
 
     ok = entry("good")
@@ -202,6 +208,6 @@ def test_an_undeclared_odd_bind_is_flagged(mocap_root, common, tmp_path, capsys)
     cache = RigCache(common, {"undeclared": good("cmu_motionbuilder"), "declared": declared})
     for rig, flagged in (("undeclared", True), ("declared", False)):
         (e,) = retarget_store(tmp_path / "odd.npz", tmp_path / f"out_{rig}.npz", "odd", rig, cache,
-                              RetargetSettings(), CheckSettings())  # fmt: skip
+                              RETARGET, CHECKS)  # fmt: skip
         assert e["status"] == "ok" and any("declare bind_pose: none" in w for w in e["warnings"]) == flagged
         assert e["warnings"] == [] or flagged

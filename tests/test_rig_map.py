@@ -19,6 +19,7 @@ from walkvae.motion.fk import global_positions
 from walkvae.motion.resample import resample
 from walkvae.motion.retarget import (
     RetargetError,
+    RetargetSettings,
     RigCache,
     bend_difference,
     check_source_rigs,
@@ -28,6 +29,8 @@ from walkvae.motion.retarget import (
     rig_from_config,
 )
 from walkvae.motion.skeleton import Motion, Skeleton
+
+RETARGET = RetargetSettings.from_config(compose()["retarget"])
 
 
 def unit(*v):
@@ -109,8 +112,8 @@ def same_clip_on_both_rigs(mocap_root, clip: str, seconds: float = 3.0):
     return resample(mb.frames(0, n), 60.0), resample(dz.frames(0, n), 60.0)
 
 
-def body_local(motion, rig, common, settings=None) -> np.ndarray:
-    out, _ = retarget(motion, rig, common, settings)
+def body_local(motion, rig, common) -> np.ndarray:
+    out, _ = retarget(motion, rig, common, RETARGET)
     feats, _ = lf.features(global_positions(out), 60.0, lf.JointRoles.from_names(lf.COMMON21), 0.333, 5.0)
     return feats[:, :63].reshape(len(feats), 21, 3)
 

@@ -148,7 +148,7 @@ def run_rig_check(args: argparse.Namespace) -> int:
     params = compose()
     try:
         common = rt.common_skeleton(params["skeleton"])
-        checks = CheckSettings.from_config(params["retarget"].get("checks"))
+        checks = CheckSettings.from_config(params["retarget"]["checks"])
         path = Path(args.rig)
         if args.rig.endswith((".yaml", ".yml")):
             if not path.is_file():

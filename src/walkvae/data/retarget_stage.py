@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from walkvae.config import strict_section
 from walkvae.data.ingest import drop_tpose
 from walkvae.io import read_motions, write_motions
 from walkvae.motion.bvh import BVHError, read_bvh
@@ -29,7 +30,7 @@ def retarget_store(
     default_rig: str,
     rig_cache: RigCache,
     settings: RetargetSettings,
-    checks=None,
+    checks: CheckSettings,
 ) -> list[dict]:
     """Retarget every clip of a clip store into ``out_path`` (streamed clip by clip).
 
@@ -80,7 +81,7 @@ def summarize(entries: list[dict]) -> dict:
 
 
 def check_files(paths, source, rig, common: CommonSkeleton, retarget_settings, tpose, fps: float,
-                settings: CheckSettings | None = None) -> list[ClipCheck]:  # fmt: skip
+                settings: CheckSettings) -> list[ClipCheck]:  # fmt: skip
     """Read, drop the T-pose, resample and retarget each BVH file of ``paths`` as the pipeline does
     (``source``: a :class:`walkvae.data.ingest.Source` for the unit scale, fps and T-pose handling),
     then check it. A file that cannot be read or retargeted gives a warning with the error."""
@@ -101,12 +102,16 @@ def check_files(paths, source, rig, common: CommonSkeleton, retarget_settings, t
 # ------------------------------------------------------------------------------------------------ figure
 
 Panel = tuple[str, object, float]  # title, global positions [F, 21, 3], fps
+#: ``retarget.plot.extra.<source>``: a BVH file, its rig and unit scale, and how many leading frames to drop
+#: (none unless the entry says so, e.g. 1 for a T-pose frame).
+EXTRA_KEYS, EXTRA_OPTIONAL = ("file", "rig", "unit_scale"), {"skip_frames": 0}
 
 
 def extra_panel(source: str, spec: Mapping, common: CommonSkeleton, rigs: RigCache, settings, fps: float) -> Panel:
     """A panel for a source the run leaves out: one BVH file (``spec``: file, rig, unit_scale,
     skip_frames), resampled to ``fps`` and retargeted."""
-    motion = read_bvh(spec["file"], float(spec["unit_scale"])).frames(int(spec.get("skip_frames", 0)))
+    spec = strict_section(spec, EXTRA_KEYS, f"retarget.plot.extra.{source}", EXTRA_OPTIONAL)
+    motion = read_bvh(spec["file"], float(spec["unit_scale"])).frames(int(spec["skip_frames"]))
     motion, _ = retarget(resample(motion, fps), rigs.get(spec["rig"]), common, settings, Path(spec["file"]).stem)
     return (
         f"{source}: {Path(spec['file']).stem} (retargeted, BVH outside this run's data)",
@@ -145,8 +150,9 @@ def write_figure(
     """Draw the figure of config ``retarget.plot`` (out, clips, extra, frames, seconds) atomically; the
     number of panels. An ``extra`` source whose BVH is absent raises FileNotFoundError: leaving it out
     would make the figure depend on which files a machine has instead of on the stage's deps and params."""
-    panels = store_panels(out_dir, sources, plot.get("clips") or {})
-    for name, spec in (plot.get("extra") or {}).items():
+    plot = strict_section(plot, ("out", "clips", "extra", "frames", "seconds"), "retarget.plot")
+    panels = store_panels(out_dir, sources, plot["clips"] or {})
+    for name, spec in (plot["extra"] or {}).items():
         if name in sources:
             continue
         if not Path(spec["file"]).is_file():

@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from walkvae.config import strict_section
 from walkvae.errors import WalkvaeError
 from walkvae.motion import quat
 from walkvae.motion.fk import fk, motion_fk
@@ -132,9 +133,10 @@ class Rig:
     rest_directions   common joint -> unit direction of the bone *ending* at it (parent -> joint) in this
                       rig's rest pose (global, Y up, facing +Z), where it differs from the common
                       skeleton's rest direction or the rig's bind layout
-    up_axis           ``y`` (default), ``z`` (every file is Z-up) or ``auto`` (per file: the axis along
-                      which the head is above the feet); a clip that is not Y-up is turned to Y-up
-    bind_pose         ``rest`` (default: the bind pose, all rotations zero, is a pose, and the rest
+    up_axis           ``y`` (when left out, :data:`RIG_OPTIONAL`), ``z`` (every file is Z-up) or ``auto``
+                      (per file: the axis along which the head is above the feet); a clip that is not
+                      Y-up is turned to Y-up
+    bind_pose         ``rest`` (when left out: the bind pose, all rotations zero, is a pose, and the rest
                       layouts of the hips' and chest's children come from it) or ``none`` (the bind is
                       no pose, e.g. every bone along its local +Y: nothing is taken from it; every
                       common bone follows the source bone's world direction, the hips and chest
@@ -146,8 +148,18 @@ class Rig:
     joints: dict[str, tuple[SourcePoint, ...]]
     required: tuple[str, ...]
     rest_directions: dict[str, np.ndarray]
-    up_axis: str = "y"
-    bind_pose: str = "rest"
+    up_axis: str
+    bind_pose: str
+
+
+#: What a rig map may leave out, and what leaving it out means (see :class:`Rig`): no source joints
+#: required beyond the mapped ones, no rest directions other than the bind's, Y up, the bind a pose. A rig
+#: map has no other keys; ``joints`` it must have.
+RIG_OPTIONAL = {"required": [], "rest_directions": {}, "up_axis": "y", "bind_pose": "rest"}
+
+
+#: A ``{joint: J}`` source point without ``offset_m`` is J itself.
+SOURCE_POINT_OPTIONAL = {"offset_m": (0.0, 0.0, 0.0)}
 
 
 def _source_point(entry, rig: str, joint: str) -> SourcePoint:
@@ -156,7 +168,8 @@ def _source_point(entry, rig: str, joint: str) -> SourcePoint:
     if isinstance(entry, dict) and "end_site" in entry:
         return SourcePoint(str(entry["end_site"]), end_site=True)
     if isinstance(entry, dict) and "joint" in entry:
-        offset = tuple(float(v) for v in entry.get("offset_m", (0.0, 0.0, 0.0)))
+        point = strict_section(entry, ("joint",), f"retarget.rigs.{rig}.joints.{joint}", SOURCE_POINT_OPTIONAL)
+        offset = tuple(float(v) for v in point["offset_m"])
         if len(offset) != 3:
             raise RetargetError(f"rig {rig!r}: joints.{joint}.offset_m must have 3 numbers")
         return SourcePoint(str(entry["joint"]), offset)
@@ -169,6 +182,7 @@ def rig_from_config(name: str, cfg: dict, common: CommonSkeleton) -> Rig:
     """Parse and check a rig config against the common skeleton (every common joint must be mapped)."""
     if not isinstance(cfg, dict) or "joints" not in cfg:
         raise RetargetError(f"rig {name!r}: no 'joints' map")
+    cfg = strict_section(cfg, ("joints",), f"retarget.rigs.{name}", RIG_OPTIONAL)
     mapping = cfg["joints"] or {}
     unknown = [j for j in mapping if j not in common.skeleton.names]
     if unknown:
@@ -181,20 +195,20 @@ def rig_from_config(name: str, cfg: dict, common: CommonSkeleton) -> Rig:
         options = entry if isinstance(entry, list) else [entry]
         joints[joint] = tuple(_source_point(e, name, joint) for e in options)
     rest = {}
-    for joint, d in (cfg.get("rest_directions") or {}).items():
+    for joint, d in (cfg["rest_directions"] or {}).items():
         if joint not in common.skeleton.names or joint == common.skeleton.names[0]:
             raise RetargetError(f"rig {name!r}: rest_directions.{joint} must name a non-root common joint")
         d = np.asarray(d, dtype=np.float64)
         if d.shape != (3,) or np.linalg.norm(d) < 1e-9:
             raise RetargetError(f"rig {name!r}: rest_directions.{joint} must be a non-zero [x, y, z]")
         rest[joint] = d / np.linalg.norm(d)
-    up_axis = str(cfg.get("up_axis", "y")).lower()
+    up_axis = str(cfg["up_axis"]).lower()
     if up_axis not in UP_AXES:
         raise RetargetError(f"rig {name!r}: up_axis must be one of {', '.join(UP_AXES)}, got {cfg['up_axis']!r}")
-    bind_pose = str(cfg.get("bind_pose", "rest")).lower()
+    bind_pose = str(cfg["bind_pose"]).lower()
     if bind_pose not in BIND_POSES:
         raise RetargetError(f"rig {name!r}: bind_pose must be one of {', '.join(BIND_POSES)}, got {cfg['bind_pose']!r}")
-    return Rig(name, joints, tuple(cfg.get("required") or ()), rest, up_axis, bind_pose)
+    return Rig(name, joints, tuple(cfg["required"] or ()), rest, up_axis, bind_pose)
 
 
 UP_AXES = ("y", "z", "auto")
@@ -369,27 +383,35 @@ def bend_difference(common_bones: tuple[np.ndarray, np.ndarray], rig_bones: tupl
 class RetargetSettings:
     """``retarget`` params: contact thresholds and the IK switches (see conf/retarget/default.yaml)."""
 
-    ground_percentile: float = 5.0
-    contact_height_m: float = 0.03
-    contact_speed_mps: float = 0.4
-    ik_legs: bool = True
-    ik_arms: bool = True
-    lower_root: bool = True
-    root_smooth_s: float = 0.1
+    ground_percentile: float
+    contact_height_m: float
+    contact_speed_mps: float
+    ik_legs: bool
+    ik_arms: bool
+    lower_root: bool
+    root_smooth_s: float
 
     @classmethod
     def from_config(cls, cfg: dict) -> RetargetSettings:
-        contact = cfg.get("contact", {})
-        ik = cfg.get("ik", {})
+        """From the whole ``retarget`` section (its other keys are the stage's, the rigs' and the checks')."""
+        cfg = strict_section(cfg, RETARGET_KEYS, "retarget")
+        contact = strict_section(cfg["contact"], ("height_m", "speed_mps"), "retarget.contact")
+        ik = strict_section(cfg["ik"], ("legs", "arms", "lower_root", "root_smooth_s"), "retarget.ik")
         return cls(
-            ground_percentile=float(cfg.get("ground_percentile", cls.ground_percentile)),
-            contact_height_m=float(contact.get("height_m", cls.contact_height_m)),
-            contact_speed_mps=float(contact.get("speed_mps", cls.contact_speed_mps)),
-            ik_legs=bool(ik.get("legs", True)),
-            ik_arms=bool(ik.get("arms", True)),
-            lower_root=bool(ik.get("lower_root", True)),
-            root_smooth_s=float(ik.get("root_smooth_s", cls.root_smooth_s)),
+            ground_percentile=float(cfg["ground_percentile"]),
+            contact_height_m=float(contact["height_m"]),
+            contact_speed_mps=float(contact["speed_mps"]),
+            ik_legs=bool(ik["legs"]),
+            ik_arms=bool(ik["arms"]),
+            lower_root=bool(ik["lower_root"]),
+            root_smooth_s=float(ik["root_smooth_s"]),
         )
+
+
+#: The keys of ``retarget`` (conf/retarget/default.yaml): the stage's folders and report, the rig maps, the
+#: settings of :class:`RetargetSettings`, the rig checks' ranges and the stage's figure.
+RETARGET_KEYS = ("rigs", "in_dir", "out_dir", "report", "rig_dir", "ground_percentile", "contact", "ik", "checks",
+                 "plot")  # fmt: skip
 
 
 def _chain_length(points: np.ndarray, ids: list[int]) -> float:
@@ -556,7 +578,7 @@ class RetargetTrace:
 
 
 def retarget(
-    motion: Motion, rig: Rig, common: CommonSkeleton, settings: RetargetSettings | None = None, clip: str = ""
+    motion: Motion, rig: Rig, common: CommonSkeleton, settings: RetargetSettings, clip: str = ""
 ) -> tuple[Motion, dict]:
     """Retarget ``motion`` (any rig, metres) onto the common skeleton.
 
@@ -571,10 +593,9 @@ def retarget(
 
 
 def retarget_trace(
-    motion: Motion, rig: Rig, common: CommonSkeleton, settings: RetargetSettings | None = None, clip: str = ""
+    motion: Motion, rig: Rig, common: CommonSkeleton, settings: RetargetSettings, clip: str = ""
 ) -> RetargetTrace:
     """:func:`retarget`, keeping the intermediate arrays (:class:`RetargetTrace`)."""
-    settings = settings or RetargetSettings()
     clip = clip or motion.source
     sk = common.skeleton
     bound = bind_map(rig, motion.skeleton, common, clip)
@@ -812,7 +833,7 @@ def retarget_clip(
     motion: Motion,
     rig: str | Rig,
     common: CommonSkeleton,
-    settings: RetargetSettings | None = None,
+    settings: RetargetSettings,
     rigs: dict | None = None,
     clip: str = "",
 ) -> tuple[Motion, dict]:

@@ -35,10 +35,11 @@ does not depend on which leg is called left.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
+from walkvae.config import strict_section
 from walkvae.motion import quat
 from walkvae.motion.retarget import ARMS, LEGS, CommonSkeleton, RetargetTrace, axis_name, detect_up
 
@@ -49,35 +50,32 @@ UP = np.array([0.0, 1.0, 0.0])
 class CheckSettings:
     """``retarget.checks``: the largest (or smallest) plausible value of each figure."""
 
-    pelvis_pitch_max_deg: float = 30.0
-    pelvis_yaw_max_deg: float = 45.0
-    facing_max_deg: float = 75.0
-    layout_max_deg: float = 25.0
-    bone_direction_max_deg: float = 30.0
-    legs_lateral_min_m: float = 0.0
-    contact_toe_height_m: tuple[float, float] = (0.0, 0.08)
-    below_ground_m: float = 0.03
-    below_ground_max_fraction: float = 0.1
-    scale_range: tuple[float, float] = (0.6, 1.6)
-    bone_length_ratio_range: tuple[float, float] = (0.3, 3.0)
-    min_bone_m: float = 0.02
-    bind_legs_max_deg: float = 120.0
+    pelvis_pitch_max_deg: float
+    pelvis_yaw_max_deg: float
+    facing_max_deg: float
+    layout_max_deg: float
+    bone_direction_max_deg: float
+    legs_lateral_min_m: float
+    contact_toe_height_m: tuple[float, float]
+    below_ground_m: float
+    below_ground_max_fraction: float
+    scale_range: tuple[float, float]
+    bone_length_ratio_range: tuple[float, float]
+    min_bone_m: float
+    bind_legs_max_deg: float
 
     @classmethod
-    def from_config(cls, cfg: dict | None) -> CheckSettings:
-        """From the ``retarget.checks`` mapping; a key it lacks keeps the default, an unknown key is an error."""
-        cfg = dict(cfg or {})
-        unknown = sorted(set(cfg) - set(cls.__dataclass_fields__))
-        if unknown:
-            raise ValueError(f"retarget.checks: unknown key(s) {unknown}")
+    def from_config(cls, cfg: dict) -> CheckSettings:
+        """From the ``retarget.checks`` mapping, which sets every figure's limit."""
+        cfg = strict_section(cfg, [f.name for f in fields(cls)], "retarget.checks")
+        ranges = {f.name for f in fields(cls) if f.type == "tuple[float, float]"}
         values = {}
         for key, value in cfg.items():
-            default = getattr(cls, key)
             try:
-                values[key] = tuple(float(v) for v in value) if isinstance(default, tuple) else float(value)
+                values[key] = tuple(float(v) for v in value) if key in ranges else float(value)
             except (TypeError, ValueError):
                 raise ValueError(f"retarget.checks.{key}: expected a number or [low, high], got {value!r}") from None
-            if isinstance(default, tuple) and len(values[key]) != 2:
+            if key in ranges and len(values[key]) != 2:
                 raise ValueError(f"retarget.checks.{key}: expected [low, high], got {value!r}")
         return cls(**values)
 
@@ -210,9 +208,8 @@ def bind_figures(trace: RetargetTrace, common: CommonSkeleton) -> dict:
     return fig
 
 
-def clip_figures(trace: RetargetTrace, common: CommonSkeleton, settings: CheckSettings | None = None) -> dict:
+def clip_figures(trace: RetargetTrace, common: CommonSkeleton, settings: CheckSettings) -> dict:
     """Every check's figure for one retargeted clip."""
-    settings = settings or CheckSettings()
     names = common.skeleton.names
     return {
         **orientation_figures(trace, names),
@@ -224,9 +221,9 @@ def clip_figures(trace: RetargetTrace, common: CommonSkeleton, settings: CheckSe
     }
 
 
-def warnings(fig: dict, settings: CheckSettings | None = None) -> list[str]:
+def warnings(fig: dict, settings: CheckSettings) -> list[str]:
     """One line per implausible figure of :func:`clip_figures`, naming the likely mistake in the map."""
-    s = settings or CheckSettings()
+    s = settings
     out = []
     if fig.get("up_axis", "+y") != "+y":
         out.append(
@@ -339,7 +336,7 @@ class ClipCheck:
     warnings: list[str]
 
 
-def check_trace(trace: RetargetTrace, common: CommonSkeleton, settings: CheckSettings | None = None) -> ClipCheck:
+def check_trace(trace: RetargetTrace, common: CommonSkeleton, settings: CheckSettings) -> ClipCheck:
     """The figures and warnings of one retargeted clip."""
     fig = clip_figures(trace, common, settings)
     return ClipCheck(trace.motion.source, trace.motion.num_frames, fig, warnings(fig, settings))
