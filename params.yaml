@@ -16,6 +16,7 @@ data:
       - walk_turn
       clips: null
       subject_pattern: ^(syn\d+)_
+      category_pattern: null
 features:
   splits:
     sources:

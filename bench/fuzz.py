@@ -26,6 +26,7 @@ import sys
 import tempfile
 import time
 import tracemalloc
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -185,7 +186,7 @@ print(before, peak_rss(), motion.rotations.nbytes + motion.positions.nbytes)
 
 
 def cost_figures() -> None:
-    limits = BVHLimits(max_joints=20_000, max_depth=2_000)
+    limits = replace(DEFAULT_LIMITS, max_joints=20_000, max_depth=2_000)
     wide = sibling_joints(20_000)
     t0 = time.process_time()
     motion, _ = parse_bvh_bytes(wide, "wide.bvh", limits=limits)

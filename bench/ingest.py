@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from walkvae.cli import FILES_SOURCE
 from walkvae.config import PROJECT_ROOT
 from walkvae.data.ingest import Source, TposeSettings, ingest_source
 from walkvae.motion.bvh import read_bvh
@@ -68,8 +69,8 @@ def walkvae_read(files: list[Path]) -> int:
 
 
 def all_files_source(root: Path) -> Source:
-    return Source(name="bench", root=root, glob="*.bvh", rig="cmu_motionbuilder", unit_scale=CMU_UNIT_M,
-                  tpose="auto")
+    return Source.from_config("bench", {**FILES_SOURCE, "root": str(root), "rig": "cmu_motionbuilder",
+                                        "unit_scale": CMU_UNIT_M})
 
 
 def walkvae_ingest(root: Path, out: Path, visit=None) -> int:

@@ -3,14 +3,26 @@ every kind of broken file in tests/data/bad_bvh (each must raise BVHError naming
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from conf_sections import conf_section
+from walkvae.config import ParamsError
 from walkvae.motion import bvh, quat
-from walkvae.motion.bvh import BVHError, BVHLimits, format_bvh, parse_bvh, parse_bvh_bytes, read_bvh, write_bvh
+from walkvae.motion.bvh import (
+    DEFAULT_LIMITS,
+    BVHError,
+    BVHLimits,
+    format_bvh,
+    parse_bvh,
+    parse_bvh_bytes,
+    read_bvh,
+    write_bvh,
+)
 from walkvae.motion.conventions import CM_M, CMU_UNIT_M
 from walkvae.motion.fk import motion_fk
 
@@ -378,11 +390,11 @@ def test_channel_order_within_a_joint_is_respected():
 
 
 @pytest.mark.parametrize("name, limits", [
-    ("deep_hierarchy.bvh", BVHLimits(max_depth=1000, max_joints=1000)),
-    ("too_many_joints.bvh", BVHLimits(max_joints=1001)),
-    ("frame_time_too_long.bvh", BVHLimits(min_fps=0.001)),
-    ("huge_rotation.bvh", BVHLimits(max_abs_rotation_deg=1e308)),
-    ("huge_offset.bvh", BVHLimits(max_abs_length=1e300)),
+    ("deep_hierarchy.bvh", replace(DEFAULT_LIMITS, max_depth=1000, max_joints=1000)),
+    ("too_many_joints.bvh", replace(DEFAULT_LIMITS, max_joints=1001)),
+    ("frame_time_too_long.bvh", replace(DEFAULT_LIMITS, min_fps=0.001)),
+    ("huge_rotation.bvh", replace(DEFAULT_LIMITS, max_abs_rotation_deg=1e308)),
+    ("huge_offset.bvh", replace(DEFAULT_LIMITS, max_abs_length=1e300)),
 ])
 def test_limits_are_settings_not_parser_limits(name, limits):
     """Each limit is the only reason its file is refused: raised, the file reads (1,000 levels deep
@@ -406,11 +418,11 @@ def test_twenty_thousand_sibling_joints_read_and_a_late_duplicate_is_named():
     """The duplicate-name check is one set lookup per joint (it once compared every pair: 11 s here;
     bench/fuzz.py prints the time)."""
     text = sibling_rig(20_000)
-    motion, _ = parse_bvh(text, "wide.bvh", limits=BVHLimits(max_joints=20_000))
+    motion, _ = parse_bvh(text, "wide.bvh", limits=replace(DEFAULT_LIMITS, max_joints=20_000))
     assert motion.skeleton.num_joints == 20_000 and set(motion.skeleton.parents[1:]) == {0}
     twin = text.replace("JOINT J19999\n", "JOINT J3\n")
     with pytest.raises(BVHError, match=r"wide\.bvh:\d+: duplicate joint name 'J3'"):
-        parse_bvh(twin, "wide.bvh", limits=BVHLimits(max_joints=20_000))
+        parse_bvh(twin, "wide.bvh", limits=replace(DEFAULT_LIMITS, max_joints=20_000))
 
 
 @pytest.mark.parametrize("change, key", [({"max_depth": 0}, "max_depth"), ({"max_joints": 2.5}, "max_joints"),
@@ -418,8 +430,11 @@ def test_twenty_thousand_sibling_joints_read_and_a_late_duplicate_is_named():
                                          ({"max_abs_length": True}, "max_abs_length"),
                                          ({"min_fps": 10, "max_fps": 5}, "min_fps"), ({"max_fsp": 5}, "max_fsp")])
 def test_bad_limits_name_the_setting(change, key):
-    with pytest.raises(ValueError, match=rf"^{key}"):
-        BVHLimits.from_config(change)
+    limits = conf_section("ingest.bvh")
+    with pytest.raises(ValueError, match=rf"^(ingest\.bvh\.)?{key}"):
+        BVHLimits.from_config({**limits, **change})
+    with pytest.raises(ParamsError, match=r"^ingest\.bvh\.max_fps: missing"):
+        BVHLimits.from_config({k: v for k, v in limits.items() if k != "max_fps"})
 
 
 def test_bad_arguments_are_refused():

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from walkvae.cli import FILES_SOURCE
 from walkvae.config import PROJECT_ROOT, compose
 from walkvae.data.ingest import (
     Source,
@@ -33,7 +34,7 @@ from walkvae.data.ingest import (
 from walkvae.data.resample_stage import resample_store
 from walkvae.data.tpose import blend_end
 from walkvae.io import read_motions
-from walkvae.motion.bvh import BVHLimits, read_bvh
+from walkvae.motion.bvh import DEFAULT_LIMITS, read_bvh
 from walkvae.motion.conventions import CMU_UNIT_M
 
 CMU_PICK = ["02_01", "03_01", "16_15", "35_01"]  # cgspeed walks of three subjects, a converted uneven walk
@@ -52,6 +53,11 @@ def params_with(overrides: list[str]) -> dict:
     if not any(o.startswith("data=") for o in overrides):
         overrides = ["data=cmu", *overrides]
     return copy.deepcopy(_composed(tuple(overrides)))
+
+
+def files_source(name: str, **changes) -> Source:
+    """A source of BVH files as ``walkvae rig check FILES`` reads them, with ``changes``."""
+    return Source.from_config(name, {**FILES_SOURCE, **changes})
 
 
 def cmu_source(mocap_root: Path, **changes) -> Source:
@@ -80,7 +86,7 @@ def test_default_sources_compose():
     both = sources_from_params(params_with(["data=cmu_bandai"]), base=PROJECT_ROOT)
     assert [s.name for s in both] == ["cmu", "bandai"] and both[1].unit_scale == 0.01 and both[1].tpose == "false"
     assert tpose_settings(p["ingest"]) == TposeSettings(20.0, 15.0)
-    assert bvh_limits(p["ingest"]) == BVHLimits()  # conf/ spells out the reader's defaults
+    assert bvh_limits(p["ingest"]) == DEFAULT_LIMITS  # conf/ spells out the limits of a file read outside it
 
 
 @pytest.mark.parametrize("change, key", [({"unit_scale": -1}, "unit_scale"), ({"tpose": "maybe"}, "tpose"),
@@ -209,7 +215,7 @@ def test_drop_tpose_shares_one_fk_and_drops_what_detection_and_blend_say(mocap_r
     detect_tpose and blend_end find on their own (cgspeed Motionbuilder and Daz rigs, converted files)."""
     settings, seen = TposeSettings(), set()
     for folder, scale, pick in (("cmu", CMU_UNIT_M, "*_0[1-3].bvh"), ("cmu_daz", 0.01, "*.bvh")):
-        source = Source(name=folder, root=mocap_root / folder, unit_scale=scale)
+        source = files_source(folder, root=str(mocap_root / folder), unit_scale=scale)
         for path in sorted((mocap_root / folder).glob(pick))[:12]:
             motion = read_bvh(path, scale)
             expected = (blend_end(motion, settings.blend_growth, round(settings.blend_max_s * motion.fps))
@@ -227,8 +233,7 @@ def test_bad_files_are_skipped_with_file_and_line_and_tpose_forced(mocap_root, t
     shutil.copy(mocap_root / "cmu" / "03_01.bvh", folder / "03_01.bvh")
     for bad in ("nan_value.bvh", "truncated_hierarchy.bvh", "empty.bvh"):
         shutil.copy(BAD / bad, folder / bad)
-    source = Source.from_config("mine", {"root": str(folder), "unit_scale": CMU_UNIT_M, "tpose": True,
-                                         "subject_pattern": r"^(\d+)_"})
+    source = files_source("mine", root=str(folder), unit_scale=CMU_UNIT_M, tpose=True, subject_pattern=r"^(\d+)_")
     log = io.StringIO()
     manifest = ingest([source], tmp_path / "out", tmp_path / "out" / "manifest.json", TposeSettings(), log)
     entries = {e["file"]: e for e in manifest["sources"]["mine"]["files"]}
@@ -240,7 +245,7 @@ def test_bad_files_are_skipped_with_file_and_line_and_tpose_forced(mocap_root, t
     ok = entries["03_01.bvh"]
     assert ok["tpose_dropped"] is True and ok["subject"] == "03"  # forced drop; subject from the pattern
     assert ok["frames"] == read_bvh(folder / "03_01.bvh").num_frames - 1
-    source = Source.from_config("mine", {"root": str(folder), "unit_scale": CMU_UNIT_M, "tpose": False, "fps": 100})
+    source = files_source("mine", root=str(folder), unit_scale=CMU_UNIT_M, tpose=False, fps=100)
     manifest = ingest([source], tmp_path / "out", tmp_path / "out" / "manifest.json", TposeSettings(), io.StringIO())
     ok = {e["file"]: e for e in manifest["sources"]["mine"]["files"]}["03_01.bvh"]
     assert ok["tpose_dropped"] is False and ok["fps"] == 100.0  # the source's fps overrides the header
@@ -258,9 +263,10 @@ def test_stage_exits_nonzero_only_when_nothing_was_read(tmp_path, monkeypatch, c
     folder = tmp_path / "src"
     folder.mkdir()
     shutil.copy(BAD / "nan_value.bvh", folder / "a.bvh")
-    params = {"data": {"sources": {"s": {"root": str(folder), "unit_scale": 0.01, "tpose": False}}},
-              "ingest": {"out_dir": str(tmp_path / "ingest"), "manifest": str(tmp_path / "ingest" / "manifest.json"),
-                         "tpose_arm_max_elevation_deg": 20.0, "tpose_jump_deg": 15.0}}
+    source = {**FILES_SOURCE, "root": str(folder), "unit_scale": 0.01, "tpose": False}
+    ingest_cfg = {**_composed(())["ingest"], "out_dir": str(tmp_path / "ingest"),
+                  "manifest": str(tmp_path / "ingest" / "manifest.json")}
+    params = {"data": {"sources": {"s": source}}, "ingest": ingest_cfg}
     stage = load_stage("ingest")
     monkeypatch.setattr(stage, "load_params", lambda: params)
     assert stage.main() == 1
@@ -299,7 +305,7 @@ def test_any_failure_of_one_file_skips_that_file_only_and_the_manifest_is_writte
         return real_read(path, *args, **kwargs)
 
     monkeypatch.setattr(ingest_module, "read_bvh", read)
-    source = Source.from_config("mine", {"root": str(folder), "glob": "*", "unit_scale": 0.01, "tpose": False})
+    source = files_source("mine", root=str(folder), glob="*", unit_scale=0.01, tpose=False)
     log = io.StringIO()
     manifest_path = tmp_path / "out" / "manifest.json"
     manifest = ingest([source], tmp_path / "out", manifest_path, TposeSettings(), log)
@@ -322,21 +328,21 @@ def test_limits_reach_the_reader_and_bad_limits_name_their_key(tmp_path):
     folder = tmp_path / "slow"
     folder.mkdir()
     shutil.copy(BAD / "frame_time_too_long.bvh", folder / "a.bvh")
-    source = Source.from_config("s", {"root": str(folder), "unit_scale": 0.01, "tpose": False})
+    source = files_source("s", root=str(folder), unit_scale=0.01, tpose=False)
     manifest = ingest([source], tmp_path / "out", tmp_path / "m.json", TposeSettings(), io.StringIO(),
-                      limits=bvh_limits({"bvh": {"min_fps": 0.0005}}))
+                      limits=bvh_limits({"bvh": {**DEFAULT_LIMITS.__dict__, "min_fps": 0.0005}}))
     assert manifest["totals"]["ok"] == 1 and manifest["sources"]["s"]["files"][0]["fps"] == 0.001
     for bvh_cfg, key in (({"max_depth": 0}, "max_depth"), ({"max_fps": float("nan")}, "max_fps"),
                          ({"max_joints": "many"}, "max_joints"), ({"depth": 3}, "depth")):
         with pytest.raises(SourceConfigError, match=rf"^ingest\.bvh\.{key}: "):
-            bvh_limits({"bvh": bvh_cfg})
-    fast = Source.from_config("s", {"root": str(folder), "unit_scale": 0.01, "fps": 5000})
+            bvh_limits({"bvh": {**DEFAULT_LIMITS.__dict__, **bvh_cfg}})
+    fast = files_source("s", root=str(folder), unit_scale=0.01, fps=5000)
     with pytest.raises(SourceConfigError, match=r"data\.sources\.s\.fps: 5000 is outside 1 to 1000 fps"):
         ingest([fast], tmp_path / "out2", tmp_path / "m2.json")
     assert not (tmp_path / "m2.json").exists() and not (tmp_path / "out2").exists()  # refused before any work
     for key in ("tpose_jump_deg", "tpose_arm_max_elevation_deg"):
         with pytest.raises(SourceConfigError, match=rf"ingest\.{key}"):
-            tpose_settings({"tpose_arm_max_elevation_deg": 20.0, "tpose_jump_deg": 15.0, key: float("nan")})
+            tpose_settings({**_composed(())["ingest"], key: float("nan")})
 
 
 @pytest.mark.parametrize("fps", [float("inf"), float("nan"), 0.0])

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
+from walkvae.cli import FILES_SOURCE
 from walkvae.config import CONF_DIR, compose
 from walkvae.data.ingest import Source, TposeSettings, drop_tpose
 from walkvae.data.tpose import blend_end
@@ -93,7 +94,7 @@ def test_blend_end_finds_where_the_pose_stops_moving_away_from_the_tpose():
 
 @pytest.mark.mocap
 def test_ingest_drops_the_daz_blend_and_one_motionbuilder_frame(mocap_root):
-    source = Source("s", root=mocap_root, tpose="auto")
+    source = Source.from_config("s", {**FILES_SOURCE, "root": str(mocap_root), "unit_scale": 1.0})
     for folder, unit_scale, clip, frames in (("cmu_daz", CM_M, "02_01", 5), ("cmu_daz", CM_M, "12_01", 5),
                                              ("cmu", CMU_UNIT_M, "02_01", 1), ("cmu", CMU_UNIT_M, "07_01", 1)):
         motion = read_bvh(mocap_root / folder / f"{clip}.bvh", unit_scale)
@@ -104,7 +105,8 @@ def test_ingest_drops_the_daz_blend_and_one_motionbuilder_frame(mocap_root):
 
 
 def same_clip_on_both_rigs(mocap_root, clip: str, seconds: float = 3.0):
-    source, settings = Source("s", root=mocap_root, tpose="auto"), TposeSettings()
+    source = Source.from_config("s", {**FILES_SOURCE, "root": str(mocap_root), "unit_scale": 1.0})
+    settings = TposeSettings()
     mb, mb_drop = drop_tpose(read_bvh(mocap_root / "cmu" / f"{clip}.bvh", CMU_UNIT_M), source, settings)
     dz, dz_drop = drop_tpose(read_bvh(mocap_root / "cmu_daz" / f"{clip}.bvh", CM_M), source, settings)
     mb = mb.frames(dz_drop - mb_drop)  # both cgspeed files: the same file frames

@@ -17,6 +17,7 @@ data:
       categories: [walk, walk_turn]
       clips: null
       subject_pattern: "^(syn\\d+)_"
+      category_pattern: null   # the categories come from INDEX.tsv
 # Subject splits for this source (merged into features.splits.sources): whole body variants held out.
 features:
   splits:

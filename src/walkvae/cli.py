@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from walkvae.config import PARAMS_FILE, compose, load_params
+from walkvae.config import PARAMS_FILE, ParamsError, compose, load_params
 from walkvae.errors import WalkvaeError
 
 
@@ -130,6 +130,12 @@ def find_source(source: str | None, rig: str) -> tuple[str, dict] | None:
     return name, compose([f"data={known[name][0]}"])["data"]["sources"][name]
 
 
+#: The source of ``walkvae rig check FILES --unit-scale U`` when no source in conf/data uses the rig: the
+#: files as given, frame rate from their headers, a T-pose in frame 0 detected.
+FILES_SOURCE = {"root": ".", "glob": "*.bvh", "rig": "", "fps": None, "tpose": "auto", "index": None,
+                "categories": None, "clips": None, "subject_pattern": None, "category_pattern": None}  # fmt: skip
+
+
 def run_rig_check(args: argparse.Namespace) -> int:
     import yaml
 
@@ -161,13 +167,13 @@ def run_rig_check(args: argparse.Namespace) -> int:
         return fail(str(err))
     if found is None and (not args.files or args.unit_scale is None):
         return fail(f"no source in conf/data uses rig {rig_name!r}: give --source, or FILES with --unit-scale")
-    name, cfg = found or ("files", {"root": ".", "unit_scale": args.unit_scale, "tpose": "auto"})
+    name, cfg = found or ("files", {**FILES_SOURCE, "unit_scale": args.unit_scale})
     if args.unit_scale is not None:
         cfg = {**cfg, "unit_scale": args.unit_scale}
     try:
         source = Source.from_config(name, cfg, PROJECT_ROOT)
         files = [Path(f) for f in args.files] if args.files else select_files(source).selected
-    except SourceConfigError as err:
+    except (SourceConfigError, ParamsError) as err:
         return fail(str(err))
     missing = [str(f) for f in files if not f.is_file()]
     if missing:

@@ -19,12 +19,13 @@ import math
 import re
 import sys
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TextIO
 
 import numpy as np
 
+from walkvae.config import ParamsError, strict_section
 from walkvae.data.tpose import blend_end, blend_window, leading_positions
 from walkvae.errors import WalkvaeError
 from walkvae.files import atomic_write_json
@@ -45,16 +46,16 @@ class Source:
 
     name: str
     root: Path
-    glob: str = "*.bvh"
-    rig: str = ""
-    unit_scale: float = 1.0
-    fps: float | None = None
-    tpose: str = "auto"  # "auto" | "true" | "false"
-    index: Path | None = None
-    categories: tuple[str, ...] | None = None
-    clips: tuple[str, ...] | None = None
-    subject_pattern: str | None = None
-    category_pattern: str | None = None
+    glob: str
+    rig: str
+    unit_scale: float
+    fps: float | None
+    tpose: str  # "auto" | "true" | "false"
+    index: Path | None
+    categories: tuple[str, ...] | None
+    clips: tuple[str, ...] | None
+    subject_pattern: str | None
+    category_pattern: str | None
 
     @classmethod
     def from_config(cls, name: str, cfg: dict, base: Path = Path(".")) -> Source:
@@ -64,11 +65,12 @@ class Source:
             raise SourceConfigError(f"{where}: expected a mapping, got {type(cfg).__name__}")
         if not cfg.get("root"):
             raise SourceConfigError(f"{where}.root: missing (the folder holding the BVH files)")
-        unit_scale = _positive_number(cfg.get("unit_scale", 1.0), f"{where}.unit_scale", "metres per file unit")
+        cfg = strict_section(cfg, [f.name for f in fields(cls) if f.name != "name"], where)
+        unit_scale = _positive_number(cfg["unit_scale"], f"{where}.unit_scale", "metres per file unit")
         fps = cfg.get("fps")
         if fps is not None:
             fps = _positive_number(fps, f"{where}.fps", "frames per second or null")
-        tpose = str(cfg.get("tpose", "auto")).lower()
+        tpose = str(cfg["tpose"]).lower()
         if tpose not in ("auto", "true", "false"):
             raise SourceConfigError(f"{where}.tpose: must be auto, true or false, got {cfg.get('tpose')!r}")
         for key in ("subject_pattern", "category_pattern"):
@@ -377,19 +379,27 @@ def sources_from_params(params: dict, base: Path = Path(".")) -> list[Source]:
     return [Source.from_config(name, cfg, base) for name, cfg in sources.items()]
 
 
+#: The keys of ``ingest``: the stage's outputs, the T-pose settings and the BVH reader's limits.
+INGEST_KEYS = ("out_dir", "manifest", "tpose_arm_max_elevation_deg", "tpose_jump_deg", "tpose_blend_growth",
+               "tpose_blend_max_s", "bvh")  # fmt: skip
+
+
 def tpose_settings(ingest_cfg: dict) -> TposeSettings:
-    angles = (_positive_number(ingest_cfg.get(key), f"ingest.{key}", "degrees")
+    """``ingest.tpose_*`` (:class:`TposeSettings`)."""
+    ingest_cfg = strict_section(ingest_cfg, INGEST_KEYS, "ingest")
+    angles = (_positive_number(ingest_cfg[key], f"ingest.{key}", "degrees")
               for key in ("tpose_arm_max_elevation_deg", "tpose_jump_deg"))
-    blend = (_positive_number(ingest_cfg.get(key, default), f"ingest.{key}", what)
-             for key, default, what in (("tpose_blend_growth", TposeSettings.blend_growth, "a fraction per frame"),
-                                        ("tpose_blend_max_s", TposeSettings.blend_max_s, "seconds")))
+    blend = (_positive_number(ingest_cfg[key], f"ingest.{key}", what)
+             for key, what in (("tpose_blend_growth", "a fraction per frame"), ("tpose_blend_max_s", "seconds")))
     return TposeSettings(*angles, *blend)
 
 
 def bvh_limits(ingest_cfg: dict) -> BVHLimits:
-    """``ingest.bvh``: what a BVH file may hold (defaults of :class:`BVHLimits` for missing keys)."""
+    """``ingest.bvh``: what a BVH file may hold (every limit set there)."""
     try:
-        return BVHLimits.from_config(ingest_cfg.get("bvh"))
+        return BVHLimits.from_config(ingest_cfg["bvh"], "ingest.bvh")
+    except ParamsError as err:  # names the key already
+        raise SourceConfigError(str(err)) from None
     except (TypeError, ValueError) as err:
         raise SourceConfigError(f"ingest.bvh.{err}") from None
 

@@ -27,6 +27,7 @@ from typing import BinaryIO, NamedTuple
 
 import numpy as np
 
+from walkvae.config import strict_section
 from walkvae.errors import WalkvaeError
 from walkvae.motion import quat
 from walkvae.motion.skeleton import Motion, Skeleton
@@ -53,12 +54,12 @@ class BVHLimits:
     """What a readable file may hold (``ingest.bvh`` in conf/config.yaml); beyond any limit, a file is
     a :class:`BVHError`. Lengths are in file units, before ``unit_scale``."""
 
-    max_depth: int = 64  # joints from the root to the deepest joint, root included
-    max_joints: int = 1000
-    min_fps: float = 1.0  # the header's Frame Time (or an fps override) must give a rate in this range
-    max_fps: float = 1000.0
-    max_abs_rotation_deg: float = 1.0e5  # |rotation channel|
-    max_abs_length: float = 1.0e6  # |OFFSET| and |position channel|
+    max_depth: int  # joints from the root to the deepest joint, root included
+    max_joints: int
+    min_fps: float  # the header's Frame Time (or an fps override) must give a rate in this range
+    max_fps: float
+    max_abs_rotation_deg: float  # |rotation channel|
+    max_abs_length: float  # |OFFSET| and |position channel|
 
     def __post_init__(self):
         for f in fields(self):
@@ -72,13 +73,9 @@ class BVHLimits:
             raise ValueError(f"min_fps {self.min_fps:g} is above max_fps {self.max_fps:g}")
 
     @classmethod
-    def from_config(cls, cfg: Mapping | None) -> BVHLimits:
-        """Limits from a conf/ mapping (missing keys keep their defaults; unknown keys are refused)."""
-        cfg = dict(cfg or {})
-        unknown = sorted(set(cfg) - {f.name for f in fields(cls)})
-        if unknown:
-            raise ValueError(f"{unknown[0]}: unknown BVH limit (known: {', '.join(f.name for f in fields(cls))})")
-        return cls(**cfg)
+    def from_config(cls, cfg: Mapping, where: str = "ingest.bvh") -> BVHLimits:
+        """Limits from a conf/ mapping that sets every one of them (``ingest.bvh``)."""
+        return cls(**strict_section(cfg, [f.name for f in fields(cls)], where))
 
     def check_fps(self, fps: float) -> bool:
         return self.min_fps <= fps <= self.max_fps
@@ -87,7 +84,10 @@ class BVHLimits:
         return f"{self.min_fps:g} to {self.max_fps:g} fps"
 
 
-DEFAULT_LIMITS = BVHLimits()
+#: The limits of a file read outside the pipeline (``walkvae`` commands, benchmarks, tests): the same as
+#: conf/'s ``ingest.bvh``, which the ingest stage reads (tests/test_ingest.py holds them equal).
+DEFAULT_LIMITS = BVHLimits(max_depth=64, max_joints=1000, min_fps=1.0, max_fps=1000.0, max_abs_rotation_deg=1.0e5,
+                           max_abs_length=1.0e6)  # fmt: skip
 
 
 class _Token(NamedTuple):
