@@ -57,7 +57,6 @@ def main() -> int:
     parser.add_argument("--figure", default="bench/out/synthetic.png", help="stick-figure PNG of the first clip")
     args = parser.parse_args()
     raw = yaml.safe_load((CONF_DIR / "synthetic" / "default.yaml").read_text())
-    raw.pop("out_dir")
     if args.clips:
         raw["clips"] = args.clips
     cfg = SyntheticConfig.from_config(raw)

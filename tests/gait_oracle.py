@@ -22,13 +22,14 @@ from walkvae.synthetic.walker import walk_clip
 FPS = 60.0
 SKELETON = template_skeleton()
 BODY = body_from_params(compose())
+STYLE = GaitStyle.from_config(compose()["synthetic"]["style"])
 ROLES = lf.JointRoles.from_names(lf.COMMON21)
 
 
 def walker_features(step_left: float, step_right: float, turning: float, cadence: float = 1.8,
                     phase: float = 0.3, first_side: int = LEFT) -> np.ndarray:
     """Features ``[61, 66]`` of a one-second clip of the synthetic walker with these factors."""
-    clip = walk_clip(SKELETON, GaitFactors(step_left, step_right, turning, cadence), GaitStyle(), 1.0, FPS,
+    clip = walk_clip(SKELETON, GaitFactors(step_left, step_right, turning, cadence), STYLE, 1.0, FPS,
                      phase=phase, first_side=first_side)
     positions = lf.reorder_joints(global_positions(clip.motion), clip.motion.skeleton.names)
     return lf.features(positions, FPS, ROLES)[0]

@@ -20,7 +20,6 @@ FACTORS = ["step_left", "step_right", "turning", "speed"]
 @pytest.fixture(scope="module")
 def synthetic(tmp_path_factory):
     raw = yaml.safe_load((CONF_DIR / "synthetic" / "default.yaml").read_text())
-    raw.pop("out_dir")
     raw.update(clips=8, duration_s=[3.0, 3.5])
     out = tmp_path_factory.mktemp("gt") / "synthetic"
     generate_dataset(SyntheticConfig.from_config(raw), out)

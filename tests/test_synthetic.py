@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from walkvae.config import CONF_DIR, compose
+from walkvae.config import CONF_DIR, ParamsError, compose
 from walkvae.motion.bvh import read_bvh
 from walkvae.motion.conventions import CMU_UNIT_M
 from walkvae.motion.fk import end_site_positions, motion_fk
@@ -23,7 +23,6 @@ FPS = 120.0
 
 def _config(**changes) -> SyntheticConfig:
     raw = yaml.safe_load((CONF_DIR / "synthetic" / "default.yaml").read_text())
-    raw.pop("out_dir")
     raw.update(clips=10, duration_s=[2.5, 3.0])
     raw.update(changes)
     return SyntheticConfig.from_config(raw)
@@ -232,11 +231,15 @@ def test_config_composes_with_synthetic_data():
 
 def test_bad_config_is_named():
     raw = yaml.safe_load((CONF_DIR / "synthetic" / "default.yaml").read_text())
-    with pytest.raises(KeyError, match="synthetic: unknown key"):
+    with pytest.raises(ParamsError, match=r"^synthetic\.stride: unknown key \(known: out_dir"):
         SyntheticConfig.from_config({**raw, "stride": 3})
+    with pytest.raises(ParamsError, match=r"^synthetic\.style_jitter: missing"):
+        SyntheticConfig.from_config({k: v for k, v in raw.items() if k != "style_jitter"})
+    with pytest.raises(ParamsError, match=r"^synthetic\.style\.bobb: unknown key"):
+        SyntheticConfig.from_config({**raw, "style": {**raw["style"], "bobb": 0.02}})
     with pytest.raises(ValueError, match=r"synthetic.factors.step_length_m"):
         SyntheticConfig.from_config({**raw, "factors": {**raw["factors"], "step_length_m": [0.8, 0.4]}})
-    with pytest.raises(KeyError, match="synthetic.subjects.syn01: unknown key"):
+    with pytest.raises(ParamsError, match=r"^synthetic\.subjects\.syn01\.height: unknown key \(known: scale"):
         SyntheticConfig.from_config({**raw, "subjects": {"syn01": {"height": 1.0}}})
 
 

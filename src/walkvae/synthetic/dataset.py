@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from walkvae.config import strict_section
 from walkvae.motion.bvh import format_bvh
 from walkvae.synthetic.gait import LEFT, RIGHT, GaitFactors, GaitStyle
 from walkvae.synthetic.rig import PARTS, template_skeleton
@@ -40,13 +41,15 @@ def _range(cfg: Mapping, key: str, where: str) -> tuple[float, float]:
     return float(value[0]), float(value[1])
 
 
+#: A subject's body factors where its entry leaves them out: the template's size and proportions.
+TEMPLATE_BODY = {"scale": 1.0, **dict.fromkeys(PARTS, 1.0)}
+
+
 def _subject(value, where: str) -> dict[str, float]:
-    """A subject's body: ``{scale, legs, torso, arms, width}`` factors (a bare number is ``scale``)."""
-    body = {"scale": value} if isinstance(value, (int, float)) else dict(value or {})
-    unknown = set(body) - {"scale", *PARTS}
-    if unknown:
-        raise KeyError(f"{where}: unknown key(s) {sorted(unknown)} (known: scale, {', '.join(sorted(PARTS))})")
-    body = {k: float(v) for k, v in body.items()}
+    """A subject's body: ``{scale, legs, torso, arms, width}`` factors (a bare number is ``scale``), each
+    one it leaves out the template's (:data:`TEMPLATE_BODY`)."""
+    body = {"scale": value} if isinstance(value, (int, float)) else value
+    body = {k: float(v) for k, v in strict_section(body, (), where, TEMPLATE_BODY).items()}
     if any(not v > 0 for v in body.values()):
         raise ValueError(f"{where}: body factors must be positive, got {body}")
     return body
@@ -71,18 +74,9 @@ class SyntheticConfig:
 
     @classmethod
     def from_config(cls, cfg: Mapping, where: str = "synthetic") -> SyntheticConfig:
-        known = {"out_dir", "plot", "seed", "clips", "fps", "duration_s", "unit_scale", "subjects", "factors", "style",
-                 "style_jitter"}  # fmt: skip
-        unknown = set(cfg) - known
-        if unknown:
-            raise KeyError(f"{where}: unknown key(s) {sorted(unknown)} (known: {sorted(known)})")
-        missing = {"seed", "clips", "fps", "duration_s", "unit_scale", "subjects", "factors"} - set(cfg)
-        if missing:
-            raise KeyError(f"{where}: missing key(s) {sorted(missing)}")
-        factors = dict(cfg["factors"])
-        fknown = {"step_length_m", "cadence_steps_s", "turning_deg_s", "straight_fraction"}
-        if set(factors) != fknown:
-            raise KeyError(f"{where}.factors: expected keys {sorted(fknown)}, got {sorted(factors)}")
+        cfg = strict_section(cfg, SYNTHETIC_KEYS, where)
+        factors = strict_section(cfg["factors"], ("step_length_m", "cadence_steps_s", "turning_deg_s",
+                                                  "straight_fraction"), f"{where}.factors")  # fmt: skip
         subjects = {str(k): _subject(v, f"{where}.subjects.{k}") for k, v in dict(cfg["subjects"]).items()}
         if not subjects:
             raise ValueError(f"{where}.subjects: expected a non-empty map subject -> body (scale and part scales)")
@@ -102,9 +96,14 @@ class SyntheticConfig:
             cadence=_range(factors, "cadence_steps_s", f"{where}.factors"),
             turning_deg_s=abs(float(factors["turning_deg_s"])),
             straight_fraction=straight,
-            style=GaitStyle.from_config(cfg.get("style"), f"{where}.style"),
-            style_jitter=float(cfg.get("style_jitter", 0.0)),
+            style=GaitStyle.from_config(cfg["style"], f"{where}.style"),
+            style_jitter=float(cfg["style_jitter"]),
         )
+
+
+#: The keys of ``synthetic``: :class:`SyntheticConfig`'s, the stage's output folder and its figure.
+SYNTHETIC_KEYS = ("out_dir", "plot", "seed", "clips", "fps", "duration_s", "unit_scale", "subjects", "factors", "style",
+                  "style_jitter")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -132,7 +131,7 @@ def clip_spec(cfg: SyntheticConfig, index: int) -> ClipSpec:
     subjects = list(cfg.subjects)
     subject = subjects[index % len(subjects)]
     body = cfg.subjects[subject]
-    scale = body.get("scale", 1.0)
+    scale = body["scale"]
     step_left, step_right = rng.uniform(*cfg.step_length, size=2)
     cadence = rng.uniform(*cfg.cadence)
     straight = rng.uniform() < cfg.straight_fraction
@@ -155,7 +154,7 @@ def clip_spec(cfg: SyntheticConfig, index: int) -> ClipSpec:
 
 def generate_clip(cfg: SyntheticConfig, spec: ClipSpec) -> WalkClip:
     body = dict(spec.body)
-    skeleton = template_skeleton(body.pop("scale", 1.0), body)
+    skeleton = template_skeleton(body.pop("scale"), body)
     return walk_clip(
         skeleton, spec.factors, spec.style, spec.duration, cfg.fps,
         heading0=spec.heading0, phase=spec.phase, first_side=spec.first_side, source=f"{spec.name}.bvh",
@@ -176,7 +175,7 @@ def index_row(spec: ClipSpec, clip: WalkClip, fps: float) -> dict[str, object]:
         "true_turning_deg_s": f"{f.turning_deg_s:.6f}",
         "true_cadence": f"{f.cadence:.6f}",
         "true_speed": f"{clip.speed:.6f}",
-        "body_scale": f"{spec.body.get('scale', 1.0):.4f}",
+        "body_scale": f"{spec.body['scale']:.4f}",
         "leg_length_m": f"{leg_length(clip.motion.skeleton):.6f}",
     }
 

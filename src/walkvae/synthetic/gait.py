@@ -19,6 +19,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from walkvae.config import strict_section
+
 LEFT, RIGHT = 1, -1
 
 
@@ -49,33 +51,29 @@ class GaitStyle:
     """How the walker moves, apart from its factors (``synthetic.style`` in conf; lengths in metres at body
     scale 1, scaled with the body; angles in degrees)."""
 
-    stance_fraction: float = 0.6
-    step_width: float = 0.10
-    ankle_height: float = 0.062
-    swing_clearance: float = 0.09
-    toe_lift_deg: float = 10.0
-    heel_rise_deg: float = 25.0
-    heel_off: float = 0.6
-    bob: float = 0.02
-    sway: float = 0.02
-    pelvis_yaw_deg: float = 5.0
-    pelvis_roll_deg: float = 4.0
-    lean_deg: float = 4.0
-    head_pitch_deg: float = -4.0
-    arm_drop_deg: float = 84.0
-    arm_swing_deg_per_m: float = 30.0
-    elbow_deg: float = 18.0
-    elbow_swing: float = 0.6
-    midstance_extension: float = 0.97
-    max_extension: float = 0.985
+    stance_fraction: float
+    step_width: float
+    ankle_height: float
+    swing_clearance: float
+    toe_lift_deg: float
+    heel_rise_deg: float
+    heel_off: float
+    bob: float
+    sway: float
+    pelvis_yaw_deg: float
+    pelvis_roll_deg: float
+    lean_deg: float
+    head_pitch_deg: float
+    arm_drop_deg: float
+    arm_swing_deg_per_m: float
+    elbow_deg: float
+    elbow_swing: float
+    midstance_extension: float
+    max_extension: float
 
     @classmethod
-    def from_config(cls, cfg: Mapping | None, where: str = "synthetic.style") -> GaitStyle:
-        cfg = dict(cfg or {})
-        known = {f.name for f in fields(cls)}
-        unknown = set(cfg) - known
-        if unknown:
-            raise KeyError(f"{where}: unknown key(s) {sorted(unknown)} (known: {sorted(known)})")
+    def from_config(cls, cfg: Mapping, where: str = "synthetic.style") -> GaitStyle:
+        cfg = strict_section(cfg, [f.name for f in fields(cls)], where)
         style = cls(**{k: float(v) for k, v in cfg.items()})
         if not 0.5 < style.stance_fraction < 0.9:
             raise ValueError(f"{where}.stance_fraction must be in (0.5, 0.9), got {style.stance_fraction}")
