@@ -54,3 +54,49 @@ def test_regenerating_params_with_a_nan_override_writes_nothing(tmp_path):
     assert run.returncode == 2 and "analysis.pca.decouple.ridge = nan" in run.stderr
     assert "Traceback" not in run.stderr
     assert (PROJECT_ROOT / "params.yaml").read_bytes() == before
+
+
+def _config_classes() -> list[type]:
+    """Every dataclass in walkvae with a ``from_config``: the classes built from a conf/ section."""
+    import dataclasses
+    import importlib
+    import inspect
+    import pkgutil
+
+    import walkvae
+
+    found = set()
+    for info in pkgutil.walk_packages(walkvae.__path__, "walkvae."):
+        if info.name.startswith("walkvae.app"):  # the app's server needs its optional web stack
+            continue
+        module = importlib.import_module(info.name)
+        for _, cls in inspect.getmembers(module, inspect.isclass):
+            if cls.__module__ == info.name and dataclasses.is_dataclass(cls) and hasattr(cls, "from_config"):
+                found.add(cls)
+    return sorted(found, key=lambda c: f"{c.__module__}.{c.__qualname__}")
+
+
+def test_no_config_class_has_a_field_default():
+    """A field default is a second default beside conf/'s, and the one a misspelt key would fall back to."""
+    import dataclasses
+
+    classes = _config_classes()
+    assert {c.__name__ for c in classes} >= {"ClaimsConfig", "DecoupleConfig", "EvalConfig", "FeatureConfig",
+                                             "RetargetSettings", "CheckSettings", "BVHLimits", "Source",
+                                             "SyntheticConfig", "GaitStyle", "SplitRule", "ContactParams"}
+    defaults = [f"{c.__module__}.{c.__qualname__}.{f.name}" for c in classes for f in dataclasses.fields(c)
+                if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING]
+    assert defaults == []
+
+
+def test_strict_section_names_the_dotted_path_of_an_unknown_or_missing_key():
+    from walkvae.config import strict_section
+
+    assert strict_section({"a": 1, "b": 2}, ("a", "b"), "x.y") == {"a": 1, "b": 2}
+    assert strict_section({"a": 1}, ("a",), "x.y", optional={"b": 0}) == {"a": 1, "b": 0}
+    with pytest.raises(ParamsError, match=r"^x\.y\.c: unknown key \(known: a, b\); missing x\.y\.b$"):
+        strict_section({"a": 1, "c": 2}, ("a", "b"), "x.y")
+    with pytest.raises(ParamsError, match=r"^x\.y\.a, x\.y\.b: missing"):
+        strict_section({}, ("a", "b"), "x.y")
+    with pytest.raises(ParamsError, match=r"^x\.y: expected a mapping of a, b, got null$"):
+        strict_section(None, ("a", "b"), "x.y")
