@@ -18,6 +18,7 @@ stages:
       - src/walkvae/motion/ik.py
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
+      - src/walkvae/sections.py
       - src/walkvae/synthetic/__init__.py
       - src/walkvae/synthetic/cmu_motionbuilder_rig.yaml
       - src/walkvae/synthetic/dataset.py
@@ -50,6 +51,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/retarget.py
       - src/walkvae/motion/skeleton.py
+      - src/walkvae/sections.py
       - ${data.ingest_dep}
     params:
       - data.sources
@@ -76,6 +78,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/resample.py
       - src/walkvae/motion/skeleton.py
+      - src/walkvae/sections.py
       - ${ingest.out_dir}
     params:
       - data.sources
@@ -107,6 +110,7 @@ stages:
       - src/walkvae/motion/rig_check.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
+      - src/walkvae/sections.py
       - ${retarget.in_dir}
     params:
       - data.sources
@@ -132,6 +136,7 @@ stages:
       - src/walkvae/motion/fk.py
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
+      - src/walkvae/sections.py
       - ${features.in_dir}
     params:
       - data.sources
@@ -158,6 +163,7 @@ stages:
       - src/walkvae/features/__init__.py
       - src/walkvae/features/normalize.py
       - src/walkvae/files.py
+      - src/walkvae/sections.py
       - ${features.normalize.in_path}
     params:
       - features.normalize
@@ -186,6 +192,7 @@ stages:
       - src/walkvae/models/plots.py
       - src/walkvae/models/progress.py
       - src/walkvae/motion/conventions.py
+      - src/walkvae/sections.py
       - src/walkvae/tracking.py
       - src/walkvae/train.py
       - ${train.data.windows}
@@ -252,6 +259,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
+      - src/walkvae/sections.py
       - src/walkvae/tracking.py
       - ${analysis.windows}
       - ${analysis.stats}
@@ -309,6 +317,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
+      - src/walkvae/sections.py
       - src/walkvae/tracking.py
       - ${analysis.windows}
       - ${analysis.stats}

@@ -90,7 +90,7 @@ def test_no_config_class_has_a_field_default():
 
 
 def test_strict_section_names_the_dotted_path_of_an_unknown_or_missing_key():
-    from walkvae.config import strict_section
+    from walkvae.sections import strict_section
 
     assert strict_section({"a": 1, "b": 2}, ("a", "b"), "x.y") == {"a": 1, "b": 2}
     assert strict_section({"a": 1}, ("a",), "x.y", optional={"b": 0}) == {"a": 1, "b": 0}

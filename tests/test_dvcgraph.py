@@ -116,11 +116,11 @@ def test_import_cycles_are_found_round_any_loop():
 
 def test_the_package_has_no_import_cycle_and_motion_imports_no_stage_code():
     """``motion/`` is the pure core (quaternions, FK/IK, BVH, retargeting): it imports nothing of the
-    stages, the clip store, the features or the analysis (only ``walkvae.config``'s strict reading of a
-    conf/ section); no two modules import each other."""
+    stages, the clip store, the features or the analysis (only the strict reading of a
+    conf/ section, ``walkvae.sections``); no two modules import each other."""
     graph = dvcgraph.import_graph(ROOT / "src")
     assert dvcgraph.import_cycles(graph) == []
-    allowed = ("walkvae.motion", "walkvae.errors", "walkvae.files", "walkvae.config")
+    allowed = ("walkvae.motion", "walkvae.errors", "walkvae.files", "walkvae.sections")
     outside = {m: sorted(d for d in deps if not d.startswith(allowed))
                for m, deps in graph.items() if m.startswith("walkvae.motion")}
     assert {m: d for m, d in outside.items() if d} == {}

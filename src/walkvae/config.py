@@ -20,16 +20,11 @@ import argparse
 import math
 import os
 import sys
-from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 import yaml
 
-from walkvae.errors import WalkvaeError
-
-
-class ParamsError(WalkvaeError, ValueError):
-    """A configuration value that no stage can use (the message names the key)."""
+from walkvae.sections import ParamsError
 
 
 def non_finite_keys(tree, prefix: str = "") -> list[tuple[str, float]]:
@@ -98,30 +93,6 @@ def section(params: dict, dotted: str):
             raise KeyError(f"params.yaml has no key {dotted!r} (missing {part!r}); regenerate it from conf/")
         node = node[part]
     return node
-
-
-def strict_section(cfg, keys: Iterable[str], where: str, optional: Mapping | None = None) -> dict:
-    """``cfg`` as a dict holding exactly ``keys``, or a :class:`ParamsError` naming the dotted key path.
-
-    ``cfg`` must be a mapping; a key it has beyond ``keys`` is refused (a typo would otherwise fall back to
-    a default in silence), and so is one of ``keys`` it lacks (``conf/`` spells out every value). Only the
-    keys of ``optional`` may be absent: they get its values, which are then the one documented default.
-    """
-    if not isinstance(cfg, Mapping):
-        got = "null" if cfg is None else type(cfg).__name__
-        raise ParamsError(f"{where}: expected a mapping of {', '.join(keys)}, got {got}")
-    optional = dict(optional or {})
-    known = [*keys, *(k for k in optional if k not in keys)]
-    unknown = [str(k) for k in cfg if k not in known]
-    missing = [k for k in keys if k not in cfg and k not in optional]
-    if unknown:
-        also = f"; missing {', '.join(f'{where}.{k}' for k in missing)}" if missing else ""
-        raise ParamsError(f"{', '.join(f'{where}.{k}' for k in unknown)}: unknown key{'s' if len(unknown) > 1 else ''}"
-                          f" (known: {', '.join(known)}){also}")
-    if missing:
-        raise ParamsError(f"{', '.join(f'{where}.{k}' for k in missing)}: missing (every key is set in conf/; "
-                          "regenerate params.yaml with `python -m walkvae.config`)")
-    return {**optional, **cfg}
 
 
 def main(argv: list[str] | None = None) -> int:

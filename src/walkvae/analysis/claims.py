@@ -37,7 +37,7 @@ from walkvae.analysis import gait
 from walkvae.analysis import stats as st
 from walkvae.analysis.codes import Code
 from walkvae.analysis.pca import random_settings
-from walkvae.config import strict_section
+from walkvae.sections import strict_section
 
 ROLES = {"left": "step_left", "right": "step_right", "turning": "turning"}
 OTHER_LEG = {"step_left": "step_right", "step_right": "step_left"}

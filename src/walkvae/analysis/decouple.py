@@ -32,7 +32,7 @@ import numpy as np
 from walkvae.analysis import claims, gait
 from walkvae.analysis.encoding import decode
 from walkvae.analysis.pca import Sliders, latent_steps, projection, random_settings, sliders_to_latent, with_steps
-from walkvae.config import strict_section
+from walkvae.sections import strict_section
 
 SEED_OFFSET = 10_000  # the bases of round r use seed + SEED_OFFSET·(r + 1): never the evaluation's bases
 

@@ -61,8 +61,8 @@ from walkvae.analysis import stats as st
 from walkvae.analysis.encoding import decode, encode
 from walkvae.analysis.gait import Body
 from walkvae.analysis.pca import Sliders, dial_settings, fit_sliders, sliders_to_latent, subset
-from walkvae.config import strict_section
 from walkvae.features import local_frame as lf
+from walkvae.sections import strict_section
 
 __all__ = ["Body", "EvalConfig", "EvalResult", "evaluate"]
 

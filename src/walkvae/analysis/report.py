@@ -16,12 +16,13 @@ from walkvae.analysis.evaluate import Body, EvalConfig, EvalResult, evaluate, in
 from walkvae.analysis.latent import correlation_matrix
 from walkvae.analysis.pca import Sliders, load_sliders, sliders_to_latent
 from walkvae.analysis.windows import load_windows
-from walkvae.config import section, strict_section
+from walkvae.config import section
 from walkvae.features import local_frame as lf
 from walkvae.features.windows import FeatureConfig
 from walkvae.files import atomic_write_json, atomic_write_text, file_sha256
 from walkvae.models import directory
 from walkvae.motion.skeleton import joints_from_config
+from walkvae.sections import strict_section
 
 #: Figures written into the plots folder (DVC plots; also MLflow artifacts).
 FIGURES = {

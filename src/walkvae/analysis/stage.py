@@ -15,8 +15,9 @@ from walkvae.analysis.encoding import encode
 from walkvae.analysis.evaluate import EvalConfig
 from walkvae.analysis.report import Paths, body_from_params, load_model, run_evaluation
 from walkvae.analysis.windows import load_windows, split_rows
-from walkvae.config import section, strict_section
+from walkvae.config import section
 from walkvae.models import directory
+from walkvae.sections import strict_section
 
 METHODS = ("pca", "pca_dephased", "regression", "decoded")
 FACTOR_METHODS = ("regression", "decoded")  # fitted to SLIDER_FACTORS: the ones analysis.pca.decouple can re-mix

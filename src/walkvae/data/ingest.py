@@ -25,13 +25,13 @@ from typing import TextIO
 
 import numpy as np
 
-from walkvae.config import ParamsError, strict_section
 from walkvae.data.tpose import blend_end, blend_window, leading_positions
 from walkvae.errors import WalkvaeError
 from walkvae.files import atomic_write_json
 from walkvae.io import write_motions
 from walkvae.motion.bvh import DEFAULT_LIMITS, BVHError, BVHLimits, read_bvh
 from walkvae.motion.skeleton import Motion
+from walkvae.sections import ParamsError, strict_section
 
 RESERVED_META = ("fps", "source", "frames", "skeleton_key", "path")  # set by the store or by ingest
 

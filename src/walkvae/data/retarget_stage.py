@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 
-from walkvae.config import strict_section
 from walkvae.data.ingest import drop_tpose
 from walkvae.io import read_motions, write_motions
 from walkvae.motion.bvh import BVHError, read_bvh
@@ -21,6 +20,7 @@ from walkvae.motion.resample import resample
 from walkvae.motion.retarget import CommonSkeleton, RetargetError, RetargetSettings, RigCache, retarget, retarget_trace
 from walkvae.motion.rig_check import CheckSettings, ClipCheck, check_trace
 from walkvae.motion.stickfig import retarget_figure
+from walkvae.sections import strict_section
 
 
 def retarget_store(

@@ -29,9 +29,9 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy.ndimage import minimum_filter1d
 
-from walkvae.config import strict_section
 from walkvae.features.local_frame import VEL_X, VEL_Z, BodyFrame, JointRoles
 from walkvae.motion.conventions import GROUND_AXES, UP_AXIS
+from walkvae.sections import strict_section
 
 FACTOR_KEYS = ("step_left", "step_right", "turning_deg", "speed", "cadence", "phase")
 

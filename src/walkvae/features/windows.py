@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from walkvae.config import strict_section
 from walkvae.features import factors as fac
 from walkvae.features import local_frame as lf
 from walkvae.io import read_motions
 from walkvae.motion.fk import global_positions
+from walkvae.sections import strict_section
 
 SPLITS = ("train", "val", "test")
 STRING_KEYS = ("clip", "subject", "source", "split")

@@ -27,10 +27,10 @@ from typing import BinaryIO, NamedTuple
 
 import numpy as np
 
-from walkvae.config import strict_section
 from walkvae.errors import WalkvaeError
 from walkvae.motion import quat
 from walkvae.motion.skeleton import Motion, Skeleton
+from walkvae.sections import strict_section
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")

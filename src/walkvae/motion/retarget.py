@@ -45,12 +45,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from walkvae.config import strict_section
 from walkvae.errors import WalkvaeError
 from walkvae.motion import quat
 from walkvae.motion.fk import fk, motion_fk
 from walkvae.motion.ik import two_bone
 from walkvae.motion.skeleton import Motion, Skeleton, joints_from_config
+from walkvae.sections import strict_section
 
 RIG_DIR = Path(__file__).resolve().parents[3] / "conf" / "rig"
 

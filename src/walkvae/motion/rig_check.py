@@ -39,9 +39,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from walkvae.config import strict_section
 from walkvae.motion import quat
 from walkvae.motion.retarget import ARMS, LEGS, CommonSkeleton, RetargetTrace, axis_name, detect_up
+from walkvae.sections import strict_section
 
 UP = np.array([0.0, 1.0, 0.0])
 

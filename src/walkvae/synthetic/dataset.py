@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from walkvae.config import strict_section
 from walkvae.motion.bvh import format_bvh
+from walkvae.sections import strict_section
 from walkvae.synthetic.gait import LEFT, RIGHT, GaitFactors, GaitStyle
 from walkvae.synthetic.rig import PARTS, template_skeleton
 from walkvae.synthetic.walker import WalkClip, leg_length, walk_clip

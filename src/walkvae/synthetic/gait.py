@@ -19,7 +19,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from walkvae.config import strict_section
+from walkvae.sections import strict_section
 
 LEFT, RIGHT = 1, -1
 
