@@ -248,6 +248,9 @@ def test_launcher_config_composes():
         ("train.data.turning_balance=inf", "train.data.turning_balance"),
         ("train.steps=0", "train.steps"),
         ("train.mlflow.register.name=null", "train.mlflow.register"),
+        ("+train.mlflow.log_modle=false", "train.mlflow.log_modle: unknown key"),
+        ("~train.mlflow.experiment", "train.mlflow.experiment: missing"),
+        ("train.resume=1", "train.resume"),
     ],
 )
 def test_bad_config_fails_before_training_naming_the_key(synth, mlflow_env, tmp_path, override, key):

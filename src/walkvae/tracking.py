@@ -176,9 +176,9 @@ def data_lineage(cfg: Mapping[str, Any], windows: str | os.PathLike,
                  root: str | os.PathLike = PROJECT_ROOT) -> dict[str, str]:
     """MLflow tags naming the data a run was trained on: the data config (``data.name``, its sources and
     their folders) and the windows file with its DVC hash (:func:`windows_lineage`)."""
-    data = cfg.get("data") or {}
-    sources = data.get("sources") or {}
-    tags = {"data.name": str(data.get("name", "")), "data.sources": ",".join(map(str, sources))}
+    data = cfg["data"]  # every conf/data/*.yaml names its set and its sources
+    sources = data["sources"] or {}
+    tags = {"data.name": str(data["name"]), "data.sources": ",".join(map(str, sources))}
     for name, src in sources.items():
         if isinstance(src, Mapping) and src.get("root") is not None:
             tags[f"data.source.{name}.root"] = str(src["root"])

@@ -30,6 +30,9 @@ from omegaconf import DictConfig, OmegaConf
 from walkvae.config import CONF_DIR, PROJECT_ROOT, ParamsError, check_finite
 from walkvae.errors import WalkvaeError
 from walkvae.files import atomic_write_json, staged_files
+from walkvae.sections import strict_section
+
+MLFLOW_KEYS = ("tracking_uri", "artifact_root", "experiment", "run_name", "log_model", "register", "tags")
 
 
 class ConfigError(WalkvaeError, ValueError):
@@ -123,7 +126,11 @@ def validate_config(cfg: Mapping) -> None:
     _optimizer_numbers(cfg)
     if _get(cfg, "train.beta.unit") not in ("epoch", "step"):
         raise ConfigError(f"train.beta.unit = {_get(cfg, 'train.beta.unit')!r} must be 'epoch' or 'step'")
-    register = (_get(cfg, "train.mlflow") or {}).get("register")
+    ml = strict_section(_get(cfg, "train.mlflow"), MLFLOW_KEYS, "train.mlflow")
+    for key in ("train.resume", "train.mlflow.log_model"):
+        if not isinstance(_get(cfg, key), bool):
+            raise ConfigError(f"{key} = {_get(cfg, key)!r} must be true or false")
+    register = ml["register"]
     if register is not None and not (isinstance(register, Mapping) and isinstance(register.get("name"), str)
                                      and register["name"] and isinstance(register.get("alias"), str | None)):
         raise ConfigError(f"train.mlflow.register = {register!r} must be null or {{name: <model name>, alias: "
@@ -186,7 +193,7 @@ def _start_mlflow_run(client, cfg: dict, uri: str, ckpt_dir: Path, resuming: boo
     from walkvae.tracking import default_artifact_root, get_or_create_experiment, log_params, source_tags
 
     ml = cfg["train"]["mlflow"]
-    exp_id = get_or_create_experiment(client, ml["experiment"], default_artifact_root(uri, ml.get("artifact_root")))
+    exp_id = get_or_create_experiment(client, ml["experiment"], default_artifact_root(uri, ml["artifact_root"]))
     id_file = ckpt_dir / "mlflow_run_id"
     if resuming and id_file.is_file():
         run_id = id_file.read_text().strip()
@@ -196,12 +203,12 @@ def _start_mlflow_run(client, cfg: dict, uri: str, ckpt_dir: Path, resuming: boo
             return exp_id, run_id
         except Exception:  # noqa: BLE001 - the run was deleted: start a fresh one
             pass
-    tags = {str(k): str(v) for k, v in (ml.get("tags") or {}).items()}
+    tags = {str(k): str(v) for k, v in (ml["tags"] or {}).items()}
     windows = project_path(cfg["train"]["data"]["windows"])
     lineage = tracking.data_lineage(cfg, windows, PROJECT_ROOT)  # which data, its DVC hash; source_tags: which code
     tags.update({"model.variational": str(cfg["model"]["variational"]), "run_key": ckpt_dir.name, **source_tags(),
                  **lineage})
-    run_name = ml.get("run_name")
+    run_name = ml["run_name"]
     if hctx and hctx["mode"] == "MULTIRUN":
         tags.update({"sweep": hctx["sweep_dir"], "sweep.job": str(hctx["job_num"]),
                      "sweep.overrides": " ".join(hctx["overrides"])})
@@ -262,7 +269,7 @@ def _log_mlflow_outputs(uri: str, run_id: str, cfg: dict, out_dir: Path, lit, dm
     for key in ("config", "figure", "stats", "checkpoint", "weights", "decoder", "run", "history"):
         client.log_artifact(run_id, str(out_dir / MODEL_FILES[key]), artifact_path="model_dir")
     client.log_text(run_id, OmegaConf.to_yaml(OmegaConf.create(cfg)), "config.yaml")
-    if cfg["train"]["mlflow"].get("log_model", True):
+    if cfg["train"]["mlflow"]["log_model"]:
         net = lit.net.eval().cpu()
         example = dm.data["val"][:2].numpy().astype(np.float32)
         with torch.no_grad():
@@ -276,7 +283,7 @@ def _log_mlflow_outputs(uri: str, run_id: str, cfg: dict, out_dir: Path, lit, dm
                 serialization_format="pickle",
                 pip_requirements=[f"torch=={torch.__version__.split('+')[0]}", f"numpy=={np.__version__}"],
             )
-        register = cfg["train"]["mlflow"].get("register")
+        register = cfg["train"]["mlflow"]["register"]
         if register:  # the Model Registry's walkvae, its alias on this version: walkvae app --model models:/…
             from walkvae.tracking import register_model
 
@@ -337,7 +344,7 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
     validate_config(cfg)
     from walkvae.tracking import check_tracking, tracking_uri
 
-    uri = tracking_uri(cfg["train"]["mlflow"].get("tracking_uri"))
+    uri = tracking_uri(cfg["train"]["mlflow"]["tracking_uri"])
     check_tracking(uri)
 
     import lightning as L
@@ -359,7 +366,7 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
         metrics_file = metrics_file or job_dir / "train_metrics.json"
     out_dir = project_path(out_dir or tc["out_dir"])
     metrics_file = project_path(metrics_file or tc["metrics_file"])
-    if tc.get("num_threads"):
+    if tc["num_threads"]:
         torch.set_num_threads(int(tc["num_threads"]))
     L.seed_everything(int(tc["seed"]), workers=True, verbose=False)
 
@@ -372,7 +379,7 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
     ckpt_dir = project_path(tc["ckpt_root"]) / run_key(cfg)
     last = ckpt_dir / "last.ckpt"
     ckpt_path, start_epoch = None, 0
-    if tc.get("resume", True) and last.is_file():
+    if tc["resume"] and last.is_file():
         try:
             start_epoch = int(torch.load(last, map_location="cpu", weights_only=False)["epoch"]) + 1
             ckpt_path = str(last)
