@@ -44,10 +44,10 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: synthesis.torch_threads)")
     args = parser.parse_args(argv)
     params = project_params()
-    syn = params.get("synthesis") or {}
-    threads = args.threads if args.threads is not None else int(syn.get("torch_threads", 1))
+    syn = params["synthesis"]
+    threads = args.threads if args.threads is not None else int(syn["torch_threads"])
     model_dir, what = model_dir_or_untrained(args.model, params)
-    synth = load_synthesizer(model_dir, fps=float(syn.get("fps", 60.0)), threads=threads)
+    synth = load_synthesizer(model_dir, fps=float(syn["fps"]), threads=threads)
     rng = np.random.default_rng(0)
     zs = torch.as_tensor(rng.normal(size=(64, synth.latent_dim)), dtype=torch.float32)
     sliders = rng.uniform(-2, 2, size=(64, 3))
@@ -63,14 +63,14 @@ def main(argv=None) -> int:
 
     def appended():
         sequence.next_clip(synth, synth.sliders.to_latent(sliders[next(k) % 64]), end, "auto",
-                           int(syn.get("blend_frames", 12)))
+                           int(syn["blend_frames"]))
 
-    rigid = export.RigidSkeleton.from_conf(params.get("skeleton"))
+    rigid = export.RigidSkeleton.from_conf(params["skeleton"], syn["export"]["twist_min_sine"])
 
     def app_request():  # what POST /api/clip computes with the default conf
         sequence.next_clip(synth, synth.sliders.to_latent(sliders[next(k) % 64]), end,
-                           str(syn.get("match_leading_leg", "auto")), int(syn.get("blend_frames", 12)), False,
-                           rigid if syn.get("rigid_bones", True) else None)
+                           str(syn["match_leading_leg"]), int(syn["blend_frames"]), False,
+                           rigid if syn["rigid_bones"] else None)
 
     print(f"decode benchmark: {what}; torch {torch.__version__}, {threads} thread(s), batch 1, CPU; "
           f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")

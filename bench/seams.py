@@ -44,14 +44,14 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     params = project_params()
-    syn = params.get("synthesis") or {}
+    syn = params["synthesis"]
     model_dir, what = model_dir_or_untrained(args.model, params)
-    synth = load_synthesizer(model_dir, fps=float(syn.get("fps", 60.0)))
-    blend = int(syn.get("blend_frames", 12))
-    options = export.ExportOptions.from_params(syn.get("export") or {})
+    synth = load_synthesizer(model_dir, fps=float(syn["fps"]))
+    blend = int(syn["blend_frames"])
+    options = export.ExportOptions.from_params(syn["export"])
     settings = np.random.default_rng(args.seed).uniform(-2, 2, size=(args.walks, 3))
     print(f"seam benchmark: {what}; {args.walks} walks x {args.clips} clips, blend {blend} frames")
-    rigid = export.RigidSkeleton.from_conf(params.get("skeleton"), options.twist_min_sine)
+    rigid = export.RigidSkeleton.from_conf(params["skeleton"], options.twist_min_sine)
     print(f"  {'mode':5s} {'seam jump before blend cm':26s} {'swapped':8s} {'joint step seam/inside':23s} "
           f"{'root step seam/inside':22s} {'BVH FK err free bones':22s} {'rigid: FK err':14s} {'projection moves'}")
     print(f"  {'':5s} {'mean / median / p90':26s} {'':8s} {'max cm':23s} {'max cm':22s} {'mean / max cm':22s} "
@@ -64,11 +64,11 @@ def main(argv=None) -> int:
             jumps += [seam.jump * 100 for seam in walk.seams[1:]]
             swapped += [seam.swapped for seam in walk.seams[1:]]
             steps.append(seam_steps(walk.positions, 61, args.clips))
-            motion = export.positions_to_motion(walk.positions, synth.fps, params.get("skeleton"), options)
+            motion = export.positions_to_motion(walk.positions, synth.fps, params["skeleton"], options)
             fk_free.append(export.fk_error(motion, walk.positions) * 100)
             if rigid is not None:
                 stiff = sequence.build_walk(synth, latents, mode, blend, rigid)
-                motion = export.positions_to_motion(stiff.positions, synth.fps, params.get("skeleton"), options,
+                motion = export.positions_to_motion(stiff.positions, synth.fps, params["skeleton"], options,
                                                     offsets=rigid.offsets)
                 fk_rigid.append(export.fk_error(motion, stiff.positions).max() * 100)
                 moved.append(np.linalg.norm(rigid.project(walk.positions) - walk.positions, axis=-1) * 100)

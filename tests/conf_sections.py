@@ -22,3 +22,15 @@ def composed() -> dict:
 def conf_section(dotted: str):
     """A fresh copy of one section of the composed configuration, e.g. ``"analysis.evaluate.claims"``."""
     return copy.deepcopy(section(_composed(), dotted))
+
+
+def app_settings(**changes):
+    """The app's :class:`~walkvae.app.server.AppSettings` from the composed ``app`` and ``synthesis``
+    sections, ``changes`` replaced. Without a ``skeleton`` change it has none: the test doubles' walker
+    (tests/synthesis_doubles.py) is not on the common skeleton's bone lengths, so nothing is projected."""
+    import dataclasses
+
+    from walkvae.app.server import AppSettings
+
+    params = {**composed(), "skeleton": None}
+    return dataclasses.replace(AppSettings.from_params(params), **changes)

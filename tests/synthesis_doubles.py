@@ -11,11 +11,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from conf_sections import conf_section
 from walkvae.features import local_frame
 from walkvae.motion import quat
 from walkvae.motion.fk import fk
 from walkvae.synthesis.decode import SliderBasis, Synthesizer
-from walkvae.synthesis.export import skeleton_conf_parts
+from walkvae.synthesis.export import ExportOptions, skeleton_conf_parts
 
 FPS = 60.0
 FRAMES = 61
@@ -59,6 +60,7 @@ def walker_positions(phase: float, stride: float = 0.5, turn_rate: float = 0.0, 
 
 
 ROLES = local_frame.JointRoles.from_names(local_frame.COMMON21)
+EXPORT = ExportOptions.from_params(conf_section("synthesis.export"))  # the BVH export options of conf/
 
 
 def encode_features(positions: np.ndarray) -> np.ndarray:

@@ -9,12 +9,14 @@ import pytest
 from fastapi.testclient import TestClient
 
 import synthesis_doubles as doubles
+from conf_sections import app_settings, composed
 from walkvae.app.server import AppConfigError, AppSettings, asgi_app, decode_frames
 from walkvae.motion.bvh import parse_bvh
 from walkvae.motion.fk import global_positions
+from walkvae.sections import ParamsError
 from walkvae.synthesis import sequence
 
-SETTINGS = AppSettings(max_body_bytes=8192, max_clips=6)
+SETTINGS = app_settings(max_body_bytes=8192, max_clips=6)
 
 
 @pytest.fixture(scope="module")
@@ -166,7 +168,7 @@ def test_only_allowed_host_headers_are_served(client, host, status):
 def test_any_host_when_configured_and_the_bind_address_is_added(synth):
     from walkvae.app.server import with_bind_host
 
-    with TestClient(asgi_app(synth, AppSettings(allowed_hosts=("*",))), base_url="http://evil.example") as c:
+    with TestClient(asgi_app(synth, app_settings(allowed_hosts=("*",))), base_url="http://evil.example") as c:
         assert c.get("/api/info").status_code == 200
     assert with_bind_host(("localhost",), "192.168.1.5") == ("localhost", "192.168.1.5")
     assert with_bind_host(("localhost",), "0.0.0.0") == ("localhost",)
@@ -213,7 +215,7 @@ def test_messages_show_numbers_not_numpy_reprs(client):
 def test_an_export_is_bounded_by_its_frames_and_by_the_exports_running(synth):
     from walkvae.app.server import create_app
 
-    settings = AppSettings(max_clips=6, max_export_frames=2 * 61, max_concurrent_exports=1)
+    settings = app_settings(max_clips=6, max_export_frames=2 * 61, max_concurrent_exports=1)
     with TestClient(asgi_app(synth, settings), base_url="http://localhost") as c:
         res = c.post("/api/bvh", json={"clips": [{"sliders": [0, 0, 0]}] * 3})
         assert res.status_code == 422 and "3 clips x 61 frames is more than the 122 frames" in res.json()["detail"]
@@ -264,19 +266,42 @@ def test_a_body_slower_than_the_timeout_gets_408():
     ("app", "max_clips", 0), ("app", "workers", 1.5), ("app", "header_timeout_s", float("nan")),
     ("app", "max_body_bytes", True), ("app", "allowed_hosts", "localhost"), ("app", "body_timeout_s", -1),
     ("synthesis", "fps", float("nan")), ("synthesis", "blend_frames", -1), ("synthesis", "torch_threads", 0),
-    ("app", "http", "nginx"), ("app", "loop", ["uvloop"]),
+    ("app", "http", "nginx"), ("app", "loop", ["uvloop"]), ("synthesis", "match_leading_leg", "always"),
+    ("synthesis", "rigid_bones", "yes"),
 ])
 def test_bad_app_settings_name_their_key(section, key, value):
+    params = composed()
+    params[section][key] = value
     with pytest.raises(AppConfigError, match=rf"^{section}\.{key}: "):
-        AppSettings.from_params({section: {key: value}})
+        AppSettings.from_params(params)
+
+
+@pytest.mark.parametrize(("section", "change", "message"), [
+    ("app", {"max_clip": 6}, r"^app\.max_clip: unknown key"), ("synthesis", {"rigid_bone": False},
+                                                                 r"^synthesis\.rigid_bone: unknown key"),
+])
+def test_an_unknown_app_or_synthesis_key_is_refused(section, change, message):
+    params = composed()
+    params[section].update(change)
+    with pytest.raises(ParamsError, match=message):
+        AppSettings.from_params(params)
+    del params[section][next(iter(change))], params[section]["allowed_hosts" if section == "app" else "fps"]
+    with pytest.raises(ParamsError, match=rf"^{section}\.(allowed_hosts|fps): missing"):
+        AppSettings.from_params(params)
 
 
 @pytest.mark.parametrize(("key", "value"), [("unit_scale", float("inf")), ("unit_scale", 0),
-                                            ("end_site_fraction", float("nan")), ("twist_min_sine", 2.0)])
+                                            ("end_site_fraction", float("nan")), ("twist_min_sine", 2.0),
+                                            ("rotation_channels", ["Zrotation", "Xrotation"]),
+                                            ("rotation_channels", "ZXY")])
 def test_bad_export_options_name_their_key(key, value):
+    params = composed()
+    params["synthesis"]["export"][key] = value
     with pytest.raises(AppConfigError, match=rf"^synthesis\.export\.{key}: "):
-        AppSettings.from_params({"synthesis": {"export": {key: value}}})
-    assert AppSettings.from_params({"synthesis": {"blend_frames": 0}}).blend_frames == 0
+        AppSettings.from_params(params)
+    params = composed()
+    params["synthesis"]["blend_frames"] = 0
+    assert AppSettings.from_params(params).blend_frames == 0
 
 
 def test_the_direct_clip_route_answers_as_the_framework_route(synth):

@@ -10,7 +10,7 @@ import pytest
 
 import synthesis_doubles as doubles
 from app_server import running_app
-from walkvae.app.server import AppSettings
+from conf_sections import app_settings
 from walkvae.motion.bvh import read_bvh
 
 CHROMIUM = os.environ.get("WALKVAE_CHROMIUM", "/usr/bin/chromium")
@@ -22,7 +22,7 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 @pytest.fixture(scope="module")
 def server_url():
-    with running_app(AppSettings()) as port:
+    with running_app(app_settings()) as port:
         yield f"http://127.0.0.1:{port}"
 
 
@@ -95,7 +95,7 @@ def test_sliders_add_frames_and_bvh_download(server_url, browser, tmp_path):
 
 
 def test_the_stride_phase_is_one_dial_on_the_training_windows_circle(browser):
-    with running_app(AppSettings(), doubles.make_synthesizer(phase_radius=1.3)) as port:
+    with running_app(app_settings(), doubles.make_synthesizer(phase_radius=1.3)) as port:
         page = browser.new_page(viewport={"width": 1280, "height": 760})
         errors = []
         page.on("pageerror", lambda err: errors.append(str(err)))

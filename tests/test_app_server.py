@@ -17,9 +17,9 @@ import pytest
 import torch
 
 from app_server import free_port, running_app
-from walkvae.app.server import AppSettings
+from conf_sections import app_settings
 
-SETTINGS = AppSettings(header_timeout_s=0.3, keep_alive_s=0.3, max_header_bytes=2048)
+SETTINGS = app_settings(header_timeout_s=0.3, keep_alive_s=0.3, max_header_bytes=2048)
 PIECES_STATUS = {"httptools": b"431", "h11": b"400"}  # headers in pieces: our count, h11's own bound
 
 

@@ -28,7 +28,7 @@ SCRIPT = Path(__file__).resolve().parent / "blender_import_bvh.py"
 def test_blender_imports_the_bvh_and_reproduces_the_positions(tmp_path):
     conf = yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text())
     truth = doubles.walker_positions(0.4, 0.45, 0.5)
-    export.write_bvh_positions(tmp_path / "walk.bvh", truth, 60.0, conf)
+    export.write_bvh_positions(tmp_path / "walk.bvh", truth, 60.0, conf, doubles.EXPORT)
     out = subprocess.run([BLENDER, "-b", "--python", str(SCRIPT), "--", str(tmp_path / "walk.bvh"),
                           str(tmp_path / "heads.json")], capture_output=True, text=True, timeout=300)
     assert "BLENDER_OK" in out.stdout, out.stdout[-2000:] + out.stderr[-2000:]

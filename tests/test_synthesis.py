@@ -104,7 +104,7 @@ def test_replace_last_redecodes_only_the_current_clip(synth):
 def test_export_round_trip_reproduces_positions(tmp_path):
     truth = doubles.walker_positions(0.4, 0.45, 0.5)
     path = tmp_path / "walk.bvh"
-    export.write_bvh_positions(path, truth, 60.0)
+    export.write_bvh_positions(path, truth, 60.0, None, doubles.EXPORT)
     motion = read_bvh(path)
     assert motion.skeleton.names == body.COMMON21 and motion.num_frames == 61
     assert np.abs(global_positions(motion) - truth).max() < 0.01
@@ -115,7 +115,7 @@ def test_export_round_trip_reproduces_positions(tmp_path):
 
 def test_export_of_a_generated_walk_is_within_a_centimetre(synth):
     walk = sequence.build_walk(synth, np.tile(np.r_[0.3, 1.0, -0.5, np.zeros(17)], (3, 1)), "auto")
-    motion, _ = parse_bvh(export.bvh_text(walk.positions, synth.fps))
+    motion, _ = parse_bvh(export.bvh_text(walk.positions, synth.fps, None, doubles.EXPORT))
     assert np.abs(global_positions(motion) - walk.positions).max() < 0.01
 
 
@@ -123,7 +123,7 @@ def test_export_is_read_by_an_independent_parser(tmp_path):
     bvhio = pytest.importorskip("bvhio")
     truth = doubles.walker_positions(0.0)
     path = tmp_path / "walk.bvh"
-    export.write_bvh_positions(path, truth, 60.0)
+    export.write_bvh_positions(path, truth, 60.0, None, doubles.EXPORT)
     root = bvhio.readAsHierarchy(str(path))
     names = [joint.Name for joint, _, _ in root.layout()]
     assert names[: len(body.COMMON21)] == list(body.COMMON21)
@@ -131,11 +131,11 @@ def test_export_is_read_by_an_independent_parser(tmp_path):
 
 def test_export_refuses_bad_positions():
     with pytest.raises(ValueError, match=r"\[F, 21, 3\]"):
-        export.positions_to_motion(np.zeros((10, 20, 3)), 60.0)
+        export.positions_to_motion(np.zeros((10, 20, 3)), 60.0, None, doubles.EXPORT)
     bad = doubles.walker_positions(0.0)
     bad[3, 4, 1] = np.inf
     with pytest.raises(ValueError, match="finite"):
-        export.positions_to_motion(bad, 60.0)
+        export.positions_to_motion(bad, 60.0, None, doubles.EXPORT)
 
 
 def test_export_on_the_common_skeleton_conf_keeps_its_rest_directions():
@@ -145,7 +145,7 @@ def test_export_on_the_common_skeleton_conf_keeps_its_rest_directions():
 
     conf = yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text())
     truth = doubles.walker_positions(1.0, 0.4, -0.3)
-    motion = export.positions_to_motion(truth, 60.0, conf)
+    motion = export.positions_to_motion(truth, 60.0, conf, doubles.EXPORT)
     names, parents, offsets = export.skeleton_conf_parts(conf)
     assert motion.skeleton.names == names and list(motion.skeleton.parents) == list(parents)
     rest = motion.skeleton.offsets
@@ -154,7 +154,7 @@ def test_export_on_the_common_skeleton_conf_keeps_its_rest_directions():
     single = [j for j in range(1, 21) if np.sum(parents == parents[j]) == 1]  # bones not in the pelvis/chest fan
     assert cosine[single].min() > 0.999
     assert cosine[1:].min() > 0.9  # the fans keep the motion's shape, turned onto the conf's T-pose
-    motion2, _ = parse_bvh(export.bvh_text(truth, 60.0, conf))
+    motion2, _ = parse_bvh(export.bvh_text(truth, 60.0, conf, doubles.EXPORT))
     assert np.abs(global_positions(motion2) - truth).max() < 0.01
 
 
@@ -164,7 +164,7 @@ def test_rigid_walk_keeps_the_common_bone_lengths_and_exports_exactly(synth):
     from walkvae.config import CONF_DIR
 
     conf = yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text())
-    rigid = export.RigidSkeleton.from_conf(conf)
+    rigid = export.RigidSkeleton.from_conf(conf, doubles.EXPORT.twist_min_sine)
     latents = np.tile(np.r_[1.0, 0.5, 0.6, np.zeros(17)], (3, 1))
     loose = sequence.build_walk(synth, latents, "none")  # the double's bones differ from the conf's
     walk = sequence.build_walk(synth, latents, "none", rigid=rigid)
@@ -172,7 +172,7 @@ def test_rigid_walk_keeps_the_common_bone_lengths_and_exports_exactly(synth):
     np.testing.assert_allclose(lengths, np.broadcast_to(np.linalg.norm(rigid.offsets[1:], axis=1), lengths.shape),
                                atol=1e-9)
     assert np.abs(walk.positions[:, 0] - loose.positions[:, 0]).max() < 1e-9  # the root path is untouched
-    motion, _ = parse_bvh(export.bvh_text(walk.positions, synth.fps, conf, offsets=rigid.offsets))
+    motion, _ = parse_bvh(export.bvh_text(walk.positions, synth.fps, conf, doubles.EXPORT, offsets=rigid.offsets))
     assert np.abs(global_positions(motion) - walk.positions).max() < 1e-4
 
 
@@ -181,7 +181,8 @@ def test_rigid_projection_equals_the_ik_reconstruction():
 
     from walkvae.config import CONF_DIR
 
-    rigid = export.RigidSkeleton.from_conf(yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text()))
+    rigid = export.RigidSkeleton.from_conf(yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text()),
+                                   doubles.EXPORT.twist_min_sine)
     noisy = doubles.walker_positions(0.2, 0.4, 0.3) + np.random.default_rng(0).normal(scale=0.01, size=(61, 21, 3))
     _, reconstructed = export.solve_rotations(noisy, rigid.parents, rigid.offsets)
     np.testing.assert_allclose(rigid.project(noisy), reconstructed, atol=1e-9)

@@ -34,7 +34,8 @@ def reference_project(rigid: export.RigidSkeleton, positions: np.ndarray) -> np.
 
 
 def common_rigid() -> export.RigidSkeleton:
-    return export.RigidSkeleton.from_conf(yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text()))
+    return export.RigidSkeleton.from_conf(yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text()),
+                                          doubles.EXPORT.twist_min_sine)
 
 
 @pytest.mark.parametrize("noise", [0.0, 0.003, 0.03, 0.3])
@@ -56,7 +57,7 @@ def test_projection_of_any_tree_equals_the_reference():
     """Fans of two to four children at several depths, a fan below a fan, and random positions."""
     parents = np.array([-1, 0, 0, 0, 1, 1, 2, 4, 4, 4, 4, 9, 3])
     rng = np.random.default_rng(7)
-    rigid = export.RigidSkeleton(parents, rng.normal(scale=0.2, size=(len(parents), 3)))
+    rigid = export.RigidSkeleton(parents, rng.normal(scale=0.2, size=(len(parents), 3)), doubles.EXPORT.twist_min_sine)
     positions = rng.normal(size=(40, len(parents), 3))
     np.testing.assert_allclose(rigid.project(positions), reference_project(rigid, positions), rtol=0, atol=1e-9)
 
@@ -194,10 +195,11 @@ def test_the_apps_clips_and_bvh_equal_the_reference_walk(synth):
     (float32 frames within 1e-6; BVH numbers within 1e-6 plus the rounding of their six decimals)."""
     from fastapi.testclient import TestClient
 
-    from walkvae.app.server import AppSettings, asgi_app, decode_frames
+    from conf_sections import app_settings
+    from walkvae.app.server import asgi_app, decode_frames
 
     conf = yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text())
-    settings = AppSettings(skeleton=conf)
+    settings = app_settings(skeleton=conf)
     rigid = common_rigid()
     sliders = np.random.default_rng(4).uniform(-2.5, 2.5, size=(4, 3)).round(3)
     latents = [synth.sliders.to_latent(s) for s in sliders]

@@ -35,20 +35,25 @@ def run_app(args: argparse.Namespace) -> int:
     from walkvae.synthesis.decode import load_synthesizer
 
     params = project_params()
-    syn, app = params.get("synthesis") or {}, dict(params.get("app") or {})
-    model = f"runs:/{args.run_id}/model" if args.run_id else args.model or app.get("model_dir", "models/vae")
+    try:  # every app and synthesis key, strictly, before any is read here
+        AppSettings.from_params(params)
+    except (ValueError, TypeError) as err:
+        print(f"walkvae app: {err}", file=sys.stderr)
+        return 2
+    syn, app = params["synthesis"], dict(params["app"])
+    model = f"runs:/{args.run_id}/model" if args.run_id else args.model or app["model_dir"]
     try:  # a model URI: its training run's model directory, downloaded
         model_dir = directory.resolve(model, args.tracking_uri or default_tracking_uri(params))
     except (LookupError, OSError) as err:
         print(f"walkvae app: {err}", file=sys.stderr)  # the message names the URI
         return 2
-    host = args.host or app.get("host", "127.0.0.1")
-    port = int(args.port or app.get("port", 8765))
+    host = args.host or app["host"]
+    port = int(args.port or app["port"])
     for key in ("workers", "http", "loop"):
         if getattr(args, key) is not None:
             app[key] = getattr(args, key)
-    app_params = {"synthesis": syn, "app": app, "skeleton": params.get("skeleton")}
-    metrics = args.metrics or app.get("metrics")
+    app_params = {"synthesis": syn, "app": app, "skeleton": params["skeleton"]}
+    metrics = args.metrics or app["metrics"]
     worker = {"model_dir": str(model_dir), "metrics": metrics, "params": app_params}
     try:
         settings = AppSettings.from_params(app_params)

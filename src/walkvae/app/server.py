@@ -48,6 +48,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from walkvae.app.protocols import PROTOCOLS, SECURITY_HEADERS
 from walkvae.errors import WalkvaeError
+from walkvae.sections import strict_section
 from walkvae.synthesis import body, export, sequence
 from walkvae.synthesis.decode import Synthesizer
 
@@ -64,10 +65,10 @@ class AppConfigError(WalkvaeError, ValueError):
     """An ``app`` or ``synthesis`` setting the server cannot use (the message names the key)."""
 
 
-def _setting(section: dict, where: str, key: str, default, kind: type = float, low: float = 0.0):
+def _setting(section: dict, where: str, key: str, kind: type = float, low: float = 0.0):
     """A finite number (``kind`` int: an integer) above ``low`` from a conf/ section, or an
     :class:`AppConfigError` naming ``where.key``."""
-    value = section.get(key, default)
+    value = section[key]
     if isinstance(value, bool) or not isinstance(value, int | float) or (kind is int and not isinstance(value, int)):
         raise AppConfigError(f"{where}.{key}: expected {'an integer' if kind is int else 'a number'}, got {value!r}")
     if not math.isfinite(value) or value <= low:
@@ -75,67 +76,81 @@ def _setting(section: dict, where: str, key: str, default, kind: type = float, l
     return kind(value)
 
 
+APP_KEYS = ("host", "allowed_hosts", "port", "model_dir", "metrics", "max_body_bytes", "max_clips", "max_export_frames",
+            "max_concurrent_exports", "workers", "http", "loop", "header_timeout_s", "body_timeout_s", "keep_alive_s",
+            "max_header_bytes", "max_connections")
+SYNTHESIS_KEYS = ("fps", "slider_range", "latent_range", "blend_frames", "match_leading_leg", "rigid_bones",
+                  "torch_threads", "export")
+
+
 @dataclass(frozen=True)
 class AppSettings:
-    """``app`` and ``synthesis`` params the server needs (conf/app/default.yaml, conf/synthesis/default.yaml)."""
+    """``app`` and ``synthesis`` params the server needs (conf/app/default.yaml, conf/synthesis/default.yaml):
+    built by :meth:`from_params`, every value from conf/."""
 
-    slider_range: float = 3.0
-    latent_range: float = 4.0
-    fps: float = 60.0
-    torch_threads: int = 1
-    blend_frames: int = 12
-    match: str = "auto"
-    rigid_bones: bool = True
-    max_body_bytes: int = 262144
-    max_clips: int = 240
-    max_export_frames: int = 14640
-    max_concurrent_exports: int = 1
-    allowed_hosts: tuple[str, ...] = LOOPBACK_HOSTS
-    header_timeout_s: float = 10.0
-    body_timeout_s: float = 20.0
-    keep_alive_s: float = 5.0
-    max_header_bytes: int = 16384
-    max_connections: int = 1000
-    workers: int = 1
-    http: str = "httptools"
-    loop: str = "uvloop"
-    export: export.ExportOptions = export.ExportOptions()
-    skeleton: dict | None = field(default=None, hash=False)
+    slider_range: float
+    latent_range: float
+    fps: float
+    torch_threads: int
+    blend_frames: int
+    match: str
+    rigid_bones: bool
+    max_body_bytes: int
+    max_clips: int
+    max_export_frames: int
+    max_concurrent_exports: int
+    allowed_hosts: tuple[str, ...]
+    header_timeout_s: float
+    body_timeout_s: float
+    keep_alive_s: float
+    max_header_bytes: int
+    max_connections: int
+    workers: int
+    http: str
+    loop: str
+    export: export.ExportOptions
+    skeleton: dict | None = field(hash=False)
 
     @classmethod
     def from_params(cls, params: dict) -> AppSettings:
-        syn, app = params.get("synthesis") or {}, params.get("app") or {}
-        hosts = app.get("allowed_hosts", list(LOOPBACK_HOSTS))
+        """Settings from the ``app``, ``synthesis`` and ``skeleton`` sections; a section with an unknown or
+        a missing key is a :class:`~walkvae.sections.ParamsError`, a value the server cannot use an
+        :class:`AppConfigError`, each naming the key."""
+        syn = strict_section(params.get("synthesis"), SYNTHESIS_KEYS, "synthesis")
+        app = strict_section(params.get("app"), APP_KEYS, "app")
+        hosts = app["allowed_hosts"]
         if isinstance(hosts, str) or not all(isinstance(h, str) and h for h in hosts or [None]):
             raise AppConfigError(f"app.allowed_hosts: expected a list of host names, got {hosts!r}")
+        if not isinstance(syn["rigid_bones"], bool):
+            raise AppConfigError(f"synthesis.rigid_bones: expected true or false, got {syn['rigid_bones']!r}")
         return cls(
-            slider_range=_setting(syn, "synthesis", "slider_range", 3.0),
-            latent_range=_setting(syn, "synthesis", "latent_range", 4.0),
-            fps=_setting(syn, "synthesis", "fps", 60.0),
-            torch_threads=_setting(syn, "synthesis", "torch_threads", 1, int),
-            blend_frames=_setting(syn, "synthesis", "blend_frames", 12, int, low=-1),
-            match=str(syn.get("match_leading_leg", "auto")),
-            rigid_bones=bool(syn.get("rigid_bones", True)),
-            max_body_bytes=_setting(app, "app", "max_body_bytes", 262144, int),
-            max_clips=_setting(app, "app", "max_clips", 240, int),
-            max_export_frames=_setting(app, "app", "max_export_frames", 14640, int),
-            max_concurrent_exports=_setting(app, "app", "max_concurrent_exports", 1, int),
+            slider_range=_setting(syn, "synthesis", "slider_range"),
+            latent_range=_setting(syn, "synthesis", "latent_range"),
+            fps=_setting(syn, "synthesis", "fps"),
+            torch_threads=_setting(syn, "synthesis", "torch_threads", int),
+            blend_frames=_setting(syn, "synthesis", "blend_frames", int, low=-1),
+            match=_choice(syn, "synthesis", "match_leading_leg", sequence.MATCH_MODES),
+            rigid_bones=syn["rigid_bones"],
+            max_body_bytes=_setting(app, "app", "max_body_bytes", int),
+            max_clips=_setting(app, "app", "max_clips", int),
+            max_export_frames=_setting(app, "app", "max_export_frames", int),
+            max_concurrent_exports=_setting(app, "app", "max_concurrent_exports", int),
             allowed_hosts=tuple(h.lower() for h in hosts),
-            header_timeout_s=_setting(app, "app", "header_timeout_s", 10.0),
-            body_timeout_s=_setting(app, "app", "body_timeout_s", 20.0),
-            keep_alive_s=_setting(app, "app", "keep_alive_s", 5.0),
-            max_header_bytes=_setting(app, "app", "max_header_bytes", 16384, int),
-            max_connections=_setting(app, "app", "max_connections", 1000, int),
-            workers=_setting(app, "app", "workers", 1, int),
-            http=_choice(app, "app", "http", "httptools", tuple(PROTOCOLS)),
-            loop=_choice(app, "app", "loop", "uvloop", LOOPS),
-            export=_export_options(syn.get("export") or {}),
-            skeleton=params.get("skeleton") or None,
+            header_timeout_s=_setting(app, "app", "header_timeout_s"),
+            body_timeout_s=_setting(app, "app", "body_timeout_s"),
+            keep_alive_s=_setting(app, "app", "keep_alive_s"),
+            max_header_bytes=_setting(app, "app", "max_header_bytes", int),
+            max_connections=_setting(app, "app", "max_connections", int),
+            workers=_setting(app, "app", "workers", int),
+            http=_choice(app, "app", "http", tuple(PROTOCOLS)),
+            loop=_choice(app, "app", "loop", LOOPS),
+            export=_export_options(syn["export"]),
+            skeleton=params["skeleton"] or None,
         )
 
 
-def _choice(section: dict, where: str, key: str, default: str, choices: tuple[str, ...]) -> str:
-    value = section.get(key, default)
+def _choice(section: dict, where: str, key: str, choices: tuple[str, ...]) -> str:
+    value = section[key]
     if value not in choices:
         raise AppConfigError(f"{where}.{key}: {value!r} is not one of {', '.join(choices)}")
     return value
@@ -460,10 +475,10 @@ def json_response(data: dict) -> Response:
     return Response(json_bytes(data), media_type="application/json")
 
 
-def create_app(synth: Synthesizer, settings: AppSettings | None = None) -> FastAPI:
+def create_app(synth: Synthesizer, settings: AppSettings) -> FastAPI:
     """The FastAPI application for a synthesizer (wrapped by :func:`asgi_app` to serve). Bodies are parsed
     by :func:`parse_body`, so every malformed one is a 422 with a message."""
-    logic = SliderApp(synth, settings or AppSettings())
+    logic = SliderApp(synth, settings)
     app = FastAPI(title="walkvae", docs_url=None, redoc_url=None, openapi_url=None)
     app.state.logic = logic
 
@@ -492,10 +507,9 @@ def create_app(synth: Synthesizer, settings: AppSettings | None = None) -> FastA
     return app
 
 
-def asgi_app(synth: Synthesizer, settings: AppSettings | None = None):
+def asgi_app(synth: Synthesizer, settings: AppSettings):
     """The application behind its guards: Host allow-list and security headers, then the body limits;
     ``/api/clip`` by :class:`ClipRoute`."""
-    settings = settings or AppSettings()
     app = create_app(synth, settings)
     limited = BodyLimit(ClipRoute(app, app.state.logic), settings.max_body_bytes, settings.body_timeout_s)
     return Guard(limited, settings.allowed_hosts, settings.max_header_bytes)

@@ -33,38 +33,45 @@ from walkvae.motion import quat
 from walkvae.motion.bvh import format_bvh
 from walkvae.motion.fk import fk
 from walkvae.motion.skeleton import Motion, Skeleton, joints_from_config
+from walkvae.sections import strict_section
 from walkvae.synthesis import body
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition")
+ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
+EXPORT_KEYS = ("unit_scale", "rotation_channels", "end_site_fraction", "twist_min_sine")
 
 
 @dataclass(frozen=True)
 class ExportOptions:
-    """``synthesis.export`` in params: see conf/synthesis/default.yaml."""
+    """``synthesis.export`` in params: see conf/synthesis/default.yaml (built by :meth:`from_params`)."""
 
-    unit_scale: float = 1.0
-    rotation_channels: tuple[str, ...] = ("Zrotation", "Xrotation", "Yrotation")
-    end_site_fraction: float = 0.5
-    twist_min_sine: float = 0.2
+    unit_scale: float
+    rotation_channels: tuple[str, ...]
+    end_site_fraction: float
+    twist_min_sine: float
 
     @classmethod
     def from_params(cls, section: dict) -> ExportOptions:
-        """Options from ``synthesis.export``; a number that is not finite or out of range is a ValueError
-        naming its key."""
+        """Options from ``synthesis.export``; an unknown or missing key, or a number that is not finite or
+        out of range, is a ValueError naming its key."""
+        section = strict_section(section, EXPORT_KEYS, "synthesis.export")
 
-        def number(key: str, default: float, low: float, high: float = math.inf) -> float:
-            value = section.get(key, default)
+        def number(key: str, low: float, high: float = math.inf) -> float:
+            value = section[key]
             if isinstance(value, bool) or not isinstance(value, int | float) or not low <= value <= high:
                 raise ValueError(f"synthesis.export.{key}: expected a finite number in [{low:g}, {high:g}], "
                                  f"got {value!r}")
             return float(value)
 
-        unit_scale = number("unit_scale", 1.0, 1e-9, 1e9)
+        channels = section["rotation_channels"]
+        if isinstance(channels, str) or sorted(channels or ()) != sorted(ROTATION_CHANNELS):
+            raise ValueError("synthesis.export.rotation_channels: expected an order of "
+                             f"{', '.join(ROTATION_CHANNELS)}, got {channels!r}")
         return cls(
-            unit_scale=unit_scale,
-            rotation_channels=tuple(section.get("rotation_channels", cls.rotation_channels)),
-            end_site_fraction=number("end_site_fraction", 0.5, 0.0, 10.0),
-            twist_min_sine=number("twist_min_sine", 0.2, 0.0, 1.0),
+            unit_scale=number("unit_scale", 1e-9, 1e9),
+            rotation_channels=tuple(channels),
+            end_site_fraction=number("end_site_fraction", 0.0, 10.0),
+            twist_min_sine=number("twist_min_sine", 0.0, 1.0),
         )
 
 
@@ -213,11 +220,12 @@ class RigidSkeleton:
 
     parents: np.ndarray
     offsets: np.ndarray
-    min_sine: float = 0.2
+    min_sine: float  # synthesis.export.twist_min_sine
 
     @classmethod
-    def from_conf(cls, skeleton_conf: dict | None, min_sine: float = 0.2) -> RigidSkeleton | None:
-        """From the skeleton conf's offsets, or ``None`` when it has none."""
+    def from_conf(cls, skeleton_conf: dict | None, min_sine: float) -> RigidSkeleton | None:
+        """From the skeleton conf's offsets, or ``None`` when it has none (``min_sine``:
+        ``synthesis.export.twist_min_sine``)."""
         _, parents, offsets = skeleton_conf_parts(skeleton_conf)
         return None if offsets is None else cls(parents, offsets, min_sine)
 
@@ -351,15 +359,14 @@ def local_rotations(global_rot: np.ndarray, parents: np.ndarray) -> np.ndarray:
     return unroll(quat.normalize(local))
 
 
-def positions_to_motion(positions: np.ndarray, fps: float, skeleton_conf: dict | None = None,
-                        options: ExportOptions | None = None, source: str = "walkvae",
+def positions_to_motion(positions: np.ndarray, fps: float, skeleton_conf: dict | None, options: ExportOptions,
+                        source: str = "walkvae",
                         offsets: np.ndarray | None = None) -> Motion:
     """A rotation-driven :class:`Motion` on the common skeleton reproducing global ``positions [F, 21, 3]``.
 
     ``offsets [J, 3]`` fixes the rest skeleton (e.g. :class:`RigidSkeleton`'s, for projected positions);
     by default it is derived as in :func:`rest_offsets`.
     """
-    options = options or ExportOptions()
     positions = np.asarray(positions, dtype=np.float64)
     names, parents, conf_offsets = skeleton_conf_parts(skeleton_conf)
     if positions.ndim != 3 or positions.shape[1:] != (len(names), 3) or not np.all(np.isfinite(positions)):
@@ -384,17 +391,15 @@ def fk_error(motion: Motion, positions: np.ndarray) -> np.ndarray:
     return np.linalg.norm(pos - positions, axis=-1)
 
 
-def bvh_text(positions: np.ndarray, fps: float, skeleton_conf: dict | None = None,
-             options: ExportOptions | None = None, offsets: np.ndarray | None = None) -> str:
+def bvh_text(positions: np.ndarray, fps: float, skeleton_conf: dict | None, options: ExportOptions,
+             offsets: np.ndarray | None = None) -> str:
     """BVH text of generated global positions ``[F, 21, 3]`` (``offsets`` as in :func:`positions_to_motion`)."""
-    options = options or ExportOptions()
     motion = positions_to_motion(positions, fps, skeleton_conf, options, offsets=offsets)
     return format_bvh(motion, options.unit_scale)
 
 
-def write_bvh_positions(path: str | os.PathLike, positions: np.ndarray, fps: float,
-                        skeleton_conf: dict | None = None, options: ExportOptions | None = None,
-                        offsets: np.ndarray | None = None) -> None:
+def write_bvh_positions(path: str | os.PathLike, positions: np.ndarray, fps: float, skeleton_conf: dict | None,
+                        options: ExportOptions, offsets: np.ndarray | None = None) -> None:
     """Write :func:`bvh_text` to ``path`` atomically."""
     from walkvae.files import atomic_write_text
 
