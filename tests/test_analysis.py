@@ -1,9 +1,14 @@
 """Analysis metrics on constructed data where the answer is known."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+from conf_sections import conf_section
 from walkvae.analysis import baseline, disentanglement, latent, pca, quality
+
+DCI = disentanglement.DCIConfig.from_config(conf_section("analysis.evaluate.disentanglement.dci"), seed=0)
 
 
 def _factors(n=2000, k=4, seed=0):
@@ -69,7 +74,7 @@ def test_sap_matrix_is_squared_correlation():
 
 @pytest.mark.parametrize("model", ["gbt_regressor", "lasso", "gbt_classifier"])
 def test_dci_separates_independent_from_entangled(independent, entangled, model):
-    cfg = disentanglement.DCIConfig(model=model, n_estimators=20, num_bins=5)
+    cfg = dataclasses.replace(DCI, model=model, n_estimators=20, num_bins=5)
     n = 600
     good = disentanglement.dci(independent[0][:n], independent[1][:n], config=cfg)
     bad = disentanglement.dci(entangled[0][:n], entangled[1][:n], config=cfg)
@@ -225,7 +230,7 @@ def test_bone_length_deviation_acceleration_and_jerk():
 
 
 def test_dci_fitted_on_one_set_scored_on_another(independent):
-    cfg = disentanglement.DCIConfig(n_estimators=20)
+    cfg = dataclasses.replace(DCI, n_estimators=20)
     codes, f = independent
     good = disentanglement.all_scores(codes[1000:1300], f[1000:1300], dci_config=cfg, dci_train=(codes[:600], f[:600]))
     assert good["dci"]["disentanglement"] > 0.7 and good["dci"]["informativeness"] > 0.5

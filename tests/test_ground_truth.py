@@ -8,11 +8,15 @@ import numpy as np
 import pytest
 import yaml
 
+from conf_sections import conf_section
+from walkvae.analysis.disentanglement import DCIConfig
 from walkvae.analysis.ground_truth import ground_truth_block, true_names, window_truths
 from walkvae.config import CONF_DIR, compose
 from walkvae.data.ingest import read_index
 from walkvae.features import factors as fac
 from walkvae.synthetic.dataset import SyntheticConfig, generate_dataset
+
+DCI = DCIConfig.from_config(conf_section("analysis.evaluate.disentanglement.dci"), seed=0)
 
 FACTORS = ["step_left", "step_right", "turning", "speed"]
 
@@ -109,7 +113,7 @@ def test_proxies_through_the_pipeline_recover_the_true_factors(synthetic, pipeli
     }
     truths = {n: true[:, j] for j, n in enumerate(names)}
     block = ground_truth_block(
-        {"oracle": true[:, :3]}, {"oracle": names[:3]}, truths, np.asarray(clips), measured, permutations=5
+        {"oracle": true[:, :3]}, {"oracle": names[:3]}, truths, np.asarray(clips), DCI, measured, permutations=5
     )
     agree = block["measured_vs_true"]
     assert agree["step_left"]["pearson"] > 0.98 and agree["step_right"]["pearson"] > 0.98
@@ -128,7 +132,7 @@ def test_scores_high_for_a_disentangled_code_and_low_for_noise():
     names = [f"f{i}" for i in range(4)]
     truths = {n: true[:, j] for j, n in enumerate(names)}
     groups = np.repeat(np.arange(150), 10)
-    block = ground_truth_block({"good": good, "noise": noise}, {"good": names, "noise": names}, truths, groups)
+    block = ground_truth_block({"good": good, "noise": noise}, {"good": names, "noise": names}, truths, groups, DCI)
     assert block["good"]["n"] == 1350 and block["good"]["factors"] == names
     assert block["good"]["mig"] > 0.5 and block["noise"]["mig"] < 0.1
     assert block["good"]["mig_excess"] > 0.4 and block["noise"]["mig_excess"] < 0.01
@@ -136,7 +140,7 @@ def test_scores_high_for_a_disentangled_code_and_low_for_noise():
     assert block["good"]["dci"]["disentanglement"] > 0.8 > block["noise"]["dci"]["disentanglement"]
     nothing = {n: np.full(1500, np.nan) for n in names}
     with pytest.raises(ValueError, match="no window has true factors"):
-        ground_truth_block({"good": good}, {"good": names}, nothing, groups)
+        ground_truth_block({"good": good}, {"good": names}, nothing, groups, DCI)
 
 
 def test_an_index_without_factor_columns_has_no_true_factors():

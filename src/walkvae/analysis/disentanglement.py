@@ -30,6 +30,12 @@ import numpy as np
 import scipy.stats
 from sklearn.metrics import mutual_info_score
 
+from walkvae.sections import ParamsError, strict_section
+
+#: The keys of ``analysis.evaluate.disentanglement.dci`` (:class:`DCIConfig`, whose ``seed`` is the analysis's).
+DCI_KEYS = ("model", "n_estimators", "max_depth", "num_bins", "lasso_alpha")
+DCI_MODELS = ("gbt_classifier", "gbt_regressor", "lasso")
+
 
 def histogram_discretize(values: np.ndarray, num_bins: int = 20) -> np.ndarray:
     """Equal-width histogram discretisation per column, as disentanglement_lib's ``_histogram_discretize``.
@@ -156,12 +162,21 @@ class DCIConfig:
     (|coefficients| as importances on standardised codes; informativeness = R²).
     """
 
-    model: str = "gbt_regressor"
-    n_estimators: int = 50
-    max_depth: int = 3
-    num_bins: int = 20
-    lasso_alpha: float = 0.01
-    seed: int = 0
+    model: str
+    n_estimators: int
+    max_depth: int
+    num_bins: int
+    lasso_alpha: float
+    seed: int
+
+    @classmethod
+    def from_config(cls, cfg, seed: int, where: str = "analysis.evaluate.disentanglement.dci") -> DCIConfig:
+        """From ``analysis.evaluate.disentanglement.dci`` (every key, none other); ``seed`` is ``analysis.seed``."""
+        d = strict_section(cfg, DCI_KEYS, where)
+        if d["model"] not in DCI_MODELS:
+            raise ParamsError(f"{where}.model: {d['model']!r} is not one of {', '.join(DCI_MODELS)}")
+        return cls(model=str(d["model"]), n_estimators=int(d["n_estimators"]), max_depth=int(d["max_depth"]),
+                   num_bins=int(d["num_bins"]), lasso_alpha=float(d["lasso_alpha"]), seed=int(seed))
 
 
 def dci_importance(
@@ -169,7 +184,7 @@ def dci_importance(
     factors_train: np.ndarray,
     codes_test: np.ndarray,
     factors_test: np.ndarray,
-    config: DCIConfig = DCIConfig(),
+    config: DCIConfig,
 ) -> tuple[np.ndarray, float, float]:
     """Importance matrix ``[C, K]`` and mean train / test informativeness.
 
@@ -255,7 +270,8 @@ def dci(
     codes: np.ndarray,
     factors: np.ndarray,
     train_fraction: float = 0.8,
-    config: DCIConfig = DCIConfig(),
+    *,
+    config: DCIConfig,
 ) -> dict:
     """DCI disentanglement, completeness and informativeness (disentanglement_lib ``dci._compute_dci``).
 
@@ -280,7 +296,7 @@ def dci_train_test(
     factors_train: np.ndarray,
     codes_test: np.ndarray,
     factors_test: np.ndarray,
-    config: DCIConfig = DCIConfig(),
+    config: DCIConfig,
 ) -> dict:
     """DCI with the predictors fitted on one set and informativeness measured on another (same keys as :func:`dci`)."""
     importance, info_train, info_test = dci_importance(codes_train, factors_train, codes_test, factors_test, config)
@@ -298,7 +314,8 @@ def all_scores(
     factors: np.ndarray,
     num_bins: int = 20,
     train_fraction: float = 0.8,
-    dci_config: DCIConfig = DCIConfig(),
+    *,
+    dci_config: DCIConfig,
     dci_train: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict:
     """MIG, SAP and DCI of ``codes [N, C]`` against ``factors [N, K]`` in one nested dict.
@@ -307,7 +324,7 @@ def all_scores(
     ``codes`` / ``factors`` then being the held-out set; without it DCI splits ``codes`` by ``train_fraction``.
     """
     if dci_train is None:
-        scores = dci(codes, factors, train_fraction, dci_config)
+        scores = dci(codes, factors, train_fraction, config=dci_config)
     else:
         scores = dci_train_test(dci_train[0], dci_train[1], codes, factors, dci_config)
     return {

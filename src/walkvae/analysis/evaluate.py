@@ -99,8 +99,6 @@ class EvalConfig:
         latent = strict_section(cfg["latent"], ("active_threshold",), f"{where}.latent")
         dcfg = strict_section(cfg["disentanglement"], ("num_bins", "binning", "null_permutations", "max_points", "dci"),
                               f"{where}.disentanglement")  # fmt: skip
-        d = strict_section(dcfg["dci"], ("model", "n_estimators", "max_depth", "num_bins", "lasso_alpha"),
-                           f"{where}.disentanglement.dci")  # fmt: skip
         qcfg = strict_section(cfg["quality"], ("samples", "range", "contact_heights"), f"{where}.quality")
         return cls(
             splits=tuple(cfg["splits"]),
@@ -116,14 +114,7 @@ class EvalConfig:
             binning=str(dcfg["binning"]),
             null_permutations=int(dcfg["null_permutations"]),
             max_points=dcfg["max_points"],
-            dci=dis.DCIConfig(
-                model=str(d["model"]),
-                n_estimators=int(d["n_estimators"]),
-                max_depth=int(d["max_depth"]),
-                num_bins=int(d["num_bins"]),
-                lasso_alpha=float(d["lasso_alpha"]),
-                seed=int(seed),
-            ),
+            dci=dis.DCIConfig.from_config(dcfg["dci"], int(seed), f"{where}.disentanglement.dci"),
             claims=cl.ClaimsConfig.from_config(cfg["claims"], seed=int(seed)),
             quality_samples=int(qcfg["samples"]),
             quality_range=float(qcfg["range"]),
@@ -311,10 +302,10 @@ def _ground_truth(windows, rows, code_values, factors, groups, cfg) -> dict:
         code_factors,
         truths,
         groups,
+        cfg.dci,
         measured,
         cfg.num_bins,
         cfg.null_permutations,
-        cfg.dci,
         cfg.seed,
         cfg.binning,
     )

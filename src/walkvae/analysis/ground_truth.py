@@ -82,10 +82,10 @@ def ground_truth_block(
     code_factors: Mapping[str, Sequence[str]],
     truths: Mapping[str, np.ndarray],
     groups: np.ndarray,
+    dci_config: dis.DCIConfig,
     measured: Mapping[str, np.ndarray] | None = None,
     num_bins: int = 20,
     permutations: int = 50,
-    dci_config: dis.DCIConfig | None = None,
     seed: int = 0,
     binning: str = "quantile",
 ) -> dict:
@@ -95,6 +95,7 @@ def ground_truth_block(
     code_factors  ``name -> true factor columns`` each code is scored against
     truths        ``true column -> [N]`` (:func:`window_truths`); windows with a NaN are left out
     groups        ``[N]`` clip of each window (DCI's split keeps a clip on one side)
+    dci_config    how DCI's predictors are fitted (``analysis.evaluate.disentanglement.dci``)
     measured      ``factor -> [N]`` measured factors, for ``measured_vs_true``
     """
     out: dict = {}
@@ -110,7 +111,7 @@ def ground_truth_block(
         entry = {"factors": names, **dis.scores_with_null(c[rows], true[rows], num_bins, permutations, seed, binning)}
         tr, te = dis.grouped_split(np.asarray(groups)[rows], 0.8, seed)
         scores = dis.dci_train_test(
-            c[rows][tr], true[rows][tr], c[rows][te], true[rows][te], dci_config or dis.DCIConfig()
+            c[rows][tr], true[rows][tr], c[rows][te], true[rows][te], dci_config
         )
         entry["dci"] = {k: v for k, v in scores.items() if k != "importance"}
         out[name] = entry
