@@ -34,9 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-from walkvae.cli import FILES_SOURCE
+from walkvae.cli import FILES_SOURCE, project_params
 from walkvae.config import PROJECT_ROOT
-from walkvae.data.ingest import Source, TposeSettings, ingest_source
+from walkvae.data.ingest import Source, ingest_source, tpose_settings
 from walkvae.motion.bvh import read_bvh
 from walkvae.motion.conventions import CMU_UNIT_M
 from walkvae.motion.fk import motion_fk
@@ -74,7 +74,8 @@ def all_files_source(root: Path) -> Source:
 
 
 def walkvae_ingest(root: Path, out: Path, visit=None) -> int:
-    section = ingest_source(all_files_source(root), out, TposeSettings(), log=io.StringIO(), visit=visit)
+    tpose = tpose_settings(project_params()["ingest"])  # the ingest stage's T-pose settings
+    section = ingest_source(all_files_source(root), out, tpose, log=io.StringIO(), visit=visit)
     return section["frames"] + sum(e["tpose_dropped"] for e in section["files"] if e["status"] == "ok")
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conf_sections import conf_section
 from walkvae.cli import FILES_SOURCE
 from walkvae.config import PROJECT_ROOT, compose
 from walkvae.data.ingest import (
@@ -40,6 +41,7 @@ from walkvae.motion.conventions import CMU_UNIT_M
 CMU_PICK = ["02_01", "03_01", "16_15", "35_01"]  # cgspeed walks of three subjects, a converted uneven walk
 BANDAI_PICK = ["dataset-1_walk_normal_001", "dataset-2_walk-turn-left_active_001", "dataset-1_run_normal_001"]
 BAD = Path(__file__).parent / "data" / "bad_bvh"
+TPOSE = tpose_settings(conf_section("ingest"))  # conf/'s T-pose settings
 
 
 @functools.lru_cache
@@ -85,7 +87,7 @@ def test_default_sources_compose():
     assert [s.name for s in sources] == ["cmu"] and sources[0].unit_scale == pytest.approx(CMU_UNIT_M)
     both = sources_from_params(params_with(["data=cmu_bandai"]), base=PROJECT_ROOT)
     assert [s.name for s in both] == ["cmu", "bandai"] and both[1].unit_scale == 0.01 and both[1].tpose == "false"
-    assert tpose_settings(p["ingest"]) == TposeSettings(20.0, 15.0)
+    assert tpose_settings(p["ingest"]) == TposeSettings(20.0, 15.0, 0.05, 0.1)
     assert bvh_limits(p["ingest"]) == DEFAULT_LIMITS  # conf/ spells out the limits of a file read outside it
 
 
@@ -135,7 +137,7 @@ def test_plain_download_clip_list_selects_the_same_walking_set(mocap_root):
 def test_ingest_and_resample_a_few_cmu_files(mocap_root, tmp_path):
     source = cmu_source(mocap_root, clips=[*CMU_PICK, "09_01", "no_such_clip"])
     log = io.StringIO()
-    manifest = ingest([source], tmp_path / "ingest", tmp_path / "ingest" / "manifest.json", TposeSettings(), log)
+    manifest = ingest([source], tmp_path / "ingest", tmp_path / "ingest" / "manifest.json", TPOSE, log)
     assert json.loads((tmp_path / "ingest" / "manifest.json").read_text()) == json.loads(json.dumps(manifest))
     section = manifest["sources"]["cmu"]
     entries = {e["file"]: e for e in section["files"]}
@@ -181,7 +183,7 @@ def test_ingest_and_resample_a_few_bandai_files(mocap_root, tmp_path):
     cfg = {**p["data"]["sources"]["bandai"], "root": str(mocap_root / "bandai"), "clips": BANDAI_PICK,
            "tpose": "auto"}
     source = Source.from_config("bandai", cfg)
-    manifest = ingest([source], tmp_path / "ingest", tmp_path / "manifest.json", TposeSettings(), io.StringIO())
+    manifest = ingest([source], tmp_path / "ingest", tmp_path / "manifest.json", TPOSE, io.StringIO())
     section = manifest["sources"]["bandai"]
     entries = {e["file"]: e for e in section["files"]}
     assert section["counts"]["ok"] == 2 and section["counts"]["skipped"] == 0  # the run is not matched by the glob
@@ -206,14 +208,14 @@ def test_tpose_detection_matches_the_index_origin(mocap_root):
     conv = [f for f, r in rows.items() if r["origin"].startswith("converted")][::8]
     for name in cg + conv:
         motion = read_bvh(mocap_root / "cmu" / name, CMU_UNIT_M).frames(0, 2)
-        assert detect_tpose(motion, TposeSettings()) == (name in cg), name
+        assert detect_tpose(motion, TPOSE) == (name in cg), name
 
 
 @pytest.mark.mocap
 def test_drop_tpose_shares_one_fk_and_drops_what_detection_and_blend_say(mocap_root):
     """drop_tpose runs the forward kinematics once for both tests; the frames dropped are the ones
     detect_tpose and blend_end find on their own (cgspeed Motionbuilder and Daz rigs, converted files)."""
-    settings, seen = TposeSettings(), set()
+    settings, seen = TPOSE, set()
     for folder, scale, pick in (("cmu", CMU_UNIT_M, "*_0[1-3].bvh"), ("cmu_daz", 0.01, "*.bvh")):
         source = files_source(folder, root=str(mocap_root / folder), unit_scale=scale)
         for path in sorted((mocap_root / folder).glob(pick))[:12]:
@@ -235,7 +237,7 @@ def test_bad_files_are_skipped_with_file_and_line_and_tpose_forced(mocap_root, t
         shutil.copy(BAD / bad, folder / bad)
     source = files_source("mine", root=str(folder), unit_scale=CMU_UNIT_M, tpose=True, subject_pattern=r"^(\d+)_")
     log = io.StringIO()
-    manifest = ingest([source], tmp_path / "out", tmp_path / "out" / "manifest.json", TposeSettings(), log)
+    manifest = ingest([source], tmp_path / "out", tmp_path / "out" / "manifest.json", TPOSE, log)
     entries = {e["file"]: e for e in manifest["sources"]["mine"]["files"]}
     assert manifest["sources"]["mine"]["counts"] == {"ok": 1, "skipped": 3, "excluded": 0}
     assert entries["nan_value.bvh"]["reason"] == f"{folder / 'nan_value.bvh'}:19: frame 0: value 'nan' is not finite"
@@ -246,7 +248,7 @@ def test_bad_files_are_skipped_with_file_and_line_and_tpose_forced(mocap_root, t
     assert ok["tpose_dropped"] is True and ok["subject"] == "03"  # forced drop; subject from the pattern
     assert ok["frames"] == read_bvh(folder / "03_01.bvh").num_frames - 1
     source = files_source("mine", root=str(folder), unit_scale=CMU_UNIT_M, tpose=False, fps=100)
-    manifest = ingest([source], tmp_path / "out", tmp_path / "out" / "manifest.json", TposeSettings(), io.StringIO())
+    manifest = ingest([source], tmp_path / "out", tmp_path / "out" / "manifest.json", TPOSE, io.StringIO())
     ok = {e["file"]: e for e in manifest["sources"]["mine"]["files"]}["03_01.bvh"]
     assert ok["tpose_dropped"] is False and ok["fps"] == 100.0  # the source's fps overrides the header
     assert ok["duration"] == pytest.approx((ok["frames"] - 1) / 100.0)
@@ -308,7 +310,7 @@ def test_any_failure_of_one_file_skips_that_file_only_and_the_manifest_is_writte
     source = files_source("mine", root=str(folder), glob="*", unit_scale=0.01, tpose=False)
     log = io.StringIO()
     manifest_path = tmp_path / "out" / "manifest.json"
-    manifest = ingest([source], tmp_path / "out", manifest_path, TposeSettings(), log)
+    manifest = ingest([source], tmp_path / "out", manifest_path, TPOSE, log)
     assert json.loads(manifest_path.read_text()) == json.loads(json.dumps(manifest))
     entries = {e["file"]: e for e in manifest["sources"]["mine"]["files"]}
     assert manifest["totals"] == {"ok": 2, "skipped": 5, "excluded": 0}
@@ -329,7 +331,7 @@ def test_limits_reach_the_reader_and_bad_limits_name_their_key(tmp_path):
     folder.mkdir()
     shutil.copy(BAD / "frame_time_too_long.bvh", folder / "a.bvh")
     source = files_source("s", root=str(folder), unit_scale=0.01, tpose=False)
-    manifest = ingest([source], tmp_path / "out", tmp_path / "m.json", TposeSettings(), io.StringIO(),
+    manifest = ingest([source], tmp_path / "out", tmp_path / "m.json", TPOSE, io.StringIO(),
                       limits=bvh_limits({"bvh": {**DEFAULT_LIMITS.__dict__, "min_fps": 0.0005}}))
     assert manifest["totals"]["ok"] == 1 and manifest["sources"]["s"]["files"][0]["fps"] == 0.001
     for bvh_cfg, key in (({"max_depth": 0}, "max_depth"), ({"max_fps": float("nan")}, "max_fps"),
@@ -338,7 +340,7 @@ def test_limits_reach_the_reader_and_bad_limits_name_their_key(tmp_path):
             bvh_limits({"bvh": {**DEFAULT_LIMITS.__dict__, **bvh_cfg}})
     fast = files_source("s", root=str(folder), unit_scale=0.01, fps=5000)
     with pytest.raises(SourceConfigError, match=r"data\.sources\.s\.fps: 5000 is outside 1 to 1000 fps"):
-        ingest([fast], tmp_path / "out2", tmp_path / "m2.json")
+        ingest([fast], tmp_path / "out2", tmp_path / "m2.json", TPOSE)
     assert not (tmp_path / "m2.json").exists() and not (tmp_path / "out2").exists()  # refused before any work
     for key in ("tpose_jump_deg", "tpose_arm_max_elevation_deg"):
         with pytest.raises(SourceConfigError, match=rf"ingest\.{key}"):

@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 import yaml
 
+from conf_sections import conf_section
 from walkvae.cli import FILES_SOURCE
 from walkvae.config import CONF_DIR, compose
-from walkvae.data.ingest import Source, TposeSettings, drop_tpose
+from walkvae.data.ingest import Source, drop_tpose, tpose_settings
 from walkvae.data.tpose import blend_end
 from walkvae.features import local_frame as lf
 from walkvae.features.windows import retarget_left_out
@@ -32,6 +33,7 @@ from walkvae.motion.retarget import (
 from walkvae.motion.skeleton import Motion, Skeleton
 
 RETARGET = RetargetSettings.from_config(compose()["retarget"])
+TPOSE = tpose_settings(conf_section("ingest"))
 
 
 def unit(*v):
@@ -98,7 +100,7 @@ def test_ingest_drops_the_daz_blend_and_one_motionbuilder_frame(mocap_root):
     for folder, unit_scale, clip, frames in (("cmu_daz", CM_M, "02_01", 5), ("cmu_daz", CM_M, "12_01", 5),
                                              ("cmu", CMU_UNIT_M, "02_01", 1), ("cmu", CMU_UNIT_M, "07_01", 1)):
         motion = read_bvh(mocap_root / folder / f"{clip}.bvh", unit_scale)
-        assert drop_tpose(motion, source, TposeSettings())[1] == frames, (folder, clip)
+        assert drop_tpose(motion, source, TPOSE)[1] == frames, (folder, clip)
 
 
 # ---------------------------------------------------------------- Daz-style vs Motionbuilder
@@ -106,7 +108,7 @@ def test_ingest_drops_the_daz_blend_and_one_motionbuilder_frame(mocap_root):
 
 def same_clip_on_both_rigs(mocap_root, clip: str, seconds: float = 3.0):
     source = Source.from_config("s", {**FILES_SOURCE, "root": str(mocap_root), "unit_scale": 1.0})
-    settings = TposeSettings()
+    settings = TPOSE
     mb, mb_drop = drop_tpose(read_bvh(mocap_root / "cmu" / f"{clip}.bvh", CMU_UNIT_M), source, settings)
     dz, dz_drop = drop_tpose(read_bvh(mocap_root / "cmu_daz" / f"{clip}.bvh", CM_M), source, settings)
     mb = mb.frames(dz_drop - mb_drop)  # both cgspeed files: the same file frames

@@ -126,10 +126,10 @@ class TposeSettings:
     it lasts while the pose moves away from the T-pose by more than ``blend_growth`` (a fraction of its
     distance) per frame, at most ``blend_max_s`` seconds (``walkvae.data.tpose``)."""
 
-    max_elevation_deg: float = 20.0
-    jump_deg: float = 15.0
-    blend_growth: float = 0.05
-    blend_max_s: float = 0.1
+    max_elevation_deg: float
+    jump_deg: float
+    blend_growth: float
+    blend_max_s: float
 
 
 @dataclass
@@ -343,7 +343,7 @@ def check_source_limits(source: Source, limits: BVHLimits) -> None:
                                 "(ingest.bvh.min_fps / max_fps)")
 
 
-def ingest_source(source: Source, out_path: Path, settings: TposeSettings = TposeSettings(),
+def ingest_source(source: Source, out_path: Path, settings: TposeSettings,
                   log: TextIO | None = None, visit: Callable[[Motion], None] | None = None,
                   limits: BVHLimits = DEFAULT_LIMITS) -> dict:
     """Read one source into the clip store ``out_path`` (written atomically); returns its manifest
@@ -404,7 +404,7 @@ def bvh_limits(ingest_cfg: dict) -> BVHLimits:
         raise SourceConfigError(f"ingest.bvh.{err}") from None
 
 
-def ingest(sources: list[Source], out_dir: Path, manifest_path: Path, settings: TposeSettings = TposeSettings(),
+def ingest(sources: list[Source], out_dir: Path, manifest_path: Path, settings: TposeSettings,
            log: TextIO | None = None, progress: Callable[[str], None] | None = None,
            limits: BVHLimits = DEFAULT_LIMITS) -> dict:
     """Ingest every source into ``out_dir/<source>.npz`` and write the manifest; returns it."""
