@@ -56,8 +56,13 @@ def test_regenerating_params_with_a_nan_override_writes_nothing(tmp_path):
     assert (PROJECT_ROOT / "params.yaml").read_bytes() == before
 
 
+CONFIG_NAMES = ("Config", "Settings", "Options", "Limits", "Params")  # the names a config section's class ends with
+
+
 def _config_classes() -> list[type]:
-    """Every dataclass in walkvae with a ``from_config``: the classes built from a conf/ section."""
+    """Every dataclass in walkvae built from a conf/ section: those with a ``from_config`` or ``from_params``,
+    and those whose name says so (``...Config``, ``...Settings``, ``...Options``, ``...Limits``, ``...Params``).
+    The app's modules are walked too where its web stack is installed (walkvae.app has no ``__init__``)."""
     import dataclasses
     import importlib
     import inspect
@@ -65,13 +70,19 @@ def _config_classes() -> list[type]:
 
     import walkvae
 
+    names = [info.name for info in pkgutil.walk_packages(walkvae.__path__, "walkvae.")]
+    names += [f"walkvae.app.{info.name}" for info in pkgutil.iter_modules([f"{walkvae.__path__[0]}/app"])]
     found = set()
-    for info in pkgutil.walk_packages(walkvae.__path__, "walkvae."):
-        if info.name.startswith("walkvae.app"):  # the app's server needs its optional web stack
-            continue
-        module = importlib.import_module(info.name)
+    for name in names:
+        try:
+            module = importlib.import_module(name)
+        except ImportError:  # the app's optional web stack
+            if name.startswith("walkvae.app."):
+                continue
+            raise
         for _, cls in inspect.getmembers(module, inspect.isclass):
-            if cls.__module__ == info.name and dataclasses.is_dataclass(cls) and hasattr(cls, "from_config"):
+            if cls.__module__ == name and dataclasses.is_dataclass(cls) and (
+                    hasattr(cls, "from_config") or hasattr(cls, "from_params") or cls.__name__.endswith(CONFIG_NAMES)):
                 found.add(cls)
     return sorted(found, key=lambda c: f"{c.__module__}.{c.__qualname__}")
 
@@ -83,10 +94,16 @@ def test_no_config_class_has_a_field_default():
     classes = _config_classes()
     assert {c.__name__ for c in classes} >= {"ClaimsConfig", "DecoupleConfig", "EvalConfig", "FeatureConfig",
                                              "RetargetSettings", "CheckSettings", "BVHLimits", "Source",
-                                             "SyntheticConfig", "GaitStyle", "SplitRule", "ContactParams"}
+                                             "SyntheticConfig", "GaitStyle", "SplitRule", "ContactParams",
+                                             "TposeSettings", "DCIConfig", "ExportOptions"}
     defaults = [f"{c.__module__}.{c.__qualname__}.{f.name}" for c in classes for f in dataclasses.fields(c)
                 if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING]
     assert defaults == []
+    try:
+        import walkvae.app.server  # noqa: F401
+    except ImportError:
+        return
+    assert "AppSettings" in {c.__name__ for c in classes}
 
 
 def test_strict_section_names_the_dotted_path_of_an_unknown_or_missing_key():
