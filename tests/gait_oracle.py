@@ -23,7 +23,7 @@ FPS = 60.0
 SKELETON = template_skeleton()
 BODY = body_from_params(compose())
 STYLE = GaitStyle.from_config(compose()["synthetic"]["style"])
-ROLES = lf.JointRoles.from_names(lf.COMMON21)
+ROLES = lf.JointRoles.from_names(lf.COMMON21, compose()["features"]["joints"])
 
 
 def walker_features(step_left: float, step_right: float, turning: float, cadence: float = 1.8,

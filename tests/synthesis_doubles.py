@@ -59,7 +59,7 @@ def walker_positions(phase: float, stride: float = 0.5, turn_rate: float = 0.0, 
     return fk(rot, local, PARENTS)[1]
 
 
-ROLES = local_frame.JointRoles.from_names(local_frame.COMMON21)
+ROLES = local_frame.JointRoles.from_names(local_frame.COMMON21, conf_section("features.joints"))
 EXPORT = ExportOptions.from_params(conf_section("synthesis.export"))  # the BVH export options of conf/
 
 

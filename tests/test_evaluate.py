@@ -85,7 +85,8 @@ def setup(tmp_path_factory):
     model = LinearVAE(arrays["X"][arrays["split"] == "train"])
     sliders, _ = pca.fit_model_sliders(model, arrays["X"][arrays["split"] == "train"], 3)
     pca.save_sliders(sliders, model_dir / "sliders.npz")
-    body = ev.Body(FPS, report.parents_from_skeleton(SKELETON), lf.JointRoles.from_names(lf.COMMON21), cfg.contacts)
+    body = ev.Body(FPS, report.parents_from_skeleton(SKELETON), lf.JointRoles.from_names(lf.COMMON21, cfg.roles),
+                   cfg.contacts)
     return root, model_dir, model, arrays, body
 
 

@@ -19,7 +19,7 @@ from walkvae.motion.conventions import CMU_UNIT_M
 from walkvae.motion.fk import global_positions
 from walkvae.motion.resample import resample
 
-ROLES = lf.JointRoles.from_names(lf.COMMON21)
+ROLES = lf.JointRoles.from_names(lf.COMMON21, conf_section("features.joints"))
 FPS = 60.0
 
 
@@ -74,7 +74,7 @@ def test_bad_shapes_are_reported():
     with pytest.raises(KeyError, match="LeftToeBase"):
         lf.reorder_joints(np.zeros((2, 20, 3)), [n for n in lf.COMMON21 if n != "LeftToeBase"])
     with pytest.raises(KeyError, match="features.joints.root"):
-        lf.JointRoles.from_names(lf.COMMON21, {"root": "Pelvis"})
+        lf.JointRoles.from_names(lf.COMMON21, {**conf_section("features.joints"), "root": "Pelvis"})
 
 
 @pytest.mark.mocap

@@ -34,6 +34,7 @@ from walkvae.motion.skeleton import Motion, Skeleton
 
 RETARGET = RetargetSettings.from_config(compose()["retarget"])
 TPOSE = tpose_settings(conf_section("ingest"))
+ROLES = lf.JointRoles.from_names(lf.COMMON21, conf_section("features.joints"))
 
 
 def unit(*v):
@@ -118,7 +119,7 @@ def same_clip_on_both_rigs(mocap_root, clip: str, seconds: float = 3.0):
 
 def body_local(motion, rig, common) -> np.ndarray:
     out, _ = retarget(motion, rig, common, RETARGET)
-    feats, _ = lf.features(global_positions(out), 60.0, lf.JointRoles.from_names(lf.COMMON21), 0.333, 5.0)
+    feats, _ = lf.features(global_positions(out), 60.0, ROLES, 0.333, 5.0)
     return feats[:, :63].reshape(len(feats), 21, 3)
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from walkvae.motion.conventions import UP_AXIS
+from walkvae.sections import strict_section
 
 COMMON21: tuple[str, ...] = (
     "Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "RightUpLeg", "RightLeg", "RightFoot",
@@ -40,15 +41,8 @@ NUM_CHANNELS = 3 * NUM_JOINTS + 3
 VEL_X, VEL_Z, YAW_RATE = 3 * NUM_JOINTS, 3 * NUM_JOINTS + 1, 3 * NUM_JOINTS + 2
 
 #: The joints that define the body frame and the ground, by role (``features.joints`` in conf overrides).
-DEFAULT_ROLES: dict[str, object] = {
-    "root": "Hips",
-    "left_shoulder": "LeftArm",
-    "right_shoulder": "RightArm",
-    "left_hip": "LeftUpLeg",
-    "right_hip": "RightUpLeg",
-    "left_foot": ["LeftFoot", "LeftToeBase"],
-    "right_foot": ["RightFoot", "RightToeBase"],
-}
+#: The roles of ``features.joints`` (conf/features/default.yaml names their joints).
+ROLE_KEYS = ("root", "left_shoulder", "right_shoulder", "left_hip", "right_hip", "left_foot", "right_foot")
 
 
 @dataclass(frozen=True)
@@ -68,9 +62,10 @@ class JointRoles:
         return self.left_foot + self.right_foot
 
     @classmethod
-    def from_names(cls, names: Sequence[str], roles: Mapping[str, object] | None = None) -> JointRoles:
-        """Resolve role -> joint name(s) (``DEFAULT_ROLES`` overridden by ``roles``) against ``names``."""
-        merged = {**DEFAULT_ROLES, **dict(roles or {})}
+    def from_names(cls, names: Sequence[str], roles: Mapping[str, object]) -> JointRoles:
+        """Resolve role -> joint name(s) (``features.joints``: every role of ``ROLE_KEYS``, none other)
+        against ``names``."""
+        merged = strict_section(roles, ROLE_KEYS, "features.joints")
         names = list(names)
 
         def index(role: str, name: str) -> int:
