@@ -26,7 +26,7 @@ def default_tracking_uri(params: dict) -> str:
     """``train.mlflow.tracking_uri``, else ``$MLFLOW_TRACKING_URI``, else the project's sqlite db."""
     from walkvae.tracking import tracking_uri
 
-    return tracking_uri(((params.get("train") or {}).get("mlflow") or {}).get("tracking_uri"))
+    return tracking_uri(params["train"]["mlflow"]["tracking_uri"])  # conf/train/default.yaml sets it (null or a URI)
 
 
 def run_app(args: argparse.Namespace) -> int:
