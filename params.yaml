@@ -548,7 +548,8 @@ analysis:
   pca:
     method: regression
     n_components: 3
-    readout: regression
+    readout: quadratic
+    readout_ridge: 0.001
     phase_free: true
     phase_dial: true
     decoded_refit:

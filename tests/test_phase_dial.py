@@ -131,6 +131,9 @@ def test_the_claims_sweep_a_slider_from_bases_with_the_codes_phase_on_its_dial(m
     ("change", "message"),
     [
         ({"readout": "regression"}, "analysis.pca.readout=regression needs a method fitted to the gait factors"),
+        ({"readout": "quadratic"}, "analysis.pca.readout=quadratic needs a method fitted to the gait factors"),
+        ({"readout_ridge": -0.1}, "analysis.pca.readout_ridge must be a number >= 0"),
+        ({"readout_ridge": "small"}, "analysis.pca.readout_ridge must be a number >= 0"),
         ({"phase_free": True}, "analysis.pca.phase_free=True needs a method fitted"),
         ({"phase_dial": True}, "analysis.pca.phase_dial=True needs a method fitted"),
         ({"readout": "projected"}, "analysis.pca.readout must be one of"),
@@ -139,7 +142,7 @@ def test_the_claims_sweep_a_slider_from_bases_with_the_codes_phase_on_its_dial(m
     ],
 )
 def test_settings_a_method_cannot_take_are_refused_by_key(change, message):
-    paper = {"method": "pca", "readout": "inverse", "phase_free": False, "phase_dial": False}
+    paper = {"method": "pca", "readout": "inverse", "readout_ridge": 0.0, "phase_free": False, "phase_dial": False}
     no_rounds = replace(decouple.DecoupleConfig.from_config(conf_section("analysis.pca.decouple")), rounds=0)
     check_method_settings(paper, no_rounds)
     with pytest.raises(ValueError, match=message):

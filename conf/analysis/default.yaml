@@ -17,8 +17,11 @@ pca:
   method: regression  # the claims' best on held-out subjects (see README, Sliders); experiment=paper: pca
   n_components: 3     # pca / pca_dephased only
   # regression / decoded only (experiment=paper: inverse, false, false; README, The phase dial):
-  readout: regression  # how a window reads as slider values: regression = its factors predicted from the latent
-                       # means (in factor SDs); inverse = the least-squares coordinates of its mean in the sliders
+  readout: quadratic   # how a window reads as slider values: regression = its factors predicted from the latent
+                       # means (in factor SDs); quadratic = the same from the means and their pairwise products
+                       # (README, The quadratic readout); inverse = the least-squares coordinates of its mean
+                       # in the sliders
+  readout_ridge: 0.001  # quadratic only: the ridge λ per window, on the standardised latent coordinates
   phase_free: true     # each factor slider's latent step taken out of the plane of the two phase sliders
   phase_dial: true     # the two phase sliders are a dial: the claims' and quality's random settings put them on
                        # the training windows' median radius at a uniform angle, not at N(0, 1) each (set after

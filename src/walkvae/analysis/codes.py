@@ -18,13 +18,13 @@ from −2 to +2).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from walkvae.analysis import baseline as bl
 from walkvae.analysis.encoding import decode, encode
-from walkvae.analysis.pca import Sliders, fit_sliders, latent_steps, projection
+from walkvae.analysis.pca import Sliders, fit_sliders, latent_steps, latent_to_sliders, projection
 
 READINGS = ("paper", "monotone")
 
@@ -64,11 +64,14 @@ def affine_latent_code(name, model, normalizer, mean, steps, readout, reading="p
 
 
 def slider_code(name: str, model, normalizer, sliders: Sliders, batch_size: int = 512) -> Code:
-    """The code of a sliders file (``z = mean + s @ (scale · basis)``, read by :func:`pca.projection`, its
-    phase dial where it has one)."""
+    """The code of a sliders file (``z = mean + s @ (scale · basis)``, read by its readout,
+    :func:`pca.latent_to_sliders`; its phase dial where it has one)."""
     dial = sliders.phase_columns if sliders.phase_radius is not None else None
-    return affine_latent_code(name, model, normalizer, sliders.mean, latent_steps(sliders), projection(sliders),
+    code = affine_latent_code(name, model, normalizer, sliders.mean, latent_steps(sliders), projection(sliders),
                               sliders.reading, batch_size, dial, sliders.phase_radius)  # fmt: skip
+    if sliders.readout_quadratic is None:
+        return code
+    return replace(code, encode=lambda x: latent_to_sliders(sliders, encode(model, x, batch_size)[0]))
 
 
 def latent_axes_code(name: str, model, normalizer, x_train: np.ndarray, batch_size: int = 512) -> Code:

@@ -39,9 +39,10 @@ import numpy as np
 
 from walkvae.files import write_npz
 
+QUADRATIC_READOUT = ("readout", "readout_quadratic", "readout_offset")  # the arrays of a quadratic readout
 MIN_ROWS_PER_COEFFICIENT = 3  # a fitted slider method refuses fewer observed windows per fitted coefficient
 PHASE_FACTORS = ("cos_phase", "sin_phase")  # the stride phase's two sliders of a fitted method, in this order
-READOUTS = ("regression", "inverse")  # how a latent reads as slider values (see :func:`regression_readout`)
+READOUTS = ("quadratic", "regression", "inverse")  # how a latent reads as slider values (:func:`quadratic_readout`)
 
 
 def phase_columns(factors: tuple[str, ...]) -> tuple[int, int] | None:
@@ -74,6 +75,8 @@ class Sliders:
     factor_sd: np.ndarray | None = None
     effect_per_unit: np.ndarray | None = None  # [k]: own factor change per slider unit, measured by decoding
     readout: np.ndarray | None = None  # [c, k]: how a latent reads as slider values (None: the pseudo-inverse)
+    readout_quadratic: np.ndarray | None = None  # [c(c+1)/2, k]: a quadratic readout's terms (quadratic_terms)
+    readout_offset: np.ndarray | None = None  # [k]: ... and its constant (both None: a linear readout)
     phase_radius: float | None = None  # the phase sliders as a dial at this radius (None: two free sliders)
 
     @property
@@ -253,6 +256,19 @@ def phase_free(sliders: Sliders) -> Sliders:
     return with_steps(sliders, steps, f"{sliders.method}+phase-free")
 
 
+def readout_rows(mu: np.ndarray, covariates: np.ndarray, sliders: Sliders) -> tuple[np.ndarray, np.ndarray]:
+    """The centred latent means ``[n, C]`` and standardised factors ``[n, K]`` (the sliders' own units) of
+    the windows whose factors and means are all finite, that a readout is fitted on; a ValueError when
+    fewer than the sliders' own fit needs."""
+    mu, covariates = np.asarray(mu, dtype=np.float64), np.asarray(covariates, dtype=np.float64)
+    keep = np.all(np.isfinite(covariates), axis=1) & np.all(np.isfinite(mu), axis=1)
+    needed = MIN_ROWS_PER_COEFFICIENT * (covariates.shape[1] + 1)  # as many as the sliders' own fit needs
+    if keep.sum() < needed:
+        raise ValueError(f"a regression readout needs at least {needed} windows with every factor observed, "
+                         f"got {int(keep.sum())}")  # fmt: skip
+    return mu[keep] - sliders.mean, (covariates[keep] - sliders.factor_mean) / sliders.factor_sd
+
+
 def regression_readout(mu: np.ndarray, covariates: np.ndarray, sliders: Sliders) -> np.ndarray:
     """``[C, K]``: the least-squares prediction of the standardised factors (``(f − factor_mean) /
     factor_sd``, the sliders' own units) from the centred latent means ``mu [N, C]`` of windows whose
@@ -263,14 +279,48 @@ def regression_readout(mu: np.ndarray, covariates: np.ndarray, sliders: Sliders)
     means on factors, so that inverse mixes a window's factors where the latent encodes them nonlinearly
     (synthetic seed 0: its left-step coordinate correlates 0.49 with the windows' left steps). This readout
     answers "what are this window's factors", which is what a window's slider values are read as."""
-    mu, covariates = np.asarray(mu, dtype=np.float64), np.asarray(covariates, dtype=np.float64)
-    keep = np.all(np.isfinite(covariates), axis=1) & np.all(np.isfinite(mu), axis=1)
-    needed = MIN_ROWS_PER_COEFFICIENT * (covariates.shape[1] + 1)  # as many as the sliders' own fit needs
-    if keep.sum() < needed:
-        raise ValueError(f"a regression readout needs at least {needed} windows with every factor observed, "
-                         f"got {int(keep.sum())}")  # fmt: skip
-    target = (covariates[keep] - sliders.factor_mean) / sliders.factor_sd
-    return np.linalg.lstsq(mu[keep] - sliders.mean, target, rcond=None)[0]  # fewer windows than latents: min-norm
+    centred, target = readout_rows(mu, covariates, sliders)
+    return np.linalg.lstsq(centred, target, rcond=None)[0]  # fewer windows than latents: min-norm
+
+
+def quadratic_terms(z: np.ndarray) -> np.ndarray:
+    """``[..., C(C+1)/2]``: the products ``z_i z_j`` (``i <= j``, row-major upper triangle) of ``z [..., C]``."""
+    i, j = np.triu_indices(z.shape[-1])
+    return z[..., i] * z[..., j]
+
+
+def quadratic_readout(mu: np.ndarray, covariates: np.ndarray, sliders: Sliders, ridge: float) -> dict:
+    """The regression readout with the pairwise products of the latent coordinates as terms too:
+    ``{"readout" [C, K], "readout_quadratic" [C(C+1)/2, K], "readout_offset" [K]}`` such that a centred
+    latent ``z`` reads as ``z @ readout + quadratic_terms(z) @ readout_quadratic + readout_offset``.
+
+    Fitted by ridge regression on the standardised coordinates and their products (λ = ``ridge`` × the
+    number of windows, so it does not shrink with more data), then expressed in latent units. A linear
+    readout leaks the other leg where the latent encodes the two step lengths jointly: on the synthetic
+    held-out subject the right step's readout has partial ρ with the left step of 0.40 and 0.33 (seeds 1, 2),
+    the quadratic one 0.16 and 0.04 (README, The quadratic readout)."""
+    centred, target = readout_rows(mu, covariates, sliders)
+    sd = np.maximum(centred.std(axis=0), 1e-12)
+    i, j = np.triu_indices(centred.shape[1])
+    terms = np.concatenate([centred / sd, quadratic_terms(centred / sd)], axis=1)
+    term_mean, target_mean = terms.mean(axis=0), target.mean(axis=0)
+    x = terms - term_mean
+    lam = float(ridge) * len(x)
+    gram = x.T @ x + lam * np.eye(x.shape[1])  # singular only without a ridge and with few windows: min-norm
+    weights = np.linalg.lstsq(gram, x.T @ (target - target_mean), rcond=None)[0]
+    linear, quadratic = weights[: len(sd)], weights[len(sd):]
+    return {"readout": linear / sd[:, None], "readout_quadratic": quadratic / (sd[i] * sd[j])[:, None],
+            "readout_offset": target_mean - term_mean @ weights}  # fmt: skip
+
+
+def read_centred(sliders: Sliders, centred: np.ndarray, linear: np.ndarray) -> np.ndarray:
+    """Slider values ``[..., K]`` of centred latents (``z − mean``) through the linear map ``linear [C, K]``
+    (:func:`projection`, computed once by a caller that reads often) and the quadratic terms where the
+    sliders have a quadratic readout."""
+    values = centred @ linear
+    if sliders.readout_quadratic is None:
+        return values
+    return values + quadratic_terms(centred) @ sliders.readout_quadratic + sliders.readout_offset
 
 
 def phase_dial(sliders: Sliders, mu: np.ndarray) -> Sliders:
@@ -312,11 +362,12 @@ def sliders_to_latent(sliders: Sliders, values: np.ndarray) -> np.ndarray:
 
 
 def latent_to_sliders(sliders: Sliders, z: np.ndarray) -> np.ndarray:
-    """Slider values ``[..., K]`` of latents ``[..., C]`` (the projection onto the basis, in std units)."""
+    """Slider values ``[..., K]`` of latents ``[..., C]``: their readout (:func:`read_centred`), by default
+    the projection onto the basis, in std units."""
     z = np.asarray(z, dtype=np.float64)
     if z.shape[-1] != sliders.latent_dim:
         raise ValueError(f"expected latents of size {sliders.latent_dim} in the last axis, got shape {z.shape}")
-    return (z - sliders.mean) @ projection(sliders)
+    return read_centred(sliders, z - sliders.mean, projection(sliders))
 
 
 def latent_steps(sliders) -> np.ndarray:
@@ -349,8 +400,9 @@ def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> Non
         arrays["factor_sd"] = np.asarray(sliders.factor_sd, dtype=np.float32)
     if sliders.effect_per_unit is not None:
         arrays["effect_per_unit"] = np.asarray(sliders.effect_per_unit, dtype=np.float32)
-    if sliders.readout is not None:
-        arrays["readout"] = np.asarray(sliders.readout, dtype=np.float32)
+    for optional in QUADRATIC_READOUT if sliders.readout_quadratic is not None else ("readout",):
+        if getattr(sliders, optional) is not None:
+            arrays[optional] = np.asarray(getattr(sliders, optional), dtype=np.float32)
     if sliders.phase_radius is not None:
         arrays["phase_radius"] = np.array(sliders.phase_radius, dtype=np.float32)
     arrays.update({k: np.asarray(v) for k, v in extra.items()})
@@ -384,7 +436,7 @@ def load_sliders(path: str | Path) -> Sliders:
             described.update(factors=tuple(str(f) for f in data["factors"]),
                              factor_mean=data["factor_mean"].astype(np.float64) if "factor_mean" in data else None,
                              factor_sd=data["factor_sd"].astype(np.float64))  # fmt: skip
-        for optional in ("effect_per_unit", "readout"):
+        for optional in ("effect_per_unit", *QUADRATIC_READOUT):
             if optional in data:
                 described[optional] = data[optional].astype(np.float64)
         if "phase_radius" in data:
@@ -394,7 +446,22 @@ def load_sliders(path: str | Path) -> Sliders:
     if basis.ndim != 2 or mean.shape != (basis.shape[1],) or scale.shape != (basis.shape[0],):
         raise ValueError(f"{path}: inconsistent shapes basis {basis.shape}, mean {mean.shape}, scale {scale.shape} "
                          "(need [k, c], [c], [k])")  # fmt: skip
+    check_readout(described, basis.shape, path)
     return Sliders(basis, mean, scale, ev, ratio, **described)
+
+
+def check_readout(arrays: dict, basis_shape: tuple[int, int], path: Path) -> None:
+    """A ValueError naming ``path`` where a slider file's readout arrays do not fit its ``[k, c]`` basis, or
+    it has one of the two quadratic arrays without the other (or without the linear part)."""
+    k, c = basis_shape
+    shapes = {"readout": (c, k), "readout_quadratic": (c * (c + 1) // 2, k), "readout_offset": (k,)}
+    present = [name for name in QUADRATIC_READOUT if name in arrays]
+    if present and present != ["readout"] and present != list(QUADRATIC_READOUT):
+        raise ValueError(f"{path}: a quadratic readout needs all of {list(QUADRATIC_READOUT)}, got {present}")
+    for name in present:
+        if arrays[name].shape != shapes[name]:
+            raise ValueError(f"{path}: {name} has shape {arrays[name].shape}, need {shapes[name]} for a basis "
+                             f"of {k} sliders over {c} latents")  # fmt: skip
 
 
 def fit_model_sliders(

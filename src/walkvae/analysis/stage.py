@@ -61,9 +61,13 @@ def fit_measured(method: str, model, normalizer, covariates: np.ndarray, mu: np.
     return sliders
 
 
-def read_as_factors(sliders: pca.Sliders, mu: np.ndarray, covariates: np.ndarray, readout: str) -> pca.Sliders:
-    """The fitted sliders with the ``analysis.pca.readout`` they are read by, fixed now: decoupling and
-    :func:`walkvae.analysis.pca.phase_free` change the steps, not how a window reads."""
+def read_as_factors(sliders: pca.Sliders, mu: np.ndarray, covariates: np.ndarray, readout: str,
+                    ridge: float) -> pca.Sliders:  # fmt: skip
+    """The fitted sliders with the ``analysis.pca.readout`` they are read by (``ridge``: the quadratic one's,
+    ``analysis.pca.readout_ridge``), fixed now: decoupling and :func:`walkvae.analysis.pca.phase_free` change
+    the steps, not how a window reads."""
+    if readout == "quadratic":
+        return replace(sliders, **pca.quadratic_readout(mu, covariates, sliders, ridge))
     if readout == "regression":
         return replace(sliders, readout=pca.regression_readout(mu, covariates, sliders))
     return replace(sliders, readout=pca.projection(sliders))
@@ -76,13 +80,16 @@ def check_method_settings(pcfg: Mapping, decoupling: decouple.DecoupleConfig) ->
         raise ValueError(f"analysis.pca.method must be one of {METHODS}, not {method!r}")
     if pcfg["readout"] not in pca.READOUTS:
         raise ValueError(f"analysis.pca.readout must be one of {pca.READOUTS}, not {pcfg['readout']!r}")
+    ridge = pcfg["readout_ridge"]
+    if isinstance(ridge, bool) or not isinstance(ridge, int | float) or not ridge >= 0:
+        raise ValueError(f"analysis.pca.readout_ridge must be a number >= 0, got {ridge!r}")
     for key in ("phase_free", "phase_dial"):
         if not isinstance(pcfg[key], bool):
             raise ValueError(f"analysis.pca.{key} must be true or false, got {pcfg[key]!r}")
     asked = {"decouple.rounds": (decoupling.rounds, decoupling.rounds > 0),
              "phase_free": (pcfg["phase_free"], pcfg["phase_free"]),
              "phase_dial": (pcfg["phase_dial"], pcfg["phase_dial"]),
-             "readout": (pcfg["readout"], pcfg["readout"] == "regression")}  # fmt: skip
+             "readout": (pcfg["readout"], pcfg["readout"] != "inverse")}  # fmt: skip
     for key, (value, on) in asked.items():
         if on and method not in FACTOR_METHODS:
             raise ValueError(f"analysis.pca.{key}={value} needs a method fitted to the gait factors "
@@ -113,7 +120,7 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
         sliders = fit_measured(method, model, normalizer, covariates, mu, body, int(pcfg["n_components"]),
                                int(cfg["seed"]), int(cfg["batch_size"]), pcfg["decoded_refit"])  # fmt: skip
         if method in FACTOR_METHODS:
-            sliders = read_as_factors(sliders, mu, covariates, pcfg["readout"])
+            sliders = read_as_factors(sliders, mu, covariates, pcfg["readout"], float(pcfg["readout_ridge"]))
         if decoupling.rounds:
             sliders = decouple.decouple(sliders, model, normalizer, body, mu, decoupling, int(cfg["seed"]),
                                         int(cfg["batch_size"]), log)  # fmt: skip

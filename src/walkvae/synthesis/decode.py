@@ -23,7 +23,14 @@ import numpy as np
 import torch
 
 from walkvae.analysis.encoding import decode
-from walkvae.analysis.pca import latent_to_sliders, load_sliders, phase_columns, projection, sliders_to_latent
+from walkvae.analysis.pca import (
+    latent_to_sliders,
+    load_sliders,
+    phase_columns,
+    projection,
+    read_centred,
+    sliders_to_latent,
+)
 from walkvae.features.local_frame import NUM_JOINTS
 
 #: How the page names a regression slider's factor: (name, unit, unit per metre / per deg/s).
@@ -50,6 +57,8 @@ class SliderBasis:
     factor_sd: np.ndarray | None = None
     effect_per_unit: np.ndarray | None = None  # [k]: own factor change per unit, measured by decoding (decoupled)
     readout: np.ndarray | None = None  # [c, k]: how a latent reads as slider values (decoupled: as fitted)
+    readout_quadratic: np.ndarray | None = None  # [c(c+1)/2, k] and [k]: a quadratic readout's terms and constant
+    readout_offset: np.ndarray | None = None
     effects: dict | None = None  # slider number -> {"role", step_left, step_right, turning}: measured (evaluate)
     phase_radius: float | None = None  # the two phase sliders as a dial at this radius (analysis.pca.phase_dial)
 
@@ -93,7 +102,8 @@ class SliderBasis:
         """The sliders of a ``sliders.npz`` (read by :func:`walkvae.analysis.pca.load_sliders`)."""
         s = load_sliders(path)
         return cls(s.basis, s.mean, s.scale, method=s.method, factors=s.factors, factor_sd=s.factor_sd,
-                   effect_per_unit=s.effect_per_unit, readout=s.readout, phase_radius=s.phase_radius)  # fmt: skip
+                   effect_per_unit=s.effect_per_unit, readout=s.readout, readout_quadratic=s.readout_quadratic,
+                   readout_offset=s.readout_offset, phase_radius=s.phase_radius)  # fmt: skip
 
     def to_latent(self, sliders: np.ndarray) -> np.ndarray:
         """Latents ``[..., c]`` for sliders ``[..., k]`` (:func:`walkvae.analysis.pca.sliders_to_latent`)."""
@@ -105,7 +115,7 @@ class SliderBasis:
         z = np.asarray(latent, dtype=np.float64)
         if z.shape[-1] != self.latent_dim:
             return latent_to_sliders(self, z)  # its error
-        return (z - self.mean) @ self._projection
+        return read_centred(self, z - self.mean, self._projection)
 
     @cached_property
     def _projection(self) -> np.ndarray:
