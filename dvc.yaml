@@ -69,8 +69,6 @@ stages:
     deps:
       - pipelines/resample.py
       - src/walkvae/config.py
-      - src/walkvae/data/__init__.py
-      - src/walkvae/data/resample_stage.py
       - src/walkvae/errors.py
       - src/walkvae/files.py
       - src/walkvae/io.py
@@ -79,6 +77,8 @@ stages:
       - src/walkvae/motion/resample.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/resample.py
       - ${ingest.out_dir}
     params:
       - data.sources
@@ -95,7 +95,6 @@ stages:
       - src/walkvae/config.py
       - src/walkvae/data/__init__.py
       - src/walkvae/data/ingest.py
-      - src/walkvae/data/retarget_stage.py
       - src/walkvae/data/tpose.py
       - src/walkvae/errors.py
       - src/walkvae/files.py
@@ -111,6 +110,8 @@ stages:
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/retarget.py
       - ${retarget.in_dir}
     params:
       - data.sources

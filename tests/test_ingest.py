@@ -32,11 +32,11 @@ from walkvae.data.ingest import (
     sources_from_params,
     tpose_settings,
 )
-from walkvae.data.resample_stage import resample_store
 from walkvae.data.tpose import blend_end
 from walkvae.io import read_motions
 from walkvae.motion.bvh import DEFAULT_LIMITS, read_bvh
 from walkvae.motion.conventions import CMU_UNIT_M
+from walkvae.stages.resample import resample_store
 
 CMU_PICK = ["02_01", "03_01", "16_15", "35_01"]  # cgspeed walks of three subjects, a converted uneven walk
 BANDAI_PICK = ["dataset-1_walk_normal_001", "dataset-2_walk-turn-left_active_001", "dataset-1_run_normal_001"]

@@ -14,7 +14,6 @@ import yaml
 
 from conf_sections import conf_section
 from walkvae.config import ParamsError, compose, params_text
-from walkvae.data.retarget_stage import retarget_store
 from walkvae.io import read_motions, write_motions
 from walkvae.motion import quat
 from walkvae.motion.bvh import read_bvh
@@ -37,6 +36,7 @@ from walkvae.motion.retarget import (
 )
 from walkvae.motion.rig_check import CheckSettings
 from walkvae.motion.skeleton import Motion, Skeleton
+from walkvae.stages.retarget import retarget_store
 
 PROJECT = Path(__file__).resolve().parents[1]
 RETARGET = RetargetSettings.from_config(conf_section("retarget"))

@@ -12,13 +12,13 @@ import yaml
 from conf_sections import conf_section
 from walkvae.cli import main
 from walkvae.config import CONF_DIR, ParamsError, compose
-from walkvae.data.retarget_stage import retarget_store
 from walkvae.io import write_motions
 from walkvae.motion.bvh import read_bvh
 from walkvae.motion.conventions import CMU_UNIT_M
 from walkvae.motion.resample import resample
 from walkvae.motion.retarget import RetargetSettings, RigCache, common_skeleton
 from walkvae.motion.rig_check import CheckSettings
+from walkvae.stages.retarget import retarget_store
 
 RETARGET = RetargetSettings.from_config(conf_section("retarget"))
 CHECKS = CheckSettings.from_config(conf_section("retarget.checks"))

@@ -146,9 +146,9 @@ def run_rig_check(args: argparse.Namespace) -> int:
 
     from walkvae.config import CONF_DIR, PROJECT_ROOT, compose
     from walkvae.data.ingest import Source, SourceConfigError, select_files, tpose_settings
-    from walkvae.data.retarget_stage import check_files
     from walkvae.motion import retarget as rt
     from walkvae.motion.rig_check import CheckSettings, format_figures
+    from walkvae.stages.retarget import check_files
 
     def fail(message: str) -> int:
         print(f"walkvae rig check: {message}", file=sys.stderr)

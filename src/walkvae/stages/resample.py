@@ -1,4 +1,6 @@
-"""The resample stage: every clip of an ingested clip store brought to one frame rate.
+"""DVC stage resample: ``<ingest.out_dir>/<source>.npz`` → ``<resample.out_dir>/<source>.npz`` at
+``resample.fps``, for every source in ``data.sources``: every clip of an ingested clip store brought to
+one frame rate.
 
 Joint rotations are slerped and translations interpolated linearly (:func:`walkvae.motion.resample`);
 clips stream one at a time and keep their metadata (``fps`` and ``frames`` become the new ones, the
@@ -8,9 +10,10 @@ file's own rate is kept as ``source_fps``).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
+from walkvae.config import section
 from walkvae.io import ClipReader, read_motions, write_motions
 from walkvae.motion.resample import resample
 from walkvae.motion.skeleton import Motion
@@ -44,3 +47,13 @@ def resample_store(in_path: str | Path, out_path: str | Path, fps: float) -> dic
     store_meta["fps"] = float(fps)
     write_motions(out_path, resample_clips(read_motions(in_path), fps, summary), meta=store_meta)
     return summary
+
+
+def main(params: Mapping) -> int:
+    cfg = section(params, "resample")
+    in_dir, out_dir = Path(section(params, "ingest.out_dir")), Path(cfg["out_dir"])
+    for name in section(params, "data.sources"):
+        s = resample_store(in_dir / f"{name}.npz", out_dir / f"{name}.npz", float(cfg["fps"]))
+        print(f"resample {name}: {s['clips']} clips, {s['frames_in']} → {s['frames_out']} frames at {s['fps']:g} fps "
+              f"→ {out_dir / (name + '.npz')}")
+    return 0

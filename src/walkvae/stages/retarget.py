@@ -1,5 +1,11 @@
-"""The retarget stage: every clip of each source's resampled clip store onto the common skeleton, its
+"""DVC stage retarget: every clip of each source's resampled clip store onto the common skeleton, its
 report, and its figure (one retargeted clip per source as stick figures, side by side).
+
+Reads ``<retarget.in_dir>/<source>.npz`` for every source in ``data.sources`` (rig named by
+``data.sources.<source>.rig``), writes ``<retarget.out_dir>/<source>.npz`` (common-skeleton Motions,
+clip meta + ``retarget`` residuals), ``<retarget.report>`` (every clip: ok with its residuals, the rig
+checks' figures and warnings (``retarget.checks``), or failed and why; a summary per source) and the
+figure ``<retarget.plot.out>``. Each warning is also a line on stderr.
 
 The retargeting itself is :mod:`walkvae.motion.retarget` (pure: motions in, motions out); this module
 streams the clip stores and writes the stage's outputs.
@@ -7,17 +13,29 @@ streams the clip stores and writes the stage's outputs.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from walkvae.config import section
 from walkvae.data.ingest import drop_tpose
+from walkvae.files import atomic_write_json
 from walkvae.io import read_motions, write_motions
 from walkvae.motion.bvh import BVHError, read_bvh
 from walkvae.motion.fk import global_positions
 from walkvae.motion.resample import resample
-from walkvae.motion.retarget import CommonSkeleton, RetargetError, RetargetSettings, RigCache, retarget, retarget_trace
+from walkvae.motion.retarget import (
+    CommonSkeleton,
+    RetargetError,
+    RetargetSettings,
+    RigCache,
+    check_source_rigs,
+    common_skeleton,
+    retarget,
+    retarget_trace,
+)
 from walkvae.motion.rig_check import CheckSettings, ClipCheck, check_trace
 from walkvae.motion.stickfig import retarget_figure
 from walkvae.sections import strict_section
@@ -163,3 +181,46 @@ def write_figure(
         names, parents = common.skeleton.names, common.skeleton.parents
         retarget_figure(panels, names, parents, int(plot["frames"]), float(plot["seconds"]), plot["out"])
     return len(panels)
+
+
+# ------------------------------------------------------------------------------------------------ stage
+
+def _mm(value) -> str:
+    return "n/a" if value is None else f"{1000 * value:.1f}"
+
+
+def main(params: Mapping) -> int:
+    cfg = section(params, "retarget")
+    sources = section(params, "data.sources")
+    common = common_skeleton(section(params, "skeleton"))
+    settings = RetargetSettings.from_config(cfg)
+    rigs = RigCache(common, cfg["rigs"], Path(cfg["rig_dir"]))
+    checks = CheckSettings.from_config(cfg["checks"])  # ParamsError or ValueError: one line, exit 2 (run_stage also=)
+    check_source_rigs(sources, rigs)  # RetargetError: one line, exit 2 (run_stage)
+    in_dir, out_dir = Path(cfg["in_dir"]), Path(cfg["out_dir"])
+    entries = []
+    for source, source_cfg in sources.items():
+        entries += retarget_store(
+            in_dir / f"{source}.npz", out_dir / f"{source}.npz", source, source_cfg["rig"], rigs, settings, checks
+        )
+    summary = summarize(entries)
+    atomic_write_json(cfg["report"], {"sources": list(sources), "summary": summary, "clips": entries})
+    write_figure(cfg["plot"], out_dir, list(sources), common, rigs, settings, float(section(params, "resample.fps")))
+    for source, row in summary.items():
+        figures = ", ".join(
+            f"{key} mean {_mm(row[key + '_mean_m'])} max {_mm(row[key + '_max_m'])} mm"
+            for key in ("feet_residual", "hands_residual", "contact_toe_height")
+        )
+        warned = f"; rig check warnings in {row['warned']} clip(s)" if row["warned"] else ""
+        print(f"retarget {source}: {row['ok']}/{row['clips']} clips; {figures}{warned}")
+    for e in entries:
+        if e["status"] != "ok":
+            print(f"retarget: failed {e['error']}", file=sys.stderr)
+        for warning in e.get("warnings") or ():
+            print(f"retarget: warning {e['source']}/{e['clip']}: {warning}", file=sys.stderr)
+    empty = [source for source, row in summary.items() if row["ok"] == 0]
+    for source in empty:
+        print(f"retarget: source {source!r}: all {summary[source]['clips']} clip(s) failed (see {cfg['report']})",
+              file=sys.stderr)
+    return 1 if empty else 0
+
