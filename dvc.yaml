@@ -239,7 +239,6 @@ stages:
       - src/walkvae/analysis/plots.py
       - src/walkvae/analysis/quality.py
       - src/walkvae/analysis/report.py
-      - src/walkvae/analysis/stage.py
       - src/walkvae/analysis/stats.py
       - src/walkvae/analysis/windows.py
       - src/walkvae/config.py
@@ -261,6 +260,8 @@ stages:
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/pca.py
       - src/walkvae/tracking.py
       - ${analysis.windows}
       - ${analysis.stats}
@@ -286,7 +287,6 @@ stages:
       - src/walkvae/analysis/baseline.py
       - src/walkvae/analysis/claims.py
       - src/walkvae/analysis/codes.py
-      - src/walkvae/analysis/decouple.py
       - src/walkvae/analysis/disentanglement.py
       - src/walkvae/analysis/encoding.py
       - src/walkvae/analysis/evaluate.py
@@ -297,7 +297,6 @@ stages:
       - src/walkvae/analysis/plots.py
       - src/walkvae/analysis/quality.py
       - src/walkvae/analysis/report.py
-      - src/walkvae/analysis/stage.py
       - src/walkvae/analysis/stats.py
       - src/walkvae/analysis/windows.py
       - src/walkvae/config.py
@@ -319,6 +318,8 @@ stages:
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/evaluate.py
       - src/walkvae/tracking.py
       - ${analysis.windows}
       - ${analysis.stats}

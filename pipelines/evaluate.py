@@ -1,17 +1,15 @@
-"""DVC stage evaluate: the claims, metrics and figures of the VAE, its sliders and the baselines →
-reports/metrics.json, reports/claims.md, reports/plots/."""
+"""DVC stage evaluate: the claims, metrics and figures of the VAE, its sliders and the baselines
+(:mod:`walkvae.stages.evaluate`)."""
 
 from __future__ import annotations
 
-from walkvae.analysis.stage import evaluate_stage, evaluation_paths
 from walkvae.config import load_params
 from walkvae.errors import ANALYSIS_INPUT_ERRORS, run_stage
+from walkvae.stages import evaluate
 
 
 def main() -> int:
-    params = load_params()
-    evaluate_stage(params, evaluation_paths(params))
-    return 0
+    return evaluate.main(load_params())
 
 
 if __name__ == "__main__":

@@ -1,18 +1,14 @@
-"""DVC stage pca: encode training windows, PCA of the latent means → sliders (models/vae/sliders.npz)."""
+"""DVC stage pca: the latent means of the training windows → sliders (:mod:`walkvae.stages.pca`)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from walkvae.analysis.stage import fit_sliders_stage
-from walkvae.config import load_params, section
+from walkvae.config import load_params
 from walkvae.errors import ANALYSIS_INPUT_ERRORS, run_stage
+from walkvae.stages import pca
 
 
 def main() -> int:
-    params = load_params()
-    fit_sliders_stage(params, Path(section(params, "analysis.model_dir")), Path(section(params, "analysis.pca.out")))
-    return 0
+    return pca.main(load_params())
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ import pytest
 from conf_sections import conf_section
 from walkvae.analysis import claims, decouple, pca
 from walkvae.analysis.codes import Code
-from walkvae.analysis.stage import check_method_settings
+from walkvae.stages.pca import check_method_settings
 
 CLAIMS = claims.ClaimsConfig.from_config(conf_section("analysis.evaluate.claims"), seed=0)
 NAMES = ("step_left", "step_right", "turning", "cos_phase", "sin_phase")

@@ -56,9 +56,10 @@ def model_jobs(root: Path) -> list[Path]:
 
 def evaluate_jobs(root: Path, overrides: Sequence[str] = ()) -> list[Path]:
     """pca + evaluate of every job under ``root``; the metrics files written."""
-    from walkvae.analysis.stage import evaluate_stage, evaluation_paths, fit_sliders_stage
     from walkvae.config import compose
     from walkvae.models.directory import MODEL_FILES
+    from walkvae.stages.evaluate import evaluate_stage, evaluation_paths
+    from walkvae.stages.pca import fit_sliders_stage
 
     params = compose(list(overrides))
     written = []

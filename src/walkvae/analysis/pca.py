@@ -24,7 +24,7 @@ Either way ``z = mean + (s * scale) @ basis`` with unit-length basis rows:
     sliders ask for what the decoder does with a latent, not for what the encoder made of a window, which
     is what a slider is asked in generation. Sliders 4 and 5 are the phase directions. Reading: monotone.
 
-A fitted method's sliders are then shaped (``analysis.pca``, :mod:`walkvae.analysis.stage`): read by a
+A fitted method's sliders are then shaped (``analysis.pca``, :mod:`walkvae.stages.pca`): read by a
 :func:`regression_readout`, decoupled (:mod:`walkvae.analysis.decouple`), made :func:`phase_free` and given
 a :func:`phase_dial`, so that a random setting (:func:`random_settings`) puts the stride phase on the circle
 of the training windows instead of drawing its two sliders from N(0, 1).
