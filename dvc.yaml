@@ -19,6 +19,8 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/synthesize.py
       - src/walkvae/synthetic/__init__.py
       - src/walkvae/synthetic/cmu_motionbuilder_rig.yaml
       - src/walkvae/synthetic/dataset.py
@@ -52,6 +54,8 @@ stages:
       - src/walkvae/motion/retarget.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/ingest.py
       - ${data.ingest_dep}
     params:
       - data.sources
@@ -138,6 +142,8 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/features.py
       - ${features.in_dir}
     params:
       - data.sources
@@ -165,6 +171,8 @@ stages:
       - src/walkvae/features/normalize.py
       - src/walkvae/files.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/normalize.py
       - ${features.normalize.in_path}
     params:
       - features.normalize
@@ -194,6 +202,8 @@ stages:
       - src/walkvae/models/progress.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/train.py
       - src/walkvae/tracking.py
       - src/walkvae/train.py
       - ${train.data.windows}

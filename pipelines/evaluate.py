@@ -1,5 +1,4 @@
-"""DVC stage evaluate: the claims, metrics and figures of the VAE, its sliders and the baselines
-(:mod:`walkvae.stages.evaluate`)."""
+"""DVC stage evaluate: the claims, metrics and figures of the VAE and its sliders (:mod:`walkvae.stages.evaluate`)."""
 
 from __future__ import annotations
 

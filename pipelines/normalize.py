@@ -1,33 +1,14 @@
-"""DVC stage normalize: per-channel mean/std of the training windows → stats.npz + normalised windows.npz."""
+"""DVC stage normalize: mean/std of the train windows → stats + normalised windows (:mod:`walkvae.stages.normalize`)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import numpy as np
-
-from walkvae.config import load_params, section
+from walkvae.config import load_params
 from walkvae.errors import run_stage
-from walkvae.features.normalize import normalize_windows
-from walkvae.files import write_npz
+from walkvae.stages import normalize
 
 
 def main() -> int:
-    cfg = section(load_params(), "features.normalize")
-    in_path, out_dir = Path(cfg["in_path"]), Path(cfg["out_dir"])
-    if not in_path.exists():
-        raise FileNotFoundError(f"{in_path} missing (run `dvc repro features`)")
-    with np.load(in_path, allow_pickle=False) as data:
-        windows = {k: data[k] for k in data.files}
-    norm, normalised = normalize_windows(windows, cfg["fit_split"], float(cfg["std_floor"]))
-    norm.save(out_dir / "stats.npz")
-    write_npz(out_dir / "windows.npz", normalised)
-    floored = int(np.sum(norm.std <= norm.std_floor))
-    print(
-        f"normalize: fitted on {norm.count} {cfg['fit_split']} frames, {norm.channels} channels "
-        f"({floored} at the std floor {norm.std_floor:g}); {len(normalised['X'])} windows → {out_dir}"
-    )
-    return 0
+    return normalize.main(load_params())
 
 
 if __name__ == "__main__":

@@ -27,7 +27,6 @@ from walkvae.data.ingest import (
     bvh_limits,
     detect_tpose,
     drop_tpose,
-    ingest,
     select_files,
     sources_from_params,
     tpose_settings,
@@ -36,6 +35,7 @@ from walkvae.data.tpose import blend_end
 from walkvae.io import read_motions
 from walkvae.motion.bvh import DEFAULT_LIMITS, read_bvh
 from walkvae.motion.conventions import CMU_UNIT_M
+from walkvae.stages.ingest import ingest
 from walkvae.stages.resample import resample_store
 
 CMU_PICK = ["02_01", "03_01", "16_15", "35_01"]  # cgspeed walks of three subjects, a converted uneven walk

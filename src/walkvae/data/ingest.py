@@ -9,6 +9,7 @@ Every file in the source folder is accounted for in the manifest: ``ok``, ``skip
 isolation: whatever goes wrong with one (a BVH error, a file beyond ``ingest.bvh``'s limits, any other
 failure) skips that file with its reason, and the others are still read and the manifest written. Clips
 are read, converted and written one at a time, so memory grows with the largest file, not the set.
+The stage (every source, then the manifest file) is :mod:`walkvae.stages.ingest`.
 """
 
 from __future__ import annotations
@@ -27,7 +28,6 @@ import numpy as np
 
 from walkvae.data.tpose import blend_end, blend_window, leading_positions
 from walkvae.errors import WalkvaeError
-from walkvae.files import atomic_write_json
 from walkvae.io import write_motions
 from walkvae.motion.bvh import DEFAULT_LIMITS, BVHError, BVHLimits, read_bvh
 from walkvae.motion.skeleton import Motion
@@ -402,21 +402,3 @@ def bvh_limits(ingest_cfg: dict) -> BVHLimits:
         raise SourceConfigError(str(err)) from None
     except (TypeError, ValueError) as err:
         raise SourceConfigError(f"ingest.bvh.{err}") from None
-
-
-def ingest(sources: list[Source], out_dir: Path, manifest_path: Path, settings: TposeSettings,
-           log: TextIO | None = None, progress: Callable[[str], None] | None = None,
-           limits: BVHLimits = DEFAULT_LIMITS) -> dict:
-    """Ingest every source into ``out_dir/<source>.npz`` and write the manifest; returns it."""
-    for source in sources:  # every config error before any file is read
-        check_source_limits(source, limits)
-    manifest = {"sources": {}}
-    for source in sources:
-        if progress:
-            progress(source.name)
-        out_path = Path(out_dir) / f"{source.name}.npz"
-        manifest["sources"][source.name] = ingest_source(source, out_path, settings, log, limits=limits)
-    totals = {k: sum(s["counts"][k] for s in manifest["sources"].values()) for k in ("ok", "skipped", "excluded")}
-    manifest["totals"] = totals
-    atomic_write_json(manifest_path, manifest)
-    return manifest
