@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import textwrap
 from pathlib import Path
 
@@ -125,3 +126,45 @@ def test_the_package_has_no_import_cycle_and_motion_imports_no_stage_code():
                for m, deps in graph.items() if m.startswith("walkvae.motion")}
     assert {m: d for m, d in outside.items() if d} == {}
     assert not [d for d in graph["walkvae.files"] if d != "walkvae"]  # the leaf every writer uses
+
+
+#: The entry points that may run a stage's code: the sweeps' pca + evaluate of every job, and
+#: ``walkvae rig check`` (the retarget stage's checks on a few files). Library code imports no stage.
+STAGE_IMPORTERS = {"walkvae.runs", "walkvae.cli"}
+#: What a pipelines/ stage script may import: its stage, the params and the stage runner.
+SCRIPT_IMPORTS = ("__future__", "sys", "walkvae.config", "walkvae.errors", "walkvae.stages")
+SCRIPT_MAX_LINES = 25
+
+
+def test_every_stage_has_one_module_and_library_code_imports_none():
+    """``walkvae.stages.<stage>`` for every DVC stage, each with its ``main``; outside the package only
+    the entry points import it."""
+    spec = yaml.safe_load((ROOT / "dvc.yaml").read_text())
+    modules = {p.stem for p in (ROOT / "src/walkvae/stages").glob("*.py") if p.stem != "__init__"}
+    assert modules == set(spec["stages"])
+    for name in modules:
+        tree = ast.parse((ROOT / "src/walkvae/stages" / f"{name}.py").read_text())
+        assert "main" in {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}, name
+    graph = dvcgraph.import_graph(ROOT / "src")
+    importers = {m for m, deps in graph.items() if not m.startswith("walkvae.stages")
+                 and any(d == "walkvae.stages" or d.startswith("walkvae.stages.") for d in deps)}  # fmt: skip
+    assert importers <= STAGE_IMPORTERS, sorted(importers - STAGE_IMPORTERS)
+
+
+def test_every_stage_script_only_runs_its_stage():
+    """``pipelines/<stage>.py`` holds no stage logic: a few lines that load the params and run
+    ``walkvae.stages.<stage>.main`` through :func:`walkvae.errors.run_stage`."""
+    spec = yaml.safe_load((ROOT / "dvc.yaml").read_text())
+    for stage, script in dvcgraph.stage_scripts(spec).items():
+        text = (ROOT / script).read_text()
+        assert len(text.splitlines()) <= SCRIPT_MAX_LINES, script
+        tree = ast.parse(text)
+        imported = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+        imported += [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+        outside = [m for m in imported if not any(m == a or m.startswith(a + ".") for a in SCRIPT_IMPORTS)]
+        assert outside == [], (script, outside)
+        stages = {f"{n.module}.{a.name}" if n.module == "walkvae.stages" else n.module
+                  for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module.startswith("walkvae.stages")
+                  for a in n.names}  # fmt: skip
+        assert stages == {f"walkvae.stages.{stage}"}, (script, stages)
+        assert "run_stage" in text, script
