@@ -1,5 +1,5 @@
 """Train the conv β-VAE: ``python -m walkvae.train [overrides]`` (Hydra, conf/) or the DVC stage
-(``pipelines/train.py`` reads params.yaml); both call :func:`train`.
+(:mod:`walkvae.stages.train` reads params.yaml); both call :func:`train`.
 
     python -m walkvae.train                                   # the paper's config → models/vae, MLflow run
     python -m walkvae.train experiment=ae                     # the plain autoencoder baseline
