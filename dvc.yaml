@@ -19,6 +19,8 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/synthesize.py
       - src/walkvae/synthetic/__init__.py
       - src/walkvae/synthetic/cmu_motionbuilder_rig.yaml
       - src/walkvae/synthetic/dataset.py
@@ -52,6 +54,8 @@ stages:
       - src/walkvae/motion/retarget.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/ingest.py
       - ${data.ingest_dep}
     params:
       - data.sources
@@ -69,8 +73,6 @@ stages:
     deps:
       - pipelines/resample.py
       - src/walkvae/config.py
-      - src/walkvae/data/__init__.py
-      - src/walkvae/data/resample_stage.py
       - src/walkvae/errors.py
       - src/walkvae/files.py
       - src/walkvae/io.py
@@ -79,6 +81,8 @@ stages:
       - src/walkvae/motion/resample.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/resample.py
       - ${ingest.out_dir}
     params:
       - data.sources
@@ -95,7 +99,6 @@ stages:
       - src/walkvae/config.py
       - src/walkvae/data/__init__.py
       - src/walkvae/data/ingest.py
-      - src/walkvae/data/retarget_stage.py
       - src/walkvae/data/tpose.py
       - src/walkvae/errors.py
       - src/walkvae/files.py
@@ -111,6 +114,8 @@ stages:
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/retarget.py
       - ${retarget.in_dir}
     params:
       - data.sources
@@ -137,6 +142,8 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/features.py
       - ${features.in_dir}
     params:
       - data.sources
@@ -164,6 +171,8 @@ stages:
       - src/walkvae/features/normalize.py
       - src/walkvae/files.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/normalize.py
       - ${features.normalize.in_path}
     params:
       - features.normalize
@@ -193,6 +202,8 @@ stages:
       - src/walkvae/models/progress.py
       - src/walkvae/motion/conventions.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/train.py
       - src/walkvae/tracking.py
       - src/walkvae/train.py
       - ${train.data.windows}
@@ -238,7 +249,6 @@ stages:
       - src/walkvae/analysis/plots.py
       - src/walkvae/analysis/quality.py
       - src/walkvae/analysis/report.py
-      - src/walkvae/analysis/stage.py
       - src/walkvae/analysis/stats.py
       - src/walkvae/analysis/windows.py
       - src/walkvae/config.py
@@ -260,6 +270,8 @@ stages:
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/pca.py
       - src/walkvae/tracking.py
       - ${analysis.windows}
       - ${analysis.stats}
@@ -285,7 +297,6 @@ stages:
       - src/walkvae/analysis/baseline.py
       - src/walkvae/analysis/claims.py
       - src/walkvae/analysis/codes.py
-      - src/walkvae/analysis/decouple.py
       - src/walkvae/analysis/disentanglement.py
       - src/walkvae/analysis/encoding.py
       - src/walkvae/analysis/evaluate.py
@@ -296,7 +307,6 @@ stages:
       - src/walkvae/analysis/plots.py
       - src/walkvae/analysis/quality.py
       - src/walkvae/analysis/report.py
-      - src/walkvae/analysis/stage.py
       - src/walkvae/analysis/stats.py
       - src/walkvae/analysis/windows.py
       - src/walkvae/config.py
@@ -318,6 +328,8 @@ stages:
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
       - src/walkvae/sections.py
+      - src/walkvae/stages/__init__.py
+      - src/walkvae/stages/evaluate.py
       - src/walkvae/tracking.py
       - ${analysis.windows}
       - ${analysis.stats}
