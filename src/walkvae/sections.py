@@ -7,6 +7,7 @@ A leaf module (no walkvae import but :mod:`walkvae.errors`), so that the pure pa
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+from dataclasses import fields
 
 from walkvae.errors import WalkvaeError
 
@@ -38,3 +39,9 @@ def strict_section(cfg, keys: Iterable[str], where: str, optional: Mapping | Non
         raise ParamsError(f"{', '.join(f'{where}.{k}' for k in missing)}: missing (every key is set in conf/; "
                           "regenerate params.yaml with `python -m walkvae.config`)")
     return {**optional, **cfg}
+
+
+def field_names(cls, *filled_in: str) -> tuple[str, ...]:
+    """The keys of the section a config dataclass ``cls`` is read from: its field names, less those its
+    reader fills in from elsewhere (``filled_in``, e.g. a seed or a name given by the caller)."""
+    return tuple(f.name for f in fields(cls) if f.name not in filled_in)

@@ -29,7 +29,7 @@ Every number comes with a bootstrap interval: over base settings for generation,
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,7 +37,7 @@ from walkvae.analysis import gait
 from walkvae.analysis import stats as st
 from walkvae.analysis.codes import Code
 from walkvae.analysis.pca import random_settings
-from walkvae.sections import strict_section
+from walkvae.sections import field_names, strict_section
 
 ROLES = {"left": "step_left", "right": "step_right", "turning": "turning"}
 OTHER_LEG = {"step_left": "step_right", "step_right": "step_left"}
@@ -69,7 +69,7 @@ class Thresholds:
 
     @classmethod
     def from_config(cls, cfg: Mapping, where: str = "analysis.evaluate.claims.thresholds") -> Thresholds:
-        thr = strict_section(cfg, [f.name for f in fields(cls)], where)
+        thr = strict_section(cfg, field_names(cls), where)
         return cls(**{k: tuple(float(x) for x in v) if k == "recon_sd_ratio" else float(v) for k, v in thr.items()})
 
 
@@ -90,7 +90,7 @@ class ClaimsConfig:
     @classmethod
     def from_config(cls, cfg: Mapping, seed: int) -> ClaimsConfig:
         where = "analysis.evaluate.claims"
-        cfg = strict_section(cfg, [f.name for f in fields(cls) if f.name != "seed"], where)
+        cfg = strict_section(cfg, field_names(cls, "seed"), where)
         values = tuple(float(v) for v in cfg["sweep_values"])
         if len(values) < 5 or not (min(values) < 0 < max(values)) or list(values) != sorted(values):
             raise ValueError(

@@ -25,14 +25,14 @@ directions are made for generation and their least-squares coordinates mix the f
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from walkvae.analysis import claims, gait
 from walkvae.analysis.encoding import decode
 from walkvae.analysis.pca import Sliders, latent_steps, projection, random_settings, sliders_to_latent, with_steps
-from walkvae.sections import strict_section
+from walkvae.sections import field_names, strict_section
 
 SEED_OFFSET = 10_000  # the bases of round r use seed + SEED_OFFSET·(r + 1): never the evaluation's bases
 
@@ -50,7 +50,7 @@ class DecoupleConfig:
 
     @classmethod
     def from_config(cls, cfg: Mapping) -> DecoupleConfig:
-        cfg = strict_section(cfg, [f.name for f in fields(cls)], "analysis.pca.decouple")
+        cfg = strict_section(cfg, field_names(cls), "analysis.pca.decouple")
         out = cls(
             rounds=int(cfg["rounds"]),
             bases=int(cfg["bases"]),

@@ -20,7 +20,7 @@ import math
 import re
 import sys
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
@@ -31,7 +31,7 @@ from walkvae.errors import WalkvaeError
 from walkvae.io import write_motions
 from walkvae.motion.bvh import DEFAULT_LIMITS, BVHError, BVHLimits, read_bvh
 from walkvae.motion.skeleton import Motion
-from walkvae.sections import ParamsError, strict_section
+from walkvae.sections import ParamsError, field_names, strict_section
 
 RESERVED_META = ("fps", "source", "frames", "skeleton_key", "path")  # set by the store or by ingest
 
@@ -65,7 +65,7 @@ class Source:
             raise SourceConfigError(f"{where}: expected a mapping, got {type(cfg).__name__}")
         if not cfg.get("root"):
             raise SourceConfigError(f"{where}.root: missing (the folder holding the BVH files)")
-        cfg = strict_section(cfg, [f.name for f in fields(cls) if f.name != "name"], where)
+        cfg = strict_section(cfg, field_names(cls, "name"), where)
         unit_scale = _positive_number(cfg["unit_scale"], f"{where}.unit_scale", "metres per file unit")
         fps = cfg.get("fps")
         if fps is not None:

@@ -24,14 +24,14 @@ feet's first joints (the ankles) at that frame. Per window, :func:`window_factor
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import minimum_filter1d
 
 from walkvae.features.local_frame import VEL_X, VEL_Z, BodyFrame, JointRoles
 from walkvae.motion.conventions import GROUND_AXES, UP_AXIS
-from walkvae.sections import strict_section
+from walkvae.sections import field_names, strict_section
 
 FACTOR_KEYS = ("step_left", "step_right", "turning_deg", "speed", "cadence", "phase")
 
@@ -84,7 +84,7 @@ class ContactParams:
 
     @classmethod
     def from_config(cls, cfg: Mapping) -> ContactParams:
-        values = strict_section(cfg, [f.name for f in fields(cls)], "features.contacts")
+        values = strict_section(cfg, field_names(cls), "features.contacts")
         return cls(**{**values, "heights": tuple(float(h) for h in values["heights"])})
 
 

@@ -30,7 +30,7 @@ import numpy as np
 from walkvae.errors import WalkvaeError
 from walkvae.motion import quat
 from walkvae.motion.skeleton import Motion, Skeleton
-from walkvae.sections import strict_section
+from walkvae.sections import field_names, strict_section
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -75,7 +75,7 @@ class BVHLimits:
     @classmethod
     def from_config(cls, cfg: Mapping, where: str = "ingest.bvh") -> BVHLimits:
         """Limits from a conf/ mapping that sets every one of them (``ingest.bvh``)."""
-        return cls(**strict_section(cfg, [f.name for f in fields(cls)], where))
+        return cls(**strict_section(cfg, field_names(cls), where))
 
     def check_fps(self, fps: float) -> bool:
         return self.min_fps <= fps <= self.max_fps

@@ -41,7 +41,7 @@ import numpy as np
 
 from walkvae.motion import quat
 from walkvae.motion.retarget import ARMS, LEGS, CommonSkeleton, RetargetTrace, axis_name, detect_up
-from walkvae.sections import strict_section
+from walkvae.sections import field_names, strict_section
 
 UP = np.array([0.0, 1.0, 0.0])
 
@@ -67,7 +67,7 @@ class CheckSettings:
     @classmethod
     def from_config(cls, cfg: dict) -> CheckSettings:
         """From the ``retarget.checks`` mapping, which sets every figure's limit."""
-        cfg = strict_section(cfg, [f.name for f in fields(cls)], "retarget.checks")
+        cfg = strict_section(cfg, field_names(cls), "retarget.checks")
         ranges = {f.name for f in fields(cls) if f.type == "tuple[float, float]"}
         values = {}
         for key, value in cfg.items():

@@ -15,11 +15,11 @@ over ``c_k`` in the middle of foot k's stance.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
-from walkvae.sections import strict_section
+from walkvae.sections import field_names, strict_section
 
 LEFT, RIGHT = 1, -1
 
@@ -73,7 +73,7 @@ class GaitStyle:
 
     @classmethod
     def from_config(cls, cfg: Mapping, where: str = "synthetic.style") -> GaitStyle:
-        cfg = strict_section(cfg, [f.name for f in fields(cls)], where)
+        cfg = strict_section(cfg, field_names(cls), where)
         style = cls(**{k: float(v) for k, v in cfg.items()})
         if not 0.5 < style.stance_fraction < 0.9:
             raise ValueError(f"{where}.stance_fraction must be in (0.5, 0.9), got {style.stance_fraction}")
