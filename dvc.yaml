@@ -18,6 +18,7 @@ stages:
       - src/walkvae/motion/ik.py
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/synthesize.py
@@ -53,6 +54,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/retarget.py
       - src/walkvae/motion/skeleton.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/ingest.py
@@ -80,6 +82,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/resample.py
       - src/walkvae/motion/skeleton.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/resample.py
@@ -113,6 +116,7 @@ stages:
       - src/walkvae/motion/rig_check.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/retarget.py
@@ -141,6 +145,7 @@ stages:
       - src/walkvae/motion/fk.py
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/features.py
@@ -170,6 +175,7 @@ stages:
       - src/walkvae/features/__init__.py
       - src/walkvae/features/normalize.py
       - src/walkvae/files.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/normalize.py
@@ -201,6 +207,7 @@ stages:
       - src/walkvae/models/plots.py
       - src/walkvae/models/progress.py
       - src/walkvae/motion/conventions.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/train.py
@@ -269,6 +276,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/pca.py
@@ -327,6 +335,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/evaluate.py

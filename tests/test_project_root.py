@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from walkvae import config
+from walkvae import project
 
-CHECKOUT = Path(config.__file__).resolve().parents[2]
+CHECKOUT = Path(project.__file__).resolve().parents[2]
 
 
 def test_the_root_is_the_project_dvc_runs_the_stage_in(tmp_path, monkeypatch):
@@ -16,9 +16,9 @@ def test_the_root_is_the_project_dvc_runs_the_stage_in(tmp_path, monkeypatch):
     (copy / "conf" / "config.yaml").write_text("defaults: []\n")
     (copy / "dvc.yaml").write_text("stages: {}\n")
     monkeypatch.chdir(copy)
-    assert config.project_root() == copy.resolve()
+    assert project.project_root() == copy.resolve()
     monkeypatch.chdir(tmp_path)  # not a project: the checkout this package lives in
-    assert config.project_root() == CHECKOUT
+    assert project.project_root() == CHECKOUT
     monkeypatch.setenv("WALKVAE_PROJECT_ROOT", str(tmp_path / "elsewhere"))
     monkeypatch.chdir(copy)
-    assert config.project_root() == (tmp_path / "elsewhere").resolve()
+    assert project.project_root() == (tmp_path / "elsewhere").resolve()

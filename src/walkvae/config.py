@@ -8,22 +8,20 @@ No configuration value is NaN or infinite: :func:`compose`, :func:`load_params` 
 entry refuse one with a :class:`ParamsError` naming its key (a NaN slips through every ``x < 0`` check:
 ``train.beta.max=nan`` trained to "FINISHED" with NaN weights).
 
-The project root is ``$WALKVAE_PROJECT_ROOT`` when set (a copy of the project run with this installation, as
-the end-to-end tests do), else the current directory when it is a walkvae project (DVC runs every stage
-there, also in the temporary copy of a ``dvc exp run --temp`` or a queued experiment, whose params.yaml is
-the experiment's), else the checkout this package lives in.
+The project root is :func:`walkvae.project.project_root` (``$WALKVAE_PROJECT_ROOT``, else the current
+directory when it is a walkvae project, else the checkout this package lives in), found once at import.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 from pathlib import Path
 
 import yaml
 
+from walkvae.project import project_root
 from walkvae.sections import ParamsError
 
 
@@ -47,15 +45,6 @@ def check_finite(params: dict, where: str) -> dict:
         raise ParamsError(f"{where}: {key} = {value!r} is not a finite number{more}; no setting may be NaN or "
                           "infinite")
     return params
-
-
-def project_root() -> Path:
-    if os.environ.get("WALKVAE_PROJECT_ROOT"):
-        return Path(os.environ["WALKVAE_PROJECT_ROOT"]).resolve()
-    cwd = Path.cwd()
-    if (cwd / "dvc.yaml").is_file() and (cwd / "conf" / "config.yaml").is_file():
-        return cwd.resolve()
-    return Path(__file__).resolve().parents[2]
 
 
 PROJECT_ROOT = project_root()
