@@ -49,7 +49,7 @@ from walkvae.errors import WalkvaeError
 from walkvae.motion import quat
 from walkvae.motion.fk import fk, motion_fk
 from walkvae.motion.ik import two_bone
-from walkvae.motion.skeleton import Motion, Skeleton, joints_from_config
+from walkvae.motion.skeleton import Motion, Skeleton, skeleton_from_config
 from walkvae.sections import strict_section
 
 RIG_DIR = Path(__file__).resolve().parents[3] / "conf" / "rig"
@@ -90,7 +90,7 @@ class CommonSkeleton:
 def common_skeleton(cfg: dict) -> CommonSkeleton:
     """Build the common skeleton from the ``skeleton`` config section (``conf/skeleton/common21.yaml``)."""
     try:
-        names, parents, offsets = joints_from_config(cfg)
+        skeleton = skeleton_from_config(cfg)
     except ValueError as err:
         raise RetargetError(f"skeleton config: {err}") from None
     try:
@@ -100,13 +100,7 @@ def common_skeleton(cfg: dict) -> CommonSkeleton:
         raise RetargetError(
             f"skeleton config: missing or bad key ({err}); expected ground.toe_height_m and ground.ankle_height_m"
         ) from None
-    # Joints below a joint with several children carry animated translations (see _child_offsets).
-    translating = {j for j in range(1, len(names)) if np.sum(parents == parents[j]) > 1} | {0}
-    channels = tuple(
-        (("Xposition", "Yposition", "Zposition") if j in translating else ()) + ("Zrotation", "Yrotation", "Xrotation")
-        for j in range(len(names))
-    )
-    return CommonSkeleton(Skeleton(names, parents, offsets, channels), toe, ankle)
+    return CommonSkeleton(skeleton, toe, ankle)
 
 
 @dataclass(frozen=True)

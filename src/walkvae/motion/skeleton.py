@@ -157,3 +157,17 @@ def joints_from_config(cfg, where: str = "skeleton") -> tuple[tuple[str, ...], n
         parents.append(-1 if parent is None else names.index(parent))
         offsets.append(vector)
     return tuple(names), np.asarray(parents, dtype=np.int64), np.stack(offsets)
+
+
+def skeleton_from_config(cfg, where: str = "skeleton") -> Skeleton:
+    """The :class:`Skeleton` of a skeleton config section (:func:`joints_from_config`), with the BVH channels
+    a retargeted motion on it carries: every joint rotates (``Z Y X``), and the root and the joints below a
+    joint with several children translate too (``walkvae.motion.retarget``: their offsets move with the
+    source's in-between joints)."""
+    names, parents, offsets = joints_from_config(cfg, where)
+    translating = {j for j in range(1, len(names)) if np.sum(parents == parents[j]) > 1} | {0}
+    channels = tuple(
+        (("Xposition", "Yposition", "Zposition") if j in translating else ()) + ("Zrotation", "Yrotation", "Xrotation")
+        for j in range(len(names))
+    )
+    return Skeleton(names, parents, offsets, channels)
