@@ -133,6 +133,8 @@ stages:
     cmd: PYTHONPATH=src python pipelines/features.py
     deps:
       - pipelines/features.py
+      - conf/skeleton/common21.yaml
+      - src/walkvae/common_skeleton.py
       - src/walkvae/config.py
       - src/walkvae/errors.py
       - src/walkvae/features/__init__.py
@@ -189,6 +191,8 @@ stages:
     cmd: PYTHONPATH=src python pipelines/train.py
     deps:
       - pipelines/train.py
+      - conf/skeleton/common21.yaml
+      - src/walkvae/common_skeleton.py
       - src/walkvae/config.py
       - src/walkvae/data/__init__.py
       - src/walkvae/data/datamodule.py
@@ -207,6 +211,7 @@ stages:
       - src/walkvae/models/plots.py
       - src/walkvae/models/progress.py
       - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/skeleton.py
       - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
@@ -241,6 +246,7 @@ stages:
     cmd: PYTHONPATH=src python pipelines/pca.py
     deps:
       - pipelines/pca.py
+      - conf/skeleton/common21.yaml
       - src/walkvae/analysis/__init__.py
       - src/walkvae/analysis/baseline.py
       - src/walkvae/analysis/claims.py
@@ -258,6 +264,7 @@ stages:
       - src/walkvae/analysis/report.py
       - src/walkvae/analysis/stats.py
       - src/walkvae/analysis/windows.py
+      - src/walkvae/common_skeleton.py
       - src/walkvae/config.py
       - src/walkvae/errors.py
       - src/walkvae/features/__init__.py
@@ -301,6 +308,7 @@ stages:
     cmd: PYTHONPATH=src python pipelines/evaluate.py
     deps:
       - pipelines/evaluate.py
+      - conf/skeleton/common21.yaml
       - src/walkvae/analysis/__init__.py
       - src/walkvae/analysis/baseline.py
       - src/walkvae/analysis/claims.py
@@ -317,6 +325,7 @@ stages:
       - src/walkvae/analysis/report.py
       - src/walkvae/analysis/stats.py
       - src/walkvae/analysis/windows.py
+      - src/walkvae/common_skeleton.py
       - src/walkvae/config.py
       - src/walkvae/errors.py
       - src/walkvae/features/__init__.py

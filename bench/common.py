@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from walkvae.config import PROJECT_ROOT, compose, load_params
-from walkvae.features.local_frame import NUM_CHANNELS
+from walkvae.features.local_frame import num_channels
 from walkvae.motion import quat
 from walkvae.motion.fk import fk
 from walkvae.synthesis.export import skeleton_conf_parts
@@ -27,12 +27,12 @@ def tpose_stats(params: dict) -> tuple[np.ndarray, np.ndarray]:
     """Normaliser stats centred on the common skeleton's T-pose (so an untrained model draws a person)."""
     _, parents, offsets = skeleton_conf_parts(params.get("skeleton"))
     if offsets is None:
-        return np.zeros(NUM_CHANNELS), np.ones(NUM_CHANNELS)
+        return np.zeros(num_channels()), np.ones(num_channels())
     local = offsets[None].copy()
     _, pos = fk(quat.identity((1, len(parents))), local, parents)
     pos = pos[0] - pos[0, :, 1].min() * np.array([0.0, 1.0, 0.0])  # feet on the ground
     mean = np.concatenate([pos.ravel(), [0.0, 1.2, 0.0]])
-    return mean, np.full(NUM_CHANNELS, 0.05)
+    return mean, np.full(num_channels(), 0.05)
 
 
 def model_dir_or_untrained(model: str | None, params: dict) -> tuple[Path, str]:

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from walkvae.common_skeleton import common_skeleton
 from walkvae.config import PROJECT_ROOT, compose
 from walkvae.data.ingest import Source, drop_tpose, tpose_settings
 from walkvae.features import local_frame as lf
@@ -54,7 +55,7 @@ GROUPS = {
     "feet": ("LeftFoot", "LeftToeBase", "RightFoot", "RightToeBase"),
     "arms": ("LeftArm", "LeftForeArm", "RightArm", "RightForeArm"),
     "hands": ("LeftHand", "LeftHandIndex1", "RightHand", "RightHandIndex1"),
-    "all 21": lf.COMMON21,
+    "all 21": common_skeleton().names,
 }
 RIGS = {"cmu": "cmu_motionbuilder", "cmu_daz": "cmu_daz", "bandai": "bandai"}
 
@@ -76,7 +77,7 @@ def retarget_features(motion, rig: str, common, settings, fcfg: FeatureConfig, c
     """Body-local features ``[F, 66]``, window factors and the retarget report of one clip."""
     out, report = rt.retarget(motion, rt.load_rig(rig, common), common, settings, clip)
     positions = global_positions(out)
-    roles = lf.JointRoles.from_names(lf.COMMON21, fcfg.roles)
+    roles = lf.JointRoles.from_names(common_skeleton().names, fcfg.roles)
     feats, _ = lf.features(positions, out.fps, roles, fcfg.facing_sigma_s, fcfg.ground_percentile)
     _, _, factors = clip_windows(ClipInput("bench", clip, "s", positions, out.fps), fcfg)
     return feats, factors, report
@@ -85,8 +86,9 @@ def retarget_features(motion, rig: str, common, settings, fcfg: FeatureConfig, c
 def joint_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Per frame and joint, the distance ``[F, 21]`` between the body-local positions of two feature sets."""
     n = min(len(a), len(b))
-    pa = a[:n, : 3 * lf.NUM_JOINTS].reshape(n, lf.NUM_JOINTS, 3)
-    pb = b[:n, : 3 * lf.NUM_JOINTS].reshape(n, lf.NUM_JOINTS, 3)
+    j = lf.num_joints()
+    pa = a[:n, : 3 * j].reshape(n, j, 3)
+    pb = b[:n, : 3 * j].reshape(n, j, 3)
     return np.linalg.norm(pa - pb, axis=-1)
 
 
@@ -94,12 +96,13 @@ def joint_offsets(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Per frame and joint, the body-local offset ``[F, 21, 3]`` of the second feature set's joints from
     the first's (x left, y up, z forward)."""
     n = min(len(a), len(b))
-    return (b[:n, : 3 * lf.NUM_JOINTS] - a[:n, : 3 * lf.NUM_JOINTS]).reshape(n, lf.NUM_JOINTS, 3)
+    j = lf.num_joints()
+    return (b[:n, : 3 * j] - a[:n, : 3 * j]).reshape(n, j, 3)
 
 
 def group_table(distances: np.ndarray) -> dict[str, tuple[float, float]]:
     """Mean and p95 (cm) per joint group of distances ``[F, 21]``."""
-    index = lf.COMMON21.index
+    index = common_skeleton().index
     return {
         g: (100 * float(np.mean(distances[:, [index(j) for j in js]])),
             100 * float(np.percentile(distances[:, [index(j) for j in js]], 95)))
@@ -197,7 +200,7 @@ def bend_deg(points: np.ndarray, a: int, b: int, c: int) -> np.ndarray:
 def features_of(motion, rig, common, settings, fcfg: FeatureConfig, clip: str) -> np.ndarray:
     out, _ = rt.retarget(motion, rig, common, settings, clip)
     positions = global_positions(out)
-    roles = lf.JointRoles.from_names(lf.COMMON21, fcfg.roles)
+    roles = lf.JointRoles.from_names(common_skeleton().names, fcfg.roles)
     return lf.features(positions, out.fps, roles, fcfg.facing_sigma_s, fcfg.ground_percentile)[0]
 
 
@@ -279,7 +282,7 @@ def main() -> None:
     if args.per_joint:
         o = np.concatenate(offsets)
         print("\nper joint, Daz-style minus Motionbuilder (cm): mean distance; mean offset x (left) y (up) z (forward)")
-        for j, name in enumerate(lf.COMMON21):
+        for j, name in enumerate(common_skeleton().names):
             x, y, z = 100 * o[:, j].mean(axis=0)
             print(f"  {name:16s} {100 * d[:, j].mean():6.2f}   {x:+6.2f} {y:+6.2f} {z:+6.2f}")
     s, t = np.concatenate(steps), np.concatenate(turns)

@@ -38,11 +38,12 @@ def say(label: str, text: str) -> None:
 
 def feature_proxies(motion, params):
     """Step lengths per foot and the facing slope (deg/s) by walkvae.features at 60 fps."""
+    from walkvae.common_skeleton import common_skeleton
     from walkvae.features.factors import ContactParams, clip_gait
-    from walkvae.features.local_frame import COMMON21, JointRoles, features, reorder_joints
+    from walkvae.features.local_frame import JointRoles, features, reorder_joints
     from walkvae.motion.resample import resample
 
-    roles = JointRoles.from_names(COMMON21, params["joints"])
+    roles = JointRoles.from_names(common_skeleton().names, params["joints"])
     m60 = resample(motion, 60.0)
     pos = reorder_joints(motion_fk(m60)[1], m60.skeleton.names)
     feats, frame = features(pos, 60.0, roles, params["facing_sigma_s"], params["ground_percentile"])

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from walkvae.features.local_frame import COMMON21, rotate_y
+from walkvae.common_skeleton import common_skeleton
+from walkvae.features.local_frame import rotate_y
 
 # Body-local offsets (x left, y up, z forward) of the joints that do not step, metres.
 _BODY = {
@@ -55,9 +56,10 @@ def constructed_walk(
     s_root = s_land[0] + speed * t - 0.5 * lengths[0]
     yaw_root = curvature * s_root
     root = path_point(s_root, curvature)
-    out = np.zeros((frames, len(COMMON21), 3))
+    index = common_skeleton().index
+    out = np.zeros((frames, common_skeleton().num_joints, 3))
     for name, offset in _BODY.items():
-        out[:, COMMON21.index(name)] = root + rotate_y(np.array(offset), yaw_root)
+        out[:, index(name)] = root + rotate_y(np.array(offset), yaw_root)
     swing = 0.8 * step_time
     for foot, first in (("Left", 1), ("Right", 0)):
         ks = np.arange(first, steps + 1, 2)  # placements of this foot; before its first, it stands at -1 step
@@ -85,10 +87,10 @@ def constructed_walk(
             foot_yaw[i] = (1 - w) * src_yaw + w * heading[target]
         toe = ankle + TOE_FWD * np.stack([np.sin(foot_yaw), np.zeros(frames), np.cos(foot_yaw)], axis=-1)
         toe[:, 1] = ankle[:, 1] - (ANKLE_H - TOE_H)
-        hip = out[:, COMMON21.index(f"{foot}UpLeg")]
-        out[:, COMMON21.index(f"{foot}Foot")] = ankle
-        out[:, COMMON21.index(f"{foot}ToeBase")] = toe
-        out[:, COMMON21.index(f"{foot}Leg")] = 0.5 * (hip + ankle) + rotate_y(np.array([0, 0, 0.05]), yaw_root)
+        hip = out[:, index(f"{foot}UpLeg")]
+        out[:, index(f"{foot}Foot")] = ankle
+        out[:, index(f"{foot}ToeBase")] = toe
+        out[:, index(f"{foot}Leg")] = 0.5 * (hip + ankle) + rotate_y(np.array([0, 0, 0.05]), yaw_root)
     out = rotate_y(out, yaw0)
     truth = {
         "speed": speed,

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from walkvae.analysis.report import body_from_params
+from walkvae.common_skeleton import common_skeleton
 from walkvae.config import compose
 from walkvae.features import local_frame as lf
 from walkvae.motion.fk import global_positions
@@ -23,7 +24,7 @@ FPS = 60.0
 SKELETON = template_skeleton()
 BODY = body_from_params(compose())
 STYLE = GaitStyle.from_config(compose()["synthetic"]["style"])
-ROLES = lf.JointRoles.from_names(lf.COMMON21, compose()["features"]["joints"])
+ROLES = lf.JointRoles.from_names(common_skeleton().names, compose()["features"]["joints"])
 
 
 def walker_features(step_left: float, step_right: float, turning: float, cadence: float = 1.8,

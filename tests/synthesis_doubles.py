@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from conf_sections import conf_section
+from walkvae.common_skeleton import common_skeleton
 from walkvae.features import local_frame
 from walkvae.motion import quat
 from walkvae.motion.fk import fk
@@ -59,7 +60,7 @@ def walker_positions(phase: float, stride: float = 0.5, turn_rate: float = 0.0, 
     return fk(rot, local, PARENTS)[1]
 
 
-ROLES = local_frame.JointRoles.from_names(local_frame.COMMON21, conf_section("features.joints"))
+ROLES = local_frame.JointRoles.from_names(common_skeleton().names, conf_section("features.joints"))
 EXPORT = ExportOptions.from_params(conf_section("synthesis.export"))  # the BVH export options of conf/
 
 

@@ -119,11 +119,11 @@ def test_headers_are_bounded_across_reads_and_bodies_are_not_counted_as_headers(
 
 def untrained_model_dir(tmp_path: Path) -> Path:
     from walkvae.config import compose
-    from walkvae.features.local_frame import NUM_CHANNELS
+    from walkvae.features.local_frame import num_channels
     from walkvae.models.directory import write_untrained
 
-    return write_untrained(tmp_path / "vae", compose()["model"], np.zeros(NUM_CHANNELS),
-                                     np.ones(NUM_CHANNELS))
+    return write_untrained(tmp_path / "vae", compose()["model"], np.zeros(num_channels()),
+                     np.ones(num_channels()))
 
 
 def test_a_model_of_nan_weights_is_refused_at_load(tmp_path):

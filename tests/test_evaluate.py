@@ -17,6 +17,7 @@ from features_helpers import constructed_walk
 from walkvae import tracking
 from walkvae.analysis import encoding, pca, report
 from walkvae.analysis import evaluate as ev
+from walkvae.common_skeleton import common_skeleton
 from walkvae.features import local_frame as lf
 from walkvae.features import windows as win
 from walkvae.features.normalize import Normalizer
@@ -85,8 +86,8 @@ def setup(tmp_path_factory):
     model = LinearVAE(arrays["X"][arrays["split"] == "train"])
     sliders, _ = pca.fit_model_sliders(model, arrays["X"][arrays["split"] == "train"], 3)
     pca.save_sliders(sliders, model_dir / "sliders.npz")
-    body = ev.Body(FPS, report.parents_from_skeleton(SKELETON), lf.JointRoles.from_names(lf.COMMON21, cfg.roles),
-                   cfg.contacts)
+    roles = lf.JointRoles.from_names(common_skeleton().names, cfg.roles)
+    body = ev.Body(FPS, report.parents_from_skeleton(SKELETON), roles, cfg.contacts)
     return root, model_dir, model, arrays, body
 
 
@@ -256,7 +257,8 @@ def test_run_id_is_read_from_the_model_dir(tmp_path):
 
 def test_parents_from_the_skeleton_config():
     parents = report.parents_from_skeleton(SKELETON)
-    assert parents[:5] == [-1, 0, 1, 2, 3] and parents[lf.COMMON21.index("LeftArm")] == lf.COMMON21.index("Spine1")
+    index = common_skeleton().index
+    assert parents[:5] == [-1, 0, 1, 2, 3] and parents[index("LeftArm")] == index("Spine1")
     with pytest.raises(ValueError, match="skeleton.joints: missing"):
         report.parents_from_skeleton({})
 
@@ -274,7 +276,7 @@ def test_the_skeleton_config_reader_names_the_bad_entry(edit, message):
     from walkvae.motion.skeleton import joints_from_config
 
     names, parents, offsets = joints_from_config(SKELETON)
-    assert names == lf.COMMON21 and offsets.shape == (21, 3) and parents[0] == -1
+    assert names == common_skeleton().names and offsets.shape == (21, 3) and parents[0] == -1
     bad = copy.deepcopy(dict(SKELETON))
     edit(bad["joints"])
     with pytest.raises(ValueError, match=message):

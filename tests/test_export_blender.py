@@ -16,8 +16,9 @@ import pytest
 import yaml
 
 import synthesis_doubles as doubles
+from walkvae.common_skeleton import common_skeleton
 from walkvae.config import CONF_DIR
-from walkvae.synthesis import body, export
+from walkvae.synthesis import export
 
 BLENDER = shutil.which("blender")
 SCRIPT = Path(__file__).resolve().parent / "blender_import_bvh.py"
@@ -34,7 +35,7 @@ def test_blender_imports_the_bvh_and_reproduces_the_positions(tmp_path):
     assert "BLENDER_OK" in out.stdout, out.stdout[-2000:] + out.stderr[-2000:]
     data = json.loads((tmp_path / "heads.json").read_text())
     frames = [data["frames"][str(f)] for f in range(data["start"], data["start"] + len(truth))]
-    heads = np.array([[f[name] for name in body.COMMON21] for f in frames])
+    heads = np.array([[f[name] for name in common_skeleton().names] for f in frames])
     # the importer's default axes (forward -Z, up Y) map BVH (x, y, z) to Blender (x, -z, y)
     expected = np.stack([truth[..., 0], -truth[..., 2], truth[..., 1]], axis=-1)
     assert np.linalg.norm(heads - expected, axis=-1).max() < 0.01

@@ -10,6 +10,7 @@ import pytest
 
 from conf_sections import conf_section
 from features_helpers import constructed_walk
+from walkvae.common_skeleton import common_skeleton
 from walkvae.config import ParamsError
 from walkvae.features import factors as fac
 from walkvae.features import local_frame as lf
@@ -19,7 +20,7 @@ from walkvae.motion.conventions import CMU_UNIT_M
 from walkvae.motion.fk import global_positions
 from walkvae.motion.resample import resample
 
-ROLES = lf.JointRoles.from_names(lf.COMMON21, conf_section("features.joints"))
+ROLES = lf.JointRoles.from_names(common_skeleton().names, conf_section("features.joints"))
 FPS = 60.0
 
 
@@ -38,8 +39,9 @@ def cmu_positions(mocap_root, clip: str) -> np.ndarray:
 
 
 def test_channel_layout_constants():
-    assert lf.NUM_CHANNELS == 66 and (lf.VEL_X, lf.VEL_Z, lf.YAW_RATE) == (63, 64, 65)
-    assert len(lf.COMMON21) == 21 and lf.COMMON21[0] == "Hips"
+    assert lf.num_joints() == 21 and lf.num_channels() == 66
+    assert np.arange(66)[[lf.VEL_X, lf.VEL_Z, lf.YAW_RATE]].tolist() == [63, 64, 65]
+    assert common_skeleton().names[0] == "Hips"
 
 
 def test_facing_and_velocity_units_on_a_known_walk():
@@ -54,7 +56,7 @@ def test_facing_and_velocity_units_on_a_known_walk():
     assert np.all(X[:-1, lf.VEL_Z] > 0.99 * truth["speed"])  # travel is forward in the body frame
     # root sits on the local origin; left hand on +x; heights are above the clip's ground (toe level)
     np.testing.assert_allclose(X[:, [0, 2]], 0.0, atol=1e-12)
-    left_hand = 3 * lf.COMMON21.index("LeftHand")
+    left_hand = 3 * common_skeleton().index("LeftHand")
     assert np.all(X[:, left_hand] > 0.15)
     assert X[:, 1].min() == pytest.approx(0.95 - 0.03, abs=1e-9)
 
@@ -72,9 +74,9 @@ def test_bad_shapes_are_reported():
     with pytest.raises(ValueError, match=r"\[F, 66\]"):
         lf.integrate(np.zeros((10, 65)), FPS)
     with pytest.raises(KeyError, match="LeftToeBase"):
-        lf.reorder_joints(np.zeros((2, 20, 3)), [n for n in lf.COMMON21 if n != "LeftToeBase"])
+        lf.reorder_joints(np.zeros((2, 20, 3)), [n for n in common_skeleton().names if n != "LeftToeBase"])
     with pytest.raises(KeyError, match="features.joints.root"):
-        lf.JointRoles.from_names(lf.COMMON21, {**conf_section("features.joints"), "root": "Pelvis"})
+        lf.JointRoles.from_names(common_skeleton().names, {**conf_section("features.joints"), "root": "Pelvis"})
 
 
 @pytest.mark.mocap
@@ -238,16 +240,6 @@ def test_window_starts():
     assert win.window_starts(61, 61, 10).tolist() == [0]
     assert win.window_starts(60, 61, 10).tolist() == []
     assert win.window_starts(100, 61, 15).tolist() == [0, 15, 30]
-
-
-def test_joint_order_matches_the_common_skeleton_conf():
-    import yaml
-
-    from walkvae.config import CONF_DIR
-
-    with open(CONF_DIR / "skeleton" / "common21.yaml") as fh:
-        conf = yaml.safe_load(fh)
-    assert tuple(j["name"] for j in conf["joints"]) == lf.COMMON21
 
 
 @pytest.mark.mocap

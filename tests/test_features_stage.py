@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import yaml
 
+from walkvae.common_skeleton import common_skeleton
 from walkvae.config import PROJECT_ROOT
-from walkvae.features.local_frame import COMMON21
 from walkvae.features.normalize import Normalizer
 from walkvae.io import write_motions
 from walkvae.motion.bvh import read_bvh
@@ -59,7 +59,7 @@ def test_features_then_normalize_stage(mocap_root, tmp_path, monkeypatch):
     assert {c["split"] for c in manifest["clips"]} == {"train", "val", "test"}
     split_of = {c["clip"]: c["split"] for c in manifest["clips"]}
     assert all(split_of[c] == s for c, s in zip(windows["clip"], windows["split"], strict=True))
-    assert windows["X"].shape[1:] == (61, 3 * len(COMMON21) + 3)
+    assert windows["X"].shape[1:] == (61, 3 * common_skeleton().num_joints + 3)
     assert 0.7 < np.median(windows["speed"]) < 2.0  # CMU walks (m/s)
     assert 0.3 < np.median(windows["step_left"]) < 0.9
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from walkvae.config import compose
-from walkvae.features.local_frame import NUM_CHANNELS
+from walkvae.features.local_frame import num_channels
 from walkvae.models import ConvVAE
 from walkvae.models.directory import MODEL_FILES, build_model, load_trained, write_untrained
 from walkvae.models.lit_vae import LitVAE
@@ -29,7 +29,7 @@ def test_the_target_a_config_names_is_built_for_training_and_for_loading(tmp_pat
     cfg = small_model_config(f"{__name__}.TaggedVAE")
     assert type(build_model(cfg)) is TaggedVAE
     assert type(LitVAE(net=cfg).net) is TaggedVAE
-    write_untrained(tmp_path / "vae", cfg, np.zeros(NUM_CHANNELS), np.ones(NUM_CHANNELS))
+    write_untrained(tmp_path / "vae", cfg, np.zeros(num_channels()), np.ones(num_channels()))
     loaded = load_trained(tmp_path / "vae")
     assert type(loaded) is TaggedVAE and loaded.latent_dim == 4
 
@@ -54,6 +54,6 @@ def test_a_target_that_is_not_a_model_names_the_key():
 
 
 def test_one_table_names_every_file_the_directory_holds(tmp_path):
-    write_untrained(tmp_path / "vae", small_model_config(), np.zeros(NUM_CHANNELS), np.ones(NUM_CHANNELS))
+    write_untrained(tmp_path / "vae", small_model_config(), np.zeros(num_channels()), np.ones(num_channels()))
     written = {p.name for p in (tmp_path / "vae").iterdir()}
     assert written == {MODEL_FILES[k] for k in ("weights", "stats", "config", "sliders")}

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
+from walkvae import common_skeleton as cs
 from walkvae.config import CONF_DIR, compose
 from walkvae.features import local_frame as lf
 from walkvae.features.windows import FeatureConfig
@@ -56,9 +57,9 @@ def mb_cfg(**keys) -> dict:
 def body_local(motion, params) -> np.ndarray:
     """Body-local joint positions ``[F, 21, 3]`` of a common-skeleton motion (the features' first 63)."""
     fcfg = FeatureConfig.from_config(params["features"])
-    roles = lf.JointRoles.from_names(lf.COMMON21, fcfg.roles)
+    roles = lf.JointRoles.from_names(cs.common_skeleton().names, fcfg.roles)
     feats, _ = lf.features(global_positions(motion), motion.fps, roles, fcfg.facing_sigma_s, fcfg.ground_percentile)
-    return feats[:, : 3 * lf.NUM_JOINTS].reshape(len(feats), lf.NUM_JOINTS, 3)
+    return feats[:, : 3 * lf.num_joints()].reshape(len(feats), lf.num_joints(), 3)
 
 
 @pytest.mark.mocap
@@ -114,7 +115,8 @@ def test_declared_map_retargets_odd_rigs_as_the_original(mocap_root, tmp_path, p
         distance = np.linalg.norm(result - reference, axis=-1)
         assert distance.mean() < 0.02, (name, distance.mean())
         # Legs and body well under that; the shoulders carry the subject's bind layout difference.
-        legs = [lf.COMMON21.index(f"{side}{j}") for side in ("Left", "Right") for j in ("UpLeg", "Leg", "Foot")]
+        index = cs.common_skeleton().index
+        legs = [index(f"{side}{j}") for side in ("Left", "Right") for j in ("UpLeg", "Leg", "Foot")]
         assert distance[:, legs].mean() < 0.015, name
         # The map without the keys retargets the same file badly (and rig check says so).
         wrong = body_local(retarget(converted, undeclared, common, RETARGET)[0], params)

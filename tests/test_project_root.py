@@ -22,3 +22,15 @@ def test_the_root_is_the_project_dvc_runs_the_stage_in(tmp_path, monkeypatch):
     monkeypatch.setenv("WALKVAE_PROJECT_ROOT", str(tmp_path / "elsewhere"))
     monkeypatch.chdir(copy)
     assert project.project_root() == (tmp_path / "elsewhere").resolve()
+
+
+def test_the_project_root_is_found_by_a_leaf():
+    """walkvae.config and the pure packages' readers of conf/ (walkvae.common_skeleton) share the one finder,
+    which therefore imports nothing of walkvae; and features/ reach conf/ without walkvae.config."""
+    from walkvae import dvcgraph
+
+    graph = dvcgraph.import_graph(CHECKOUT / "src")
+    assert not [d for d in graph["walkvae.project"] if d != "walkvae"]
+    assert "walkvae.project" in graph["walkvae.config"] and "walkvae.project" in graph["walkvae.common_skeleton"]
+    assert not [m for m, deps in graph.items() if m.startswith(("walkvae.features", "walkvae.common_skeleton"))
+                and "walkvae.config" in deps]

@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from conf_sections import conf_section
+from walkvae import common_skeleton as cs
 from walkvae.cli import FILES_SOURCE
 from walkvae.config import CONF_DIR, compose
 from walkvae.data.ingest import Source, drop_tpose, tpose_settings
@@ -34,7 +35,7 @@ from walkvae.motion.skeleton import Motion, Skeleton
 
 RETARGET = RetargetSettings.from_config(compose()["retarget"])
 TPOSE = tpose_settings(conf_section("ingest"))
-ROLES = lf.JointRoles.from_names(lf.COMMON21, conf_section("features.joints"))
+ROLES = lf.JointRoles.from_names(cs.common_skeleton().names, conf_section("features.joints"))
 
 
 def unit(*v):
@@ -130,8 +131,8 @@ def test_daz_rig_lands_near_the_motionbuilder_copy_and_its_rest_bends_matter(moc
     ref = body_local(mb, load_rig("cmu_motionbuilder", common), common)
     rig = load_rig("cmu_daz", common)
     err = np.linalg.norm(body_local(dz, rig, common) - ref, axis=-1)
-    hands = [lf.COMMON21.index(n) for n in ("LeftHand", "RightHand", "LeftHandIndex1", "RightHandIndex1")]
-    head = lf.COMMON21.index("Head")
+    hands = [cs.common_skeleton().index(n) for n in ("LeftHand", "RightHand", "LeftHandIndex1", "RightHandIndex1")]
+    head = cs.common_skeleton().index("Head")
     assert err.mean() < 0.035 and err[:, hands].mean() < 0.06, (err.mean(), err[:, hands].mean())
     # Without its rest bends (bent elbows and wrists, head forward) the same map puts the hands ~9 cm off.
     plain = rig_from_config("cmu_daz_plain", {"joints": {k: v[0].joint if not v[0].end_site else
@@ -153,7 +154,7 @@ def test_the_daz_rest_knee_bend_is_taken_out_and_raises_the_body(mocap_root, com
     straight = {**cfg, "rest_directions": {k: v for k, v in cfg["rest_directions"].items()
                                            if k not in ("LeftLeg", "RightLeg", "LeftFoot", "RightFoot")}}  # fmt: skip
     bent, flat = (body_local(dz, rig_from_config(n, c, common), common) for n, c in (("b", cfg), ("s", straight)))
-    legs = [lf.COMMON21.index(n) for n in ("Hips", "LeftUpLeg", "RightUpLeg", "LeftLeg", "RightLeg")]
+    legs = [cs.common_skeleton().index(n) for n in ("Hips", "LeftUpLeg", "RightUpLeg", "LeftLeg", "RightLeg")]
     lift = np.median(bent[:, 0, 1] - flat[:, 0, 1])
     assert 0.01 < lift < 0.04, lift
     err_bent = np.linalg.norm(bent - ref, axis=-1)[:, legs].mean()

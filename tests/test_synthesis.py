@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import synthesis_doubles as doubles
+from walkvae.common_skeleton import common_skeleton
 from walkvae.motion.bvh import parse_bvh, read_bvh
 from walkvae.motion.fk import global_positions
 from walkvae.synthesis import body, export, sequence
@@ -20,7 +21,8 @@ def synth():
 def test_decode_gives_metres_on_the_common_skeleton(synth):
     clip = synth.clip_from_sliders(np.array([1.0, 0.5, 0.3]))
     assert clip.shape == (61, 21, 3) and clip.dtype == np.float64
-    height = clip[:, body.J["Head"], 1].max() - clip[:, [body.J["LeftToeBase"], body.J["RightToeBase"]], 1].min()
+    index = common_skeleton().index
+    height = clip[:, index("Head"), 1].max() - clip[:, [index("LeftToeBase"), index("RightToeBase")], 1].min()
     assert 1.2 < height < 2.2  # metres, not centimetres or CMU units
     # decode -> de-normalise -> integrate recovers the double's walker (float32 network output aside)
     truth = doubles.walker_positions(np.arctan2(0.5, 1.0), 0.3 + 0.1 * np.tanh(np.hypot(1.0, 0.5)), 0.12)
@@ -106,7 +108,7 @@ def test_export_round_trip_reproduces_positions(tmp_path):
     path = tmp_path / "walk.bvh"
     export.write_bvh_positions(path, truth, 60.0, None, doubles.EXPORT)
     motion = read_bvh(path)
-    assert motion.skeleton.names == body.COMMON21 and motion.num_frames == 61
+    assert motion.skeleton.names == common_skeleton().names and motion.num_frames == 61
     assert np.abs(global_positions(motion) - truth).max() < 0.01
     assert set(motion.skeleton.end_sites) == {4, 8, 12, 16, 20}
     bent = export.bend_sine(truth[:, 2] - truth[:, 1], truth[:, 3] - truth[:, 2])
@@ -126,7 +128,7 @@ def test_export_is_read_by_an_independent_parser(tmp_path):
     export.write_bvh_positions(path, truth, 60.0, None, doubles.EXPORT)
     root = bvhio.readAsHierarchy(str(path))
     names = [joint.Name for joint, _, _ in root.layout()]
-    assert names[: len(body.COMMON21)] == list(body.COMMON21)
+    assert names[: len(common_skeleton().names)] == list(common_skeleton().names)
 
 
 def test_export_refuses_bad_positions():

@@ -159,7 +159,7 @@ def test_the_synthesizers_integration_is_the_features_one():
     from walkvae.synthesis.decode import default_integrate
 
     rng = np.random.default_rng(9)
-    feats = rng.normal(size=(61, local_frame.NUM_CHANNELS))
+    feats = rng.normal(size=(61, local_frame.num_channels()))
     np.testing.assert_array_equal(default_integrate(60.0)(feats), local_frame.integrate(feats, 60.0))
     with pytest.raises(ValueError, match="features must be"):
         default_integrate(60.0)(np.zeros((5, 65)))

@@ -193,12 +193,13 @@ def test_step_lengths_turning_and_speed_recovered(dataset):
 
 def test_feature_proxies_recover_the_true_factors(dataset):
     """walkvae.features' own proxy extraction (contacts, step lengths, turning) on the clips at 60 fps."""
+    from walkvae.common_skeleton import common_skeleton
     from walkvae.features.factors import ContactParams, clip_gait
-    from walkvae.features.local_frame import COMMON21, JointRoles, features, reorder_joints
+    from walkvae.features.local_frame import JointRoles, features, reorder_joints
     from walkvae.motion.resample import resample
 
     params = compose([])["features"]
-    roles = JointRoles.from_names(COMMON21, params["joints"])
+    roles = JointRoles.from_names(common_skeleton().names, params["joints"])
     contacts = ContactParams.from_config(params["contacts"])
     out, rows = dataset
     for row in rows:

@@ -140,7 +140,8 @@ def integrate_all(feats: np.ndarray, fps: float) -> np.ndarray:
 def local_positions(feats: np.ndarray) -> np.ndarray:
     """Body-local joint positions ``[N, T, 21, 3]`` of features ``[N, T, 66]``."""
     feats = np.asarray(feats, dtype=np.float64)
-    return feats[..., : 3 * lf.NUM_JOINTS].reshape(*feats.shape[:-1], lf.NUM_JOINTS, 3)
+    n = lf.num_joints()
+    return feats[..., : 3 * n].reshape(*feats.shape[:-1], n, 3)
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -120,8 +120,8 @@ def clip_factors(feats: np.ndarray, body: Body) -> dict[str, float]:
 def measure(feats: np.ndarray, body: Body) -> dict[str, np.ndarray]:
     """:func:`clip_factors` of clips ``[N, T, 66]`` (de-normalised features) as ``{factor: [N]}``."""
     feats = np.asarray(feats, dtype=np.float64)
-    if feats.ndim != 3 or feats.shape[-1] != lf.NUM_CHANNELS:
-        raise ValueError(f"clips must be [N, T, {lf.NUM_CHANNELS}] features, got shape {feats.shape}")
+    if feats.ndim != 3 or feats.shape[-1] != lf.num_channels():
+        raise ValueError(f"clips must be [N, T, {lf.num_channels()}] features, got shape {feats.shape}")
     rows = [clip_factors(f, body) for f in feats]
     return {k: np.array([r[k] for r in rows], dtype=np.float64) for k in FACTORS}
 

@@ -16,12 +16,12 @@ from walkvae.analysis.evaluate import Body, EvalConfig, EvalResult, evaluate, in
 from walkvae.analysis.latent import correlation_matrix
 from walkvae.analysis.pca import Sliders, load_sliders, sliders_to_latent
 from walkvae.analysis.windows import load_windows
+from walkvae.common_skeleton import common_skeleton, require_common
 from walkvae.config import section
 from walkvae.features import local_frame as lf
 from walkvae.features.windows import FeatureConfig
 from walkvae.files import atomic_write_json, atomic_write_text, file_sha256
 from walkvae.models import directory
-from walkvae.motion.skeleton import joints_from_config
 from walkvae.sections import strict_section
 
 #: Figures written into the plots folder (DVC plots; also MLflow artifacts).
@@ -50,11 +50,9 @@ UNITS = {
 
 
 def parents_from_skeleton(skeleton: Mapping) -> list[int]:
-    """Parent indices of the common skeleton's joints (:data:`lf.COMMON21` order) from the ``skeleton``
-    config section."""
-    names, parents, _ = joints_from_config(skeleton, "params.yaml skeleton")
-    if names != lf.COMMON21:
-        raise ValueError(f"params.yaml skeleton.joints: {names} differ from the features' 21-joint order {lf.COMMON21}")
+    """Parent indices of the common skeleton's joints (the features' order) from the ``skeleton`` config
+    section, which must be the common skeleton (:func:`walkvae.common_skeleton.require_common`)."""
+    _, parents, _ = require_common(skeleton, "params.yaml skeleton")
     return parents.tolist()
 
 
@@ -64,7 +62,7 @@ def body_from_params(params: Mapping) -> Body:
     return Body(
         fps=fcfg.fps,
         parents=parents_from_skeleton(section(params, "skeleton")),
-        roles=lf.JointRoles.from_names(lf.COMMON21, fcfg.roles),
+        roles=lf.JointRoles.from_names(common_skeleton().names, fcfg.roles),
         contacts=fcfg.contacts,
     )
 
@@ -315,7 +313,7 @@ def make_figures(
     plot_cfg = strict_section(plot_cfg, PLOT_KEYS, "analysis.evaluate.plots_cfg")
     out_dir = paths.plots
     out_dir.mkdir(parents=True, exist_ok=True)
-    names = lf.COMMON21
+    names = common_skeleton().names
     values = [float(v) for v in plot_cfg["grid_values"]]
     frames = [int(f) for f in plot_cfg["strip_frames"]]
     k = sliders.n_sliders

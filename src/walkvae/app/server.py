@@ -47,9 +47,10 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from walkvae.app.protocols import PROTOCOLS, SECURITY_HEADERS
+from walkvae.common_skeleton import common_skeleton
 from walkvae.errors import WalkvaeError
 from walkvae.sections import strict_section
-from walkvae.synthesis import body, export, sequence
+from walkvae.synthesis import export, sequence
 from walkvae.synthesis.decode import Synthesizer
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
@@ -285,9 +286,10 @@ class SliderApp:
         latent = self.latent_of(req)
         end = None
         if req.prev_end is not None:
-            if len(req.prev_end) != len(body.COMMON21) or any(len(p) != 3 for p in req.prev_end):
-                raise refuse(f"prev_end: expected [{len(body.COMMON21)}][3] joint positions")
-            end = check_vector("prev_end", [v for p in req.prev_end for v in p], 3 * len(body.COMMON21), MAX_COORD)
+            joints = common_skeleton().num_joints
+            if len(req.prev_end) != joints or any(len(p) != 3 for p in req.prev_end):
+                raise refuse(f"prev_end: expected [{joints}][3] joint positions")
+            end = check_vector("prev_end", [v for p in req.prev_end for v in p], 3 * joints, MAX_COORD)
             end = end.reshape(-1, 3)
         frames, seam = sequence.next_clip(self.synth, latent, end, self.match_of(req.match),
                                           self.settings.blend_frames, req.prev_swapped, self.rigid)

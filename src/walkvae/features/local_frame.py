@@ -1,8 +1,9 @@
 """Body-local 66-dof features per frame, and their inverse (integration back to global positions).
 
-Channel layout of a feature frame ``[66]`` (``NUM_CHANNELS``):
+Channel layout of a feature frame ``[66]`` (:func:`num_channels` = 3 per joint + 3):
 
-* ``3j .. 3j+2`` for joint ``j`` of :data:`COMMON21` (``j = 0..20``, channels ``0..62``): the joint's
+* ``3j .. 3j+2`` for joint ``j`` of the common skeleton (:func:`walkvae.common_skeleton.common_skeleton`,
+  the order of ``conf/skeleton/common21.yaml``; ``j = 0..20``, channels ``0..62``): the joint's
   position in the **body-local frame** of that frame, in metres. The frame's origin is the root (Hips)
   projected onto the ground (the ground height estimated once per clip from the feet), its ``+Y`` is up
   and its ``+Z`` is the body's forward direction ``across x up`` with ``across = (LeftArm - RightArm) +
@@ -28,17 +29,23 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from walkvae.common_skeleton import common_skeleton
 from walkvae.motion.conventions import UP_AXIS
 from walkvae.sections import strict_section
 
-COMMON21: tuple[str, ...] = (
-    "Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "RightUpLeg", "RightLeg", "RightFoot",
-    "RightToeBase", "Spine", "Spine1", "Neck1", "Head", "LeftArm", "LeftForeArm", "LeftHand",
-    "LeftHandIndex1", "RightArm", "RightForeArm", "RightHand", "RightHandIndex1",
-)  # fmt: skip
-NUM_JOINTS = len(COMMON21)
-NUM_CHANNELS = 3 * NUM_JOINTS + 3
-VEL_X, VEL_Z, YAW_RATE = 3 * NUM_JOINTS, 3 * NUM_JOINTS + 1, 3 * NUM_JOINTS + 2
+#: The root velocity channels: the last three of a frame (``3J``, ``3J + 1``, ``3J + 2`` for ``J`` joints).
+VEL_X, VEL_Z, YAW_RATE = -3, -2, -1
+
+
+def num_joints() -> int:
+    """Joints of the common skeleton (21): the body-local positions of a feature frame."""
+    return common_skeleton().num_joints
+
+
+def num_channels() -> int:
+    """Channels of a feature frame (66): three per joint of the common skeleton and the three root velocities."""
+    return 3 * num_joints() + 3
+
 
 #: The joints that define the body frame and the ground, by role (``features.joints`` in conf overrides).
 #: The roles of ``features.joints`` (conf/features/default.yaml names their joints).
@@ -179,8 +186,9 @@ def features(
     percentile of the lowest foot joint's height that sets the clip's ground.
     """
     positions = np.asarray(positions, dtype=np.float64)
-    if positions.ndim != 3 or positions.shape[1:] != (NUM_JOINTS, 3):
-        raise ValueError(f"features: positions must be [F, {NUM_JOINTS}, 3], got {positions.shape}")
+    joints = num_joints()
+    if positions.ndim != 3 or positions.shape[1:] != (joints, 3):
+        raise ValueError(f"features: positions must be [F, {joints}, 3], got {positions.shape}")
     frame = body_frame(positions, fps, roles, sigma_s, ground_percentile)
     local = to_local(positions, frame).reshape(len(positions), -1)
     return np.concatenate([local, root_velocities(frame, fps)], axis=-1), frame
@@ -199,8 +207,9 @@ def integrate(
     local velocity rotated by its yaw, divided by ``fps``; the yaw likewise.
     """
     feats = np.asarray(feats, dtype=np.float64)
-    if feats.ndim != 2 or feats.shape[1] != NUM_CHANNELS:
-        raise ValueError(f"integrate: features must be [F, {NUM_CHANNELS}], got {feats.shape}")
+    joints = num_joints()
+    if feats.ndim != 2 or feats.shape[1] != 3 * joints + 3:
+        raise ValueError(f"integrate: features must be [F, {3 * joints + 3}], got {feats.shape}")
     dt = 1.0 / fps
     yaw = yaw0 + np.concatenate([[0.0], np.cumsum(feats[:-1, YAW_RATE] * dt)])
     local_vel = np.zeros((len(feats) - 1, 3))
@@ -208,13 +217,15 @@ def integrate(
     steps = rotate_y(local_vel, yaw[:-1]) * dt
     start = np.zeros(3) if origin is None else np.asarray(origin, dtype=np.float64)
     origins = start + np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)], axis=0)
-    local = feats[:, : 3 * NUM_JOINTS].reshape(len(feats), NUM_JOINTS, 3)
+    local = feats[:, : 3 * joints].reshape(len(feats), joints, 3)
     return rotate_y(local, yaw[:, None]) + origins[:, None]
 
 
-def reorder_joints(positions: np.ndarray, names: Sequence[str], order: Sequence[str] = COMMON21) -> np.ndarray:
-    """Positions ``[F, J, 3]`` of the joints ``names`` picked by name into ``order`` ``[F, len(order), 3]``."""
+def reorder_joints(positions: np.ndarray, names: Sequence[str], order: Sequence[str] | None = None) -> np.ndarray:
+    """Positions ``[F, J, 3]`` of the joints ``names`` picked by name into ``order`` ``[F, len(order), 3]``
+    (default: the common skeleton's order)."""
     names = list(names)
+    order = common_skeleton().names if order is None else order
     missing = [n for n in order if n not in names]
     if missing:
         raise KeyError(f"skeleton lacks joint(s) {', '.join(missing)} needed for the features (has {', '.join(names)})")

@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from walkvae.common_skeleton import common_skeleton
 from walkvae.features import local_frame as lf
 
 
-def mirror_permutation(names: tuple[str, ...] = lf.COMMON21) -> np.ndarray:
-    """Index ``[J]`` of each joint's mirror partner (``Left…`` ↔ ``Right…``; a middle joint is its own)."""
+def mirror_permutation(names: tuple[str, ...] | None = None) -> np.ndarray:
+    """Index ``[J]`` of each joint's mirror partner (``Left…`` ↔ ``Right…``; a middle joint is its own) among
+    ``names`` (default: the common skeleton's joints, the order of the features)."""
+    names = common_skeleton().names if names is None else names
     index = {n: i for i, n in enumerate(names)}
     out = []
     for n in names:
@@ -27,12 +30,13 @@ def mirror_permutation(names: tuple[str, ...] = lf.COMMON21) -> np.ndarray:
 def mirror_features(feats: np.ndarray) -> np.ndarray:
     """Mirrored features ``[..., 66]`` (see the module docstring); a new array."""
     feats = np.asarray(feats)
-    if feats.shape[-1] != lf.NUM_CHANNELS:
-        raise ValueError(f"features must have {lf.NUM_CHANNELS} channels in the last axis, got {feats.shape}")
-    joints = feats[..., : 3 * lf.NUM_JOINTS].reshape(*feats.shape[:-1], lf.NUM_JOINTS, 3)[..., mirror_permutation(), :]
+    n = lf.num_joints()
+    if feats.shape[-1] != 3 * n + 3:
+        raise ValueError(f"features must have {3 * n + 3} channels in the last axis, got {feats.shape}")
+    joints = feats[..., : 3 * n].reshape(*feats.shape[:-1], n, 3)[..., mirror_permutation(), :]
     joints = joints * np.array([-1.0, 1.0, 1.0], dtype=feats.dtype)
     out = feats.copy()
-    out[..., : 3 * lf.NUM_JOINTS] = joints.reshape(*feats.shape[:-1], 3 * lf.NUM_JOINTS)
+    out[..., : 3 * n] = joints.reshape(*feats.shape[:-1], 3 * n)
     out[..., lf.VEL_X] = -feats[..., lf.VEL_X]
     out[..., lf.YAW_RATE] = -feats[..., lf.YAW_RATE]
     return out

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from walkvae.common_skeleton import common_skeleton
 from walkvae.features import factors as fac
 from walkvae.features import local_frame as lf
 from walkvae.io import read_motions
@@ -121,14 +122,15 @@ FEATURES_KEYS = ("splits", "in_dir", "out_dir", "fps", "facing_sigma_s", "ground
 
 @dataclass(frozen=True)
 class ClipInput:
-    """One clip to cut: global positions ``[F, J, 3]`` (metres) of joints ``names`` at ``fps``."""
+    """One clip to cut: global positions ``[F, J, 3]`` (metres) of joints ``names`` (``None``: the common
+    skeleton's, in its order) at ``fps``."""
 
     source: str
     clip: str
     subject: str
     positions: np.ndarray
     fps: float
-    names: Sequence[str] = lf.COMMON21
+    names: Sequence[str] | None = None
     truth: Mapping[str, float] = field(default_factory=dict)  # true factors (synthetic set), by index column
 
 
@@ -150,8 +152,10 @@ def clip_windows(item: ClipInput, cfg: FeatureConfig) -> tuple[np.ndarray, np.nd
         bad = np.flatnonzero(~np.all(np.isfinite(np.asarray(item.positions).reshape(frames, -1)), axis=1))
         raise ClipSkipped(f"non-finite joint positions in {len(bad)} frame(s), first at frame {bad[0]}")
     try:
-        positions = lf.reorder_joints(np.asarray(item.positions, dtype=np.float64), item.names)
-        roles = lf.JointRoles.from_names(lf.COMMON21, cfg.roles)
+        names = common_skeleton().names
+        positions = lf.reorder_joints(np.asarray(item.positions, dtype=np.float64),
+                                      names if item.names is None else item.names, names)
+        roles = lf.JointRoles.from_names(names, cfg.roles)
         feats, frame = lf.features(positions, item.fps, roles, cfg.facing_sigma_s, cfg.ground_percentile)
     except KeyError as exc:
         raise ClipSkipped(str(exc.args[0])) from exc
@@ -188,7 +192,7 @@ class WindowSet:
         return sum(len(x) for x in self._X)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        X = np.concatenate(self._X) if self._X else np.zeros((0, self.length, lf.NUM_CHANNELS), np.float32)
+        X = np.concatenate(self._X) if self._X else np.zeros((0, self.length, lf.num_channels()), np.float32)
         out: dict[str, np.ndarray] = {"X": X.astype(np.float32, copy=False)}
         for key in STRING_KEYS:
             out[key] = np.array(self._columns[key], dtype=str)

@@ -9,24 +9,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from walkvae.features.local_frame import COMMON21, rotate_y, yaw_of_across
+from walkvae.common_skeleton import common_skeleton
+from walkvae.features.local_frame import rotate_y, yaw_of_across
 
-__all__ = ["COMMON21", "J", "rotate_y"]
-
-J = {name: i for i, name in enumerate(COMMON21)}
+__all__ = ["rotate_y"]
 
 
 def root_on_ground(positions: np.ndarray) -> np.ndarray:
     """Hips projected on the ground plane: ``[..., 3]`` with y = 0 from ``[..., J, 3]``."""
-    root = positions[..., J["Hips"], :].copy()
+    root = positions[..., common_skeleton().index("Hips"), :].copy()
     root[..., 1] = 0.0
     return root
 
 
 def heading(positions: np.ndarray) -> np.ndarray:
     """Yaw (radians, + = left, 0 = facing +Z) of the body: ``[...]`` from ``[..., J, 3]``."""
-    across = (positions[..., J["LeftArm"], :] - positions[..., J["RightArm"], :]) + (
-        positions[..., J["LeftUpLeg"], :] - positions[..., J["RightUpLeg"], :]
+    index = common_skeleton().index
+    across = (positions[..., index("LeftArm"), :] - positions[..., index("RightArm"), :]) + (
+        positions[..., index("LeftUpLeg"), :] - positions[..., index("RightUpLeg"), :]
     )
     return yaw_of_across(across)
 

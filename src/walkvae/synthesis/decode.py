@@ -31,7 +31,7 @@ from walkvae.analysis.pca import (
     read_centred,
     sliders_to_latent,
 )
-from walkvae.features.local_frame import NUM_JOINTS
+from walkvae.features.local_frame import num_joints
 
 #: How the page names a regression slider's factor: (name, unit, unit per metre / per deg/s).
 FACTOR_LABELS = {
@@ -201,7 +201,8 @@ class Synthesizer:
         first frame is its body-local joint channels (no integration of the rest of the clip)."""
         features = np.asarray(features, dtype=np.float64)
         if self.integrate is self._default_integrate:
-            return features[:, 0, : 3 * NUM_JOINTS].reshape(len(features), NUM_JOINTS, 3)
+            n = num_joints()
+            return features[:, 0, : 3 * n].reshape(len(features), n, 3)
         return np.stack([np.asarray(self.integrate(f[:1]), dtype=np.float64)[0] for f in features])
 
     def clip_from_latent(self, latent: np.ndarray) -> np.ndarray:

@@ -29,10 +29,11 @@ from functools import cached_property
 
 import numpy as np
 
+from walkvae.common_skeleton import common_skeleton, require_common
 from walkvae.motion import quat
 from walkvae.motion.bvh import format_bvh
 from walkvae.motion.fk import fk
-from walkvae.motion.skeleton import Motion, Skeleton, joints_from_config
+from walkvae.motion.skeleton import Motion, Skeleton
 from walkvae.sections import strict_section
 from walkvae.synthesis import body
 
@@ -76,21 +77,13 @@ class ExportOptions:
 
 
 def skeleton_conf_parts(conf: dict | None) -> tuple[tuple[str, ...], np.ndarray, np.ndarray | None]:
-    """Joint names, parents ``[J]`` and rest offsets ``[J, 3]`` of the ``skeleton`` conf
-    (:func:`walkvae.motion.skeleton.joints_from_config`); ``None``: the project's common skeleton
+    """Joint names, parents ``[J]`` and rest offsets ``[J, 3]`` of the ``skeleton`` conf, which must be the
+    common skeleton (:func:`walkvae.common_skeleton.require_common`); ``None``: the common skeleton
     (``conf/skeleton/common21.yaml``) without its offsets, so that they are derived from the motion."""
     if conf is None:
-        import yaml
-
-        from walkvae.config import CONF_DIR
-
-        names, parents, _ = joints_from_config(yaml.safe_load((CONF_DIR / "skeleton" / "common21.yaml").read_text()))
-        offsets = None
-    else:
-        names, parents, offsets = joints_from_config(conf)
-    if names != body.COMMON21:
-        raise ValueError(f"skeleton conf: joints {names} differ from the features' 21-joint order {body.COMMON21}")
-    return names, parents, offsets
+        common = common_skeleton()
+        return common.names, common.parents, None
+    return require_common(conf, "skeleton conf")
 
 
 def bone_lengths(positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
