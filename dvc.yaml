@@ -18,6 +18,7 @@ stages:
       - src/walkvae/motion/ik.py
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/synthesize.py
@@ -53,6 +54,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/retarget.py
       - src/walkvae/motion/skeleton.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/ingest.py
@@ -80,6 +82,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/resample.py
       - src/walkvae/motion/skeleton.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/resample.py
@@ -113,6 +116,7 @@ stages:
       - src/walkvae/motion/rig_check.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/retarget.py
@@ -129,6 +133,8 @@ stages:
     cmd: PYTHONPATH=src python pipelines/features.py
     deps:
       - pipelines/features.py
+      - conf/skeleton/common21.yaml
+      - src/walkvae/common_skeleton.py
       - src/walkvae/config.py
       - src/walkvae/errors.py
       - src/walkvae/features/__init__.py
@@ -141,6 +147,7 @@ stages:
       - src/walkvae/motion/fk.py
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/features.py
@@ -170,6 +177,7 @@ stages:
       - src/walkvae/features/__init__.py
       - src/walkvae/features/normalize.py
       - src/walkvae/files.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/normalize.py
@@ -183,6 +191,8 @@ stages:
     cmd: PYTHONPATH=src python pipelines/train.py
     deps:
       - pipelines/train.py
+      - conf/skeleton/common21.yaml
+      - src/walkvae/common_skeleton.py
       - src/walkvae/config.py
       - src/walkvae/data/__init__.py
       - src/walkvae/data/datamodule.py
@@ -201,6 +211,8 @@ stages:
       - src/walkvae/models/plots.py
       - src/walkvae/models/progress.py
       - src/walkvae/motion/conventions.py
+      - src/walkvae/motion/skeleton.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/train.py
@@ -234,6 +246,7 @@ stages:
     cmd: PYTHONPATH=src python pipelines/pca.py
     deps:
       - pipelines/pca.py
+      - conf/skeleton/common21.yaml
       - src/walkvae/analysis/__init__.py
       - src/walkvae/analysis/baseline.py
       - src/walkvae/analysis/claims.py
@@ -251,6 +264,7 @@ stages:
       - src/walkvae/analysis/report.py
       - src/walkvae/analysis/stats.py
       - src/walkvae/analysis/windows.py
+      - src/walkvae/common_skeleton.py
       - src/walkvae/config.py
       - src/walkvae/errors.py
       - src/walkvae/features/__init__.py
@@ -269,6 +283,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/pca.py
@@ -293,6 +308,7 @@ stages:
     cmd: PYTHONPATH=src python pipelines/evaluate.py
     deps:
       - pipelines/evaluate.py
+      - conf/skeleton/common21.yaml
       - src/walkvae/analysis/__init__.py
       - src/walkvae/analysis/baseline.py
       - src/walkvae/analysis/claims.py
@@ -309,6 +325,7 @@ stages:
       - src/walkvae/analysis/report.py
       - src/walkvae/analysis/stats.py
       - src/walkvae/analysis/windows.py
+      - src/walkvae/common_skeleton.py
       - src/walkvae/config.py
       - src/walkvae/errors.py
       - src/walkvae/features/__init__.py
@@ -327,6 +344,7 @@ stages:
       - src/walkvae/motion/quat.py
       - src/walkvae/motion/skeleton.py
       - src/walkvae/motion/stickfig.py
+      - src/walkvae/project.py
       - src/walkvae/sections.py
       - src/walkvae/stages/__init__.py
       - src/walkvae/stages/evaluate.py
