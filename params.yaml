@@ -594,6 +594,7 @@ analysis:
       num_bins: 20
       binning: quantile
       null_permutations: 50
+      groups_per_cell: 3
       max_points: 3000
       dci:
         model: gbt_regressor

@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from conf_sections import conf_section
+from walkvae.analysis import disentanglement as dis
 from walkvae.analysis.disentanglement import DCIConfig
 from walkvae.analysis.ground_truth import ground_truth_block, true_names, window_truths
 from walkvae.config import CONF_DIR, compose
@@ -124,7 +125,7 @@ def test_proxies_through_the_pipeline_recover_the_true_factors(synthetic, pipeli
 
 def test_scores_high_for_a_disentangled_code_and_low_for_noise():
     rng = np.random.default_rng(0)
-    true = rng.uniform(size=(1500, 4))
+    true = np.repeat(rng.uniform(size=(150, 4)), 10, axis=0)  # 150 clips of 10 windows
     true[::10] = np.nan  # windows without true factors are left out
     order = [2, 0, 3, 1]
     good = np.nan_to_num(true[:, order]) * [2.0, -1.0, 0.5, 3.0] + 0.01 * rng.standard_normal((1500, 4))
@@ -146,3 +147,41 @@ def test_scores_high_for_a_disentangled_code_and_low_for_noise():
 def test_an_index_without_factor_columns_has_no_true_factors():
     # CMU's index has a `true_fps` column: a frame rate, not a gait factor
     assert fac.true_factors({"file": "02_01.bvh", "subject": "02", "true_fps": "120"}, "INDEX.tsv:2") == {}
+
+
+def _clips_with_true_factors(rng, clips=30, windows=19):
+    """Standardised true factors of ``clips`` clips (constant over each clip's windows), the windows' clip."""
+    groups = np.repeat(np.arange(clips), windows)
+    true = rng.standard_normal((clips, 3))[groups]
+    return true, groups
+
+
+def test_clustered_mig_credits_factors_not_clip_identity():
+    # the synthetic test subject's shape: 30 clips of ~19 windows, one factor value per clip
+    rng = np.random.default_rng(0)
+    true, groups = _clips_with_true_factors(rng)
+    identity = rng.standard_normal((30, 3))[groups]  # tells the clips apart, unrelated to the factors
+    noise = 0.3 * rng.standard_normal(true.shape)  # within-clip variation of a code
+    good = true + noise
+    steps_only = np.c_[true[:, :2], identity[:, 2]] + noise  # its turning code is clip identity
+    codes = {"good": good, "steps_only": steps_only, "identity": identity + noise}
+    score = {name: dis.clustered_scores_with_null(code, true, groups, 20, 50, seed=0) for name, code in codes.items()}
+    assert score["good"]["bins"] == 3 and score["good"]["n_groups"] == 30
+    assert score["good"]["mig_excess"] > 0.3
+    assert score["identity"]["mig_excess"] < 0.02 and score["identity"]["sap_excess"] < 0.02
+    assert min(score["good"]["mig_per_factor"]) > 0.3
+    # two factors of three captured: the turning factor has no gap, the steps keep theirs
+    left, right, turning = score["steps_only"]["mig_per_factor"]
+    assert turning < 0.1 and min(left, right) > 0.3
+    # the window-level score on 20 bins (2/3 of a clip per bin) is the flaw this replaces: every code tells
+    # the clips apart, so the good code's gap all but closes
+    window_level = dis.scores_with_null(good, true, 20, 50, seed=0)
+    assert window_level["mig"] < 0.25 * score["good"]["mig"] and window_level["mig_excess"] < 0.1
+
+
+def test_clustered_scores_refuse_factors_that_vary_within_a_clip():
+    rng = np.random.default_rng(1)
+    true, groups = _clips_with_true_factors(rng, clips=10, windows=5)
+    true[7, 1] += 0.1  # row 7 is in clip 1
+    with pytest.raises(ValueError, match="vary within group 1"):
+        dis.clustered_scores_with_null(true, true, groups)

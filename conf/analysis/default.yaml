@@ -60,6 +60,10 @@ evaluate:
     num_bins: 20
     binning: quantile  # MIG's bins: quantile (equal-count) | histogram (equal-width, disentanglement_lib)
     null_permutations: 50  # shuffles of the code rows for the null (95th percentile -> <score>_excess)
+    # against true factors (constant per clip: the clip is the sample), bins B such that the B x B table of a
+    # slider and a factor has this many clips per cell: 3 bins on the 30 clips of the synthetic test subject
+    # (20 bins there measure clip identity: README, Ground-truth MIG)
+    groups_per_cell: 3
     max_points: 3000
     dci:  # fitted on the training windows, scored on the evaluated (held-out) ones
       model: gbt_regressor  # gbt_regressor | gbt_classifier | lasso

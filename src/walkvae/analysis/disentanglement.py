@@ -24,6 +24,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,10 +113,7 @@ def mig(
         raise ValueError(f"MIG needs at least 2 codes, got {codes.shape[1]}")
     ys = discretize(factors, num_bins, binning) if discretize_factors else factors.astype(np.int64)
     mi = discrete_mutual_info(discretize(codes, num_bins, binning), ys)
-    entropy = discrete_entropy(ys)
-    top = np.sort(mi, axis=0)[::-1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        gap = np.where(entropy > 0, (top[0] - top[1]) / entropy, np.nan)
+    gap = mutual_info_gap(mi, discrete_entropy(ys))
     return {"mig": float(np.mean(gap)), "per_factor": gap.tolist(), "mi": mi.tolist()}
 
 
@@ -386,6 +384,97 @@ def scores_with_null(
         q = float(np.percentile(null[:, j], 95)) if permutations else float("nan")
         out[f"{name}_null95"] = q
         out[f"{name}_excess"] = out[name] - q
+    return out
+
+
+def bins_for_groups(n_groups: int, num_bins: int, groups_per_cell: int) -> int:
+    """At most ``num_bins`` bins B, and at least ``groups_per_cell`` independent groups per cell of a B × B
+    table on average (at least 2 bins)."""
+    return int(max(2, min(num_bins, math.isqrt(n_groups // groups_per_cell))))
+
+
+def mutual_info_gap(mi: np.ndarray, entropy: np.ndarray) -> np.ndarray:
+    """Per factor ``[K]``: (largest − second largest of ``mi [C, K]`` over codes) / ``entropy [K]`` (NaN where
+    the entropy is 0)."""
+    top = np.sort(mi, axis=0)[::-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(entropy > 0, (top[0] - top[1]) / entropy, np.nan)
+
+
+def group_representatives(groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(first_row [G], group_of_row [N])``: the first row of each group and each row's group index."""
+    _, first_row, group_of_row = np.unique(np.asarray(groups), return_index=True, return_inverse=True)
+    return first_row, group_of_row.reshape(-1)
+
+
+def check_constant_per_group(factors: np.ndarray, groups: np.ndarray) -> None:
+    """``ValueError`` naming the first group (clip) in which a factor column of ``[N, K]`` varies."""
+    first_row, group_of_row = group_representatives(groups)
+    varies = np.any(factors != factors[first_row][group_of_row], axis=1)
+    if varies.any():
+        row = int(np.flatnonzero(varies)[0])
+        raise ValueError(f"factors vary within group {np.asarray(groups)[row].item()!r}: clustered scores need "
+                         "factors constant per group (a clip's true factors)")  # fmt: skip
+
+
+def group_shuffled_rows(groups: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Row index ``[N]`` that gives every row the first row of another group: with factors constant per
+    group, indexing them with it shuffles the groups' factor values among the groups, each group's rows
+    kept together (the null of clustered data, where a row-level shuffle would break the clusters)."""
+    first_row, group_of_row = group_representatives(groups)
+    return first_row[rng.permutation(len(first_row))][group_of_row]
+
+
+def clustered_scores_with_null(
+    codes: np.ndarray,
+    factors: np.ndarray,
+    groups: np.ndarray,
+    num_bins: int = 20,
+    permutations: int = 50,
+    seed: int = 0,
+    binning: str = "quantile",
+    groups_per_cell: int = 3,
+) -> dict:
+    """MIG and SAP of ``codes [N, C]`` against ``factors [N, K]`` that are constant per group: the true
+    factors of windows, one value per clip.
+
+    Windows of one clip share their factors, so the independent samples are the clips, not the windows.
+    With a bin per one or two clips (the 20 bins of :func:`scores_with_null` on the ~30 clips of a synthetic
+    test subject) the plug-in MI of *any* code that tells the clips apart approaches the factor's entropy:
+    it measures clip identity, and MIG's gap closes for every code. The plug-in MI of a code unrelated to a
+    factor is biased up by about (B − 1)² / 2G nats for B bins and G groups, so here the B × B table of a code
+    and a factor has at least ``groups_per_cell`` groups per cell (:func:`bins_for_groups`: 3 bins for 30
+    clips, 7 for 150), which holds that bias near 6 % of the factor's entropy; and the null shuffles the
+    factor values among the groups (:func:`group_shuffled_rows`), so that a null code keeps its clip
+    structure.
+
+    Returns ``mig`` (and ``mig_per_factor [K]``), ``sap`` (squared correlations, as :func:`sap`), each
+    ``<score>_null95`` (95th percentile over ``permutations`` group shuffles), ``<score>_excess = score −
+    null95``, ``n``, ``n_groups`` and ``bins``.
+    """
+    codes, factors = _as_2d(codes, "codes"), _as_2d(factors, "factors")
+    _same_length(codes, factors)
+    if permutations < 1:
+        raise ValueError(f"clustered scores need at least one group shuffle, got permutations={permutations}")
+    check_constant_per_group(factors, groups)
+    n_groups = len(np.unique(np.asarray(groups)))
+    bins = bins_for_groups(n_groups, num_bins, groups_per_cell)
+    code_bins, factor_bins = discretize(codes, bins, binning), discretize(factors, bins, binning)
+    entropy = discrete_entropy(factor_bins)
+    rng = np.random.default_rng(seed)
+    shuffles = [group_shuffled_rows(groups, rng) for _ in range(permutations)]
+
+    def gaps(factor_rows):
+        return mutual_info_gap(discrete_mutual_info(code_bins, factor_bins[factor_rows]), entropy)
+
+    per_factor = gaps(np.arange(len(codes)))
+    null_mig = [float(np.mean(gaps(rows))) for rows in shuffles]
+    null_sap = [sap(codes, factors[rows])["sap"] for rows in shuffles]
+    out = {"mig": float(np.mean(per_factor)), "mig_per_factor": per_factor.tolist(), "sap": sap(codes, factors)["sap"],
+           "n": int(len(codes)), "n_groups": int(n_groups), "bins": int(bins)}  # fmt: skip
+    for name, null in (("mig", null_mig), ("sap", null_sap)):
+        out[f"{name}_null95"] = float(np.percentile(null, 95))
+        out[f"{name}_excess"] = out[name] - out[f"{name}_null95"]
     return out
 
 

@@ -83,6 +83,7 @@ class EvalConfig:
     num_bins: int
     binning: str
     null_permutations: int
+    groups_per_cell: int
     max_points: int | None
     dci: dis.DCIConfig
     claims: cl.ClaimsConfig
@@ -97,7 +98,8 @@ class EvalConfig:
         cfg = strict_section(cfg, EVALUATE_KEYS, where)
         base = strict_section(cfg["baseline"], ("components", "clip_mean", "max_train_windows"), f"{where}.baseline")
         latent = strict_section(cfg["latent"], ("active_threshold",), f"{where}.latent")
-        dcfg = strict_section(cfg["disentanglement"], ("num_bins", "binning", "null_permutations", "max_points", "dci"),
+        dcfg = strict_section(cfg["disentanglement"], ("num_bins", "binning", "null_permutations",
+                                                          "groups_per_cell", "max_points", "dci"),
                               f"{where}.disentanglement")  # fmt: skip
         qcfg = strict_section(cfg["quality"], ("samples", "range", "contact_heights"), f"{where}.quality")
         return cls(
@@ -113,6 +115,7 @@ class EvalConfig:
             num_bins=int(dcfg["num_bins"]),
             binning=str(dcfg["binning"]),
             null_permutations=int(dcfg["null_permutations"]),
+            groups_per_cell=int(dcfg["groups_per_cell"]),
             max_points=dcfg["max_points"],
             dci=dis.DCIConfig.from_config(dcfg["dci"], int(seed), f"{where}.disentanglement.dci"),
             claims=cl.ClaimsConfig.from_config(cfg["claims"], seed=int(seed)),
@@ -309,6 +312,7 @@ def _ground_truth(windows, rows, code_values, factors, groups, cfg) -> dict:
         cfg.null_permutations,
         cfg.seed,
         cfg.binning,
+        cfg.groups_per_cell,
     )
 
 

@@ -4,8 +4,9 @@ A source's index (``INDEX.tsv``) may carry ``true_*`` columns (``walkvae.synthet
 ``true_step_right``, ``true_turning_deg_s``, ``true_cadence``, ``true_speed``), one value per clip. Ingest
 keeps them in the clip's metadata and the features stage gives every window its clip's values, as arrays of
 the windows file (``walkvae.features.windows``), so the evaluation reads nothing DVC does not track.
-Then, with the same scores as against the measured factors
-(:func:`walkvae.analysis.disentanglement.scores_with_null`, DCI on a split grouped by clip):
+Then MIG and SAP with the clip as the sample (:func:`walkvae.analysis.disentanglement.clustered_scores_with_null`:
+a true factor is constant over a clip's windows, so the bins follow the number of clips and the null shuffles
+the factors among the clips), and DCI on a split grouped by clip:
 
 ``disentanglement_true.<code>.{factors, mig, mig_null95, mig_excess, sap, ..., dci.*}``
     for each code (``latents`` over every true factor, the slider codes over the three they claim), over
@@ -88,13 +89,14 @@ def ground_truth_block(
     permutations: int = 50,
     seed: int = 0,
     binning: str = "quantile",
+    groups_per_cell: int = 3,
 ) -> dict:
     """The ``disentanglement_true`` block (see the module docstring).
 
     codes         ``name -> [N, C]`` codes of the windows
     code_factors  ``name -> true factor columns`` each code is scored against
     truths        ``true column -> [N]`` (:func:`window_truths`); windows with a NaN are left out
-    groups        ``[N]`` clip of each window (DCI's split keeps a clip on one side)
+    groups        ``[N]`` clip of each window (the samples of MIG and SAP; DCI's split keeps a clip on one side)
     dci_config    how DCI's predictors are fitted (``analysis.evaluate.disentanglement.dci``)
     measured      ``factor -> [N]`` measured factors, for ``measured_vs_true``
     """
@@ -108,8 +110,12 @@ def ground_truth_block(
         c = np.asarray(c, dtype=np.float64)
         if len(c) != len(true):
             raise ValueError(f"code {name!r} has {len(c)} rows for {len(true)} windows")
-        entry = {"factors": names, **dis.scores_with_null(c[rows], true[rows], num_bins, permutations, seed, binning)}
-        tr, te = dis.grouped_split(np.asarray(groups)[rows], 0.8, seed)
+        clips = np.asarray(groups)[rows]
+        scores = dis.clustered_scores_with_null(
+            c[rows], true[rows], clips, num_bins, permutations, seed, binning, groups_per_cell
+        )
+        entry = {"factors": names, **scores}
+        tr, te = dis.grouped_split(clips, 0.8, seed)
         scores = dis.dci_train_test(
             c[rows][tr], true[rows][tr], c[rows][te], true[rows][te], dci_config
         )
