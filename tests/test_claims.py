@@ -86,8 +86,10 @@ def test_a_shuffled_code_fails_encoding_and_scores_within_its_null(windows):
     assert not out["C1"]["tests"]["enc_partial_own"]["pass"]
     true = gait.factor_matrix(factors, gait.CLAIMED_FACTORS)
     keep = st.finite_rows(*true.T)
-    noise = dis.scores_with_null(shuffled[keep], true[keep], 20, 30, seed=0)
-    good = dis.scores_with_null(values[keep], true[keep], 20, 30, seed=0)
+    scoring = dis.NullScoring.from_config(conf_section("analysis.evaluate.disentanglement"), seed=0)
+    scoring = replace(scoring, num_bins=20, permutations=30)
+    noise = dis.scores_with_null(shuffled[keep], true[keep], scoring)
+    good = dis.scores_with_null(values[keep], true[keep], scoring)
     assert noise["mig_excess"] <= 0.02 and noise["sap_excess"] <= 0.02
     assert good["mig_excess"] > 0.2 and good["sap_excess"] > 0.5
 

@@ -110,7 +110,7 @@ SMALL = dict(
     max_windows=None,
     quality_samples=40,
     max_train_windows=None,
-    null_permutations=10,
+    scoring=replace(EVAL.scoring, permutations=10),
     contact_heights=None,
     dci=replace(EVAL.dci, n_estimators=10),
     claims=replace(EVAL.claims, base_points=12, bootstrap=20, sweep_values=(-2.0, -1.0, 0.0, 1.0, 2.0)),

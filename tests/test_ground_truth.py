@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ from walkvae.features import factors as fac
 from walkvae.synthetic.dataset import SyntheticConfig, generate_dataset
 
 DCI = DCIConfig.from_config(conf_section("analysis.evaluate.disentanglement.dci"), seed=0)
+SCORING = dis.NullScoring.from_config(conf_section("analysis.evaluate.disentanglement"), seed=0)
 
 FACTORS = ["step_left", "step_right", "turning", "speed"]
 
@@ -113,9 +115,9 @@ def test_proxies_through_the_pipeline_recover_the_true_factors(synthetic, pipeli
         "cadence": proxies["cadence"],
     }
     truths = {n: true[:, j] for j, n in enumerate(names)}
-    block = ground_truth_block(
-        {"oracle": true[:, :3]}, {"oracle": names[:3]}, truths, np.asarray(clips), DCI, measured, permutations=5
-    )
+    oracle = {"oracle": true[:, :3]}
+    few_shuffles = replace(SCORING, permutations=5)
+    block = ground_truth_block(oracle, {"oracle": names[:3]}, truths, np.asarray(clips), DCI, few_shuffles, measured)
     agree = block["measured_vs_true"]
     assert agree["step_left"]["pearson"] > 0.98 and agree["step_right"]["pearson"] > 0.98
     assert agree["turning"]["pearson"] > 0.98 and agree["speed"]["pearson"] > 0.9
@@ -133,7 +135,8 @@ def test_scores_high_for_a_disentangled_code_and_low_for_noise():
     names = [f"f{i}" for i in range(4)]
     truths = {n: true[:, j] for j, n in enumerate(names)}
     groups = np.repeat(np.arange(150), 10)
-    block = ground_truth_block({"good": good, "noise": noise}, {"good": names, "noise": names}, truths, groups, DCI)
+    block = ground_truth_block({"good": good, "noise": noise}, {"good": names, "noise": names}, truths, groups, DCI,
+                               SCORING)
     assert block["good"]["n"] == 1350 and block["good"]["factors"] == names
     assert block["good"]["mig"] > 0.5 and block["noise"]["mig"] < 0.1
     assert block["good"]["mig_excess"] > 0.4 and block["noise"]["mig_excess"] < 0.01
@@ -141,7 +144,7 @@ def test_scores_high_for_a_disentangled_code_and_low_for_noise():
     assert block["good"]["dci"]["disentanglement"] > 0.8 > block["noise"]["dci"]["disentanglement"]
     nothing = {n: np.full(1500, np.nan) for n in names}
     with pytest.raises(ValueError, match="no window has true factors"):
-        ground_truth_block({"good": good}, {"good": names}, nothing, groups, DCI)
+        ground_truth_block({"good": good}, {"good": names}, nothing, groups, DCI, SCORING)
 
 
 def test_an_index_without_factor_columns_has_no_true_factors():
@@ -165,7 +168,7 @@ def test_clustered_mig_credits_factors_not_clip_identity():
     good = true + noise
     steps_only = np.c_[true[:, :2], identity[:, 2]] + noise  # its turning code is clip identity
     codes = {"good": good, "steps_only": steps_only, "identity": identity + noise}
-    score = {name: dis.clustered_scores_with_null(code, true, groups, 20, 50, seed=0) for name, code in codes.items()}
+    score = {name: dis.clustered_scores_with_null(code, true, groups, SCORING) for name, code in codes.items()}
     assert score["good"]["bins"] == 3 and score["good"]["n_groups"] == 30
     assert score["good"]["mig_excess"] > 0.3
     assert score["identity"]["mig_excess"] < 0.02 and score["identity"]["sap_excess"] < 0.02
@@ -175,7 +178,7 @@ def test_clustered_mig_credits_factors_not_clip_identity():
     assert turning < 0.1 and min(left, right) > 0.3
     # the window-level score on 20 bins (2/3 of a clip per bin) is the flaw this replaces: every code tells
     # the clips apart, so the good code's gap all but closes
-    window_level = dis.scores_with_null(good, true, 20, 50, seed=0)
+    window_level = dis.scores_with_null(good, true, SCORING)
     assert window_level["mig"] < 0.25 * score["good"]["mig"] and window_level["mig_excess"] < 0.1
 
 
@@ -184,4 +187,4 @@ def test_clustered_scores_refuse_factors_that_vary_within_a_clip():
     true, groups = _clips_with_true_factors(rng, clips=10, windows=5)
     true[7, 1] += 0.1  # row 7 is in clip 1
     with pytest.raises(ValueError, match="vary within group 1"):
-        dis.clustered_scores_with_null(true, true, groups)
+        dis.clustered_scores_with_null(true, true, groups, SCORING)

@@ -38,6 +38,25 @@ DCI_KEYS = ("model", "n_estimators", "max_depth", "num_bins", "lasso_alpha")
 DCI_MODELS = ("gbt_classifier", "gbt_regressor", "lasso")
 
 
+@dataclass(frozen=True)
+class NullScoring:
+    """How MIG and SAP are scored against a null (``analysis.evaluate.disentanglement``): at most ``num_bins``
+    bins of ``binning`` (quantile | histogram), ``permutations`` shuffles from ``seed`` for the null, and
+    against factors constant per clip at least ``groups_per_cell`` clips per cell of a code × factor table."""
+
+    num_bins: int
+    binning: str
+    permutations: int
+    seed: int
+    groups_per_cell: int
+
+    @classmethod
+    def from_config(cls, cfg, seed: int) -> NullScoring:
+        """From the keys of ``analysis.evaluate.disentanglement`` (checked by its reader) and the analysis seed."""
+        return cls(int(cfg["num_bins"]), str(cfg["binning"]), int(cfg["null_permutations"]), int(seed),
+                   int(cfg["groups_per_cell"]))  # fmt: skip
+
+
 def histogram_discretize(values: np.ndarray, num_bins: int = 20) -> np.ndarray:
     """Equal-width histogram discretisation per column, as disentanglement_lib's ``_histogram_discretize``.
 
@@ -354,34 +373,26 @@ def bins_for(n: int, num_bins: int, per_bin: int = 25) -> int:
     return int(max(2, min(num_bins, n // per_bin)))
 
 
-def scores_with_null(
-    codes: np.ndarray,
-    factors: np.ndarray,
-    num_bins: int = 20,
-    permutations: int = 50,
-    seed: int = 0,
-    binning: str = "quantile",
-) -> dict:
+def scores_with_null(codes: np.ndarray, factors: np.ndarray, scoring: NullScoring) -> dict:
     """MIG and SAP of ``codes [N, C]`` against ``factors [N, K]`` with a permutation null.
 
     The null shuffles the code rows across windows (breaking any relation to the factors while keeping
-    each code's distribution); ``num_bins`` is capped by :func:`bins_for`; ``<score>_null95`` is the 95th
-    percentile of the score over
-    ``permutations`` shuffles and ``<score>_excess = score − null95``: a code carries no more than noise
-    where the excess is ≤ 0. MIG uses ``binning`` (quantile bins by default).
+    each code's distribution); ``scoring.num_bins`` is capped by :func:`bins_for`; ``<score>_null95`` is the
+    95th percentile of the score over ``scoring.permutations`` shuffles and ``<score>_excess = score −
+    null95``: a code carries no more than noise where the excess is ≤ 0.
     """
     codes, factors = _as_2d(codes, "codes"), _as_2d(factors, "factors")
-    rng = np.random.default_rng(seed)
-    num_bins = bins_for(len(codes), num_bins)
+    rng = np.random.default_rng(scoring.seed)
+    num_bins = bins_for(len(codes), scoring.num_bins)
 
     def both(c):
-        return mig(c, factors, num_bins, binning=binning)["mig"], sap(c, factors)["sap"]
+        return mig(c, factors, num_bins, binning=scoring.binning)["mig"], sap(c, factors)["sap"]
 
     mig_value, sap_value = both(codes)
-    null = np.array([both(codes[rng.permutation(len(codes))]) for _ in range(permutations)])
+    null = np.array([both(codes[rng.permutation(len(codes))]) for _ in range(scoring.permutations)])
     out = {"mig": mig_value, "sap": sap_value, "n": int(len(codes)), "bins": int(num_bins)}
     for j, name in enumerate(("mig", "sap")):
-        q = float(np.percentile(null[:, j], 95)) if permutations else float("nan")
+        q = float(np.percentile(null[:, j], 95)) if scoring.permutations else float("nan")
         out[f"{name}_null95"] = q
         out[f"{name}_excess"] = out[name] - q
     return out
@@ -426,14 +437,7 @@ def group_shuffled_rows(groups: np.ndarray, rng: np.random.Generator) -> np.ndar
 
 
 def clustered_scores_with_null(
-    codes: np.ndarray,
-    factors: np.ndarray,
-    groups: np.ndarray,
-    num_bins: int = 20,
-    permutations: int = 50,
-    seed: int = 0,
-    binning: str = "quantile",
-    groups_per_cell: int = 3,
+    codes: np.ndarray, factors: np.ndarray, groups: np.ndarray, scoring: NullScoring
 ) -> dict:
     """MIG and SAP of ``codes [N, C]`` against ``factors [N, K]`` that are constant per group: the true
     factors of windows, one value per clip.
@@ -443,26 +447,26 @@ def clustered_scores_with_null(
     test subject) the plug-in MI of *any* code that tells the clips apart approaches the factor's entropy:
     it measures clip identity, and MIG's gap closes for every code. The plug-in MI of a code unrelated to a
     factor is biased up by about (B − 1)² / 2G nats for B bins and G groups, so here the B × B table of a code
-    and a factor has at least ``groups_per_cell`` groups per cell (:func:`bins_for_groups`: 3 bins for 30
+    and a factor has at least ``scoring.groups_per_cell`` groups per cell (:func:`bins_for_groups`: 3 bins for 30
     clips, 7 for 150), which holds that bias near 6 % of the factor's entropy; and the null shuffles the
     factor values among the groups (:func:`group_shuffled_rows`), so that a null code keeps its clip
     structure.
 
     Returns ``mig`` (and ``mig_per_factor [K]``), ``sap`` (squared correlations, as :func:`sap`), each
-    ``<score>_null95`` (95th percentile over ``permutations`` group shuffles), ``<score>_excess = score −
+    ``<score>_null95`` (95th percentile over ``scoring.permutations`` group shuffles), ``<score>_excess = score −
     null95``, ``n``, ``n_groups`` and ``bins``.
     """
     codes, factors = _as_2d(codes, "codes"), _as_2d(factors, "factors")
     _same_length(codes, factors)
-    if permutations < 1:
-        raise ValueError(f"clustered scores need at least one group shuffle, got permutations={permutations}")
+    if scoring.permutations < 1:
+        raise ValueError(f"clustered scores need at least one group shuffle, got {scoring.permutations}")
     check_constant_per_group(factors, groups)
     n_groups = len(np.unique(np.asarray(groups)))
-    bins = bins_for_groups(n_groups, num_bins, groups_per_cell)
-    code_bins, factor_bins = discretize(codes, bins, binning), discretize(factors, bins, binning)
+    bins = bins_for_groups(n_groups, scoring.num_bins, scoring.groups_per_cell)
+    code_bins, factor_bins = discretize(codes, bins, scoring.binning), discretize(factors, bins, scoring.binning)
     entropy = discrete_entropy(factor_bins)
-    rng = np.random.default_rng(seed)
-    shuffles = [group_shuffled_rows(groups, rng) for _ in range(permutations)]
+    rng = np.random.default_rng(scoring.seed)
+    shuffles = [group_shuffled_rows(groups, rng) for _ in range(scoring.permutations)]
 
     def gaps(factor_rows):
         return mutual_info_gap(discrete_mutual_info(code_bins, factor_bins[factor_rows]), entropy)

@@ -80,10 +80,7 @@ class EvalConfig:
     clip_mean: str
     max_train_windows: int | None
     active_threshold: float
-    num_bins: int
-    binning: str
-    null_permutations: int
-    groups_per_cell: int
+    scoring: dis.NullScoring
     max_points: int | None
     dci: dis.DCIConfig
     claims: cl.ClaimsConfig
@@ -112,10 +109,7 @@ class EvalConfig:
             clip_mean=str(base["clip_mean"]),
             max_train_windows=base["max_train_windows"],
             active_threshold=float(latent["active_threshold"]),
-            num_bins=int(dcfg["num_bins"]),
-            binning=str(dcfg["binning"]),
-            null_permutations=int(dcfg["null_permutations"]),
-            groups_per_cell=int(dcfg["groups_per_cell"]),
+            scoring=dis.NullScoring.from_config(dcfg, int(seed)),
             max_points=dcfg["max_points"],
             dci=dis.DCIConfig.from_config(dcfg["dci"], int(seed), f"{where}.disentanglement.dci"),
             claims=cl.ClaimsConfig.from_config(cfg["claims"], seed=int(seed)),
@@ -264,9 +258,7 @@ def disentanglement_block(code_values, train_values, factors, train_factors, nam
     pick = np.flatnonzero(keep)[subset(int(keep.sum()), cfg.max_points, cfg.seed)]
     out = {"factors": list(names)}
     out.update(
-        dis.scores_with_null(
-            code_values[pick], f_eval[pick], cfg.num_bins, cfg.null_permutations, cfg.seed, cfg.binning
-        )
+        dis.scores_with_null(code_values[pick], f_eval[pick], cfg.scoring)
     )
     scores = dis.dci_train_test(train_values[keep_train], f_train[keep_train], code_values[keep], f_eval[keep], cfg.dci)
     out["dci"] = {k: v for k, v in scores.items() if k != "importance"}
@@ -301,19 +293,7 @@ def _ground_truth(windows, rows, code_values, factors, groups, cfg) -> dict:
     truths = gt.window_truths(windows, rows, every)
     code_factors = {name: (every[:4] if name == "latents" else claimed) for name in code_values}
     measured = {k: v for k, v in factors.items() if k in gt.TRUE_OF_PROXY}
-    return gt.ground_truth_block(
-        code_values,
-        code_factors,
-        truths,
-        groups,
-        cfg.dci,
-        measured,
-        cfg.num_bins,
-        cfg.null_permutations,
-        cfg.seed,
-        cfg.binning,
-        cfg.groups_per_cell,
-    )
+    return gt.ground_truth_block(code_values, code_factors, truths, groups, cfg.dci, cfg.scoring, measured)
 
 
 def evaluate(

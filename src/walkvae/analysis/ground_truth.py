@@ -84,12 +84,8 @@ def ground_truth_block(
     truths: Mapping[str, np.ndarray],
     groups: np.ndarray,
     dci_config: dis.DCIConfig,
+    scoring: dis.NullScoring,
     measured: Mapping[str, np.ndarray] | None = None,
-    num_bins: int = 20,
-    permutations: int = 50,
-    seed: int = 0,
-    binning: str = "quantile",
-    groups_per_cell: int = 3,
 ) -> dict:
     """The ``disentanglement_true`` block (see the module docstring).
 
@@ -98,6 +94,7 @@ def ground_truth_block(
     truths        ``true column -> [N]`` (:func:`window_truths`); windows with a NaN are left out
     groups        ``[N]`` clip of each window (the samples of MIG and SAP; DCI's split keeps a clip on one side)
     dci_config    how DCI's predictors are fitted (``analysis.evaluate.disentanglement.dci``)
+    scoring       MIG's bins and the null (``analysis.evaluate.disentanglement``)
     measured      ``factor -> [N]`` measured factors, for ``measured_vs_true``
     """
     out: dict = {}
@@ -111,11 +108,8 @@ def ground_truth_block(
         if len(c) != len(true):
             raise ValueError(f"code {name!r} has {len(c)} rows for {len(true)} windows")
         clips = np.asarray(groups)[rows]
-        scores = dis.clustered_scores_with_null(
-            c[rows], true[rows], clips, num_bins, permutations, seed, binning, groups_per_cell
-        )
-        entry = {"factors": names, **scores}
-        tr, te = dis.grouped_split(clips, 0.8, seed)
+        entry = {"factors": names, **dis.clustered_scores_with_null(c[rows], true[rows], clips, scoring)}
+        tr, te = dis.grouped_split(clips, 0.8, scoring.seed)
         scores = dis.dci_train_test(
             c[rows][tr], true[rows][tr], c[rows][te], true[rows][te], dci_config
         )
