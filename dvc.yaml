@@ -249,6 +249,7 @@ stages:
       - conf/skeleton/common21.yaml
       - src/walkvae/analysis/__init__.py
       - src/walkvae/analysis/baseline.py
+      - src/walkvae/analysis/calibration.py
       - src/walkvae/analysis/claims.py
       - src/walkvae/analysis/codes.py
       - src/walkvae/analysis/decouple.py
@@ -311,8 +312,10 @@ stages:
       - conf/skeleton/common21.yaml
       - src/walkvae/analysis/__init__.py
       - src/walkvae/analysis/baseline.py
+      - src/walkvae/analysis/calibration.py
       - src/walkvae/analysis/claims.py
       - src/walkvae/analysis/codes.py
+      - src/walkvae/analysis/decouple.py
       - src/walkvae/analysis/disentanglement.py
       - src/walkvae/analysis/encoding.py
       - src/walkvae/analysis/evaluate.py

@@ -568,6 +568,15 @@ analysis:
       base_range: 2.0
       ridge: 0.05
       helpers: 8
+    calibration:
+      bases: 300
+      values:
+      - -2.0
+      - -1.0
+      - 0.0
+      - 1.0
+      - 2.0
+      base_range: 2.0
     split: train
     max_windows: 20000
     out: models/vae/sliders.npz

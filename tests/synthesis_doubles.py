@@ -8,6 +8,8 @@ the previous one ended.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import torch
 
@@ -100,9 +102,10 @@ class WalkerVAE(torch.nn.Module):
 DIAL_FACTORS = ("step_left", "step_right", "turning", "cos_phase", "sin_phase")
 
 
-def make_synthesizer(phase_radius: float | None = None) -> Synthesizer:
+def make_synthesizer(phase_radius: float | None = None, calibrated: bool = False) -> Synthesizer:
     """The procedural walker's synthesizer: 3 PCA-like sliders, or with ``phase_radius`` 5 fitted ones
-    whose last two (the stride phase) are a dial of that radius."""
+    whose last two (the stride phase) are a dial of that radius; ``calibrated``: the three factor sliders
+    read 60 cm + 8 cm, 60 cm + 8 cm and 0 + 20 deg/s per unit."""
     feats = encode_features(walker_positions(0.0))
     normalizer = Normalizer(feats.mean(axis=0), feats.std(axis=0) + 0.1)
     if phase_radius is None:
@@ -111,4 +114,7 @@ def make_synthesizer(phase_radius: float | None = None) -> Synthesizer:
         sliders = SliderBasis(np.eye(5, LATENT), np.zeros(LATENT), np.ones(5), method="regression+decoupled",
                               factors=DIAL_FACTORS, factor_sd=np.array([0.08, 0.08, 20.0, 0.7, 0.7]),
                               phase_radius=phase_radius)  # fmt: skip
+        if calibrated:
+            per_unit, offset = np.array([0.08, 0.08, 20.0]), np.array([0.6, 0.6, 0.0])
+            sliders = replace(sliders, unit_offset=offset, effect_per_unit=per_unit)
     return Synthesizer(WalkerVAE(normalizer), normalizer, sliders, fps=FPS)

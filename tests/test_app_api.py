@@ -41,6 +41,7 @@ def test_page_and_info(client):
     assert info["slider_method"] == "pca" and info["slider_labels"] == [f"{k} · pca component {k}" for k in (1, 2, 3)]
     assert info["slider_labels_from"] == "fit"  # no evaluation of these sliders given
     assert info["phase_dial"] is None  # PCA sliders have no phase sliders to turn into a dial
+    assert info["slider_units"] == [None, None, None]  # nor a factor whose unit they could read in
 
 
 def test_info_gives_the_phase_dial_of_fitted_sliders():
@@ -50,6 +51,17 @@ def test_info_gives_the_phase_dial_of_fitted_sliders():
     assert info["num_sliders"] == 5 and info["phase_dial"] == {"sliders": [3, 4], "radius": 1.3}
     assert info["slider_labels"][:3] == ["1 · left step (+8.0 cm per unit)", "2 · right step (+8.0 cm per unit)",
                                          "3 · turning (+20.0 deg/s per unit)"]  # fmt: skip
+    assert info["slider_units"] == [None] * 5  # fitted, not calibrated
+
+
+def test_info_gives_calibrated_sliders_their_units():
+    app = asgi_app(doubles.make_synthesizer(phase_radius=1.3, calibrated=True), SETTINGS)
+    with TestClient(app, base_url="http://localhost:8765") as c:
+        units = c.get("/api/info").json()["slider_units"]
+    assert units[:3] == [pytest.approx({"unit": "cm", "offset": 60.0, "per_unit": 8.0}),
+                         pytest.approx({"unit": "cm", "offset": 60.0, "per_unit": 8.0}),
+                         pytest.approx({"unit": "deg/s", "offset": 0.0, "per_unit": 20.0})]  # fmt: skip
+    assert units[3:] == [None, None]  # the phase dial is an angle
 
 
 def test_clip_then_appended_clip_continue(client, synth):

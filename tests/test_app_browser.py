@@ -94,8 +94,8 @@ def test_sliders_add_frames_and_bvh_download(server_url, browser, tmp_path):
     page.close()
 
 
-def test_the_stride_phase_is_one_dial_on_the_training_windows_circle(browser):
-    with running_app(app_settings(), doubles.make_synthesizer(phase_radius=1.3)) as port:
+def test_the_stride_phase_is_one_dial_and_calibrated_sliders_read_in_their_units(browser):
+    with running_app(app_settings(), doubles.make_synthesizer(phase_radius=1.3, calibrated=True)) as port:
         page = browser.new_page(viewport={"width": 1280, "height": 760})
         errors = []
         page.on("pageerror", lambda err: errors.append(str(err)))
@@ -112,5 +112,11 @@ def test_the_stride_phase_is_one_dial_on_the_training_windows_circle(browser):
         cos, sin = page.evaluate("window.walkvae.clips[0].spec.sliders")[3:]
         assert (cos**2 + sin**2) ** 0.5 == pytest.approx(1.3, abs=1e-6) and sin < -1.0
         assert 180 < float(page.locator("#phase-dial").input_value()) < 360
+        shown = lambda i: page.locator(f"#slider-{i} + output").inner_text()  # noqa: E731
+        assert (shown(0), shown(1), shown(2)) == ("60.0 cm", "60.0 cm", "0.0 deg/s")
+        drag_slider(page, "#slider-2", 0.9)
+        page.wait_for_function("() => !window.walkvae.busy")
+        value = float(page.locator("#slider-2").input_value())
+        assert value > 1.0 and shown(2) == f"{20.0 * value:.1f} deg/s"
         assert not errors, errors
         page.close()

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from conf_sections import conf_section
-from walkvae.analysis import claims, decouple, pca
+from walkvae.analysis import calibration, claims, decouple, pca
 from walkvae.analysis.codes import Code
 from walkvae.stages.pca import check_method_settings
 
@@ -144,6 +144,10 @@ def test_the_claims_sweep_a_slider_from_bases_with_the_codes_phase_on_its_dial(m
 def test_settings_a_method_cannot_take_are_refused_by_key(change, message):
     paper = {"method": "pca", "readout": "inverse", "readout_ridge": 0.0, "phase_free": False, "phase_dial": False}
     no_rounds = replace(decouple.DecoupleConfig.from_config(conf_section("analysis.pca.decouple")), rounds=0)
-    check_method_settings(paper, no_rounds)
+    calibrated = calibration.CalibrationConfig.from_config(conf_section("analysis.pca.calibration"))
+    uncalibrated = replace(calibrated, bases=0)
+    check_method_settings(paper, no_rounds, uncalibrated)
     with pytest.raises(ValueError, match=message):
-        check_method_settings({**paper, **change}, no_rounds)
+        check_method_settings({**paper, **change}, no_rounds, uncalibrated)
+    with pytest.raises(ValueError, match="analysis.pca.calibration.bases=300 needs a method fitted"):
+        check_method_settings(paper, no_rounds, calibrated)

@@ -37,6 +37,13 @@ pca:
     base_range: 2.0
     ridge: 0.05     # relative to the pool's mean squared effect: keeps each slider near where it started
     helpers: 8      # principal directions of the means outside the sliders' span, mixed in to cancel off-target effects
+  # regression / decoded: each factor slider's value in its factor's unit (left step in cm, turning in deg/s):
+  # the line factor = unit_offset + effect_per_unit x value, fitted on decoded sweeps from random settings of
+  # the others (the phase on its dial); the app shows the sliders in these units (README, Calibrated sliders)
+  calibration:
+    bases: 300      # 0 = no calibration (experiment=paper)
+    values: [-2.0, -1.0, 0.0, 1.0, 2.0]
+    base_range: 2.0
   split: train
   max_windows: 20000  # null = every window of the split
   out: ${analysis.model_dir}/sliders.npz

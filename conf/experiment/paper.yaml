@@ -11,6 +11,8 @@ analysis:
     phase_dial: false
     decouple:
       rounds: 0
+    calibration:
+      bases: 0  # PCA components have no factor to be calibrated in
 train:
   loss:
     root_weight: 1.0  # the paper's plain MSE

@@ -22,6 +22,8 @@ analysis:
       rounds: 1
       bases: 10
       helpers: 2
+    calibration:
+      bases: 10
   evaluate:
     max_windows: 300
     baseline:

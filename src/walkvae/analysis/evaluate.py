@@ -26,8 +26,11 @@ Keys (nested; the first evaluated split, normally ``test``, at the top level, ea
     the evaluated (held-out) ones. ``latents`` over the six factors of
     :data:`walkvae.analysis.gait.SCORED_FACTORS`, the slider codes over the three they claim.
 ``disentanglement_true``
-    Only for sources with true factors (the synthetic set): the same scores against the true factors, and
-    how the measured factors agree with them.
+    Only for sources with true factors (the synthetic set): the same scores against the true factors (the
+    clip as the sample), and how the measured factors agree with them.
+``calibration.<factor>.{slider, mae, bias, slope, r2, n}``
+    For calibrated sliders (:mod:`walkvae.analysis.calibration`): on the claims' sweeps of ``vae_sliders``,
+    the factor asked for through the slider's line (m, deg/s) against the decoded clip's.
 ``stability.pca_halves_angles_deg``
     Principal angles between the PCA slider subspaces fitted on the latent means of two halves of the
     training clips (the slider directions' sensitivity to the data).
@@ -50,6 +53,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from walkvae.analysis import baseline as bl
+from walkvae.analysis import calibration as calib
 from walkvae.analysis import claims as cl
 from walkvae.analysis import codes as cd
 from walkvae.analysis import disentanglement as dis
@@ -447,6 +451,9 @@ def _evaluate_split(ctx: SplitContext, windows: Mapping[str, np.ndarray], rows: 
         )
     out["codes"] = code_out
     out["disentanglement"] = dis_out
+    if "vae_sliders" in evidence:
+        sweeps, values = evidence["vae_sliders"].sweeps, cfg.claims.sweep_values
+        out["calibration"] = run("calibration", lambda: calib.check_block(sliders, sweeps, values))
     if gt.has_truths(windows):
         out["disentanglement_true"] = run(
             "disentanglement_true", lambda: _ground_truth(windows, rows, enc_values, factors, groups, cfg)

@@ -74,6 +74,7 @@ class Sliders:
     factor_mean: np.ndarray | None = None
     factor_sd: np.ndarray | None = None
     effect_per_unit: np.ndarray | None = None  # [k]: own factor change per slider unit, measured by decoding
+    unit_offset: np.ndarray | None = None  # [k]: ... and the decoded factor at 0 (walkvae.analysis.calibration)
     readout: np.ndarray | None = None  # [c, k]: how a latent reads as slider values (None: the pseudo-inverse)
     readout_quadratic: np.ndarray | None = None  # [c(c+1)/2, k]: a quadratic readout's terms (quadratic_terms)
     readout_offset: np.ndarray | None = None  # [k]: ... and its constant (both None: a linear readout)
@@ -398,8 +399,9 @@ def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> Non
         arrays["factors"] = np.array(sliders.factors)
         arrays["factor_mean"] = np.asarray(sliders.factor_mean, dtype=np.float32)
         arrays["factor_sd"] = np.asarray(sliders.factor_sd, dtype=np.float32)
-    if sliders.effect_per_unit is not None:
-        arrays["effect_per_unit"] = np.asarray(sliders.effect_per_unit, dtype=np.float32)
+    for measured in ("effect_per_unit", "unit_offset"):
+        if getattr(sliders, measured) is not None:
+            arrays[measured] = np.asarray(getattr(sliders, measured), dtype=np.float32)
     for optional in QUADRATIC_READOUT if sliders.readout_quadratic is not None else ("readout",):
         if getattr(sliders, optional) is not None:
             arrays[optional] = np.asarray(getattr(sliders, optional), dtype=np.float32)
@@ -436,9 +438,13 @@ def load_sliders(path: str | Path) -> Sliders:
             described.update(factors=tuple(str(f) for f in data["factors"]),
                              factor_mean=data["factor_mean"].astype(np.float64) if "factor_mean" in data else None,
                              factor_sd=data["factor_sd"].astype(np.float64))  # fmt: skip
-        for optional in ("effect_per_unit", *QUADRATIC_READOUT):
+        for optional in ("effect_per_unit", "unit_offset", *QUADRATIC_READOUT):
             if optional in data:
                 described[optional] = data[optional].astype(np.float64)
+        per_unit_shape = np.shape(described.get("effect_per_unit"))
+        if "unit_offset" in described and per_unit_shape != described["unit_offset"].shape:
+            raise ValueError(f"{path}: a calibration needs effect_per_unit and unit_offset of one shape, got "
+                             f"{per_unit_shape} and {described['unit_offset'].shape}")  # fmt: skip
         if "phase_radius" in data:
             described["phase_radius"] = float(data["phase_radius"])
             if not (np.isfinite(described["phase_radius"]) and described["phase_radius"] > 0):

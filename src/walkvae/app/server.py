@@ -280,6 +280,7 @@ class SliderApp:
             "basis": sl.basis.tolist(), "mean": sl.mean.tolist(), "scale": sl.scale.tolist(),
             "slider_method": sl.method, "slider_labels": sl.labels(),
             "slider_labels_from": "measured" if sl.effects else "fit", "phase_dial": sl.phase_dial(),
+            "slider_units": sl.units(),
         }
 
     def clip(self, req: ClipRequest) -> dict:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from walkvae import tracking
-from walkvae.analysis import decouple, encoding, gait, pca
+from walkvae.analysis import calibration, decouple, encoding, gait, pca
 from walkvae.analysis.encoding import encode
 from walkvae.analysis.report import body_from_params, load_model
 from walkvae.analysis.windows import load_windows, split_rows
@@ -76,7 +76,8 @@ def read_as_factors(sliders: pca.Sliders, mu: np.ndarray, covariates: np.ndarray
     return replace(sliders, readout=pca.projection(sliders))
 
 
-def check_method_settings(pcfg: Mapping, decoupling: decouple.DecoupleConfig) -> None:
+def check_method_settings(pcfg: Mapping, decoupling: decouple.DecoupleConfig,
+                          calibrating: calibration.CalibrationConfig) -> None:  # fmt: skip
     """Refuse ``analysis.pca`` settings that the method cannot take, naming the key."""
     method = pcfg["method"]
     if method not in METHODS:
@@ -92,7 +93,8 @@ def check_method_settings(pcfg: Mapping, decoupling: decouple.DecoupleConfig) ->
     asked = {"decouple.rounds": (decoupling.rounds, decoupling.rounds > 0),
              "phase_free": (pcfg["phase_free"], pcfg["phase_free"]),
              "phase_dial": (pcfg["phase_dial"], pcfg["phase_dial"]),
-             "readout": (pcfg["readout"], pcfg["readout"] != "inverse")}  # fmt: skip
+             "readout": (pcfg["readout"], pcfg["readout"] != "inverse"),
+             "calibration.bases": (calibrating.bases, calibrating.bases > 0)}  # fmt: skip
     for key, (value, on) in asked.items():
         if on and method not in FACTOR_METHODS:
             raise ValueError(f"analysis.pca.{key}={value} needs a method fitted to the gait factors "
@@ -107,7 +109,8 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
     cfg, pcfg = section(params, "analysis"), section(params, "analysis.pca")
     method = pcfg["method"]
     decoupling = decouple.DecoupleConfig.from_config(pcfg["decouple"])
-    check_method_settings(pcfg, decoupling)
+    calibrating = calibration.CalibrationConfig.from_config(pcfg["calibration"])
+    check_method_settings(pcfg, decoupling, calibrating)
     model = load_model(model_dir, Path(cfg["stats"]))
     windows = load_windows(cfg["windows"], keys=("X", "split"))
     rows = split_rows(windows, pcfg["split"], cfg["windows"])
@@ -131,6 +134,9 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
             sliders = pca.phase_free(sliders)
         if pcfg["phase_dial"]:
             sliders = pca.phase_dial(sliders, mu)
+        if calibrating.bases:  # last: the line of the sliders as the app and the claims set them
+            sliders = calibration.calibrate(sliders, model, normalizer, body, calibrating, int(cfg["seed"]),
+                                            int(cfg["batch_size"]), log)  # fmt: skip
     pca.save_sliders(sliders, out, windows_used=np.asarray(rows[used], dtype=np.int64))
     ratio = ", ".join(f"{r:.3f}" for r in sliders.explained_variance_ratio)
     dial = "" if sliders.phase_radius is None else f"; phase dial radius {sliders.phase_radius:.2f}"

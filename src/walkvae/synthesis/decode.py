@@ -56,6 +56,7 @@ class SliderBasis:
     factors: tuple[str, ...] = ()
     factor_sd: np.ndarray | None = None
     effect_per_unit: np.ndarray | None = None  # [k]: own factor change per unit, measured by decoding (decoupled)
+    unit_offset: np.ndarray | None = None  # [k]: ... and the decoded factor at 0 (calibrated sliders)
     readout: np.ndarray | None = None  # [c, k]: how a latent reads as slider values (decoupled: as fitted)
     readout_quadratic: np.ndarray | None = None  # [c(c+1)/2, k] and [k]: a quadratic readout's terms and constant
     readout_offset: np.ndarray | None = None
@@ -102,7 +103,8 @@ class SliderBasis:
         """The sliders of a ``sliders.npz`` (read by :func:`walkvae.analysis.pca.load_sliders`)."""
         s = load_sliders(path)
         return cls(s.basis, s.mean, s.scale, method=s.method, factors=s.factors, factor_sd=s.factor_sd,
-                   effect_per_unit=s.effect_per_unit, readout=s.readout, readout_quadratic=s.readout_quadratic,
+                   effect_per_unit=s.effect_per_unit, unit_offset=s.unit_offset, readout=s.readout,
+                   readout_quadratic=s.readout_quadratic,
                    readout_offset=s.readout_offset, phase_radius=s.phase_radius)  # fmt: skip
 
     def to_latent(self, sliders: np.ndarray) -> np.ndarray:
@@ -128,6 +130,22 @@ class SliderBasis:
         step slider's sign is its phase)."""
         columns = phase_columns(self.factors)
         return [0, 1] if columns is None else list(columns)
+
+    def units(self) -> list[dict | None]:
+        """Per slider, how the page shows its value in its factor's unit: ``{"unit", "offset", "per_unit"}``
+        (value shown = offset + per_unit · slider, e.g. cm of left step) for a calibrated factor slider
+        (:mod:`walkvae.analysis.calibration`), else None (the slider's own value)."""
+        calibrated = 0 if self.unit_offset is None or self.effect_per_unit is None else len(self.unit_offset)
+        out: list[dict | None] = []
+        for k in range(self.n_sliders):
+            label = FACTOR_LABELS.get(self.factors[k]) if k < min(calibrated, len(self.factors)) else None
+            if label is None:
+                out.append(None)
+                continue
+            _, unit, per = label
+            out.append({"unit": unit, "offset": float(self.unit_offset[k] * per),
+                        "per_unit": float(self.effect_per_unit[k] * per)})  # fmt: skip
+        return out
 
     def phase_dial(self) -> dict | None:
         """``{"sliders": [cos, sin], "radius": r}``: the page shows the two phase sliders as one stride-phase

@@ -27,19 +27,23 @@ async function api(path, payload) {
 }
 
 // ---- sliders ------------------------------------------------------------------------------------
-function makeSlider(parent, label, { min, max, step = 0.01, digits = 2 }, onInput) {
+// show(v): the text of the value v (default: v itself); a calibrated slider shows its factor's unit instead.
+function makeSlider(parent, label, { min, max, step = 0.01, digits = 2, show = (v) => v.toFixed(digits) }, onInput) {
   const row = document.createElement("label");
   const name = document.createElement("span");
   name.textContent = label;
   const input = document.createElement("input");
   Object.assign(input, { type: "range", min, max, step, value: 0 });
   const out = document.createElement("output");
-  out.textContent = (0).toFixed(digits);
-  input.addEventListener("input", () => { out.textContent = Number(input.value).toFixed(digits); onInput(performance.now()); });
+  out.textContent = show(0);
+  input.addEventListener("input", () => { out.textContent = show(Number(input.value)); onInput(performance.now()); });
   row.append(name, input, out);
   parent.append(row);
-  return { input, set(v) { const c = Math.max(min, Math.min(max, v)); input.value = c; out.textContent = c.toFixed(digits); } };
+  return { input, set(v) { const c = Math.max(min, Math.min(max, v)); input.value = c; out.textContent = show(c); } };
 }
+
+// A calibrated factor slider (info.slider_units[i]) reads in its factor's unit: offset + per_unit · value.
+const inUnits = (u) => (v) => `${(u.offset + u.per_unit * v).toFixed(1)} ${u.unit}`;
 
 // The two stride-phase sliders of a fitted basis are one dial (info.phase_dial): an angle on the circle
 // of the training windows, so that no setting is a clip that hardly steps. mainSliders[k] is null for them.
@@ -59,9 +63,11 @@ function buildSliders(info) {
   $("latents").replaceChildren();
   const dial = info.phase_dial, range = { min: -info.slider_range, max: info.slider_range };
   const onSliders = (t0) => edit({ sliders: sliderValues() }, t0);
+  const units = info.slider_units || [];
   mainSliders = Array.from({ length: info.num_sliders }, (_, i) =>
     dial && dial.sliders.includes(i) ? null
-      : makeSlider($("sliders"), (info.slider_labels || [])[i] || `slider ${i + 1}`, range, onSliders));
+      : makeSlider($("sliders"), (info.slider_labels || [])[i] || `slider ${i + 1}`,
+        units[i] ? { ...range, show: inUnits(units[i]) } : range, onSliders));
   mainSliders.forEach((s, i) => { if (s) s.input.id = `slider-${i}`; });
   phaseDial = dial ? { ...dial, control: makeSlider($("sliders"), "stride phase (°)",
     { min: 0, max: 360, step: 1, digits: 0 }, onSliders) } : null;

@@ -1,0 +1,131 @@
+"""Calibrated sliders: each factor slider's value in its factor's own unit, measured by decoding.
+
+A person thinks of a walk as "left step 62 cm, turning 20 deg/s", not "slider 1 at +0.7". A factor slider
+(``regression`` / ``decoded``, decoupled) changes its factor by about the same amount per unit from any
+setting of the others (claim C4), so the decoded factor is, to first order, a line in the slider's value:
+``factor ≈ unit_offset + effect_per_unit · s``. Both are fitted here on decoded sweeps, the way the claims
+measure a slider: from ``bases`` random settings of the sliders (the phase on its dial, as the claims and
+the app set it; another seed than the evaluation's), each factor slider is swept over ``values`` with the
+others held, every setting is decoded and measured (:func:`walkvae.analysis.gait.measure`), and the line is
+fitted by least squares over every base and value at which the factor was observed. Its residual SD is what
+the line cannot say: how far the other sliders move the factor at one value of this one.
+
+``sliders.npz`` keeps the line (``unit_offset``, ``effect_per_unit``), the app shows each factor slider in
+its unit through it, and the evaluate stage checks it on its own bases (:func:`check_block`): a value asked
+for in cm against the value the decoded clip has.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from walkvae.analysis import decouple, gait
+from walkvae.analysis.pca import Sliders, dial_settings, latent_steps
+from walkvae.sections import field_names, strict_section
+
+SEED_OFFSET = 20_000  # the calibration's bases: never the evaluation's or the decoupling's
+
+
+@dataclass(frozen=True)
+class CalibrationConfig:
+    """``analysis.pca.calibration`` (see ``conf/analysis/default.yaml``); ``bases`` 0 leaves it out."""
+
+    bases: int
+    values: tuple[float, ...]
+    base_range: float
+
+    @classmethod
+    def from_config(cls, cfg: Mapping) -> CalibrationConfig:
+        where = "analysis.pca.calibration"
+        cfg = strict_section(cfg, field_names(cls), where)
+        out = cls(int(cfg["bases"]), tuple(float(v) for v in cfg["values"]), float(cfg["base_range"]))
+        if out.bases < 0:
+            raise ValueError(f"{where}.bases must be >= 0 (0 = no calibration), got {out.bases}")
+        if out.bases and (len(set(out.values)) < 2 or not np.all(np.isfinite(out.values))):
+            raise ValueError(f"{where}.values: need two or more distinct finite values, got {list(out.values)}")
+        return out
+
+
+@dataclass(frozen=True)
+class Line:
+    """``factor ≈ offset + per_unit · value``, fitted on ``n`` decoded settings; ``residual_sd`` around it."""
+
+    offset: float
+    per_unit: float
+    residual_sd: float
+    n: int
+
+
+def fit_line(values: np.ndarray, decoded: np.ndarray) -> Line:
+    """The least-squares line of ``decoded [B, V]`` (NaN where the factor was not observed) against the
+    swept ``values [V]``, pooled over the bases ``B``."""
+    x = np.broadcast_to(np.asarray(values, dtype=np.float64)[None, :], np.shape(decoded))
+    y = np.asarray(decoded, dtype=np.float64)
+    seen = np.isfinite(y)
+    x, y = x[seen], y[seen]
+    if len(np.unique(x)) < 2:
+        raise ValueError(f"a calibration line needs the factor observed at two or more values, got {len(x)} point(s)")
+    per_unit, offset = np.polyfit(x, y, 1)
+    residual = y - (offset + per_unit * x)
+    return Line(float(offset), float(per_unit), float(np.sqrt(np.mean(residual**2))), int(len(x)))
+
+
+def calibration_sweeps(sliders: Sliders, model, normalizer, body: gait.Body, cfg: CalibrationConfig, seed: int,
+                       batch_size: int) -> list[dict[str, np.ndarray]]:  # fmt: skip
+    """Per claimed factor slider, ``{factor: [B, V]}`` decoded over ``cfg.values`` from ``cfg.bases`` dial
+    settings of the others (:func:`walkvae.analysis.decouple.sweep_directions`)."""
+    k = len(gait.CLAIMED_FACTORS)
+    settings = dial_settings(sliders, cfg.bases, cfg.base_range, seed + SEED_OFFSET)
+    bases = decouple.sweep_bases(sliders, settings, k)
+    values = np.asarray(cfg.values)
+    return decouple.sweep_directions(model, normalizer, body, bases, latent_steps(sliders)[:k], values, batch_size)
+
+
+def calibrate(sliders: Sliders, model, normalizer, body: gait.Body, cfg: CalibrationConfig, seed: int,
+              batch_size: int = 512, log: Callable[[str], None] = print) -> Sliders:  # fmt: skip
+    """The sliders with each claimed factor slider's :class:`Line` (``unit_offset``, ``effect_per_unit`` in
+    the factor's unit: m, deg/s) measured on decoded sweeps."""
+    names = gait.CLAIMED_FACTORS
+    if tuple(sliders.factors[: len(names)]) != names:
+        raise ValueError(f"analysis.pca.calibration needs sliders fitted to {names} (a regression or decoded "
+                         f"method), got method {sliders.method!r} with factors {sliders.factors}")  # fmt: skip
+    sweeps = calibration_sweeps(sliders, model, normalizer, body, cfg, seed, batch_size)
+    lines = [fit_line(cfg.values, sweep[name]) for sweep, name in zip(sweeps, names, strict=True)]
+    for k, (name, line) in enumerate(zip(names, lines, strict=True)):
+        log(f"pca: calibrated slider {k + 1} ({name}, m or deg/s): {line.offset:.3f} {line.per_unit:+.3f} per unit, "
+            f"residual SD {line.residual_sd:.3f} over {line.n} decoded settings of {cfg.bases} bases")  # fmt: skip
+    return replace(sliders, unit_offset=np.array([line.offset for line in lines]),
+                   effect_per_unit=np.array([line.per_unit for line in lines]))  # fmt: skip
+
+
+def check_line(asked: np.ndarray, decoded: np.ndarray) -> dict[str, float]:
+    """How the decoded factor ``[B, V]`` meets the value asked for ``[B, V]`` (same unit): mean absolute and
+    mean signed error, the slope and R² of decoded against asked, over the settings where it was observed."""
+    asked, decoded = np.asarray(asked, dtype=np.float64), np.asarray(decoded, dtype=np.float64)
+    seen = np.isfinite(decoded)
+    a, d = asked[seen], decoded[seen]
+    varied = len(a) > 2 and np.std(a) > 0
+    slope = float(np.polyfit(a, d, 1)[0]) if varied else float("nan")
+    r2 = float(np.corrcoef(a, d)[0, 1] ** 2) if varied and np.std(d) > 0 else float("nan")
+    error = d - a
+    mae, bias = (float(np.mean(np.abs(error))), float(np.mean(error))) if len(a) else (float("nan"), float("nan"))
+    return {"mae": mae, "bias": bias, "slope": slope, "r2": r2, "n": int(len(a))}
+
+
+def check_block(sliders: Sliders, sweeps: Mapping[int, Mapping[str, np.ndarray]], values) -> dict[str, dict]:
+    """``calibration.<factor>``: :func:`check_line` of each calibrated factor slider that the claims swept
+    (``sweeps``: slider index -> ``{factor: [B, V]}`` over ``values``), in the factor's unit; ``{}`` for
+    sliders without a calibration."""
+    if sliders.unit_offset is None or sliders.effect_per_unit is None:
+        return {}
+    values = np.asarray(values, dtype=np.float64)
+    out = {}
+    for k, name in enumerate(gait.CLAIMED_FACTORS):
+        if k in sweeps:
+            decoded = np.asarray(sweeps[k][name], dtype=np.float64)
+            asked = np.broadcast_to(sliders.unit_offset[k] + sliders.effect_per_unit[k] * values, decoded.shape)
+            out[name] = {"slider": k + 1, **check_line(asked, decoded)}
+    return out
