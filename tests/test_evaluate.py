@@ -334,3 +334,17 @@ def test_the_evaluate_stage_metric_is_the_headline_and_the_full_report_an_out():
     stage = next(s for s in stages if s.name == "evaluate")
     assert [o.def_path for o in stage.outs if o.metric] == ["reports/headline.json"]
     assert "reports/metrics.json" in [o.def_path for o in stage.outs if not (o.metric or o.plot)]
+
+
+def test_claims_table_shows_the_true_factor_scores_and_the_calibration_check():
+    dci = {"disentanglement": 0.7, "informativeness": 0.9}
+    scores = {"factors": ["a", "b", "c"], "mig": 0.61, "mig_null95": 0.05, "mig_excess": 0.56, "sap": 0.9,
+              "sap_null95": 0.1, "sap_excess": 0.8, "dci": dci}  # fmt: skip
+    metrics = {"disentanglement_true": {"vae_sliders": scores, "measured_vs_true": {"step_left": {"pearson": 1.0}}},
+               "calibration": {"turning": {"slider": 3, "mae": 2.5, "bias": -0.4, "slope": 0.93, "r2": 0.88,
+                                           "n": 2500}}}  # fmt: skip
+    text = report.claims_markdown({"code": "vae_sliders"}, metrics)
+    assert "## Disentanglement against the true factors" in text and "| vae_sliders | 3 | 0.61 |" in text
+    assert "measured_vs_true |" not in text  # not a code
+    assert "| turning | 3 | 2.5 | -0.4 | 0.93 | 0.88 | 2500 |" in text
+    assert "## Disentanglement against the measured factors" not in text  # no such block given

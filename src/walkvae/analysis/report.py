@@ -91,6 +91,7 @@ HEADLINE = {
     "latent.total_correlation": "latent.total_correlation",
     "sliders.mig": "disentanglement.vae_sliders.mig",
     "sliders.sap_excess": "disentanglement.vae_sliders.sap_excess",
+    "sliders.true_mig_excess": "disentanglement_true.vae_sliders.mig_excess",
     "generated.foot_skating_cm_s": "quality.generated.foot_skating_cm_s",
 }
 
@@ -273,23 +274,34 @@ def claims_markdown(claims: Mapping, metrics: Mapping | None = None) -> str:
             f"| {code} | {entry.get('reading')} | {roles.get('left')}, {roles.get('right')}, "
             f"{roles.get('turning')} | " + " | ".join(entry[c]["status"] for c in ("C1", "C2", "C3", "C4")) + " |"
         )
-    if metrics and metrics.get("disentanglement"):
-        lines += [
-            "",
-            "## Disentanglement against the measured factors (held out)",
-            "",
-            "| code | factors | MIG | MIG null95 | MIG excess | SAP | SAP excess | DCI D | DCI I |",
-            "|---|---|---|---|---|---|---|---|---|",
-        ]
-        for code, d in metrics["disentanglement"].items():
-            if d:
-                dci = d.get("dci") or {}
-                lines.append(
-                    f"| {code} | {len(d['factors'])} | {_fmt(d['mig'])} | {_fmt(d['mig_null95'])} | "
-                    f"{_fmt(d['mig_excess'])} | {_fmt(d['sap'])} | {_fmt(d['sap_excess'])} | "
-                    f"{_fmt(dci.get('disentanglement'))} | {_fmt(dci.get('informativeness'))} |"
-                )
+    metrics = metrics or {}
+    for key, title in (("disentanglement", "Disentanglement against the measured factors (held out)"),
+                       ("disentanglement_true", "Disentanglement against the true factors (held out, the clip as "
+                                                "the sample)")):  # fmt: skip
+        if metrics.get(key):
+            lines += ["", f"## {title}", "", *disentanglement_rows(metrics[key])]
+    if metrics.get("calibration"):
+        lines += ["", "## Calibrated sliders: the factor asked for against the decoded one (m, deg/s)", "",
+                  "| factor | slider | MAE | bias | slope | R² | settings |",
+                  "|---|---|---|---|---|---|---|"]  # fmt: skip
+        lines += [f"| {factor} | {c['slider']} | {_fmt(c['mae'])} | {_fmt(c['bias'])} | {_fmt(c['slope'])} | "
+                  f"{_fmt(c['r2'])} | {c['n']} |" for factor, c in metrics["calibration"].items()]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def disentanglement_rows(block: Mapping) -> list[str]:
+    """The table of a ``disentanglement`` block: MIG and SAP with their null, DCI, per code."""
+    rows = ["| code | factors | MIG | MIG null95 | MIG excess | SAP | SAP excess | DCI D | DCI I |",
+            "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for code, d in block.items():
+        if d and "mig" in d:
+            dci = d.get("dci") or {}
+            rows.append(
+                f"| {code} | {len(d['factors'])} | {_fmt(d['mig'])} | {_fmt(d['mig_null95'])} | "
+                f"{_fmt(d['mig_excess'])} | {_fmt(d['sap'])} | {_fmt(d['sap_excess'])} | "
+                f"{_fmt(dci.get('disentanglement'))} | {_fmt(dci.get('informativeness'))} |"
+            )
+    return rows
 
 
 #: ``analysis.evaluate.plots_cfg``: the slider values of the grid figure, the frames of the strips, the
