@@ -209,6 +209,9 @@ def test_configs_compose_and_instantiate():
     assert sweep["model"]["latent_dim"] == 3
     ae = compose(["experiment=ae"])
     assert ae["model"]["variational"] is False and ae["train"]["beta"]["max"] == 0.0
+    pipeline = compose()["train"]  # the baseline trains beside the pipeline's model, never over its outputs
+    written = ("out_dir", "metrics_file")
+    assert {ae["train"][k] for k in written}.isdisjoint({pipeline[k] for k in written})
     assert compose(["model=conv_ae"])["model"]["variational"] is False
     gpu, ddp = compose(["trainer=gpu"])["trainer"], compose(["trainer=ddp"])["trainer"]
     assert gpu["accelerator"] == "gpu" and ddp["strategy"] == "ddp" and ddp["devices"] >= 2

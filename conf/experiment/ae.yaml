@@ -4,6 +4,9 @@ defaults:
   - override /model: conv_ae
 
 train:
+  # beside the pipeline's model, not over it: models/vae and reports/train_metrics.json are the train stage's
+  out_dir: ${paths.models}/ae
+  metrics_file: ${paths.models}/ae/train_metrics.json
   beta:
     max: 0.0
   mlflow:
