@@ -302,7 +302,6 @@ def quadratic_readout(mu: np.ndarray, covariates: np.ndarray, sliders: Sliders, 
     the quadratic one 0.16 and 0.04 (README, The quadratic readout)."""
     centred, target = readout_rows(mu, covariates, sliders)
     sd = np.maximum(centred.std(axis=0), 1e-12)
-    i, j = np.triu_indices(centred.shape[1])
     terms = np.concatenate([centred / sd, quadratic_terms(centred / sd)], axis=1)
     term_mean, target_mean = terms.mean(axis=0), target.mean(axis=0)
     x = terms - term_mean
@@ -310,7 +309,7 @@ def quadratic_readout(mu: np.ndarray, covariates: np.ndarray, sliders: Sliders, 
     gram = x.T @ x + lam * np.eye(x.shape[1])  # singular only without a ridge and with few windows: min-norm
     weights = np.linalg.lstsq(gram, x.T @ (target - target_mean), rcond=None)[0]
     linear, quadratic = weights[: len(sd)], weights[len(sd):]
-    return {"readout": linear / sd[:, None], "readout_quadratic": quadratic / (sd[i] * sd[j])[:, None],
+    return {"readout": linear / sd[:, None], "readout_quadratic": quadratic / quadratic_terms(sd)[:, None],
             "readout_offset": target_mean - term_mean @ weights}  # fmt: skip
 
 
