@@ -9,6 +9,7 @@ import pytest
 from conf_sections import conf_section
 from walkvae.analysis import calibration, decouple, gait, pca
 from walkvae.sections import ParamsError
+from walkvae.synthesis.decode import SliderBasis
 
 CALIBRATION = calibration.CalibrationConfig.from_config(conf_section("analysis.pca.calibration"))
 NAMES = ("step_left", "step_right", "turning", "cos_phase", "sin_phase")
@@ -109,3 +110,27 @@ def test_a_slider_file_with_half_a_calibration_is_refused(tmp_path):
     pca.save_sliders(sliders, tmp_path / "sliders.npz")
     with pytest.raises(ValueError, match="effect_per_unit and unit_offset of one shape"):
         pca.load_sliders(tmp_path / "sliders.npz")
+
+
+def test_a_slider_whose_factor_the_decoder_never_shows_is_left_uncalibrated(monkeypatch):
+    # an untrained model decodes clips without a left step: its slider keeps the label it had and no unit
+    linear = sweeps_of(bend=0.0)
+
+    def no_left_step(*args, **kwargs):
+        return [{**sweep, "step_left": np.full_like(sweep["step_left"], np.nan)} for sweep in linear(*args, **kwargs)]
+
+    monkeypatch.setattr(decouple, "sweep_directions", no_left_step)
+    logged = []
+    decoupled = replace(factor_sliders(), effect_per_unit=np.array([0.04, 0.05, 24.0]))
+    out = calibration.calibrate(decoupled, None, None, None, replace(CALIBRATION, bases=20), seed=0,
+                                log=logged.append)  # fmt: skip
+    assert np.isnan(out.unit_offset[0]) and out.effect_per_unit[0] == 0.04
+    np.testing.assert_allclose(out.unit_offset[1:], DECODED_MEAN[1:], atol=1e-9)
+    assert logged[0].startswith("pca: slider 1 (step_left) left uncalibrated: the decoded clips show its factor")
+    sweeps = dict(enumerate(no_left_step(None, None, None, np.zeros((3, 4, LATENT)), np.eye(3, LATENT),
+                                         np.array([-1.0, 0.0, 1.0]))))  # fmt: skip
+    assert set(calibration.check_block(out, sweeps, [-1.0, 0.0, 1.0])) == {"step_right", "turning"}
+    basis = SliderBasis(out.basis, out.mean, out.scale, method=out.method, factors=out.factors,
+                        factor_sd=out.factor_sd, effect_per_unit=out.effect_per_unit, unit_offset=out.unit_offset)
+    assert basis.units()[0] is None and basis.units()[1]["unit"] == "cm"
+    assert basis.labels()[0] == "1 · left step (+4.0 cm per unit decoded)"

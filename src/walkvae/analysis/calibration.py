@@ -59,13 +59,25 @@ class Line:
     n: int
 
 
-def fit_line(values: np.ndarray, decoded: np.ndarray) -> Line:
-    """The least-squares line of ``decoded [B, V]`` (NaN where the factor was not observed) against the
-    swept ``values [V]``, pooled over the bases ``B``."""
+def observed_points(values: np.ndarray, decoded: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(value, factor)`` of every setting of ``decoded [B, V]`` (swept over ``values [V]``) at which the
+    factor was observed (not NaN)."""
     x = np.broadcast_to(np.asarray(values, dtype=np.float64)[None, :], np.shape(decoded))
     y = np.asarray(decoded, dtype=np.float64)
     seen = np.isfinite(y)
-    x, y = x[seen], y[seen]
+    return x[seen], y[seen]
+
+
+def can_fit_line(values: np.ndarray, decoded: np.ndarray) -> bool:
+    """Whether the factor was observed at two or more of the swept values (a model that does not walk yet
+    decodes clips with no step)."""
+    return len(np.unique(observed_points(values, decoded)[0])) >= 2
+
+
+def fit_line(values: np.ndarray, decoded: np.ndarray) -> Line:
+    """The least-squares line of ``decoded [B, V]`` (NaN where the factor was not observed) against the
+    swept ``values [V]``, pooled over the bases ``B``."""
+    x, y = observed_points(values, decoded)
     if len(np.unique(x)) < 2:
         raise ValueError(f"a calibration line needs the factor observed at two or more values, got {len(x)} point(s)")
     per_unit, offset = np.polyfit(x, y, 1)
@@ -87,18 +99,25 @@ def calibration_sweeps(sliders: Sliders, model, normalizer, body: gait.Body, cfg
 def calibrate(sliders: Sliders, model, normalizer, body: gait.Body, cfg: CalibrationConfig, seed: int,
               batch_size: int = 512, log: Callable[[str], None] = print) -> Sliders:  # fmt: skip
     """The sliders with each claimed factor slider's :class:`Line` (``unit_offset``, ``effect_per_unit`` in
-    the factor's unit: m, deg/s) measured on decoded sweeps."""
+    the factor's unit: m, deg/s) measured on decoded sweeps. A slider whose factor the decoded clips do not
+    show at two or more values is left uncalibrated (``unit_offset`` NaN, its ``effect_per_unit`` as it was)."""
     names = gait.CLAIMED_FACTORS
     if tuple(sliders.factors[: len(names)]) != names:
         raise ValueError(f"analysis.pca.calibration needs sliders fitted to {names} (a regression or decoded "
                          f"method), got method {sliders.method!r} with factors {sliders.factors}")  # fmt: skip
     sweeps = calibration_sweeps(sliders, model, normalizer, body, cfg, seed, batch_size)
-    lines = [fit_line(cfg.values, sweep[name]) for sweep, name in zip(sweeps, names, strict=True)]
-    for k, (name, line) in enumerate(zip(names, lines, strict=True)):
+    before = np.full(len(names), np.nan) if sliders.effect_per_unit is None else sliders.effect_per_unit
+    offset, per_unit = np.full(len(names), np.nan), np.array(before[: len(names)], dtype=np.float64)
+    for k, (sweep, name) in enumerate(zip(sweeps, names, strict=True)):
+        if not can_fit_line(cfg.values, sweep[name]):
+            log(f"pca: slider {k + 1} ({name}) left uncalibrated: the decoded clips show its factor at fewer than "
+                f"two of the values {list(cfg.values)}")  # fmt: skip
+            continue
+        line = fit_line(cfg.values, sweep[name])
+        offset[k], per_unit[k] = line.offset, line.per_unit
         log(f"pca: calibrated slider {k + 1} ({name}, m or deg/s): {line.offset:.3f} {line.per_unit:+.3f} per unit, "
             f"residual SD {line.residual_sd:.3f} over {line.n} decoded settings of {cfg.bases} bases")  # fmt: skip
-    return replace(sliders, unit_offset=np.array([line.offset for line in lines]),
-                   effect_per_unit=np.array([line.per_unit for line in lines]))  # fmt: skip
+    return replace(sliders, unit_offset=offset, effect_per_unit=per_unit)
 
 
 def check_line(asked: np.ndarray, decoded: np.ndarray) -> dict[str, float]:
@@ -118,13 +137,13 @@ def check_line(asked: np.ndarray, decoded: np.ndarray) -> dict[str, float]:
 def check_block(sliders: Sliders, sweeps: Mapping[int, Mapping[str, np.ndarray]], values) -> dict[str, dict]:
     """``calibration.<factor>``: :func:`check_line` of each calibrated factor slider that the claims swept
     (``sweeps``: slider index -> ``{factor: [B, V]}`` over ``values``), in the factor's unit; ``{}`` for
-    sliders without a calibration."""
+    sliders without a calibration, and no entry for a slider left uncalibrated."""
     if sliders.unit_offset is None or sliders.effect_per_unit is None:
         return {}
     values = np.asarray(values, dtype=np.float64)
     out = {}
     for k, name in enumerate(gait.CLAIMED_FACTORS):
-        if k in sweeps:
+        if k in sweeps and np.isfinite(sliders.unit_offset[k]) and np.isfinite(sliders.effect_per_unit[k]):
             decoded = np.asarray(sweeps[k][name], dtype=np.float64)
             asked = np.broadcast_to(sliders.unit_offset[k] + sliders.effect_per_unit[k] * values, decoded.shape)
             out[name] = {"slider": k + 1, **check_line(asked, decoded)}

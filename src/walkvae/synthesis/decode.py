@@ -74,7 +74,8 @@ class SliderBasis:
                 out.append(f"{k + 1} · {effect_label(measured)}")
             elif k < len(self.factors) and self.factors[k] in FACTOR_LABELS and self.factor_sd is not None:
                 name, unit, per = FACTOR_LABELS[self.factors[k]]
-                decoded = self.effect_per_unit is not None and k < len(self.effect_per_unit)
+                decoded = (self.effect_per_unit is not None and k < len(self.effect_per_unit)
+                           and bool(np.isfinite(self.effect_per_unit[k])))  # fmt: skip
                 size, how = (self.effect_per_unit[k], " decoded") if decoded else (self.factor_sd[k], "")
                 change = f" ({size * per:+.1f} {unit} per unit{how})" if unit else ""
                 out.append(f"{k + 1} · {name}{change}")
@@ -139,7 +140,7 @@ class SliderBasis:
         out: list[dict | None] = []
         for k in range(self.n_sliders):
             label = FACTOR_LABELS.get(self.factors[k]) if k < min(calibrated, len(self.factors)) else None
-            if label is None:
+            if label is None or not np.isfinite([self.unit_offset[k], self.effect_per_unit[k]]).all():
                 out.append(None)
                 continue
             _, unit, per = label
