@@ -443,8 +443,9 @@ def _parse_values(piece: bytes) -> np.ndarray | None:
 def _within(values: np.ndarray, bounds: np.ndarray) -> bool:
     """Whether every column of ``values [n, C]`` is within its ``bounds [C]`` in magnitude (NaN is not):
     first against the tightest bound over all columns, which real files pass in one reduction."""
-    largest = np.abs(values).max()
-    return bool(largest <= bounds.min() or (np.abs(values).max(axis=0) <= bounds).all())
+    tightest = bounds.min()
+    return bool((values.max() <= tightest and values.min() >= -tightest)  # no copy of the values
+                or (np.abs(values).max(axis=0) <= bounds).all())
 
 
 def _count_newlines(data: bytes) -> int:
@@ -619,13 +620,16 @@ def _through_first_line_end(stream: BinaryIO, start: bytes) -> bytes:
 
 
 def _line_start(data: bytes, index: int) -> int:
-    """Byte position where the 0-based line ``index`` of ``data`` starts (``len(data)`` past the end)."""
-    position = 0
-    for _ in range(index):
-        position = data.find(b"\n", position) + 1
-        if not position:
-            return len(data)
-    return position
+    """Byte position where the 0-based line ``index`` of ``data`` starts (``len(data)`` past the end).
+    Found back from the end, as the first frame line is among the last lines of the head it is looked
+    for in (the hierarchy before it is hundreds of lines)."""
+    later_line_ends = data.count(b"\n") - index  # line ends after the one that ends line index - 1
+    if index == 0 or later_line_ends < 0:
+        return 0 if index == 0 else len(data)
+    position = len(data)
+    for _ in range(later_line_ends + 1):
+        position = data.rfind(b"\n", 0, position)
+    return position + 1
 
 
 def _read_stream(stream: BinaryIO, size: int, path: str, unit_scale: float,

@@ -73,7 +73,8 @@ def from_euler(angles: np.ndarray, order: str, degrees: bool = False, out: np.nd
 
     ``order="ZYX"`` gives ``Rz(a0) * Ry(a1) * Rx(a2)``, the BVH channel convention.
     """
-    angles = np.moveaxis(np.asarray(angles, dtype=np.float64), -1, 0)
+    angles = np.asarray(angles, dtype=np.float64)
+    angles = angles.transpose(angles.ndim - 1, *range(angles.ndim - 1))  # [3, ...] (np.moveaxis, 5x cheaper)
     c, s = _half_angle_cos_sin(angles, np.pi / 180.0 if degrees else 1.0)  # [K, ...], contiguous per angle
     axes = [AXIS_INDEX[a] for a in order.upper()]
     if len(set(axes)) == len(axes) == 3:
@@ -96,10 +97,10 @@ def _tait_bryan(c: np.ndarray, s: np.ndarray, axes: list[int], out: np.ndarray |
     plus, minus = (np.add, np.subtract) if j == (i + 1) % 3 else (np.subtract, np.add)  # e_i x e_j = ±e_k
     cacb, sasb, sacb, casb = c[0] * c[1], s[0] * s[1], s[0] * c[1], c[0] * s[1]
     q = np.empty((*c.shape[1:], 4)) if out is None else out
-    q[..., 0] = minus(cacb * c[2], sasb * s[2])
-    q[..., 1 + i] = plus(sacb * c[2], casb * s[2])
-    q[..., 1 + j] = minus(casb * c[2], sacb * s[2])
-    q[..., 1 + k] = plus(cacb * s[2], sasb * c[2])
+    minus(cacb * c[2], sasb * s[2], out=q[..., 0])  # each sum straight into its component: no copy
+    plus(sacb * c[2], casb * s[2], out=q[..., 1 + i])
+    minus(casb * c[2], sacb * s[2], out=q[..., 1 + j])
+    plus(cacb * s[2], sasb * c[2], out=q[..., 1 + k])
     return q
 
 
