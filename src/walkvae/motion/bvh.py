@@ -452,9 +452,9 @@ def _count_newlines(data: bytes) -> int:
     return int(np.count_nonzero(np.frombuffer(data, dtype=np.uint8) == ord("\n")))  # SIMD: 4x bytes.count
 
 
-def _line_pieces(start: bytes, stream: BinaryIO, size: int) -> Iterator[bytes]:
+def _line_pieces(start: bytes | memoryview, stream: BinaryIO, size: int) -> Iterator[bytes]:
     """``start`` and then the rest of ``stream``, in pieces of about ``size`` bytes that end at a line end
-    (the last one at the end of the file)."""
+    (the last one at the end of the file). Each piece is joined from views of the bytes read: one copy."""
     pending = [start]  # the bytes after the last line end seen
     while True:
         more = stream.read(size)
@@ -466,8 +466,9 @@ def _line_pieces(start: bytes, stream: BinaryIO, size: int) -> Iterator[bytes]:
         if not cut:
             pending.append(more)
             continue
-        yield b"".join([*pending, more[:cut]]) if any(pending) else more[:cut]
-        pending = [more[cut:]]
+        read = memoryview(more)
+        yield b"".join([*pending, read[:cut]])
+        pending = [read[cut:]]
 
 
 @functools.lru_cache(maxsize=256)
@@ -583,10 +584,13 @@ def _skeleton_of(lines: list[str], motion_line: int, path: str, has_motion: bool
     return _build_skeleton(joints, unit_scale)
 
 
-def _read_head(stream: BinaryIO, start: bytes) -> tuple[bytes, bytes]:
-    """``(head, rest)``: the bytes up to the end of the ``MOTION`` line and the header lines after it
-    (or the whole file when it has no such line), and those read past them."""
-    buf, searched, more = bytearray(start), 0, start
+def _read_head(stream: BinaryIO, start: bytes) -> tuple[bytes, int]:
+    """``(data, end)``: the bytes read (``start``, and more of ``stream`` where the head goes on past
+    it) and where in them the head ends: after the ``MOTION`` line and the header lines after it (or
+    at the end of the file when it has no such line). Searched in ``start`` itself, which holds the
+    head of every real file: only a longer head is copied into a growing buffer."""
+    buf: bytes | bytearray = start
+    searched, more = 0, start
     while True:
         match = _MOTION_LINE_BYTES.search(buf, searched)
         if match is not None and (match.end() < len(buf) or not more):
@@ -596,13 +600,15 @@ def _read_head(stream: BinaryIO, start: bytes) -> tuple[bytes, bytes]:
                 if not end:
                     break
             else:
-                return bytes(buf[:end]), bytes(buf[end:])
+                return bytes(buf), end
             searched = match.start()
         elif match is None:
             searched = buf.rfind(b"\n") + 1  # a MOTION line can only start on the last, unfinished line
         if not more:
-            return bytes(buf), b""
+            return bytes(buf), len(buf)
         more = stream.read(CHUNK_BYTES)
+        if isinstance(buf, bytes):
+            buf = bytearray(buf)  # grown in place from here on: appending to bytes would copy it each time
         buf += more
 
 
@@ -640,7 +646,8 @@ def _read_stream(stream: BinaryIO, size: int, path: str, unit_scale: float,
         data = (start + stream.read()).replace(b"\r", b"\n")
         stream, size = io.BytesIO(data), len(data)
         start = stream.read(CHUNK_BYTES)
-    head, rest = _read_head(stream, start)
+    data, head_end = _read_head(stream, start)
+    head = data[:head_end]
     text = _decode(head, path)
     lines, motion_line, after_motion = _split_sections(text, path)
     skeleton = _skeleton_of(lines, motion_line, path, after_motion is not None, unit_scale, limits)
@@ -648,7 +655,7 @@ def _read_stream(stream: BinaryIO, size: int, path: str, unit_scale: float,
     offset = _line_start(head, first)
     num_channels = sum(len(c) for c in skeleton.channels)
     capacity = min(frames, (size - offset + 1) // (2 * num_channels))  # a frame line is >= 2 bytes a value
-    pieces = _line_pieces(head[offset:] + rest, stream, CHUNK_BYTES)
+    pieces = _line_pieces(memoryview(data)[offset:], stream, CHUNK_BYTES)
     rotations, positions = _read_frames(pieces, first, frames, capacity, skeleton, unit_scale, limits, path)
     motion = Motion(skeleton, rotations, positions, fps=fps_from_frame_time(frame_time), source=path)
     return motion, frame_time
