@@ -97,9 +97,25 @@ class _Token(NamedTuple):
 
 _MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE | re.IGNORECASE | re.ASCII)
 _MOTION_LINE_BYTES = re.compile(rb"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE | re.IGNORECASE)
+_MOTION_WORD = re.compile(r"MOTION", re.IGNORECASE | re.ASCII)
+_MOTION_WORD_BYTES = re.compile(rb"MOTION", re.IGNORECASE)
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)", re.IGNORECASE | re.ASCII)
 _COUNT = re.compile(r"\d+", re.ASCII)
 _WORD = re.compile(r"\S+")
+
+
+def _find_motion_line(data: str | bytes | bytearray, start: int = 0) -> re.Match | None:
+    """``_MOTION_LINE.search(data, start)`` (its bytes twin for bytes; ``start`` at a line start): the
+    line pattern tried only on the lines holding the word, which a plain search finds three times as
+    fast as the line pattern scans the hierarchy before it."""
+    text = isinstance(data, str)
+    line, word = (_MOTION_LINE, _MOTION_WORD) if text else (_MOTION_LINE_BYTES, _MOTION_WORD_BYTES)
+    for found in word.finditer(data, start):
+        line_start = max(data.rfind("\n" if text else b"\n", start, found.start()) + 1, start)
+        match = line.match(data, line_start)
+        if match is not None:
+            return match
+    return None
 
 
 def _parse_float(text: str) -> float | None:
@@ -182,7 +198,7 @@ def _split_sections(text: str, path: str) -> tuple[list[str], int, str | None]:
     (a CR before it is whitespace)."""
     if not text.strip():
         raise BVHError(path, 1, "empty file")
-    match = _MOTION_LINE.search(text)
+    match = _find_motion_line(text)
     head = text if match is None else text[: match.start()]
     lines = head.split("\n")
     if match is not None:
@@ -592,7 +608,7 @@ def _read_head(stream: BinaryIO, start: bytes) -> tuple[bytes, int]:
     buf: bytes | bytearray = start
     searched, more = 0, start
     while True:
-        match = _MOTION_LINE_BYTES.search(buf, searched)
+        match = _find_motion_line(buf, searched)
         if match is not None and (match.end() < len(buf) or not more):
             end = match.end()
             for _ in range(_HEADER_LINES + 1):  # the MOTION line's end, then the header lines
