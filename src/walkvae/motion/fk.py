@@ -46,8 +46,9 @@ _FEW_FRAMES = 128
 # quat.mul's four sums, each as (index of a_i * b_j among the 16 products, sign) in quat.mul's order
 _MUL_TERMS = np.array([[0, 5, 10, 15], [1, 4, 11, 14], [2, 7, 8, 13], [3, 6, 9, 12]])
 _MUL_SIGNS = np.array([[1.0, -1.0, -1.0, -1.0], [1.0, 1.0, 1.0, -1.0], [1.0, -1.0, 1.0, 1.0], [1.0, 1.0, -1.0, 1.0]])
-# quat._cross's three differences u_i * v_j - u_k * v_l, as indices among the 9 products
-_CROSS_PLUS, _CROSS_MINUS = np.array([5, 6, 1]), np.array([7, 2, 3])
+# quat._cross's three differences u_i * v_j - u_k * v_l, as indices among the 9 products: the three
+# u_i * v_j, then the three u_k * v_l
+_CROSS_TERMS = np.array([5, 6, 1, 7, 2, 3])
 
 
 def _mul_few(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -62,8 +63,8 @@ def _mul_few(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _cross_few(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``quat._cross`` bit for bit: the same products and differences, gathered."""
     products = u[..., :, None] * v[..., None, :]
-    products = products.reshape(products.shape[:-2] + (9,))
-    return products[..., _CROSS_PLUS] - products[..., _CROSS_MINUS]
+    terms = products.reshape(products.shape[:-2] + (9,))[..., _CROSS_TERMS]  # one gather for both halves
+    return terms[..., :3] - terms[..., 3:]
 
 
 def _rotate_few(q: np.ndarray, v: np.ndarray) -> np.ndarray:
