@@ -97,9 +97,25 @@ class _Token(NamedTuple):
 
 _MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE | re.IGNORECASE | re.ASCII)
 _MOTION_LINE_BYTES = re.compile(rb"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE | re.IGNORECASE)
+_MOTION_WORD = re.compile(r"MOTION", re.IGNORECASE | re.ASCII)
+_MOTION_WORD_BYTES = re.compile(rb"MOTION", re.IGNORECASE)
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)", re.IGNORECASE | re.ASCII)
 _COUNT = re.compile(r"\d+", re.ASCII)
 _WORD = re.compile(r"\S+")
+
+
+def _find_motion_line(data: str | bytes | bytearray, start: int = 0) -> re.Match | None:
+    """``_MOTION_LINE.search(data, start)`` (its bytes twin for bytes; ``start`` at a line start): the
+    line pattern tried only on the lines holding the word, which a plain search finds three times as
+    fast as the line pattern scans the hierarchy before it."""
+    text = isinstance(data, str)
+    line, word = (_MOTION_LINE, _MOTION_WORD) if text else (_MOTION_LINE_BYTES, _MOTION_WORD_BYTES)
+    for found in word.finditer(data, start):
+        line_start = max(data.rfind("\n" if text else b"\n", start, found.start()) + 1, start)
+        match = line.match(data, line_start)
+        if match is not None:
+            return match
+    return None
 
 
 def _parse_float(text: str) -> float | None:
@@ -182,7 +198,7 @@ def _split_sections(text: str, path: str) -> tuple[list[str], int, str | None]:
     (a CR before it is whitespace)."""
     if not text.strip():
         raise BVHError(path, 1, "empty file")
-    match = _MOTION_LINE.search(text)
+    match = _find_motion_line(text)
     head = text if match is None else text[: match.start()]
     lines = head.split("\n")
     if match is not None:
@@ -443,17 +459,18 @@ def _parse_values(piece: bytes) -> np.ndarray | None:
 def _within(values: np.ndarray, bounds: np.ndarray) -> bool:
     """Whether every column of ``values [n, C]`` is within its ``bounds [C]`` in magnitude (NaN is not):
     first against the tightest bound over all columns, which real files pass in one reduction."""
-    largest = np.abs(values).max()
-    return bool(largest <= bounds.min() or (np.abs(values).max(axis=0) <= bounds).all())
+    tightest = bounds.min()
+    return bool((values.max() <= tightest and values.min() >= -tightest)  # no copy of the values
+                or (np.abs(values).max(axis=0) <= bounds).all())
 
 
 def _count_newlines(data: bytes) -> int:
     return int(np.count_nonzero(np.frombuffer(data, dtype=np.uint8) == ord("\n")))  # SIMD: 4x bytes.count
 
 
-def _line_pieces(start: bytes, stream: BinaryIO, size: int) -> Iterator[bytes]:
+def _line_pieces(start: bytes | memoryview, stream: BinaryIO, size: int) -> Iterator[bytes]:
     """``start`` and then the rest of ``stream``, in pieces of about ``size`` bytes that end at a line end
-    (the last one at the end of the file)."""
+    (the last one at the end of the file). Each piece is joined from views of the bytes read: one copy."""
     pending = [start]  # the bytes after the last line end seen
     while True:
         more = stream.read(size)
@@ -465,8 +482,9 @@ def _line_pieces(start: bytes, stream: BinaryIO, size: int) -> Iterator[bytes]:
         if not cut:
             pending.append(more)
             continue
-        yield b"".join([*pending, more[:cut]]) if any(pending) else more[:cut]
-        pending = [more[cut:]]
+        read = memoryview(more)
+        yield b"".join([*pending, read[:cut]])
+        pending = [read[cut:]]
 
 
 @functools.lru_cache(maxsize=256)
@@ -582,12 +600,15 @@ def _skeleton_of(lines: list[str], motion_line: int, path: str, has_motion: bool
     return _build_skeleton(joints, unit_scale)
 
 
-def _read_head(stream: BinaryIO, start: bytes) -> tuple[bytes, bytes]:
-    """``(head, rest)``: the bytes up to the end of the ``MOTION`` line and the header lines after it
-    (or the whole file when it has no such line), and those read past them."""
-    buf, searched, more = bytearray(start), 0, start
+def _read_head(stream: BinaryIO, start: bytes) -> tuple[bytes, int]:
+    """``(data, end)``: the bytes read (``start``, and more of ``stream`` where the head goes on past
+    it) and where in them the head ends: after the ``MOTION`` line and the header lines after it (or
+    at the end of the file when it has no such line). Searched in ``start`` itself, which holds the
+    head of every real file: only a longer head is copied into a growing buffer."""
+    buf: bytes | bytearray = start
+    searched, more = 0, start
     while True:
-        match = _MOTION_LINE_BYTES.search(buf, searched)
+        match = _find_motion_line(buf, searched)
         if match is not None and (match.end() < len(buf) or not more):
             end = match.end()
             for _ in range(_HEADER_LINES + 1):  # the MOTION line's end, then the header lines
@@ -595,13 +616,15 @@ def _read_head(stream: BinaryIO, start: bytes) -> tuple[bytes, bytes]:
                 if not end:
                     break
             else:
-                return bytes(buf[:end]), bytes(buf[end:])
+                return bytes(buf), end
             searched = match.start()
         elif match is None:
             searched = buf.rfind(b"\n") + 1  # a MOTION line can only start on the last, unfinished line
         if not more:
-            return bytes(buf), b""
+            return bytes(buf), len(buf)
         more = stream.read(CHUNK_BYTES)
+        if isinstance(buf, bytes):
+            buf = bytearray(buf)  # grown in place from here on: appending to bytes would copy it each time
         buf += more
 
 
@@ -619,13 +642,16 @@ def _through_first_line_end(stream: BinaryIO, start: bytes) -> bytes:
 
 
 def _line_start(data: bytes, index: int) -> int:
-    """Byte position where the 0-based line ``index`` of ``data`` starts (``len(data)`` past the end)."""
-    position = 0
-    for _ in range(index):
-        position = data.find(b"\n", position) + 1
-        if not position:
-            return len(data)
-    return position
+    """Byte position where the 0-based line ``index`` of ``data`` starts (``len(data)`` past the end).
+    Found back from the end, as the first frame line is among the last lines of the head it is looked
+    for in (the hierarchy before it is hundreds of lines)."""
+    later_line_ends = data.count(b"\n") - index  # line ends after the one that ends line index - 1
+    if index == 0 or later_line_ends < 0:
+        return 0 if index == 0 else len(data)
+    position = len(data)
+    for _ in range(later_line_ends + 1):
+        position = data.rfind(b"\n", 0, position)
+    return position + 1
 
 
 def _read_stream(stream: BinaryIO, size: int, path: str, unit_scale: float,
@@ -636,7 +662,8 @@ def _read_stream(stream: BinaryIO, size: int, path: str, unit_scale: float,
         data = (start + stream.read()).replace(b"\r", b"\n")
         stream, size = io.BytesIO(data), len(data)
         start = stream.read(CHUNK_BYTES)
-    head, rest = _read_head(stream, start)
+    data, head_end = _read_head(stream, start)
+    head = data[:head_end]
     text = _decode(head, path)
     lines, motion_line, after_motion = _split_sections(text, path)
     skeleton = _skeleton_of(lines, motion_line, path, after_motion is not None, unit_scale, limits)
@@ -644,7 +671,7 @@ def _read_stream(stream: BinaryIO, size: int, path: str, unit_scale: float,
     offset = _line_start(head, first)
     num_channels = sum(len(c) for c in skeleton.channels)
     capacity = min(frames, (size - offset + 1) // (2 * num_channels))  # a frame line is >= 2 bytes a value
-    pieces = _line_pieces(head[offset:] + rest, stream, CHUNK_BYTES)
+    pieces = _line_pieces(memoryview(data)[offset:], stream, CHUNK_BYTES)
     rotations, positions = _read_frames(pieces, first, frames, capacity, skeleton, unit_scale, limits, path)
     motion = Motion(skeleton, rotations, positions, fps=fps_from_frame_time(frame_time), source=path)
     return motion, frame_time
