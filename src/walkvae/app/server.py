@@ -406,7 +406,7 @@ class ClipRoute:
             more = message.get("more_body", False)
         headers = [(b"content-type", b"application/json")]
         try:
-            status, body = 200, json_bytes(self.logic.clip(parse_body(b"".join(chunks), ClipRequest)))
+            status, body = 200, clip_json(self.logic.clip(parse_body(b"".join(chunks), ClipRequest)))
         except HTTPException as err:  # as FastAPI's handler answers it
             status = err.status_code
             body = json.dumps({"detail": err.detail}, ensure_ascii=False, allow_nan=False,
@@ -474,6 +474,14 @@ def json_bytes(data: dict) -> bytes:
     return json.dumps(data, allow_nan=False, separators=(",", ":")).encode()
 
 
+def clip_json(clip: dict) -> bytes:
+    """A :meth:`SliderApp.clip` response as :func:`json_bytes` writes it, byte for byte, with its frames
+    spliced in: base64 has no character JSON escapes, and the encoder's scan of it was most of the
+    encoding's CPU time."""
+    head, tail = json_bytes({**clip, "frames": ""}).split(b'"frames":""', 1)
+    return b'%s"frames":"%s"%s' % (head, clip["frames"].encode("ascii"), tail)
+
+
 def json_response(data: dict) -> Response:
     return Response(json_bytes(data), media_type="application/json")
 
@@ -497,7 +505,8 @@ def create_app(synth: Synthesizer, settings: AppSettings) -> FastAPI:
     # (on a small CPU the hop and GIL hand-offs cost more than they overlap). Long BVH exports use threads.
     @app.post("/api/clip")
     async def clip(request: Request):
-        return json_response(logic.clip(parse_body(await request.body(), ClipRequest)))
+        return Response(clip_json(logic.clip(parse_body(await request.body(), ClipRequest))),
+                        media_type="application/json")
 
     @app.post("/api/bvh")
     async def bvh(request: Request):
