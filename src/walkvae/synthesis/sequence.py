@@ -113,8 +113,8 @@ def next_clip(synth: Synthesizer, latent: np.ndarray, end_pose: np.ndarray | Non
         return project(place_first(synth.clip_from_latent(latent))), Seam(latent, False, 0.0)
     options = candidates(synth, latent, match, prev_swapped)
     features = synth.decode_features(np.stack([z for z, _ in options]))
-    end_local = local_pose(end_pose)
-    start_local = local_pose(synth.first_frames(features))
+    poses = local_pose(np.concatenate([end_pose[None], synth.first_frames(features)]))  # one pass for all
+    end_local, start_local = poses[0], poses[1:]
     jumps = np.mean(np.linalg.norm(end_local - start_local, axis=-1), axis=-1)
     best = int(np.argmin(jumps))
     clip = np.asarray(synth.integrate(features[best]), dtype=np.float64)  # only the clip kept is integrated
