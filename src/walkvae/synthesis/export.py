@@ -330,7 +330,7 @@ def leading_eigenvector(a: np.ndarray, squarings: int = 8, tolerance: float = 1e
     for _ in range(squarings):
         b = b @ b
     rows = np.arange(len(a))
-    q = b[rows, :, np.argmax(np.abs(b[:, [0, 1, 2, 3], [0, 1, 2, 3]]), axis=1)]
+    q = b[rows, :, np.argmax(np.abs(np.diagonal(b, axis1=1, axis2=2)), axis=1)]
     q /= np.sqrt(np.einsum("fa,fa->f", q, q))[:, None]
     aq = np.einsum("fab,fb->fa", a, q)
     value = np.einsum("fa,fa->f", q, aq)
