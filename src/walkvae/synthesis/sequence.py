@@ -22,6 +22,7 @@ sequence rebuilt from the same list of latents is identical (the app relies on t
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cache
 
 import numpy as np
 
@@ -64,14 +65,24 @@ def seam_jump(end_pose: np.ndarray, start_pose: np.ndarray) -> float:
     return float(np.mean(np.linalg.norm(local_pose(end_pose) - local_pose(start_pose), axis=-1)))
 
 
+@cache
 def fade_weights(num_frames: int, blend_frames: int) -> np.ndarray:
-    """Raised-cosine weights ``[num_frames]``: 1 at frame 0 falling to 0 at ``blend_frames`` and after."""
+    """Raised-cosine weights ``[num_frames]``: 1 at frame 0 falling to 0 at ``blend_frames`` and after
+    (read-only: one array per size, as every clip of a walk or an app has the same)."""
     if blend_frames <= 0:
         w = np.zeros(num_frames)
         w[0] = 1.0
-        return w
-    t = np.clip(np.arange(num_frames) / blend_frames, 0.0, 1.0)
-    return 0.5 * (1.0 + np.cos(np.pi * t))
+    else:
+        w = 0.5 * (1.0 + np.cos(np.pi * np.clip(np.arange(num_frames) / blend_frames, 0.0, 1.0)))
+    w.setflags(write=False)
+    return w
+
+
+@cache
+def fade_reach(num_frames: int, blend_frames: int) -> int:
+    """How many leading frames :func:`fade_weights` weighs above zero."""
+    weights = fade_weights(num_frames, blend_frames)
+    return int(np.flatnonzero(weights)[-1]) + 1 if weights.any() else 0
 
 
 def blend_into(clip: np.ndarray, end_pose: np.ndarray, blend_frames: int) -> np.ndarray:
@@ -131,8 +142,7 @@ def align_and_blend(clip: np.ndarray, end_pose: np.ndarray, offset: np.ndarray, 
     and only the frames the fade reaches are touched.
     """
     aligned = align_to(clip, end_pose)
-    weights = fade_weights(len(clip), blend_frames)
-    reach = int(np.flatnonzero(weights)[-1]) + 1 if weights.any() else 0
+    weights, reach = fade_weights(len(clip), blend_frames), fade_reach(len(clip), blend_frames)
     yaw = body.heading(aligned[:reach])
     aligned[:reach] += weights[:reach, None, None] * body.rotate_y(offset, yaw[:, None])
     return aligned
