@@ -245,9 +245,10 @@ class RigidSkeleton:
                     len(positions), len(kids), 3)
             else:
                 _, joints, kids, lengths = step
-                bone = positions[:, kids] - out[:, joints]
+                parent = out[:, joints]
+                bone = positions[:, kids] - parent
                 norm = np.maximum(np.sqrt(np.einsum("fki,fki->fk", bone, bone))[..., None], 1e-12)
-                out[:, kids] = out[:, joints] + lengths * bone / norm
+                out[:, kids] = parent + lengths * bone / norm
         return out
 
     @cached_property
