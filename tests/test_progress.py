@@ -39,6 +39,7 @@ def loader():
 
 
 def test_one_line_per_epoch_with_losses_speed_and_time_left():
+    quiet_training_log()  # as walkvae.train does: Lightning's own pytree FutureWarning is no news
     out = io.StringIO()
     trainer = L.Trainer(max_epochs=3, accelerator="cpu", logger=False, enable_checkpointing=False,
                         enable_progress_bar=False, enable_model_summary=False, callbacks=[EpochProgress(out)])

@@ -56,7 +56,11 @@ def run_cli(args: list[str], uri: str, timeout: float = 300) -> subprocess.Compl
 # ---------------------------------------------------------------------------------------------- model
 
 
-@pytest.mark.parametrize("width", [9, 15, 25, 4])
+# an even width pads unevenly: torch says so, and the shapes must still be exact
+EVEN = pytest.mark.filterwarnings("ignore:Using padding='same' with even kernel lengths:UserWarning")
+
+
+@pytest.mark.parametrize("width", [9, 15, 25, pytest.param(4, marks=EVEN)])
 def test_shapes_exactly_61_frames(width):
     vae = ConvVAE(latent_dim=20, filter_width=width, channels=(8, 16, 16))
     x = torch.randn(3, 61, 66)
@@ -457,7 +461,9 @@ def test_fast_dev_run_on_real_windows(cmu_pipeline):
 
     from walkvae.data.datamodule import WindowsDataModule
     from walkvae.models.beta_schedule import BetaSigmoid
+    from walkvae.models.progress import quiet_training_log
 
+    quiet_training_log()  # as walkvae.train does: Lightning's own pytree FutureWarning is no news
     cfg = compose()
     dm = WindowsDataModule(cmu_pipeline / "data" / "normalize" / "windows.npz", batch_size=64, max_train_windows=512)
     lit = LitVAE(net=cfg["model"], optimizer=cfg["train"]["optimizer"], gamma=cfg["train"]["loss"]["gamma"])
