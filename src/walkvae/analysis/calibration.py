@@ -77,9 +77,10 @@ def can_fit_line(values: np.ndarray, decoded: np.ndarray) -> bool:
 def fit_line(values: np.ndarray, decoded: np.ndarray) -> Line:
     """The least-squares line of ``decoded [B, V]`` (NaN where the factor was not observed) against the
     swept ``values [V]``, pooled over the bases ``B``."""
+    if not can_fit_line(values, decoded):
+        raise ValueError("a calibration line needs the factor observed at two or more values, got "
+                         f"{int(np.isfinite(decoded).sum())} point(s)")
     x, y = observed_points(values, decoded)
-    if len(np.unique(x)) < 2:
-        raise ValueError(f"a calibration line needs the factor observed at two or more values, got {len(x)} point(s)")
     per_unit, offset = np.polyfit(x, y, 1)
     residual = y - (offset + per_unit * x)
     return Line(float(offset), float(per_unit), float(np.sqrt(np.mean(residual**2))), int(len(x)))

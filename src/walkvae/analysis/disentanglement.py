@@ -421,18 +421,18 @@ def group_representatives(groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def check_constant_per_group(factors: np.ndarray, groups: np.ndarray) -> None:
     """``ValueError`` naming the first group (clip) in which a factor column of ``[N, K]`` varies."""
     first_row, group_of_row = group_representatives(groups)
-    varies = np.any(factors != factors[first_row][group_of_row], axis=1)
+    varies = np.any(factors != factors[first_row[group_of_row]], axis=1)
     if varies.any():
         row = int(np.flatnonzero(varies)[0])
         raise ValueError(f"factors vary within group {np.asarray(groups)[row].item()!r}: clustered scores need "
                          "factors constant per group (a clip's true factors)")  # fmt: skip
 
 
-def group_shuffled_rows(groups: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Row index ``[N]`` that gives every row the first row of another group: with factors constant per
-    group, indexing them with it shuffles the groups' factor values among the groups, each group's rows
-    kept together (the null of clustered data, where a row-level shuffle would break the clusters)."""
-    first_row, group_of_row = group_representatives(groups)
+def group_shuffled_rows(first_row: np.ndarray, group_of_row: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Row index ``[N]`` that gives every row the first row of another group (the groups as
+    :func:`group_representatives` gives them): with factors constant per group, indexing them with it
+    shuffles the groups' factor values among the groups, each group's rows kept together (the null of
+    clustered data, where a row-level shuffle would break the clusters)."""
     return first_row[rng.permutation(len(first_row))][group_of_row]
 
 
@@ -461,12 +461,13 @@ def clustered_scores_with_null(
     if scoring.permutations < 1:
         raise ValueError(f"clustered scores need at least one group shuffle, got {scoring.permutations}")
     check_constant_per_group(factors, groups)
-    n_groups = len(np.unique(np.asarray(groups)))
+    first_row, group_of_row = group_representatives(groups)
+    n_groups = len(first_row)
     bins = bins_for_groups(n_groups, scoring.num_bins, scoring.groups_per_cell)
     code_bins, factor_bins = discretize(codes, bins, scoring.binning), discretize(factors, bins, scoring.binning)
     entropy = discrete_entropy(factor_bins)
     rng = np.random.default_rng(scoring.seed)
-    shuffles = [group_shuffled_rows(groups, rng) for _ in range(scoring.permutations)]
+    shuffles = [group_shuffled_rows(first_row, group_of_row, rng) for _ in range(scoring.permutations)]
 
     def gaps(factor_rows):
         return mutual_info_gap(discrete_mutual_info(code_bins, factor_bins[factor_rows]), entropy)
