@@ -791,6 +791,7 @@ ingest:
   tpose_jump_deg: 15.0
   tpose_blend_growth: 0.05
   tpose_blend_max_s: 0.1
+  lead_in_root_speed_mps: 20.0
   bvh:
     max_depth: 64
     max_joints: 1000

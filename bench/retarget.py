@@ -26,6 +26,14 @@ Motionbuilder map as it is ("undeclared"), each compared with the Motionbuilder 
 ``--flexion`` compares the knee and elbow flexion of the two files themselves (each on its own joints,
 relative to its bind): a gap there is in the motion the files hold, which no retarget can close.
 
+Where the two files of a clip hold different motion (their own knee flexion over time correlates by
+less than ``--agree``: CMU 07_12 and 09_10, whose Daz-style files hold the knees straight for long
+stretches of the walk), the clip is listed and the tables show both all clips and the clips whose files
+agree. Two more rows say what the gap is made of: what is left after taking out the best constant
+offset per joint (the most any one rig map's rest correction could remove) and per joint and clip
+(the subjects' own bind layouts too); and the files' own feet, each relative to its hip joint on the
+file's own skeleton (world axes, both scaled to one leg length): what the retarget is given.
+
 Targets (issue 12): Motionbuilder vs Daz-style ≤ 2 cm mean and ≤ 4 cm p95 over all joints, step
 lengths within 2 cm, turning within 1° per window.
 """
@@ -197,6 +205,48 @@ def bend_deg(points: np.ndarray, a: int, b: int, c: int) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
+def flexion_agreement(a: np.ndarray, b: np.ndarray) -> float:
+    """Correlation over time of two files' knee flexion ``[F, 2]`` (both sides pooled): near 1 where the
+    files hold the same motion."""
+    n = min(len(a), len(b))
+    return float(np.corrcoef(a[:n].ravel(), b[:n].ravel())[0, 1])
+
+
+def without_constant(offsets: list[np.ndarray], per_clip: bool) -> np.ndarray:
+    """Distances ``[F, 21]`` of per-frame joint offsets ``[F, 21, 3]`` (one array per clip) after taking out
+    their mean offset per joint, over all clips or per clip."""
+    if per_clip:
+        return np.concatenate([np.linalg.norm(o - o.mean(axis=0), axis=-1) for o in offsets])
+    every = np.concatenate(offsets)
+    return np.linalg.norm(every - every.mean(axis=0), axis=-1)
+
+
+FEET = (("LeftFoot", "LeftUpLeg"), ("RightFoot", "RightUpLeg"))
+
+
+def scaled_source_points(motion, rig, common) -> np.ndarray:
+    """The file's own mapped joints ``[F, 21, 3]`` (world), scaled so that its leg (hip joint to knee to
+    ankle, median over the clip) is the common skeleton's: the motion the file holds, before any retarget."""
+    g_rot, g_pos = motion_fk(motion)
+    points = rt.source_points(g_rot, g_pos, rt.bind_map(rig, motion.skeleton, common))
+    index = common.skeleton.names.index
+    hip, knee, ankle = (points[:, index(j)] for j in ("LeftUpLeg", "LeftLeg", "LeftFoot"))
+    leg = np.median(np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1))
+    return points * (common_leg_m(common) / leg)
+
+
+def source_feet(points: np.ndarray, common) -> np.ndarray:
+    """Each foot relative to its hip joint ``[F, 2, 3]`` of :func:`scaled_source_points`."""
+    index = common.skeleton.names.index
+    return np.stack([points[:, index(f)] - points[:, index(h)] for f, h in FEET], axis=1)
+
+
+def common_leg_m(common) -> float:
+    """The common skeleton's leg, hip joint to knee to ankle (metres)."""
+    index, offsets = common.skeleton.names.index, common.skeleton.offsets
+    return float(sum(np.linalg.norm(offsets[index(j)]) for j in ("LeftLeg", "LeftFoot")))
+
+
 def features_of(motion, rig, common, settings, fcfg: FeatureConfig, clip: str) -> np.ndarray:
     out, _ = rt.retarget(motion, rig, common, settings, clip)
     positions = global_positions(out)
@@ -214,6 +264,8 @@ def main() -> None:
     parser.add_argument("--flexion", action="store_true",
                         help="also compare the two files' own knee and elbow flexion (no retarget): where the "
                         "files disagree, the motion itself differs")
+    parser.add_argument("--agree", type=float, default=0.9,
+                        help="least correlation of the two files' knee flexion for a clip to count as the same motion")
     parser.add_argument("--odd-bind", action="store_true",
                         help="also the Motionbuilder clips on a +Y-bone, root-on-hip-line, mixed-order, "
                         "partly Z-up rig")
@@ -232,6 +284,8 @@ def main() -> None:
     saved: dict[str, np.ndarray] = {}
     distances, offsets, steps, turns, reports = [], [], [], [], {"cmu": [], "cmu_daz": []}
     flexion_gaps: dict[str, list] = {}
+    agreement, feet_gaps, source_steps = [], [], []
+    rigs = {key: rt.load_rig(rig, common) for key, rig in RIGS.items() if key != "bandai"}
     started = time.perf_counter()
     for name in names:
         mb, mb_drop = read_clip(mb_root / f"{name}.bvh", mb_src, tpose)
@@ -248,11 +302,17 @@ def main() -> None:
             results[key] = (feats, factors)
             reports[key].append(report)
             saved[f"{key}/{name}"] = feats
+        pair = {"cmu": resample(mb.frames(0, n), fps), "cmu_daz": resample(dz.frames(0, n), fps)}
+        mb_flex, dz_flex = (flexions(m, rigs[key], common) for key, m in pair.items())
+        agreement.append(flexion_agreement(mb_flex["knee"], dz_flex["knee"]))
         if args.flexion:
-            mb_flex, dz_flex = (flexions(resample(m, fps), rt.load_rig(RIGS[key], common), common)
-                                for key, m in (("cmu", mb.frames(0, n)), ("cmu_daz", dz.frames(0, n))))
             for joint in FLEXIONS:
                 flexion_gaps.setdefault(joint, []).append((mb_flex[joint] - dz_flex[joint]).ravel())
+        mb_pts, dz_pts = (scaled_source_points(m, rigs[key], common) for key, m in pair.items())
+        feet_gaps.append(np.linalg.norm(source_feet(dz_pts, common) - source_feet(mb_pts, common), axis=-1))
+        mb_k, dz_k = (clip_windows(ClipInput("bench", name, "s", p, fps), fcfg)[2] for p in (mb_pts, dz_pts))
+        source_steps.append(np.abs(np.concatenate([mb_k[s][:w] - dz_k[s][:w] for s in ("step_left", "step_right")
+                                                   for w in [min(len(mb_k[s]), len(dz_k[s]))]])))
         (fa, ka), (fb, kb) = results["cmu"], results["cmu_daz"]
         distances.append(joint_distances(fa, fb))
         offsets.append(joint_offsets(fa, fb))
@@ -276,20 +336,39 @@ def main() -> None:
             reports.setdefault("bandai", []).append(report)
 
     d = np.concatenate(distances)
+    agree = [i for i, r in enumerate(agreement) if r >= args.agree]
     print(f"{len(names)} clips on both rigs, {len(d)} frames at {fps:g} fps; "
           f"retarget + features of both in {seconds:.1f} s")
-    print_table("Motionbuilder vs Daz-style rig, body-local joint positions", {"cmu vs cmu_daz": group_table(d)})
+    differ = [f"{names[i]} (r {r:.2f})" for i, r in enumerate(agreement) if r < args.agree]
+    print(f"files that hold different motion (knee flexion r < {args.agree:g}): {', '.join(differ) or 'none'}")
+    kept = [offsets[i] for i in agree]
+    print_table("Motionbuilder vs Daz-style rig, body-local joint positions", {
+        f"all {len(names)} clips": group_table(d),
+        f"{len(agree)} clips, files agree": group_table(np.concatenate([distances[i] for i in agree])),
+        "  minus a constant per joint": group_table(without_constant(kept, per_clip=False)),
+        "  minus a constant per joint, clip": group_table(without_constant(kept, per_clip=True)),
+    })
+    source_gap = np.concatenate([feet_gaps[i] for i in agree])
+    ankles = [common_skeleton().index(foot) for foot, _ in FEET]
+    retargeted = np.concatenate([distances[i][:, ankles] for i in agree])
+    print(f"the files' own feet relative to their hips ({len(agree)} clips, scaled to the common leg): "
+          f"{100 * source_gap.mean():.2f} / {100 * np.percentile(source_gap, 95):.2f} cm apart "
+          f"(the retargeted ankles: {100 * retargeted.mean():.2f} / {100 * np.percentile(retargeted, 95):.2f})")
     if args.per_joint:
         o = np.concatenate(offsets)
         print("\nper joint, Daz-style minus Motionbuilder (cm): mean distance; mean offset x (left) y (up) z (forward)")
         for j, name in enumerate(common_skeleton().names):
             x, y, z = 100 * o[:, j].mean(axis=0)
             print(f"  {name:16s} {100 * d[:, j].mean():6.2f}   {x:+6.2f} {y:+6.2f} {z:+6.2f}")
-    s, t = np.concatenate(steps), np.concatenate(turns)
-    print(f"\nstep length per window |cmu - cmu_daz|: mean {100 * s.mean():.2f} cm, "
-          f"p95 {100 * np.percentile(s, 95):.2f} cm, max {100 * s.max():.2f} cm ({len(s)} window-legs)")
-    print(f"turning per window |cmu - cmu_daz|: mean {t.mean():.2f}°, p95 {np.percentile(t, 95):.2f}°, "
-          f"max {t.max():.2f}°")
+    for label, rows in ((f"all {len(names)} clips", range(len(names))), (f"{len(agree)} clips, files agree", agree)):
+        s, t = np.concatenate([steps[i] for i in rows]), np.concatenate([turns[i] for i in rows])
+        print(f"\n{label}: step length per window |cmu - cmu_daz|: mean {100 * s.mean():.2f} cm, "
+              f"p95 {100 * np.percentile(s, 95):.2f} cm, max {100 * s.max():.2f} cm ({len(s)} window-legs)")
+        print(f"{label}: turning per window |cmu - cmu_daz|: mean {t.mean():.2f}°, p95 {np.percentile(t, 95):.2f}°, "
+              f"max {t.max():.2f}°")
+    s = np.concatenate([source_steps[i] for i in agree])
+    print(f"the files' own step lengths ({len(agree)} clips, measured on their own joints scaled to the common leg): "
+          f"mean {100 * s.mean():.2f} cm, p95 {100 * np.percentile(s, 95):.2f} cm apart")
     if flexion_gaps:
         print("\nthe files' own flexion, Motionbuilder minus Daz-style, relative to each bind (deg, both sides):")
         for joint, gaps in flexion_gaps.items():

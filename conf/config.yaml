@@ -35,6 +35,10 @@ ingest:
   # Motionbuilder ones start at frame 1), at most tpose_blend_max_s seconds in.
   tpose_blend_growth: 0.05
   tpose_blend_max_s: 0.1
+  # Within those seconds, the frames before the root jumps faster than this (m/s) from one frame to the
+  # next are no motion either (cgspeed files that hold the bind pose at the origin for a few frames
+  # first: CMU 07_12 and 09_10). A source with tpose: false keeps every frame.
+  lead_in_root_speed_mps: 20.0
   # What a BVH file may hold (walkvae.motion.bvh.BVHLimits); a file beyond any limit is skipped with
   # file:line: what. Real rigs: depth <= 11, <= 43 joints, |values| < 1000.
   bvh:

@@ -87,7 +87,7 @@ def test_default_sources_compose():
     assert [s.name for s in sources] == ["cmu"] and sources[0].unit_scale == pytest.approx(CMU_UNIT_M)
     both = sources_from_params(params_with(["data=cmu_bandai"]), base=PROJECT_ROOT)
     assert [s.name for s in both] == ["cmu", "bandai"] and both[1].unit_scale == 0.01 and both[1].tpose == "false"
-    assert tpose_settings(p["ingest"]) == TposeSettings(20.0, 15.0, 0.05, 0.1)
+    assert tpose_settings(p["ingest"]) == TposeSettings(20.0, 15.0, 0.05, 0.1, 20.0)
     assert bvh_limits(p["ingest"]) == DEFAULT_LIMITS  # conf/ spells out the limits of a file read outside it
 
 

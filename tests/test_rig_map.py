@@ -12,7 +12,7 @@ from walkvae import common_skeleton as cs
 from walkvae.cli import FILES_SOURCE
 from walkvae.config import CONF_DIR, compose
 from walkvae.data.ingest import Source, drop_tpose, tpose_settings
-from walkvae.data.tpose import blend_end
+from walkvae.data.tpose import blend_end, lead_in_end
 from walkvae.features import local_frame as lf
 from walkvae.features.windows import retarget_left_out
 from walkvae.motion import quat
@@ -94,6 +94,33 @@ def test_blend_end_finds_where_the_pose_stops_moving_away_from_the_tpose():
     assert blend_end(direct, growth=0.05, max_frames=12) == 1
     endless = two_joint_motion(np.linspace(0, 90, 30))  # never settles: capped
     assert blend_end(endless, growth=0.05, max_frames=12) == 12
+
+
+def test_lead_in_ends_at_the_last_root_jump_near_the_start():
+    swing = 70 + 3 * np.sin(np.arange(30) / 3)
+    held = two_joint_motion(swing)
+    held.positions[:4, 0] = 0.0  # the bind pose at the origin for four frames, then the motion 0.4 m away
+    held.positions[4:, 0] += [0.0, 0.4, 0.0]
+    assert lead_in_end(held, max_root_speed_mps=20.0, max_frames=12) == 4
+    assert lead_in_end(held, max_root_speed_mps=20.0, max_frames=2) == 0  # the jump is past the window
+    walking = two_joint_motion(swing)
+    walking.positions[:, 0, 2] = np.arange(30) * 1.5 / 120  # 1.5 m/s: no jump
+    assert lead_in_end(walking, max_root_speed_mps=20.0, max_frames=12) == 0
+    assert lead_in_end(two_joint_motion([0.0]), max_root_speed_mps=20.0, max_frames=12) == 0
+
+
+@pytest.mark.mocap
+def test_ingest_drops_the_bind_frames_before_the_motion(mocap_root):
+    """CMU 09_10 holds the bind pose at the origin for its first frames on both rigs (four frames on the
+    Motionbuilder rig, converted from ASF/AMC: no T-pose there; five on the Daz-style one, whose frame 0
+    is no T-pose either); 07_12 has a T-pose then a bind frame."""
+    source = Source.from_config("s", {**FILES_SOURCE, "root": str(mocap_root), "unit_scale": 1.0})
+    for folder, unit_scale, clip, frames in (("cmu", CMU_UNIT_M, "09_10", 4), ("cmu_daz", CM_M, "09_10", 5),
+                                             ("cmu", CMU_UNIT_M, "07_12", 2)):
+        motion = read_bvh(mocap_root / folder / f"{clip}.bvh", unit_scale)
+        assert drop_tpose(motion, source, TPOSE)[1] == frames, (folder, clip)
+    keep = Source.from_config("s", {**FILES_SOURCE, "root": str(mocap_root), "unit_scale": 1.0, "tpose": "false"})
+    assert drop_tpose(read_bvh(mocap_root / "cmu" / "09_10.bvh", CMU_UNIT_M), keep, TPOSE)[1] == 0
 
 
 @pytest.mark.mocap

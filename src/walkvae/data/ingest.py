@@ -26,7 +26,7 @@ from typing import TextIO
 
 import numpy as np
 
-from walkvae.data.tpose import blend_end, blend_window, leading_positions
+from walkvae.data.tpose import blend_end, blend_window, lead_in_end, leading_positions
 from walkvae.errors import WalkvaeError
 from walkvae.io import write_motions
 from walkvae.motion.bvh import DEFAULT_LIMITS, BVHError, BVHLimits, read_bvh
@@ -124,12 +124,15 @@ class TposeSettings:
     """``ingest.tpose_*``: frame 0 is a T-pose when both arms are within ``max_elevation_deg`` of
     horizontal and some joint turns by more than ``jump_deg`` between frames 0 and 1. The blend out of
     it lasts while the pose moves away from the T-pose by more than ``blend_growth`` (a fraction of its
-    distance) per frame, at most ``blend_max_s`` seconds (``walkvae.data.tpose``)."""
+    distance) per frame, at most ``blend_max_s`` seconds. Within those seconds, every frame up to a
+    jump of the root faster than ``lead_in_root_speed_mps`` is no motion either
+    (``walkvae.data.tpose``)."""
 
     max_elevation_deg: float
     jump_deg: float
     blend_growth: float
     blend_max_s: float
+    lead_in_root_speed_mps: float
 
 
 @dataclass
@@ -272,19 +275,27 @@ def detect_tpose(motion: Motion, settings: TposeSettings) -> bool:
 
 def drop_tpose(motion: Motion, source: Source, settings: TposeSettings) -> tuple[Motion, int]:
     """The motion without its T-pose frame 0 (per ``source.tpose``) and, where frame 0 looks like one,
-    the blend out of it; and how many frames were dropped (0: none).
+    the blend out of it, and without the frames before a jump of the root near the start
+    (:func:`walkvae.data.tpose.lead_in_end`); and how many frames were dropped (0: none). A source with
+    ``tpose: false`` keeps every frame.
 
     :func:`detect_tpose` and :func:`blend_end` share one forward kinematics of the few leading frames
     they look at, run only once the jump test has passed."""
+    if source.tpose == "false":
+        return motion, 0
+    max_frames = round(settings.blend_max_s * motion.fps)
+    lead_in = lead_in_end(motion, settings.lead_in_root_speed_mps, max_frames)
     looks_like_tpose = False
-    if source.tpose != "false" and _jumps_after_frame0(motion, settings):
-        max_frames = round(settings.blend_max_s * motion.fps)
+    if _jumps_after_frame0(motion, settings):
         positions = leading_positions(motion, blend_window(motion, max_frames))
         looks_like_tpose = arm_elevation_deg(motion, 0, positions[0]) < settings.max_elevation_deg
-    if not (looks_like_tpose or source.tpose == "true"):
-        return motion, 0
-    frames = blend_end(motion, settings.blend_growth, max_frames, positions) if looks_like_tpose else 1
-    return motion.frames(frames), frames
+    tpose = 0
+    if looks_like_tpose:
+        tpose = blend_end(motion, settings.blend_growth, max_frames, positions)
+    elif source.tpose == "true":
+        tpose = 1
+    frames = max(tpose, lead_in)
+    return (motion.frames(frames), frames) if frames else (motion, 0)
 
 
 def _entry(path: Path, status: str, **fields) -> dict:
@@ -381,7 +392,7 @@ def sources_from_params(params: dict, base: Path = Path(".")) -> list[Source]:
 
 #: The keys of ``ingest``: the stage's outputs, the T-pose settings and the BVH reader's limits.
 INGEST_KEYS = ("out_dir", "manifest", "tpose_arm_max_elevation_deg", "tpose_jump_deg", "tpose_blend_growth",
-               "tpose_blend_max_s", "bvh")  # fmt: skip
+               "tpose_blend_max_s", "lead_in_root_speed_mps", "bvh")  # fmt: skip
 
 
 def tpose_settings(ingest_cfg: dict) -> TposeSettings:
@@ -390,7 +401,8 @@ def tpose_settings(ingest_cfg: dict) -> TposeSettings:
     angles = (_positive_number(ingest_cfg[key], f"ingest.{key}", "degrees")
               for key in ("tpose_arm_max_elevation_deg", "tpose_jump_deg"))
     blend = (_positive_number(ingest_cfg[key], f"ingest.{key}", what)
-             for key, what in (("tpose_blend_growth", "a fraction per frame"), ("tpose_blend_max_s", "seconds")))
+             for key, what in (("tpose_blend_growth", "a fraction per frame"), ("tpose_blend_max_s", "seconds"),
+                               ("lead_in_root_speed_mps", "metres per second")))
     return TposeSettings(*angles, *blend)
 
 

@@ -8,6 +8,11 @@ T-pose levels off. So the motion starts at the first frame ``k >= 1`` after whic
 of the joints from their T-pose places (relative to the root, metres) grows by less than ``growth``
 (a fraction) per frame.
 
+Some files start with frames that are not even the T-pose: the bind pose at the origin (CMU 07_12 and
+09_10, on both rigs, before their motion), held for up to five frames at 120 fps and left with a jump
+of the root by one to two metres in one frame. No body moves that fast, so every frame up to the last
+such jump near the start is dropped too (:func:`lead_in_end`).
+
 Pure functions (forward kinematics only): rig-agnostic, any joints, any rotation orders.
 """
 
@@ -51,3 +56,16 @@ def blend_end(motion: Motion, growth: float, max_frames: int, positions: np.ndar
         if distance[k + 1] <= (1.0 + growth) * distance[k]:
             return k
     return last
+
+
+def lead_in_end(motion: Motion, max_root_speed_mps: float, max_frames: int) -> int:
+    """How many leading frames end in a jump of the root: ``k + 1`` for the last frame ``k < max_frames``
+    from which the root moves faster than ``max_root_speed_mps`` to frame ``k + 1``, 0 where it never
+    does (and never the whole clip). Root translations only: no forward kinematics."""
+    last = min(int(max_frames), motion.num_frames - 2)
+    if last < 0:
+        return 0
+    root = motion.positions[: last + 2, 0]
+    step = np.linalg.norm(np.diff(root, axis=0), axis=-1)
+    jumps = np.flatnonzero(step > max_root_speed_mps / motion.fps)
+    return int(jumps[-1]) + 1 if len(jumps) else 0
