@@ -21,7 +21,7 @@ with the Motionbuilder map plus ``bind_pose: none`` and ``up_axis: auto`` ("decl
 Motionbuilder map as it is ("undeclared"), each compared with the Motionbuilder clip on its own map.
 
     .venv/bin/python bench/retarget.py [--clips 02_01 07_01] [--bandai 40] [--save F] [--baseline F] [--per-joint]
-                                       [--odd-bind] [--flexion]
+                                       [--odd-bind] [--flexion] [--agree R] [OVERRIDE ...]
 
 ``--flexion`` compares the knee and elbow flexion of the two files themselves (each on its own joints,
 relative to its bind): a gap there is in the motion the files hold, which no retarget can close.
@@ -221,7 +221,9 @@ def without_constant(offsets: list[np.ndarray], per_clip: bool) -> np.ndarray:
     return np.linalg.norm(every - every.mean(axis=0), axis=-1)
 
 
-FEET = (("LeftFoot", "LeftUpLeg"), ("RightFoot", "RightUpLeg"))
+#: The feet joints, each with the hip joint it is measured from.
+FEET = (("LeftFoot", "LeftUpLeg"), ("LeftToeBase", "LeftUpLeg"), ("RightFoot", "RightUpLeg"),
+        ("RightToeBase", "RightUpLeg"))
 
 
 def scaled_source_points(motion, rig, common) -> np.ndarray:
@@ -236,7 +238,7 @@ def scaled_source_points(motion, rig, common) -> np.ndarray:
 
 
 def source_feet(points: np.ndarray, common) -> np.ndarray:
-    """Each foot relative to its hip joint ``[F, 2, 3]`` of :func:`scaled_source_points`."""
+    """Each ankle and ball of the foot relative to its hip joint ``[F, 4, 3]`` of :func:`scaled_source_points`."""
     index = common.skeleton.names.index
     return np.stack([points[:, index(f)] - points[:, index(h)] for f, h in FEET], axis=1)
 
@@ -264,14 +266,15 @@ def main() -> None:
     parser.add_argument("--flexion", action="store_true",
                         help="also compare the two files' own knee and elbow flexion (no retarget): where the "
                         "files disagree, the motion itself differs")
+    parser.add_argument("overrides", nargs="*", help="configuration overrides, e.g. retarget.ik.arms=false")
     parser.add_argument("--agree", type=float, default=0.9,
                         help="least correlation of the two files' knee flexion for a clip to count as the same motion")
     parser.add_argument("--odd-bind", action="store_true",
                         help="also the Motionbuilder clips on a +Y-bone, root-on-hip-line, mixed-order, "
                         "partly Z-up rig")
     args = parser.parse_args()
-    params = compose(["data=cmu_bandai"])
-    both = compose(["data=cmu_daz"])
+    params = compose(["data=cmu_bandai", *args.overrides])
+    both = compose(["data=cmu_daz", *args.overrides])
     params["data"]["sources"].update(both["data"]["sources"])
     common = rt.common_skeleton(params["skeleton"])
     settings = rt.RetargetSettings.from_config(params["retarget"])
@@ -349,11 +352,13 @@ def main() -> None:
         "  minus a constant per joint, clip": group_table(without_constant(kept, per_clip=True)),
     })
     source_gap = np.concatenate([feet_gaps[i] for i in agree])
-    ankles = [common_skeleton().index(foot) for foot, _ in FEET]
-    retargeted = np.concatenate([distances[i][:, ankles] for i in agree])
-    print(f"the files' own feet relative to their hips ({len(agree)} clips, scaled to the common leg): "
+    feet_joints = [common_skeleton().index(foot) for foot, _ in FEET]
+    retargeted = np.concatenate([distances[i][:, feet_joints] for i in agree])
+    print(f"the files' own feet (ankles, balls) relative to their hips ({len(agree)} clips, scaled to the common leg): "
           f"{100 * source_gap.mean():.2f} / {100 * np.percentile(source_gap, 95):.2f} cm apart "
-          f"(the retargeted ankles: {100 * retargeted.mean():.2f} / {100 * np.percentile(retargeted, 95):.2f})")
+          f"(the retargeted feet: {100 * retargeted.mean():.2f} / {100 * np.percentile(retargeted, 95):.2f}); "
+          f"over 4 cm apart: {np.mean(source_gap > 0.04):.0%} of the files' feet, {np.mean(retargeted > 0.04):.0%} "
+          f"of the retargeted feet")
     if args.per_joint:
         o = np.concatenate(offsets)
         print("\nper joint, Daz-style minus Motionbuilder (cm): mean distance; mean offset x (left) y (up) z (forward)")
