@@ -440,7 +440,7 @@ retarget:
     speed_mps: 0.4
   ik:
     legs: true
-    arms: true
+    arms: false
     lower_root: true
     root_smooth_s: 0.1
   checks:
@@ -481,7 +481,7 @@ model:
   - 32
   - 64
   - 64
-  dropout: 0.2
+  dropout: 0.0
   variational: true
 trainer:
   _target_: lightning.Trainer

@@ -154,9 +154,12 @@ def test_cmu_on_mean_skeleton_keeps_bone_directions_and_reaches_targets(mocap_ro
     d_src = src[:, single] - src[:, sk.parents[single]]
     cos = np.sum(d_got * d_src, -1) / np.linalg.norm(d_got, axis=-1) / np.linalg.norm(d_src, axis=-1)
     assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 0.1
-    # With IK the toes and wrists sit on their targets.
-    _, report = retarget(motion, rig, common, RETARGET)
+    # With IK the toes and wrists sit on their targets (the arms' IK is off by default: the wrists then
+    # follow the arms' bone directions, a centimetre or so from the scaled source wrist).
+    _, report = retarget(motion, rig, common, replace(RETARGET, ik_arms=True))
     assert report["feet_residual_mean_m"] < 1e-3 and report["hands_residual_max_m"] < 1e-3
+    _, report = retarget(motion, rig, common, RETARGET)
+    assert report["feet_residual_mean_m"] < 1e-3 and 1e-3 < report["hands_residual_max_m"] < 0.05
 
 
 # ---------------------------------------------------------------- rest-pose compensation

@@ -353,7 +353,8 @@ def test_training_twice_gives_byte_identical_stage_outputs(synth, mlflow_env, tm
     from walkvae.train import train
 
     windows, stats = synth
-    cfg = compose(tiny_overrides(tmp_path, windows, stats, "run", epochs=2))  # dropout and sampling on
+    # dropout and sampling on
+    cfg = compose([*tiny_overrides(tmp_path, windows, stats, "run", epochs=2), "model.dropout=0.2"])
     runs = []
     for _ in range(2):
         train(cfg)

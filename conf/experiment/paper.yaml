@@ -18,3 +18,5 @@ train:
     root_weight: 1.0  # the paper's plain MSE
   augment:
     mirror: false
+model:
+  dropout: 0.2       # the paper's (the default is 0: README, Dropout)

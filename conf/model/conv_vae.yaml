@@ -7,5 +7,8 @@ latent_dim: 20        # c
 # 7·w + 1 frames (176), i.e. the whole clip. Sweep 9, 15, 25 (all cover the 61 frames).
 filter_width: 25
 channels: [32, 64, 64]   # encoder conv outputs; the decoder mirrors them (sized for a 2-core CPU)
-dropout: 0.2
+# Dropout before every convolution. 0: with the paper's 0.2 the network reconstructs the synthetic test
+# clips 12 % worse than PCA-20 and the leg sliders fail C1/C2 in 3 of 3 seeds; without it, 20 % better
+# than PCA-20 and C1-C4 pass (README, Dropout). experiment=paper: 0.2.
+dropout: 0.0
 variational: true     # false = the plain autoencoder baseline (no sampling, β = 0): model=conv_ae

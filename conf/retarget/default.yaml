@@ -20,7 +20,10 @@ contact:
   speed_mps: 0.4
 ik:
   legs: true          # two-bone IK of each leg: the ball of the foot onto the source's (mapped) ball
-  arms: true          # two-bone IK of each arm: the wrist onto the source's, relative to the shoulder
+  # two-bone IK of each arm: the wrist onto the source's, relative to the shoulder. Off: the arms follow
+  # the source's bone directions, which two rigs agree on, where the wrist's place depends on the source's
+  # arm proportions (Motionbuilder vs Daz-style hands 5.51 -> 4.15 cm, README, The same clips on two rigs)
+  arms: false
   lower_root: true    # lower the hips where a foot target is out of the leg's reach ...
   root_smooth_s: 0.1  # ... smoothly: running max over ±2σ then a Gaussian of σ (seconds)
 # Plausible ranges of the rig checks (src/walkvae/motion/rig_check.py): `walkvae rig check` and this

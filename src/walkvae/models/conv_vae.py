@@ -80,7 +80,7 @@ class ConvVAE(nn.Module):
         latent_dim: c, the latent size (20).
         filter_width: temporal kernel width of every convolution (frames).
         channels: output channels of the three encoder convolutions; the decoder mirrors them.
-        dropout: dropout probability before every convolution (0.2).
+        dropout: dropout probability before every convolution (the paper's 0.2; conf/model: 0).
         variational: sample z = μ + σ·ε in training (True) or use z = μ always (False, plain AE).
     """
 
