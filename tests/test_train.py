@@ -344,6 +344,29 @@ def train_stage_outs() -> list[str]:
 
 
 @pytest.mark.slow
+def test_model_dir_keeps_the_stats_the_training_read(synth, mlflow_env, tmp_path, monkeypatch):
+    """A data stage that reruns while a model trains replaces the stats file under it: the model
+    directory still gets the stats of the windows it was trained on."""
+    import shutil
+
+    import walkvae.train as train_module
+
+    windows, stats = synth
+    local_stats = tmp_path / "stats.npz"
+    shutil.copyfile(stats, local_stats)
+    original = local_stats.read_bytes()
+    staged_files = train_module.staged_files
+
+    def rerun_data_then_stage(out_dir):  # the newer data version lands just before the model files are written
+        np.savez(local_stats, mean=np.full(66, 0.5, np.float32), std=np.full(66, 2.0, np.float32))
+        return staged_files(out_dir)
+
+    monkeypatch.setattr(train_module, "staged_files", rerun_data_then_stage)
+    train_module.train(compose(tiny_overrides(tmp_path, windows, local_stats, "moved", epochs=1)))
+    assert local_stats.read_bytes() != original
+    assert (tmp_path / "moved" / "vae" / "stats.npz").read_bytes() == original
+
+
 def test_training_twice_gives_byte_identical_stage_outputs(synth, mlflow_env, tmp_path):
     """Same data, params and output paths: every file the train stage hands to DVC has the same bytes, so a
     re-run leaves dvc.lock as it was. The run id (mlflow_run.json) differs, and is no DVC out."""

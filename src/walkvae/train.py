@@ -234,7 +234,7 @@ def _epoch_logger(client, run_id: str):
     return log
 
 
-def _write_model_dir(out_dir: Path, lit, ckpt_file: Path, stats_file: Path, config: dict, history: list[dict],
+def _write_model_dir(out_dir: Path, lit, ckpt_file: Path, stats: bytes, config: dict, history: list[dict],
                      run_info: dict) -> None:
     """The model directory of a finished training (:func:`walkvae.models.directory.write_trained`) and its
     loss figure. All but ``mlflow_run.json`` (the run id, not a DVC output) are byte-reproducible."""
@@ -246,7 +246,7 @@ def _write_model_dir(out_dir: Path, lit, ckpt_file: Path, stats_file: Path, conf
 
     state = {k: v.detach().cpu() for k, v in lit.net.eval().state_dict().items()}
     checkpoint = portable_checkpoint(torch.load(ckpt_file, map_location="cpu", weights_only=False))
-    directory.write_trained(out_dir, state, checkpoint, stats_file, config, history, run_info)
+    directory.write_trained(out_dir, state, checkpoint, stats, config, history, run_info)
     title = (f"latent {config['model']['latent_dim']}, width {config['model']['filter_width']}, "
              f"β max {config['train']['beta']['max']:g}")
     plot_loss_curves(history, out_dir / directory.MODEL_FILES["figure"], title=title)
@@ -375,6 +375,9 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
                            tc["data"]["max_train_windows"], tc["seed"], mc["n_frames"], mc["n_channels"], mirror,
                            tc["data"]["turning_balance"], tc["data"]["turning_bins"])
     dm.setup("fit")
+    # the stats as they were when the windows were read: a data stage that reruns during the training
+    # must not hand the model another version's normaliser
+    stats = project_path(tc["data"]["stats"]).read_bytes()
 
     ckpt_dir = project_path(tc["ckpt_root"]) / run_key(cfg)
     last = ckpt_dir / "last.ckpt"
@@ -434,7 +437,7 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
         # run_key go to MLflow and mlflow_run.json)
         config = {"model": mc, "train": tc, "trainer": cfg["trainer"], "metrics": final, "fps": 60.0}
         with staged_files(out_dir) as staging:  # the model files appear together, once the run is logged
-            _write_model_dir(staging, lit, last, project_path(tc["data"]["stats"]), config, rows, run_info)
+            _write_model_dir(staging, lit, last, stats, config, rows, run_info)
             _log_mlflow_outputs(uri, run_id, cfg, staging, lit, dm, final, timing)
         atomic_write_json(metrics_file, {k: v for k, v in final.items() if not isinstance(v, str)})
     shutil.rmtree(ckpt_dir, ignore_errors=True)

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import tempfile
 from pathlib import Path
 
@@ -149,18 +148,19 @@ def check_stats(model_dir: str | Path, stats_path: str | Path, rtol: float = 1e-
 # ------------------------------------------------------------------------------------------------ writing
 
 
-def write_trained(out_dir: Path, state: dict, checkpoint: dict, stats_file: Path, config: dict,
+def write_trained(out_dir: Path, state: dict, checkpoint: dict, stats: bytes, config: dict,
                   history: list[dict], run_info: dict) -> None:
     """Every file :func:`load_trained` and fine-tuning need, each written atomically: the weights
-    ``state`` (and its decoder part), the ``checkpoint``, a copy of the normaliser stats, the config, the
-    per-epoch ``history`` and the MLflow ``run_info`` (the loss figure is the train stage's)."""
+    ``state`` (and its decoder part), the ``checkpoint``, the normaliser ``stats`` (the bytes of the stats
+    file as the training read it), the config, the per-epoch ``history`` and the MLflow ``run_info`` (the
+    loss figure is the train stage's)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     atomic_torch_save(state, out_dir / MODEL_FILES["weights"])
     atomic_torch_save({k: v for k, v in state.items() if k.startswith(DECODER_PREFIXES)},
                       out_dir / MODEL_FILES["decoder"])
     atomic_torch_save(checkpoint, out_dir / MODEL_FILES["checkpoint"])
     with atomic_path(out_dir / MODEL_FILES["stats"]) as tmp:
-        shutil.copyfile(stats_file, tmp)
+        tmp.write_bytes(stats)
     atomic_write_json(out_dir / MODEL_FILES["config"], config)
     atomic_write_json(out_dir / MODEL_FILES["run"], run_info)
     atomic_write_json(out_dir / MODEL_FILES["history"], history)
