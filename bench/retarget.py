@@ -178,15 +178,20 @@ def odd_bind_rows(names, mb_root: Path, mb_src, tpose, fps: float, common, setti
 FLEXIONS = {"knee": ("UpLeg", "Leg", "Foot"), "elbow": ("Arm", "ForeArm", "Hand")}
 
 
-def flexions(motion, rig, common) -> dict[str, np.ndarray]:
-    """Knee and elbow flexion per frame (degrees, both sides pooled ``[F, 2]``) of a source file, measured
-    on its own mapped points and relative to its bind pose: what the file says the limb does, before any
-    retarget. Two files of one capture should agree; where they do not, no retarget can make them."""
+def file_points(motion, rig, common) -> tuple[np.ndarray, np.ndarray]:
+    """A source file's own mapped joints ``[F, 21, 3]`` (world) and the same in its bind pose ``[1, 21, 3]``:
+    the motion the file holds, before any retarget (one forward kinematics for every figure made of it)."""
     g_rot, g_pos = motion_fk(motion)
     bound = rt.bind_map(rig, motion.skeleton, common)
     zero = quat.identity((1, motion.skeleton.num_joints))
     bind = rt.source_points(zero, fk(zero, motion.skeleton.offsets[None], motion.skeleton.parents)[1], bound)
-    points = rt.source_points(g_rot, g_pos, bound)
+    return rt.source_points(g_rot, g_pos, bound), bind
+
+
+def flexions(points: np.ndarray, bind: np.ndarray, common) -> dict[str, np.ndarray]:
+    """Knee and elbow flexion per frame (degrees, both sides pooled ``[F, 2]``) of a file's
+    :func:`file_points`, relative to its bind pose: what the file says the limb does, before any
+    retarget. Two files of one capture should agree; where they do not, no retarget can make them."""
     index = common.skeleton.names.index
     out = {}
     for name, (a, b, c) in FLEXIONS.items():
@@ -226,27 +231,25 @@ FEET = (("LeftFoot", "LeftUpLeg"), ("LeftToeBase", "LeftUpLeg"), ("RightFoot", "
         ("RightToeBase", "RightUpLeg"))
 
 
-def scaled_source_points(motion, rig, common) -> np.ndarray:
-    """The file's own mapped joints ``[F, 21, 3]`` (world), scaled so that its leg (hip joint to knee to
-    ankle, median over the clip) is the common skeleton's: the motion the file holds, before any retarget."""
-    g_rot, g_pos = motion_fk(motion)
-    points = rt.source_points(g_rot, g_pos, rt.bind_map(rig, motion.skeleton, common))
+def scaled_to_common_leg(points: np.ndarray, common) -> np.ndarray:
+    """:func:`file_points` scaled so that their leg (hip joint to knee to ankle, median over the clip) is
+    the common skeleton's."""
     index = common.skeleton.names.index
     hip, knee, ankle = (points[:, index(j)] for j in ("LeftUpLeg", "LeftLeg", "LeftFoot"))
     leg = np.median(np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1))
-    return points * (common_leg_m(common) / leg)
+    return points * (common.leg_length / leg)
 
 
 def source_feet(points: np.ndarray, common) -> np.ndarray:
-    """Each ankle and ball of the foot relative to its hip joint ``[F, 4, 3]`` of :func:`scaled_source_points`."""
+    """Each ankle and ball of the foot relative to its hip joint ``[F, 4, 3]`` of file points."""
     index = common.skeleton.names.index
     return np.stack([points[:, index(f)] - points[:, index(h)] for f, h in FEET], axis=1)
 
 
-def common_leg_m(common) -> float:
-    """The common skeleton's leg, hip joint to knee to ankle (metres)."""
-    index, offsets = common.skeleton.names.index, common.skeleton.offsets
-    return float(sum(np.linalg.norm(offsets[index(j)]) for j in ("LeftLeg", "LeftFoot")))
+def step_gaps(a: dict, b: dict) -> np.ndarray:
+    """``|a - b|`` of both legs' step lengths over the windows two clips' factors have in common."""
+    w = min(len(a["step_left"]), len(b["step_left"]))
+    return np.abs(np.concatenate([a[s][:w] - b[s][:w] for s in ("step_left", "step_right")]))
 
 
 def features_of(motion, rig, common, settings, fcfg: FeatureConfig, clip: str) -> np.ndarray:
@@ -306,21 +309,21 @@ def main() -> None:
             reports[key].append(report)
             saved[f"{key}/{name}"] = feats
         pair = {"cmu": resample(mb.frames(0, n), fps), "cmu_daz": resample(dz.frames(0, n), fps)}
-        mb_flex, dz_flex = (flexions(m, rigs[key], common) for key, m in pair.items())
+        (mb_pts, mb_bind), (dz_pts, dz_bind) = (file_points(m, rigs[key], common) for key, m in pair.items())
+        mb_flex, dz_flex = flexions(mb_pts, mb_bind, common), flexions(dz_pts, dz_bind, common)
         agreement.append(flexion_agreement(mb_flex["knee"], dz_flex["knee"]))
         if args.flexion:
             for joint in FLEXIONS:
                 flexion_gaps.setdefault(joint, []).append((mb_flex[joint] - dz_flex[joint]).ravel())
-        mb_pts, dz_pts = (scaled_source_points(m, rigs[key], common) for key, m in pair.items())
+        mb_pts, dz_pts = scaled_to_common_leg(mb_pts, common), scaled_to_common_leg(dz_pts, common)
         feet_gaps.append(np.linalg.norm(source_feet(dz_pts, common) - source_feet(mb_pts, common), axis=-1))
         mb_k, dz_k = (clip_windows(ClipInput("bench", name, "s", p, fps), fcfg)[2] for p in (mb_pts, dz_pts))
-        source_steps.append(np.abs(np.concatenate([mb_k[s][:w] - dz_k[s][:w] for s in ("step_left", "step_right")
-                                                   for w in [min(len(mb_k[s]), len(dz_k[s]))]])))
+        source_steps.append(step_gaps(mb_k, dz_k))
         (fa, ka), (fb, kb) = results["cmu"], results["cmu_daz"]
         distances.append(joint_distances(fa, fb))
         offsets.append(joint_offsets(fa, fb))
         w = min(len(ka["step_left"]), len(kb["step_left"]))
-        steps.append(np.abs(np.concatenate([ka[s][:w] - kb[s][:w] for s in ("step_left", "step_right")])))
+        steps.append(step_gaps(ka, kb))
         turns.append(np.abs(ka["turning_deg"][:w] - kb["turning_deg"][:w]))
     seconds = time.perf_counter() - started
 
