@@ -771,6 +771,7 @@ app:
   max_clips: 240
   max_export_frames: 14640
   max_concurrent_exports: 1
+  max_batch: 32
   workers: 1
   http: httptools
   loop: uvloop

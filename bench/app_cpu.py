@@ -3,7 +3,8 @@
     .venv/bin/python bench/app_cpu.py [--model models/vae] [--requests 2000] [--rounds 5]
 
 The app (:func:`walkvae.app.server.asgi_app`, the guards included) is driven in process with the requests
-``bench/app.py`` sends: random sliders appended after a previous end. Then each part of a request is timed
+``bench/app.py`` sends: random sliders appended after a previous end, one at a time, then from ``--clients``
+concurrent clients (whose clips the app decodes in batches, ``app.max_batch``). Then each part of a request is timed
 alone on the same inputs: parsing, the decoder network (both leading-leg candidates), the rest of
 :func:`walkvae.synthesis.sequence.next_clip` (matching, integration, alignment and blending), the rigid
 projection and the response's JSON. Figures are CPU milliseconds per call (``time.process_time``: a busy
@@ -25,6 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import model_dir_or_untrained, project_params  # noqa: E402
 from walkvae.app import server  # noqa: E402
+from walkvae.app.serving import prepare_for_serving  # noqa: E402
 from walkvae.synthesis import sequence  # noqa: E402
 from walkvae.synthesis.decode import load_synthesizer  # noqa: E402
 
@@ -49,6 +51,13 @@ async def post(app, body: bytes) -> bytes:
     return b"".join(m.get("body", b"") for m in sent)
 
 
+def route_of(app) -> server.ClipRoute:
+    """The :class:`~walkvae.app.server.ClipRoute` inside ``asgi_app``'s guards."""
+    while not isinstance(app, server.ClipRoute):
+        app = app.app
+    return app
+
+
 def cpu_ms(run, calls: int) -> float:
     """CPU milliseconds per call of ``run`` (called ``calls`` times after a tenth as many to warm up)."""
     for _ in range(max(calls // 10, 1)):
@@ -64,11 +73,14 @@ def main(argv=None) -> int:
     parser.add_argument("--model", help="trained model directory (default: a freshly initialised model)")
     parser.add_argument("--requests", type=int, default=2000, help="calls per figure and round")
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--clients", type=int, nargs="+", default=[32, 200],
+                        help="concurrent in-process clients of the 'at once' rows (their clips decode in batches "
+                             "of up to app.max_batch)")
     args = parser.parse_args(argv)
     params = project_params()
     model_dir, what = model_dir_or_untrained(args.model, params)
     synth = load_synthesizer(model_dir, fps=params["synthesis"]["fps"], threads=params["synthesis"]["torch_threads"])
-    server.serving_torch()
+    prepare_for_serving(synth)
     settings = server.AppSettings.from_params(params)
     app = server.asgi_app(synth, settings)
     logic = server.SliderApp(synth, settings)
@@ -91,11 +103,20 @@ def main(argv=None) -> int:
         for body in bodies:
             await post(app, body)
 
+    async def requests_in_flight(n: int):  # n clients at once, each sending its next request when answered
+        await asyncio.gather(*(all_of(bodies[k::n]) for k in range(n)))
+
+    async def all_of(some: list[bytes]):
+        for body in some:
+            await post(app, body)
+
     def whole_request() -> None:
         loop.run_until_complete(all_requests())
 
     parts = {
         "whole request (ASGI app)": (whole_request, 1),
+        **{f"whole request, {n} clients at once": ((lambda n=n: loop.run_until_complete(requests_in_flight(n))), 1)
+           for n in args.clients},
         "  parse and check the body": (lambda: logic.latent_of(server.parse_body(bodies[0], server.ClipRequest)),
                                        args.requests),
         "  decoder network (candidates)": (lambda: synth.decode_normalised(latents), args.requests),
@@ -105,12 +126,21 @@ def main(argv=None) -> int:
                                args.requests),
         "  response JSON": (lambda: server.clip_json(response), args.requests),
     }
-    best = {name: min(cpu_ms(run, calls) for _ in range(args.rounds)) / (args.requests if calls == 1 else 1)
-            for name, (run, calls) in parts.items()}
+    batcher = route_of(app).batcher
+    best, batches = {}, {}
+    for name, (run, calls) in parts.items():
+        batcher.batch_sizes.clear()
+        best[name] = min(cpu_ms(run, calls) for _ in range(args.rounds)) / (args.requests if calls == 1 else 1)
+        if batcher.batch_sizes:
+            batches[name] = sum(k * v for k, v in batcher.batch_sizes.items()) / sum(batcher.batch_sizes.values())
     print(f"/api/clip CPU per request, in process: {what}; {settings.match} match, rigid bones "
           f"{settings.rigid_bones}; least of {args.rounds} rounds of {args.requests}")
     for name, ms in best.items():
-        print(f"  {name:34s} {ms:.3f} ms")
+        batch = f"  (decoded in batches of {batches[name]:.1f} requests on average)" if name in batches else ""
+        print(f"  {name:34s} {ms:.3f} ms{batch}")
+    base = best["whole request (ASGI app)"]
+    ratios = [f"{n} at once {best[f'whole request, {n} clients at once'] / base:.2f}" for n in args.clients]
+    print(f"  ratio to one at a time: {', '.join(ratios)} (app.max_batch {settings.max_batch})")
     return 0
 
 

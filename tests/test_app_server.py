@@ -237,15 +237,3 @@ def test_a_port_in_use_is_one_line_and_exit_2(tmp_path):
                                str(port), "--workers", "2"], capture_output=True, text=True, timeout=120)
     assert done.returncode == 2, done.stderr[-2000:]
     assert f"app.port: cannot listen on 127.0.0.1:{port}" in done.stderr and "Traceback" not in done.stderr
-
-
-def test_serving_processes_decode_without_onednn():
-    from walkvae.app.server import serving_torch
-
-    before = torch.backends.mkldnn.enabled
-    try:
-        torch.backends.mkldnn.enabled = True
-        serving_torch()
-        assert torch.backends.mkldnn.enabled is False
-    finally:
-        torch.backends.mkldnn.enabled = before

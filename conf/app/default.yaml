@@ -11,6 +11,9 @@ max_body_bytes: 262144     # requests larger than this are refused with 413 (240
 max_clips: 240             # longest timeline accepted by /api/bvh and the page (4 minutes)
 max_export_frames: 14640   # /api/bvh cost bound: clips x frames per clip (240 clips of 61 frames)
 max_concurrent_exports: 1  # /api/bvh exports at once per worker; more get 503 (they must not starve /api/clip)
+# /api/clip requests waiting at once are decoded together, at most max_batch a decoder call (less CPU per
+# clip under load; a lone request is decoded alone); 1: every request alone
+max_batch: 32
 workers: 1                 # server processes (--workers N), each loads the model and its own socket; 2 on 2 cores
 http: httptools            # HTTP parser: httptools (C, 15 % less CPU per request) or h11 (pure Python)
 loop: uvloop               # event loop: uvloop (libuv) or asyncio

@@ -47,6 +47,7 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from walkvae.app.protocols import PROTOCOLS, SECURITY_HEADERS
+from walkvae.app.serving import prepare_for_serving
 from walkvae.common_skeleton import common_skeleton
 from walkvae.errors import WalkvaeError
 from walkvae.sections import strict_section
@@ -79,7 +80,7 @@ def _setting(section: dict, where: str, key: str, kind: type = float, low: float
 
 APP_KEYS = ("host", "allowed_hosts", "port", "model_dir", "metrics", "max_body_bytes", "max_clips", "max_export_frames",
             "max_concurrent_exports", "workers", "http", "loop", "header_timeout_s", "body_timeout_s", "keep_alive_s",
-            "max_header_bytes", "max_connections")
+            "max_header_bytes", "max_connections", "max_batch")
 SYNTHESIS_KEYS = ("fps", "slider_range", "latent_range", "blend_frames", "match_leading_leg", "rigid_bones",
                   "torch_threads", "export")
 
@@ -106,6 +107,7 @@ class AppSettings:
     keep_alive_s: float
     max_header_bytes: int
     max_connections: int
+    max_batch: int
     workers: int
     http: str
     loop: str
@@ -142,6 +144,7 @@ class AppSettings:
             keep_alive_s=_setting(app, "app", "keep_alive_s"),
             max_header_bytes=_setting(app, "app", "max_header_bytes", int),
             max_connections=_setting(app, "app", "max_connections", int),
+            max_batch=_setting(app, "app", "max_batch", int),
             workers=_setting(app, "app", "workers", int),
             http=_choice(app, "app", "http", tuple(PROTOCOLS)),
             loop=_choice(app, "app", "loop", LOOPS),
@@ -283,7 +286,8 @@ class SliderApp:
             "slider_units": sl.units(),
         }
 
-    def clip(self, req: ClipRequest) -> dict:
+    def clip_ask(self, req: ClipRequest) -> sequence.ClipAsk:
+        """The clip a request asks for, checked (a 422 naming what is wrong), as :meth:`decode` takes it."""
         latent = self.latent_of(req)
         end = None
         if req.prev_end is not None:
@@ -292,8 +296,14 @@ class SliderApp:
                 raise refuse(f"prev_end: expected [{joints}][3] joint positions")
             end = check_vector("prev_end", [v for p in req.prev_end for v in p], 3 * joints, MAX_COORD)
             end = end.reshape(-1, 3)
-        frames, seam = sequence.next_clip(self.synth, latent, end, self.match_of(req.match),
-                                          self.settings.blend_frames, req.prev_swapped, self.rigid)
+        return sequence.ClipAsk(latent, end, self.match_of(req.match), req.prev_swapped)
+
+    def decode(self, asks: list[sequence.ClipAsk]) -> list[tuple[np.ndarray, sequence.Seam]]:
+        """The frames and seam of each ask, decoded together (:func:`sequence.next_clips`)."""
+        return sequence.next_clips(self.synth, asks, self.settings.blend_frames, self.rigid)
+
+    def clip_response(self, ask: sequence.ClipAsk, frames: np.ndarray, seam: sequence.Seam) -> dict:
+        """The ``/api/clip`` response for a decoded ask (a 500 when its frames are not finite)."""
         check_frames(frames)
         return {
             "num_frames": len(frames),
@@ -301,11 +311,17 @@ class SliderApp:
             "frames_encoding": FRAMES_ENCODING,
             "latent": seam.latent.tolist(),
             "sliders": self.synth.sliders.from_latent(seam.latent).tolist(),
-            "requested_latent": latent.tolist(),
-            "requested_sliders": self.synth.sliders.from_latent(latent).tolist(),
+            "requested_latent": ask.latent.tolist(),
+            "requested_sliders": self.synth.sliders.from_latent(ask.latent).tolist(),
             "swapped": seam.swapped,
             "seam_jump_cm": 100.0 * seam.jump,
         }
+
+    def clip(self, req: ClipRequest) -> dict:
+        """The ``/api/clip`` response to one request, decoded alone."""
+        ask = self.clip_ask(req)
+        [(frames, seam)] = self.decode([ask])
+        return self.clip_response(ask, frames, seam)
 
     def walk(self, req: BVHRequest) -> sequence.Walk:
         s = self.settings
@@ -329,6 +345,54 @@ class SliderApp:
             return export.bvh_text(positions, self.synth.fps, self.settings.skeleton, self.settings.export, offsets)
         finally:
             self.exports.release()
+
+
+class ClipBatcher:
+    """Decodes the clips of the ``/api/clip`` requests that wait at the same time in one
+    :meth:`SliderApp.decode` call (a decoder batch and a rigid projection cost less per clip than one call
+    each: ``bench/app_cpu.py``).
+
+    A request's clip is queued and the decode scheduled for the event loop's next turn, so every request
+    that got this far before then joins it: under load many clients at once, at most ``max_batch`` a call;
+    a lone request waits one turn of the loop. The decode runs on the loop itself, as one clip did (on a
+    small CPU a hop to a thread and its GIL hand-offs cost more than they overlap)."""
+
+    def __init__(self, logic: SliderApp, max_batch: int):
+        self.logic, self.max_batch = logic, max_batch
+        self.queue: list[tuple[sequence.ClipAsk, asyncio.Future]] = []
+        self.scheduled = False
+        self.batch_sizes: dict[int, int] = {}  # how many decodes had each size (for benchmarks and tests)
+
+    async def clip(self, ask: sequence.ClipAsk) -> dict:
+        """The response for ``ask`` (:meth:`SliderApp.clip_response`), once its batch is decoded."""
+        loop = asyncio.get_running_loop()
+        future = loop.create_future()
+        self.queue.append((ask, future))
+        if not self.scheduled:
+            self.scheduled = True
+            loop.call_soon(self.decode_queued)
+        return await future
+
+    def decode_queued(self) -> None:
+        batch, self.queue = self.queue[: self.max_batch], self.queue[self.max_batch :]
+        self.scheduled = bool(self.queue)
+        if self.scheduled:
+            asyncio.get_running_loop().call_soon(self.decode_queued)
+        batch = [(ask, future) for ask, future in batch if not future.done()]  # done: its client went away
+        if not batch:
+            return
+        self.batch_sizes[len(batch)] = self.batch_sizes.get(len(batch), 0) + 1
+        try:
+            decoded = self.logic.decode([ask for ask, _ in batch])
+        except Exception as err:  # a fault of the model or the code, not of a request: every one gets it
+            for _, future in batch:
+                future.set_exception(err)
+            return
+        for (ask, future), (frames, seam) in zip(batch, decoded, strict=True):
+            try:
+                future.set_result(self.logic.clip_response(ask, frames, seam))
+            except HTTPException as err:
+                future.set_exception(err)
 
 
 async def send_json(send, status: int, detail: str, headers: list[tuple[bytes, bytes]] | None = None) -> None:
@@ -386,13 +450,14 @@ class BodyLimit:
 
 
 class ClipRoute:
-    """ASGI: ``POST /api/clip`` answered straight from :meth:`SliderApp.clip`, everything else passed on to
-    ``app`` (the FastAPI application). The same status, JSON body and headers as the framework's route and
-    its error handler, without their routing, request object and response classes: about a tenth of a
-    request's CPU time, on the request every client of the app repeats."""
+    """ASGI: ``POST /api/clip`` answered straight from :class:`SliderApp`, its clips decoded in batches with
+    those of concurrent requests (:class:`ClipBatcher`), everything else passed on to ``app`` (the FastAPI
+    application). The same status, JSON body and headers as the framework's route and its error handler,
+    without their routing, request object and response classes: about a tenth of a request's CPU time, on
+    the request every client of the app repeats."""
 
-    def __init__(self, app, logic: SliderApp):
-        self.app, self.logic = app, logic
+    def __init__(self, app, logic: SliderApp, max_batch: int = 1):
+        self.app, self.logic, self.batcher = app, logic, ClipBatcher(logic, max_batch)
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http" or scope["path"] != "/api/clip" or scope["method"] != "POST":
@@ -406,7 +471,8 @@ class ClipRoute:
             more = message.get("more_body", False)
         headers = [(b"content-type", b"application/json")]
         try:
-            status, body = 200, clip_json(self.logic.clip(parse_body(b"".join(chunks), ClipRequest)))
+            ask = self.logic.clip_ask(parse_body(b"".join(chunks), ClipRequest))
+            status, body = 200, clip_json(await self.batcher.clip(ask))
         except HTTPException as err:  # as FastAPI's handler answers it
             status = err.status_code
             body = json.dumps({"detail": err.detail}, ensure_ascii=False, allow_nan=False,
@@ -523,7 +589,8 @@ def asgi_app(synth: Synthesizer, settings: AppSettings):
     """The application behind its guards: Host allow-list and security headers, then the body limits;
     ``/api/clip`` by :class:`ClipRoute`."""
     app = create_app(synth, settings)
-    limited = BodyLimit(ClipRoute(app, app.state.logic), settings.max_body_bytes, settings.body_timeout_s)
+    limited = BodyLimit(ClipRoute(app, app.state.logic, settings.max_batch), settings.max_body_bytes,
+                        settings.body_timeout_s)
     return Guard(limited, settings.allowed_hosts, settings.max_header_bytes)
 
 
@@ -541,18 +608,8 @@ def worker_app():
 
     spec = json.loads(os.environ[WORKER_ENV])
     synth = load_synthesizer(spec["model_dir"], fps=spec["fps"], threads=spec["threads"], metrics=spec.get("metrics"))
-    serving_torch()
+    prepare_for_serving(synth)
     return asgi_app(synth, AppSettings.from_params(spec["params"]))
-
-
-def serving_torch() -> None:
-    """Torch settings of a serving process: oneDNN off. The app decodes one or two clips a request; for
-    a batch of two, torch's oneDNN convolutions take 0.78 ms where its plain ones take 0.50 (its layout
-    reorders cost more than such small convolutions), and a batch of one takes the plain path anyway
-    (0.27 ms). Only this process: the pipeline's stages decode as before, number for number."""
-    import torch
-
-    torch.backends.mkldnn.enabled = False
 
 
 def uvicorn_config(app, settings: AppSettings, host: str, port: int, log_level: str = "warning"):
@@ -583,7 +640,7 @@ def serve(synth: Synthesizer, settings: AppSettings, host: str = "127.0.0.1", po
     if not (0 < port < 65536) or not math.isfinite(port):
         raise AppConfigError(f"app.port: {port} is not a TCP port")
     if settings.workers == 1:
-        serving_torch()
+        prepare_for_serving(synth)
         uvicorn.Server(uvicorn_config(asgi_app(synth, settings), settings, host, port, log_level)).run()
         return
     if worker_spec is None:

@@ -50,9 +50,12 @@ def place_first(clip: np.ndarray) -> np.ndarray:
 
 
 def align_to(clip: np.ndarray, end_pose: np.ndarray) -> np.ndarray:
-    """``clip [F, J, 3]`` rotated/translated on the ground so frame 0's root and heading equal ``end_pose``'s."""
-    yaw = body.wrap_angle(body.heading(end_pose) - body.heading(clip[0]))
-    return body.ground_transform(clip - body.root_on_ground(clip[0]), yaw, body.root_on_ground(end_pose))
+    """``clip [..., F, J, 3]`` rotated/translated on the ground so frame 0's root and heading equal
+    ``end_pose [..., J, 3]``'s (leading axes: clips aligned each to its own end)."""
+    start = clip[..., 0, :, :]
+    yaw = body.wrap_angle(body.heading(end_pose) - body.heading(start))[..., None, None]
+    return body.ground_transform(clip - body.root_on_ground(start)[..., None, None, :], yaw,
+                                 body.root_on_ground(end_pose)[..., None, None, :])
 
 
 def local_pose(pose: np.ndarray) -> np.ndarray:
@@ -118,34 +121,80 @@ def next_clip(synth: Synthesizer, latent: np.ndarray, end_pose: np.ndarray | Non
     and the :class:`Seam`. Leading-leg matching only applies after a previous end; ``prev_swapped`` is
     the previous clip's ``Seam.swapped`` (``"swap"`` alternates from it).
     """
-    project = rigid.project if rigid is not None else (lambda x: x)
-    if end_pose is None:
-        latent = synth.check_latent(latent)
-        return project(place_first(synth.clip_from_latent(latent))), Seam(latent, False, 0.0)
-    options = candidates(synth, latent, match, prev_swapped)
-    features = synth.decode_features(np.stack([z for z, _ in options]))
-    poses = local_pose(np.concatenate([end_pose[None], synth.first_frames(features)]))  # one pass for all
-    end_local, start_local = poses[0], poses[1:]
-    jumps = np.mean(np.linalg.norm(end_local - start_local, axis=-1), axis=-1)
-    best = int(np.argmin(jumps))
-    clip = np.asarray(synth.integrate(features[best]), dtype=np.float64)  # only the clip kept is integrated
-    frames = align_and_blend(clip, end_pose, end_local - start_local[best], blend_frames)[1:]
-    return project(frames), Seam(options[best][0], options[best][1], float(jumps[best]))
+    return next_clips(synth, [ClipAsk(latent, end_pose, match, prev_swapped)], blend_frames, rigid)[0]
+
+
+@dataclass(frozen=True)
+class ClipAsk:
+    """One clip to decode for :func:`next_clips`: ``latent [c]`` appended after ``end_pose [J, 3]``
+    (``None``: the first clip of a walk), its leading leg matched by ``match`` from the previous clip's
+    ``Seam.swapped`` (``prev_swapped``)."""
+
+    latent: np.ndarray
+    end_pose: np.ndarray | None = None
+    match: str = "auto"
+    prev_swapped: bool = False
+
+
+def next_clips(synth: Synthesizer, asks: list[ClipAsk], blend_frames: int = 12,
+               rigid: RigidSkeleton | None = None) -> list[tuple[np.ndarray, Seam]]:
+    """:func:`next_clip` for each of ``asks`` (clips of different walks: the app's concurrent requests).
+
+    Every candidate of every clip goes through the decoder in one batch, the kept clips are aligned and
+    blended at once and all frames go through one rigid projection: less CPU per clip than one call each.
+    A clip does not depend on the others of its batch, but for rounding: the decoder's float32 sums and
+    the projection's matrix products may round differently in a larger batch.
+    """
+    options = [candidates(synth, a.latent, a.match, a.prev_swapped) if a.end_pose is not None
+               else [(synth.check_latent(a.latent), False)] for a in asks]
+    bounds = np.cumsum([0] + [len(o) for o in options])  # ask i's candidates: rows bounds[i]:bounds[i + 1]
+    features = synth.decode_features(np.stack([z for o in options for z, _ in o]))
+    starts = synth.first_frames(features)
+    following = [i for i, a in enumerate(asks) if a.end_pose is not None]
+    ends = [np.asarray(asks[i].end_pose, dtype=np.float64) for i in following]
+    poses = local_pose(np.concatenate([np.reshape(ends, (-1, *starts.shape[1:])), starts]))  # one pass for all
+    end_local, start_local = poses[: len(ends)], poses[len(ends) :]
+    chosen, seams = [], []  # after an end: the candidate nearer the end, integrated (only the one kept)
+    for i in following:
+        offsets = end_local[len(chosen)] - start_local[bounds[i] : bounds[i + 1]]
+        jumps = np.mean(np.linalg.norm(offsets, axis=-1), axis=-1)
+        best = int(np.argmin(jumps))
+        chosen.append((np.asarray(synth.integrate(features[bounds[i] + best]), dtype=np.float64), offsets[best]))
+        seams.append(Seam(options[i][best][0], options[i][best][1], float(jumps[best])))
+    if chosen:
+        joined = align_and_blend(np.stack([clip for clip, _ in chosen]), np.stack(ends),
+                                 np.stack([offset for _, offset in chosen]), blend_frames)[:, 1:]
+    results, after = [], iter(range(len(following)))
+    for i, ask in enumerate(asks):
+        if ask.end_pose is None:
+            clip = place_first(np.asarray(synth.integrate(features[bounds[i]]), dtype=np.float64))
+            results.append((clip, Seam(options[i][0][0], False, 0.0)))
+        else:
+            k = next(after)
+            results.append((joined[k], seams[k]))
+    if rigid is None:
+        return results
+    projected = rigid.project(np.concatenate([frames for frames, _ in results]))
+    pieces = np.split(projected, np.cumsum([len(frames) for frames, _ in results])[:-1])
+    return [(piece, seam) for piece, (_, seam) in zip(pieces, results, strict=True)]
 
 
 def align_and_blend(clip: np.ndarray, end_pose: np.ndarray, offset: np.ndarray, blend_frames: int) -> np.ndarray:
     """``blend_into(align_to(clip, end_pose), end_pose, blend_frames)`` for the body-local pose difference
-    ``offset [J, 3]`` at the seam (``local_pose(end_pose) - local_pose(clip[0])``, both already known).
+    ``offset [..., J, 3]`` at the seam (``local_pose(end_pose) - local_pose(clip[0])``, both already known);
+    ``clip [..., F, J, 3]`` and ``end_pose [..., J, 3]`` (leading axes: many clips at once).
 
     Turning and moving a clip on the ground leaves its body-local poses as they were, so blending adds
     each frame's faded offset turned by that frame's heading: no round trip through the body-local frame,
     and only the frames the fade reaches are touched.
     """
     aligned = align_to(clip, end_pose)
-    weights, reach = fade_weights(len(clip), blend_frames), fade_reach(len(clip), blend_frames)
-    yaw = body.heading(aligned[:reach])
-    aligned[:reach] += weights[:reach, None, None] * body.rotate_y(offset, yaw[:, None])
+    frames = clip.shape[-3]
+    weights, reach = fade_weights(frames, blend_frames), fade_reach(frames, blend_frames)
+    yaw = body.heading(aligned[..., :reach, :, :])
+    aligned[..., :reach, :, :] += weights[:reach, None, None] * body.rotate_y(offset[..., None, :, :], yaw[..., None])
     return aligned
+
 
 @dataclass
 class Walk:
