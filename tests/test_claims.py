@@ -77,6 +77,63 @@ def test_a_code_that_mixes_turning_into_a_step_fails_c3(windows):
     assert not out["C3"]["tests"]["gen_off_step_left_sd"]["pass"]
 
 
+class BentCode(OracleCode):
+    """The oracle whose slider ``source`` also bends factor slider ``bent`` along an inverted U: ``-depth·s²``
+    (its end-to-end change over a sweep symmetric about 0 is nil)."""
+
+    def __init__(self, source: int, bent: int, depth: float):
+        super().__init__()
+        self.source, self.bent, self.depth = source, bent, depth
+
+    def factors_of(self, values: np.ndarray) -> np.ndarray:
+        u = np.array(values, dtype=np.float64, ndmin=2)
+        u[:, self.bent] -= self.depth * u[:, self.source] ** 2
+        return super().factors_of(u)
+
+
+def bent_claims(source: int, bent: int, depth: float, values, factors, clips):
+    oracle = BentCode(source, bent, depth)
+    code = Code("bent", 3, "monotone", encode=lambda x: x, decode=oracle.decode_features)
+    sweeps = {k: cl.sweep(code, k, BODY, CFG) for k in range(3)}
+    evidence = cl.CodeEvidence(code, ROLES, sweeps, values)
+    return cl.code_claims(evidence, factors, clips, cl.data_sds(factors), CFG, True)
+
+
+def test_curve_range_is_the_end_to_end_change_of_a_line_and_the_height_of_a_bend():
+    values = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
+    levels = np.random.default_rng(0).normal(size=(40, 1))  # bases at different levels: not a change
+    assert cl.curve_range(levels + 0.3 * values, values) == pytest.approx(1.2)
+    assert cl.curve_range(levels - 0.5 * values**2, values) == pytest.approx(2.0)
+    assert cl.curve_range(levels + 0.0 * values, values) == pytest.approx(0.0, abs=1e-12)
+    gaps = levels - 0.5 * values**2
+    gaps[:, 1] = np.nan  # a foot that does not step at one value: the curve is fitted through the rest
+    assert cl.curve_range(gaps, values) == pytest.approx(2.0)
+    assert np.isnan(cl.curve_range(np.full((3, 5), np.nan), values))
+
+
+@pytest.mark.slow
+def test_a_leg_slider_that_bends_the_other_step_fails_the_per_leg_test(windows):
+    """Slider 1 bends the right step along an inverted U, 0.6·s² slider units deep (19 cm at ±2, where the
+    left step changes 32 cm end to end): its end-to-end change is nil, so only a ratio that sees the bend
+    (1.5 here, goal 3) fails it; a bend of a twelfth of that (ratio 18) passes."""
+    values, factors, clips = windows
+    out = bent_claims(0, 1, 0.6, values, factors, clips)
+    tests = out["C1"]["tests"]
+    assert out["C1"]["status"] == "fail" and not tests["gen_leg_ratio"]["pass"]
+    assert tests["gen_monotone"]["pass"] and tests["gen_change_sd"]["pass"]  # the left step itself is fine
+    assert out["C2"]["status"] == "pass" and out["C3"]["status"] == "pass"
+    gentle = bent_claims(0, 1, 0.05, values, factors, clips)
+    assert gentle["C1"]["status"] == "pass", gentle["C1"]["tests"]
+
+
+@pytest.mark.slow
+def test_a_turning_slider_that_bends_a_step_fails_c3(windows):
+    values, factors, clips = windows
+    out = bent_claims(2, 0, 0.5, values, factors, clips)
+    assert out["C3"]["status"] == "fail" and not out["C3"]["tests"]["gen_off_step_left_sd"]["pass"]
+    assert out["C3"]["tests"]["gen_off_step_right_sd"]["pass"]
+
+
 @pytest.mark.slow
 def test_a_shuffled_code_fails_encoding_and_scores_within_its_null(windows):
     values, factors, clips = windows

@@ -12,9 +12,14 @@ change, in SDs of that factor over the real evaluated windows), ``per_unit``, ``
 whose change has the sign of the mean change), ``monotone`` (fraction whose successive changes never go
 against that sign by more than ``monotone_tol_sd``; a base where a foot never steps along the sweep is
 not judged, as a perfect code at that stride phase would fail it), ``cv`` (SD / |mean| of the change),
-``spread_sd`` (SD of the change in factor SDs); for step sliders ``lead_flip`` (fraction of base settings
-× value pairs ±v, v ≥ 1, whose leading foot differs between +v and −v) and ``phase_shift`` (mean
-|φ(+v) − φ(−v)| / π: 1 = half a stride).
+``spread_sd`` (SD of the change in factor SDs), ``curve_range_sd`` (how far the quadratic through the
+base-averaged sweep curve moves, in factor SDs: the end-to-end change of a straight line, and also the
+height of a bend that an end-to-end slope cannot see; :func:`curve_range`); for step sliders
+``lead_flip`` (fraction of base settings × value pairs ±v, v ≥ 1, whose leading foot differs between +v
+and −v) and ``phase_shift`` (mean |φ(+v) − φ(−v)| / π: 1 = half a stride).
+
+An *off-target* change (the other leg for a leg slider, each step for the turning slider) is the larger
+of the mean end-to-end change and ``curve_range_sd`` (:func:`off_target_change`).
 
 **Encoding**: the slider values of the real held-out windows against the factors measured on them:
 Spearman ρ, and for the step sliders the partial ρ of each leg controlling for the other.
@@ -210,13 +215,38 @@ def changes(
     return _nanmean(slopes, axis=0) * np.abs(values).max(), pieces
 
 
+def curve_range(y: np.ndarray, values: np.ndarray) -> float:
+    """How far the base-averaged sweep curve of ``y [B, V]`` moves over ``values [V]``: the max − min over
+    the sweep of the least-squares quadratic through it (each base's row taken relative to its own mean
+    over its finite points, so bases at different levels do not blur the shape).
+
+    For a straight line it is the end-to-end change (on a grid symmetric about 0 the quadratic's linear
+    term is the line's slope); for an inverted U whose end-to-end change is 0 it is the height of the U.
+    A quadratic rather than the raw curve's range, so that the noise of a mean over finitely many bases
+    does not read as a change. NaN with fewer than three sweep values seen."""
+    y = np.asarray(y, dtype=np.float64)
+    x = np.asarray(values, dtype=np.float64)
+    curve = _nanmean(y - _nanmean(y, axis=1, keepdims=True), axis=0)
+    seen = np.isfinite(curve)
+    if seen.sum() < 3:
+        return float("nan")
+    c2, c1, _ = np.polyfit(x[seen], curve[seen], 2)
+    ends = [x.min(), x.max()]
+    inside = [-c1 / (2 * c2)] if c2 != 0 and x.min() < -c1 / (2 * c2) < x.max() else []
+    fitted = [c2 * v * v + c1 * v for v in (*ends, *inside)]
+    return float(max(fitted) - min(fitted))
+
+
+EFFECT_KEYS = ("change_sd", "per_unit", "sign_agreement", "monotone", "cv", "spread_sd", "curve_range_sd", "n")
+
+
 def factor_effect(y: np.ndarray, values: np.ndarray, sd: float, magnitude: bool, tol_sd: float) -> dict[str, float]:
     """The generation statistics of one factor ``y [B, V]`` (see the module docstring)."""
     delta, pieces = changes(y, values, magnitude)
     observed = np.isfinite(delta)
     delta = delta[observed]
     if len(delta) < 2 or not sd > 0:
-        return dict.fromkeys(("change_sd", "per_unit", "sign_agreement", "monotone", "cv", "spread_sd", "n"), np.nan)
+        return dict.fromkeys(EFFECT_KEYS, np.nan)
     mean = float(delta.mean())
     sign = np.sign(mean) or 1.0
     mono = np.ones(len(y), dtype=bool)
@@ -231,6 +261,7 @@ def factor_effect(y: np.ndarray, values: np.ndarray, sd: float, magnitude: bool,
         "monotone": float(mono.mean()),
         "cv": float(delta.std() / abs(mean)) if mean != 0 else float("inf"),
         "spread_sd": float(delta.std() / sd),
+        "curve_range_sd": curve_range(y[observed], values) / sd,
         "n": float(len(delta)),
     }
 
@@ -337,6 +368,14 @@ def _test(value: float, op: str, limit, ci=None) -> dict:
     return out
 
 
+def off_target_change(effect: Mapping[str, float]) -> float:
+    """How far a slider moves a factor it does not claim, in factor SDs: the larger of its mean end-to-end
+    change and the range of its base-averaged sweep curve, so a bend (the other step rising and falling
+    again along a leg slider's sweep) counts as much as a slope. NaN where neither is measured."""
+    seen = [v for v in (abs(effect["change_sd"]), effect["curve_range_sd"]) if np.isfinite(v)]
+    return max(seen) if seen else float("nan")
+
+
 def role_values(role: str, gen: Mapping, enc: Mapping, reading: str) -> dict[str, float]:
     """The numbers the verdict of one role (left / right / turning) reads, from its slider's blocks."""
     target = ROLES[role]
@@ -348,14 +387,15 @@ def role_values(role: str, gen: Mapping, enc: Mapping, reading: str) -> dict[str
         "gen_cv": t["cv"],
     }
     if role == "turning":
-        out["gen_off_step_left_sd"] = abs(gen["step_left"]["change_sd"])
-        out["gen_off_step_right_sd"] = abs(gen["step_right"]["change_sd"])
+        out["gen_off_step_left_sd"] = off_target_change(gen["step_left"])
+        out["gen_off_step_right_sd"] = off_target_change(gen["step_right"])
         out["enc_abs_rho"] = abs(enc["rho_turning"])
     else:
         other = OTHER_LEG[target]
         with np.errstate(divide="ignore", invalid="ignore"):
-            out["gen_leg_ratio"] = float(np.divide(abs(t["change_sd"]), abs(gen[other]["change_sd"])))
-        out["gen_off_turning_sd"] = abs(gen["turning"]["change_sd"])
+            out["gen_leg_ratio"] = float(np.divide(abs(t["change_sd"]), off_target_change(gen[other])))
+            out["gen_leg_ratio_linear"] = float(np.divide(abs(t["change_sd"]), abs(gen[other]["change_sd"])))
+        out["gen_off_turning_sd"] = off_target_change(gen["turning"])
         out["gen_lead_flip"] = gen["lead"]["lead_flip"]
         out["gen_phase_shift"] = gen["lead"]["phase_shift"]
         out["enc_partial_own"] = abs(enc[f"partial_{target}"])
