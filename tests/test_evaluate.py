@@ -207,6 +207,19 @@ def test_failed_metrics_are_listed_not_silently_written(metrics):
     assert all(any(n == f or n.startswith(f + ".") for f in listed) for n in nulls), (nulls, listed)
 
 
+def test_an_interval_no_bootstrap_sample_can_give_is_a_reported_failure():
+    """A statistic that is NaN in every bootstrap sample (a foot that never steps in a small evaluation) has
+    no interval: it is NaN, so that scrub_non_finite lists it with the other failed metrics."""
+    from walkvae.analysis import stats
+
+    samples = [np.arange(4)] * 5
+    ci = stats.bootstrap_ci(lambda rows: {"seen": float(rows.sum()), "never": float("nan")}, samples)
+    assert ci["seen"] == [6.0, 6.0] and np.isnan(ci["never"]).all()
+    scrubbed, failures = ev.scrub_non_finite({"C2": {"tests": {"cv": {"value": 0.1, "ci": ci["never"]}}}})
+    assert scrubbed["C2"]["tests"]["cv"]["ci"] == [None, None]
+    assert [f["key"] for f in failures] == ["C2.tests.cv.ci[0]", "C2.tests.cv.ci[1]"]
+
+
 def test_a_nan_metric_is_a_reported_failure():
     tree, failures = ev.scrub_non_finite({"a": {"b": float("nan"), "c": 1.0}, "d": [1.0, float("inf")]})
     assert tree == {"a": {"b": None, "c": 1.0}, "d": [1.0, None]}

@@ -77,7 +77,9 @@ def bootstrap_ci(
     samples: list[np.ndarray],
     level: float = 0.95,
 ) -> dict[str, list[float]]:
-    """Percentile interval ``{key: [lo, hi]}`` of each value of ``statistic(rows)`` over the bootstrap samples."""
+    """Percentile interval ``{key: [lo, hi]}`` of each value of ``statistic(rows)`` over the bootstrap samples:
+    ``[nan, nan]`` where no sample gives a finite value, so that the interval is reported as a failed
+    metric like any other non-finite number (``failed_metrics``) rather than written as nulls."""
     draws: dict[str, list[float]] = {}
     for rows in samples:
         for key, value in statistic(rows).items():
@@ -87,7 +89,7 @@ def bootstrap_ci(
     for key, values in draws.items():
         v = np.asarray(values, dtype=np.float64)
         v = v[np.isfinite(v)]
-        out[key] = [float(np.percentile(v, tail)), float(np.percentile(v, 100 - tail))] if len(v) else [None, None]
+        out[key] = [float(np.percentile(v, tail)), float(np.percentile(v, 100 - tail))] if len(v) else [np.nan] * 2
     return out
 
 
