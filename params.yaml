@@ -568,6 +568,25 @@ analysis:
       base_range: 2.0
       ridge: 0.05
       helpers: 8
+    straighten:
+      rounds: 4
+      bases: 300
+      values:
+      - -2.0
+      - -1.5
+      - -1.0
+      - -0.5
+      - 0.0
+      - 0.5
+      - 1.0
+      - 1.5
+      - 2.0
+      base_range: 2.0
+      ridge: 0.05
+      helpers: 8
+      gain: 0.5
+      monotone_tol_sd: 0.02
+      monotone_slack: 0.02
     calibration:
       bases: 300
       values:

@@ -26,15 +26,14 @@ def decoded_factors(z: np.ndarray, bend: float) -> np.ndarray:
     return f
 
 
-def sweeps_of(bend: float):
-    def sweep_directions(model, normalizer, body, bases, steps, values, batch_size=512):
-        out = []
-        for base, step in zip(bases, steps, strict=True):
-            f = decoded_factors(base[:, None, :] + values[None, :, None] * step, bend)
-            out.append({name: f[..., j] for j, name in enumerate(gait.CLAIMED_FACTORS)})
-        return out
+def measured_of(bend: float):
+    """A stand-in for :func:`decouple.measure_latents`: the factors of latents ``[B, V, C]``."""
 
-    return sweep_directions
+    def measure_latents(model, normalizer, body, z, batch_size=512):
+        f = decoded_factors(z, bend)
+        return {name: f[..., j] for j, name in enumerate(gait.CLAIMED_FACTORS)}
+
+    return measure_latents
 
 
 def factor_sliders() -> pca.Sliders:
@@ -46,7 +45,7 @@ def factor_sliders() -> pca.Sliders:
 
 
 def test_calibration_recovers_each_sliders_line_and_survives_the_slider_file(monkeypatch, tmp_path):
-    monkeypatch.setattr(decouple, "sweep_directions", sweeps_of(bend=0.0))
+    monkeypatch.setattr(decouple, "measure_latents", measured_of(bend=0.0))
     logged = []
     out = calibration.calibrate(factor_sliders(), None, None, None, replace(CALIBRATION, bases=40), seed=0,
                                 log=logged.append)  # fmt: skip
@@ -60,7 +59,7 @@ def test_calibration_recovers_each_sliders_line_and_survives_the_slider_file(mon
 
 
 def test_the_check_passes_a_true_line_and_fails_a_wrong_one(monkeypatch):
-    monkeypatch.setattr(decouple, "sweep_directions", sweeps_of(bend=0.02))
+    monkeypatch.setattr(decouple, "measure_latents", measured_of(bend=0.02))
     cfg = replace(CALIBRATION, bases=200)
     fitted = calibration.calibrate(factor_sliders(), None, None, None, cfg, seed=0, log=lambda s: None)
     values = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
@@ -114,12 +113,13 @@ def test_a_slider_file_with_half_a_calibration_is_refused(tmp_path):
 
 def test_a_slider_whose_factor_the_decoder_never_shows_is_left_uncalibrated(monkeypatch):
     # an untrained model decodes clips without a left step: its slider keeps the label it had and no unit
-    linear = sweeps_of(bend=0.0)
+    linear = measured_of(bend=0.0)
 
     def no_left_step(*args, **kwargs):
-        return [{**sweep, "step_left": np.full_like(sweep["step_left"], np.nan)} for sweep in linear(*args, **kwargs)]
+        measured = linear(*args, **kwargs)
+        return {**measured, "step_left": np.full_like(measured["step_left"], np.nan)}
 
-    monkeypatch.setattr(decouple, "sweep_directions", no_left_step)
+    monkeypatch.setattr(decouple, "measure_latents", no_left_step)
     logged = []
     decoupled = replace(factor_sliders(), effect_per_unit=np.array([0.04, 0.05, 24.0]))
     out = calibration.calibrate(decoupled, None, None, None, replace(CALIBRATION, bases=20), seed=0,
@@ -127,8 +127,7 @@ def test_a_slider_whose_factor_the_decoder_never_shows_is_left_uncalibrated(monk
     assert np.isnan(out.unit_offset[0]) and out.effect_per_unit[0] == 0.04
     np.testing.assert_allclose(out.unit_offset[1:], DECODED_MEAN[1:], atol=1e-9)
     assert logged[0].startswith("pca: slider 1 (step_left) left uncalibrated: the decoded clips show its factor")
-    sweeps = dict(enumerate(no_left_step(None, None, None, np.zeros((3, 4, LATENT)), np.eye(3, LATENT),
-                                         np.array([-1.0, 0.0, 1.0]))))  # fmt: skip
+    sweeps = {k: no_left_step(None, None, None, np.zeros((4, 3, LATENT))) for k in range(3)}
     assert set(calibration.check_block(out, sweeps, [-1.0, 0.0, 1.0])) == {"step_right", "turning"}
     basis = SliderBasis(out.basis, out.mean, out.scale, method=out.method, factors=out.factors,
                         factor_sd=out.factor_sd, effect_per_unit=out.effect_per_unit, unit_offset=out.unit_offset)

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from conf_sections import conf_section
-from walkvae.analysis import decouple, pca
+from walkvae.analysis import codes, decouple, pca
 from walkvae.config import ParamsError
+from walkvae.synthesis.decode import SliderBasis
 
 DECOUPLE = decouple.DecoupleConfig.from_config(conf_section("analysis.pca.decouple"))
 NAMES = ("step_left", "step_right", "turning", "cos_phase", "sin_phase")
@@ -162,3 +163,155 @@ def test_decouple_refuses_sliders_without_factors_and_bad_settings():
         decouple.DecoupleConfig.from_config({**cfg, "values": [1.0, -1.0, 0.0]})
     with pytest.raises(ValueError, match="bases >= 2"):
         decouple.DecoupleConfig.from_config({**cfg, "bases": 1})
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Straightened sliders: a curve per slider, for the bends a mix of directions cannot cancel
+
+LATENT = 8
+UNIT_SLIDERS_SD = np.array([0.05, 0.05, 25.0, 0.7, 0.7])
+
+
+def unit_sliders(curvature=None) -> pca.Sliders:
+    """Five sliders along z0..z4 (the last two the stride phase on a dial), one latent unit per slider unit."""
+    return pca.Sliders(np.eye(5, LATENT), np.zeros(LATENT), np.ones(5), np.ones(5), np.full(5, 0.2),
+                       method="regression+decoupled", reading="monotone", factors=NAMES,
+                       factor_mean=np.array([0.6, 0.6, 0.0, 0.0, 0.0]), factor_sd=UNIT_SLIDERS_SD,
+                       phase_radius=1.3, curvature=curvature)  # fmt: skip
+
+
+def bent_decoder(bend: float, fade: float = 0.0):
+    """A stand-in for :func:`decouple.measure_latents`: step lengths 0.6 m + 5 cm per unit of z0 / z1 and
+    turning 25 deg/s per unit of z2; the right step also falls by ``bend`` m per squared unit of z2 (a
+    turn either way shortens it: an inverted U along the turning slider, whatever straight line it is).
+    ``fade``: the turning also fades as exp(−fade·z1²) away from z1 = 0, where the training data would end."""
+
+    def measure_latents(model, normalizer, body, z, batch_size=512):
+        f = np.array([0.6, 0.6, 0.0]) + z[..., :3] * [0.05, 0.05, 25.0]
+        f[..., 1] -= bend * z[..., 2] ** 2
+        f[..., 2] *= np.exp(-fade * z[..., 1] ** 2)
+        return {name: f[..., j] for j, name in enumerate(decouple.gait.CLAIMED_FACTORS)}
+
+    return measure_latents
+
+
+STRAIGHTEN = replace(decouple.StraightenConfig.from_config(conf_section("analysis.pca.straighten")), bases=40,
+                     helpers=3)  # fmt: skip
+
+
+def swept_spans(sliders: pca.Sliders) -> tuple[np.ndarray, np.ndarray]:
+    """The claims' view of the three factor sliders on 40 dial settings (other than straighten's): each
+    factor's range over the sweep ``[K, K]`` (factor SDs) and each slider's own monotone share ``[K]``."""
+    values = np.asarray(STRAIGHTEN.values)
+    settings = pca.dial_settings(sliders, 40, 2.0, seed=3)
+    sweeps = decouple.slider_sweeps(None, None, None, sliders, settings, range(3), values)
+    names = decouple.gait.CLAIMED_FACTORS
+    span = decouple.curve_fits(sweeps, values, UNIT_SLIDERS_SD[:3], names)[2]
+    return span, decouple.own_monotone(sweeps, values, UNIT_SLIDERS_SD[:3], names, STRAIGHTEN.monotone_tol_sd)
+
+
+def test_a_curved_slider_is_a_parabola_in_the_latent_and_survives_the_slider_file(tmp_path):
+    curvature = np.zeros((5, LATENT))
+    curvature[2, 1] = -0.4
+    sliders = unit_sliders(curvature)
+    z = pca.sliders_to_latent(sliders, np.array([[0.0, 0.0, 2.0, 0.0, 1.0], [1.0, 0.0, -1.0, 0.0, 0.0]]))
+    np.testing.assert_allclose(z[:, :5], [[0, -1.6, 2, 0, 1], [1, -0.4, -1, 0, 0]], atol=1e-12)
+    pca.save_sliders(sliders, tmp_path / "sliders.npz")
+    back = pca.load_sliders(tmp_path / "sliders.npz")
+    np.testing.assert_allclose(back.curvature, curvature)
+    basis = SliderBasis.load(tmp_path / "sliders.npz")
+    np.testing.assert_allclose(basis.to_latent(np.array([0.0, 0.0, 2.0, 0.0, 1.0])), z[0], atol=1e-6)
+    pca.save_sliders(replace(sliders, curvature=curvature[:3]), tmp_path / "bad.npz")
+    with pytest.raises(ValueError, match=r"bad\.npz: curvature has shape \(3, 8\), need \(5, 8\)"):
+        pca.load_sliders(tmp_path / "bad.npz")
+    with pytest.raises(ValueError, match="sliders: curvature must be finite"):
+        SliderBasis(basis.basis, basis.mean, basis.scale, curvature=np.full((5, LATENT), np.nan))
+
+
+def test_the_claims_code_of_curved_sliders_decodes_along_the_curve(monkeypatch):
+    curvature = np.zeros((5, LATENT))
+    curvature[0, 2] = 0.3
+    sliders = unit_sliders(curvature)
+    monkeypatch.setattr(codes, "decode", lambda model, z, batch_size=512: z)  # the "clip" is its latent
+
+    class Identity:
+        def invert(self, x):
+            return x
+
+    code = codes.slider_code("vae_sliders", None, Identity(), sliders)
+    values = np.array([[2.0, 0.0, 0.0, 1.3, 0.0], [-1.0, 1.0, 0.0, 0.0, 1.3]])
+    np.testing.assert_allclose(code.decode(values), pca.sliders_to_latent(sliders, values))
+    assert code.decode(values)[0, 2] == pytest.approx(1.2)  # 0.3 per squared unit at slider 1 = 2
+
+
+def test_straighten_cancels_a_bend_no_straight_slider_can(monkeypatch):
+    monkeypatch.setattr(decouple, "measure_latents", bent_decoder(bend=0.01))
+    sliders = unit_sliders()
+    before, _ = swept_spans(sliders)
+    assert before[2, 1] == pytest.approx(0.01 * 4 / 0.05, rel=1e-6)  # 4 cm of bend in the right step: 0.8 SD
+    logged = []
+    rng = np.random.default_rng(4)
+    out = decouple.straighten(sliders, None, None, None, rng.normal(size=(500, LATENT)), STRAIGHTEN, seed=0,
+                              log=logged.append)  # fmt: skip
+    after, monotone = swept_spans(out)
+    # each round cancels half (gain 0.5) of what is left: 1/16 of the bend after 4 rounds
+    assert after[2, 1] == pytest.approx(before[2, 1] / 16, rel=0.1)
+    np.testing.assert_allclose(np.diag(after), np.diag(before), rtol=0.02)  # each slider keeps its own change
+    np.testing.assert_array_equal(monotone, 1.0)
+    assert out.method == "regression+decoupled+straightened" and out.curvature.shape == (5, LATENT)
+    np.testing.assert_allclose(out.curvature[3:], 0.0)  # the phase sliders are left straight
+    # lengthens the right step as turning shortens it: 15/16 of the 0.2 latent units per squared unit
+    assert out.curvature[2, 1] == pytest.approx(0.2 * 15 / 16, rel=0.05)
+    np.testing.assert_allclose(out.effect_per_unit, [0.05, 0.05, 25.0], rtol=0.02)
+    assert logged[0] == ("pca: straighten, measuring 8 directions (the 5 sliders' steps and 3 helpers) over 40 dial "
+                         "settings x 9 values")  # fmt: skip
+    assert logged[1].startswith("pca: straighten, input: off-target share [") and len(logged) == STRAIGHTEN.rounds + 3
+    assert logged[-1].endswith("slider 3 (turning) from round 4")
+
+
+def test_a_slider_keeps_the_last_round_that_leaves_it_monotone(monkeypatch):
+    """Where the curve that cancels the bend takes the latent to where the turning fades, the slider turns
+    back at its ends after a round or two; it keeps the straightest round that is still monotone."""
+    monkeypatch.setattr(decouple, "measure_latents", bent_decoder(bend=0.01, fade=0.5))
+    sliders, latents = unit_sliders(), np.random.default_rng(4).normal(size=(500, LATENT))
+    before, monotone_before = swept_spans(sliders)
+    assert monotone_before[2] == 1.0
+    cfg = replace(STRAIGHTEN, rounds=6)
+    unguarded = decouple.straighten(sliders, None, None, None, latents, replace(cfg, monotone_slack=1.0), seed=0,
+                                    log=lambda line: None)  # fmt: skip
+    assert swept_spans(unguarded)[1][2] < 0.8  # straightened all the way, it turns back in most bases
+    logged = []
+    out = decouple.straighten(sliders, None, None, None, latents, cfg, seed=0, log=logged.append)
+    assert logged[-1].endswith("slider 3 (turning) from round 1")
+    after, monotone = swept_spans(out)
+    assert monotone[2] >= monotone_before[2] - cfg.monotone_slack and after[2, 1] < 0.6 * before[2, 1]
+
+
+def test_straighten_leaves_sliders_that_do_not_bend_as_they_are(monkeypatch):
+    monkeypatch.setattr(decouple, "measure_latents", bent_decoder(bend=0.0))
+    logged = []
+    sliders = unit_sliders()
+    out = decouple.straighten(sliders, None, None, None, np.random.default_rng(5).normal(size=(500, LATENT)),
+                              replace(STRAIGHTEN, rounds=2), seed=0, log=logged.append)  # fmt: skip
+    assert out is sliders
+    assert logged[-1] == ("pca: straighten keeps slider 1 (step_left) from the input, slider 2 (step_right) from the "
+                          "input, slider 3 (turning) from the input")  # fmt: skip
+    with pytest.raises(ValueError, match="analysis.pca.straighten needs sliders fitted to"):
+        decouple.straighten(pca.fit_sliders(np.random.default_rng(6).normal(size=(200, LATENT)), 3), None, None,
+                            None, np.zeros((10, LATENT)), STRAIGHTEN, seed=0)  # fmt: skip
+    cfg = conf_section("analysis.pca.straighten")
+    with pytest.raises(ValueError, match=r"analysis\.pca\.straighten\.values must be >= 3"):
+        decouple.StraightenConfig.from_config({**cfg, "values": [0.0, 1.0]})
+    with pytest.raises(ValueError, match=r"analysis\.pca\.straighten\.gain must be in \(0, 1\], got 0.0"):
+        decouple.StraightenConfig.from_config({**cfg, "gain": 0.0})
+    with pytest.raises(ValueError, match=r"analysis\.pca\.straighten\.monotone_slack must be finite"):
+        decouple.StraightenConfig.from_config({**cfg, "monotone_slack": float("nan")})
+    with pytest.raises(ParamsError, match=r"analysis\.pca\.straighten\.gain: missing"):
+        decouple.StraightenConfig.from_config({key: v for key, v in cfg.items() if key != "gain"})
+
+
+def test_phase_free_takes_the_curvature_out_of_the_phase_plane_too():
+    curvature = np.zeros((5, LATENT))
+    curvature[0, [1, 3]] = [0.2, 0.5]  # z3 is the phase slider's cos direction
+    out = pca.phase_free(unit_sliders(curvature))
+    np.testing.assert_allclose(out.curvature[0], np.eye(LATENT)[1] * 0.2, atol=1e-12)

@@ -146,8 +146,10 @@ def test_settings_a_method_cannot_take_are_refused_by_key(change, message):
     no_rounds = replace(decouple.DecoupleConfig.from_config(conf_section("analysis.pca.decouple")), rounds=0)
     calibrated = calibration.CalibrationConfig.from_config(conf_section("analysis.pca.calibration"))
     uncalibrated = replace(calibrated, bases=0)
-    check_method_settings(paper, no_rounds, uncalibrated)
+    check_method_settings(paper, no_rounds, no_rounds, uncalibrated)
     with pytest.raises(ValueError, match=message):
-        check_method_settings({**paper, **change}, no_rounds, uncalibrated)
+        check_method_settings({**paper, **change}, no_rounds, no_rounds, uncalibrated)
     with pytest.raises(ValueError, match="analysis.pca.calibration.bases=300 needs a method fitted"):
-        check_method_settings(paper, no_rounds, calibrated)
+        check_method_settings(paper, no_rounds, no_rounds, calibrated)
+    with pytest.raises(ValueError, match="analysis.pca.straighten.rounds=4 needs a method fitted"):
+        check_method_settings(paper, no_rounds, replace(no_rounds, rounds=4), uncalibrated)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import re
 import subprocess
 
 import numpy as np
@@ -52,9 +53,11 @@ def check_pipeline_outputs(root) -> dict:
     sliders = np.load(root / "models" / "vae" / "sliders.npz")
     # the default slider method: left step, right step, turning and the two stride-phase directions,
     # re-mixed by the decoupling when one of its rounds leaks less than the fitted sliders, then phase-free,
-    # with the phase on a dial of the training windows' radius
-    assert str(sliders["method"]) in ("regression+phase-free", "regression+decoupled+phase-free")
+    # with the phase on a dial of the training windows' radius, and straightened where a round bends less
+    assert re.fullmatch(r"regression(\+decoupled)?\+phase-free(\+straightened)?", str(sliders["method"]))
     assert sliders["basis"].shape == (5, vae.latent_dim)
+    if str(sliders["method"]).endswith("+straightened"):
+        assert sliders["curvature"].shape == (5, vae.latent_dim) and np.isfinite(sliders["curvature"]).all()
     assert 0.5 < float(sliders["phase_radius"]) < 3.0
     roles = {effect["role"] for effect in metrics["claims"]["effects"].values()}  # what the app labels with
     assert roles == {"left", "right", "turning"}

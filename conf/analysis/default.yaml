@@ -37,6 +37,18 @@ pca:
     base_range: 2.0
     ridge: 0.05     # relative to the pool's mean squared effect: keeps each slider near where it started
     helpers: 8      # principal directions of the means outside the sliders' span, mixed in to cancel off-target effects
+  straighten:  # regression / decoded, after the phase dial: each factor slider a curve z0 + s step + s^2 curvature,
+               # re-mixed until, decoded from dial settings of the others, no other factor bends along it (README,
+               # Straightened sliders); the first six keys as decouple's (0 rounds = off: straight sliders)
+    rounds: 4       # sweep-and-correct rounds; each decodes 3 sliders x bases x len(values), the pool once more
+    bases: 300
+    values: [-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0]  # the claims' sweep
+    base_range: 2.0
+    ridge: 0.05
+    helpers: 8
+    gain: 0.5       # each round adds this share of the correction: the rounds a slider can stop at are closer
+    monotone_tol_sd: ${analysis.evaluate.claims.monotone_tol_sd}
+    monotone_slack: 0.02  # a round is kept only if each slider's own monotone share is >= the input's - this
   # regression / decoded: each factor slider's value in its factor's unit (left step in cm, turning in deg/s):
   # the line factor = unit_offset + effect_per_unit x value, fitted on decoded sweeps from random settings of
   # the others (the phase on its dial); the app shows the sliders in these units (README, Calibrated sliders)

@@ -11,6 +11,8 @@ analysis:
     phase_dial: false
     decouple:
       rounds: 0
+    straighten:
+      rounds: 0
     calibration:
       bases: 0  # PCA components have no factor to be calibrated in
 train:

@@ -22,6 +22,10 @@ analysis:
       rounds: 1
       bases: 10
       helpers: 2
+    straighten:
+      rounds: 1
+      bases: 10
+      helpers: 2
     calibration:
       bases: 10
   evaluate:

@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from walkvae.analysis import decouple, gait
-from walkvae.analysis.pca import Sliders, dial_settings, latent_steps
+from walkvae.analysis.pca import Sliders, dial_settings
 from walkvae.sections import field_names, strict_section
 
 SEED_OFFSET = 20_000  # the calibration's bases: never the evaluation's or the decoupling's
@@ -89,12 +89,11 @@ def fit_line(values: np.ndarray, decoded: np.ndarray) -> Line:
 def calibration_sweeps(sliders: Sliders, model, normalizer, body: gait.Body, cfg: CalibrationConfig, seed: int,
                        batch_size: int) -> list[dict[str, np.ndarray]]:  # fmt: skip
     """Per claimed factor slider, ``{factor: [B, V]}`` decoded over ``cfg.values`` from ``cfg.bases`` dial
-    settings of the others (:func:`walkvae.analysis.decouple.sweep_directions`)."""
-    k = len(gait.CLAIMED_FACTORS)
+    settings of the others (:func:`walkvae.analysis.decouple.slider_sweeps`: along a straightened slider's
+    curve)."""
     settings = dial_settings(sliders, cfg.bases, cfg.base_range, seed + SEED_OFFSET)
-    bases = decouple.sweep_bases(sliders, settings, k)
-    values = np.asarray(cfg.values)
-    return decouple.sweep_directions(model, normalizer, body, bases, latent_steps(sliders)[:k], values, batch_size)
+    return decouple.slider_sweeps(model, normalizer, body, sliders, settings, range(len(gait.CLAIMED_FACTORS)),
+                                  np.asarray(cfg.values), batch_size)  # fmt: skip
 
 
 def calibrate(sliders: Sliders, model, normalizer, body: gait.Body, cfg: CalibrationConfig, seed: int,

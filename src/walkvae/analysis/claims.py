@@ -215,6 +215,21 @@ def changes(
     return _nanmean(slopes, axis=0) * np.abs(values).max(), pieces
 
 
+def mean_curve_fit(y: np.ndarray, values: np.ndarray) -> tuple[float, float, float] | None:
+    """``(c2, c1, c0)``: the least-squares quadratic through the base-averaged sweep curve of ``y [B, V]``
+    over ``values [V]``, each base's row taken relative to its own mean over its finite points; ``None``
+    with fewer than three sweep values seen. On a grid symmetric about 0, ``c1`` is the least-squares
+    slope of that curve and ``c2`` its bend (per unit squared)."""
+    y = np.asarray(y, dtype=np.float64)
+    x = np.asarray(values, dtype=np.float64)
+    curve = _nanmean(y - _nanmean(y, axis=1, keepdims=True), axis=0)
+    seen = np.isfinite(curve)
+    if seen.sum() < 3:
+        return None
+    c2, c1, c0 = np.polyfit(x[seen], curve[seen], 2)
+    return float(c2), float(c1), float(c0)
+
+
 def curve_range(y: np.ndarray, values: np.ndarray) -> float:
     """How far the base-averaged sweep curve of ``y [B, V]`` moves over ``values [V]``: the max − min over
     the sweep of the least-squares quadratic through it (each base's row taken relative to its own mean
@@ -224,16 +239,14 @@ def curve_range(y: np.ndarray, values: np.ndarray) -> float:
     term is the line's slope); for an inverted U whose end-to-end change is 0 it is the height of the U.
     A quadratic rather than the raw curve's range, so that the noise of a mean over finitely many bases
     does not read as a change. NaN with fewer than three sweep values seen."""
-    y = np.asarray(y, dtype=np.float64)
     x = np.asarray(values, dtype=np.float64)
-    curve = _nanmean(y - _nanmean(y, axis=1, keepdims=True), axis=0)
-    seen = np.isfinite(curve)
-    if seen.sum() < 3:
+    fit = mean_curve_fit(y, x)
+    if fit is None:
         return float("nan")
-    c2, c1, _ = np.polyfit(x[seen], curve[seen], 2)
-    ends = [x.min(), x.max()]
-    inside = [-c1 / (2 * c2)] if c2 != 0 and x.min() < -c1 / (2 * c2) < x.max() else []
-    fitted = [c2 * v * v + c1 * v for v in (*ends, *inside)]
+    c2, c1, _ = fit
+    vertex = -c1 / (2 * c2) if c2 != 0 else np.nan
+    inside = [vertex] if x.min() < vertex < x.max() else []
+    fitted = [c2 * v * v + c1 * v for v in (x.min(), x.max(), *inside)]
     return float(max(fitted) - min(fitted))
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from walkvae.analysis import baseline as bl
 from walkvae.analysis.encoding import decode, encode
-from walkvae.analysis.pca import Sliders, fit_sliders, latent_steps, latent_to_sliders, projection
+from walkvae.analysis.pca import Sliders, fit_sliders, latent_steps, latent_to_sliders, projection, sliders_to_latent
 
 READINGS = ("paper", "monotone")
 
@@ -69,9 +69,12 @@ def slider_code(name: str, model, normalizer, sliders: Sliders, batch_size: int 
     dial = sliders.phase_columns if sliders.phase_radius is not None else None
     code = affine_latent_code(name, model, normalizer, sliders.mean, latent_steps(sliders), projection(sliders),
                               sliders.reading, batch_size, dial, sliders.phase_radius)  # fmt: skip
-    if sliders.readout_quadratic is None:
-        return code
-    return replace(code, encode=lambda x: latent_to_sliders(sliders, encode(model, x, batch_size)[0]))
+    if sliders.readout_quadratic is not None:
+        code = replace(code, encode=lambda x: latent_to_sliders(sliders, encode(model, x, batch_size)[0]))
+    if sliders.curvature is not None:  # straightened: each slider a curve in the latent space
+        code = replace(code, decode=lambda values: normalizer.invert(
+            decode(model, sliders_to_latent(sliders, np.atleast_2d(values)), batch_size)))
+    return code
 
 
 def latent_axes_code(name: str, model, normalizer, x_train: np.ndarray, batch_size: int = 512) -> Code:

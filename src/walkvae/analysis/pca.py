@@ -79,6 +79,7 @@ class Sliders:
     readout_quadratic: np.ndarray | None = None  # [c(c+1)/2, k]: a quadratic readout's terms (quadratic_terms)
     readout_offset: np.ndarray | None = None  # [k]: ... and its constant (both None: a linear readout)
     phase_radius: float | None = None  # the phase sliders as a dial at this radius (None: two free sliders)
+    curvature: np.ndarray | None = None  # [k, c]: latent offset per squared slider unit (None: straight sliders)
 
     @property
     def n_sliders(self) -> int:
@@ -254,7 +255,12 @@ def phase_free(sliders: Sliders) -> Sliders:
     plane, _ = np.linalg.qr(steps[list(columns)].T)
     others = [k for k in range(sliders.n_sliders) if k not in columns]
     steps[others] -= (steps[others] @ plane) @ plane.T
-    return with_steps(sliders, steps, f"{sliders.method}+phase-free")
+    out = with_steps(sliders, steps, f"{sliders.method}+phase-free")
+    if sliders.curvature is None:
+        return out
+    curvature = np.array(sliders.curvature, dtype=np.float64)
+    curvature[others] -= (curvature[others] @ plane) @ plane.T
+    return replace(out, curvature=curvature)
 
 
 def readout_rows(mu: np.ndarray, covariates: np.ndarray, sliders: Sliders) -> tuple[np.ndarray, np.ndarray]:
@@ -354,11 +360,13 @@ def dial_settings(sliders: Sliders, n: int, limit: float, seed: int, dial: bool 
 
 
 def sliders_to_latent(sliders: Sliders, values: np.ndarray) -> np.ndarray:
-    """Latent vectors ``[..., C]`` for slider values ``[..., K]``: mean + (values · scale) @ basis."""
+    """Latent vectors ``[..., C]`` for slider values ``[..., K]``: mean + (values · scale) @ basis, plus
+    values² @ curvature for straightened sliders (:func:`walkvae.analysis.decouple.straighten`)."""
     values = np.asarray(values, dtype=np.float64)
     if values.shape[-1] != sliders.n_sliders:
         raise ValueError(f"expected {sliders.n_sliders} slider values in the last axis, got shape {values.shape}")
-    return sliders.mean + (values * sliders.scale) @ sliders.basis
+    z = sliders.mean + (values * sliders.scale) @ sliders.basis
+    return z if sliders.curvature is None else z + values**2 @ sliders.curvature
 
 
 def latent_to_sliders(sliders: Sliders, z: np.ndarray) -> np.ndarray:
@@ -398,7 +406,7 @@ def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> Non
         arrays["factors"] = np.array(sliders.factors)
         arrays["factor_mean"] = np.asarray(sliders.factor_mean, dtype=np.float32)
         arrays["factor_sd"] = np.asarray(sliders.factor_sd, dtype=np.float32)
-    for measured in ("effect_per_unit", "unit_offset"):
+    for measured in ("effect_per_unit", "unit_offset", "curvature"):
         if getattr(sliders, measured) is not None:
             arrays[measured] = np.asarray(getattr(sliders, measured), dtype=np.float32)
     for optional in QUADRATIC_READOUT if sliders.readout_quadratic is not None else ("readout",):
@@ -437,7 +445,7 @@ def load_sliders(path: str | Path) -> Sliders:
             described.update(factors=tuple(str(f) for f in data["factors"]),
                              factor_mean=data["factor_mean"].astype(np.float64) if "factor_mean" in data else None,
                              factor_sd=data["factor_sd"].astype(np.float64))  # fmt: skip
-        for optional in ("effect_per_unit", "unit_offset", *QUADRATIC_READOUT):
+        for optional in ("effect_per_unit", "unit_offset", "curvature", *QUADRATIC_READOUT):
             if optional in data:
                 described[optional] = data[optional].astype(np.float64)
         per_unit_shape = np.shape(described.get("effect_per_unit"))
@@ -452,7 +460,20 @@ def load_sliders(path: str | Path) -> Sliders:
         raise ValueError(f"{path}: inconsistent shapes basis {basis.shape}, mean {mean.shape}, scale {scale.shape} "
                          "(need [k, c], [c], [k])")  # fmt: skip
     check_readout(described, basis.shape, path)
+    check_curvature(described.get("curvature"), basis.shape, path)
     return Sliders(basis, mean, scale, ev, ratio, **described)
+
+
+def check_curvature(curvature: np.ndarray | None, basis_shape: tuple[int, int], where) -> None:
+    """A ValueError naming ``where`` unless ``curvature`` is ``None`` or a finite ``[k, c]`` for a ``[k, c]``
+    basis."""
+    if curvature is None:
+        return
+    if curvature.shape != tuple(basis_shape):
+        raise ValueError(f"{where}: curvature has shape {curvature.shape}, need {tuple(basis_shape)} (one latent "
+                         "offset per slider)")  # fmt: skip
+    if not np.all(np.isfinite(curvature)):
+        raise ValueError(f"{where}: curvature must be finite")
 
 
 def check_readout(arrays: dict, basis_shape: tuple[int, int], path: Path) -> None:

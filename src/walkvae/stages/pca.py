@@ -76,7 +76,7 @@ def read_as_factors(sliders: pca.Sliders, mu: np.ndarray, covariates: np.ndarray
     return replace(sliders, readout=pca.projection(sliders))
 
 
-def check_method_settings(pcfg: Mapping, decoupling: decouple.DecoupleConfig,
+def check_method_settings(pcfg: Mapping, decoupling: decouple.DecoupleConfig, straightening: decouple.StraightenConfig,
                           calibrating: calibration.CalibrationConfig) -> None:  # fmt: skip
     """Refuse ``analysis.pca`` settings that the method cannot take, naming the key."""
     method = pcfg["method"]
@@ -91,6 +91,7 @@ def check_method_settings(pcfg: Mapping, decoupling: decouple.DecoupleConfig,
         if not isinstance(pcfg[key], bool):
             raise ValueError(f"analysis.pca.{key} must be true or false, got {pcfg[key]!r}")
     asked = {"decouple.rounds": (decoupling.rounds, decoupling.rounds > 0),
+             "straighten.rounds": (straightening.rounds, straightening.rounds > 0),
              "phase_free": (pcfg["phase_free"], pcfg["phase_free"]),
              "phase_dial": (pcfg["phase_dial"], pcfg["phase_dial"]),
              "readout": (pcfg["readout"], pcfg["readout"] != "inverse"),
@@ -109,8 +110,9 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
     cfg, pcfg = section(params, "analysis"), section(params, "analysis.pca")
     method = pcfg["method"]
     decoupling = decouple.DecoupleConfig.from_config(pcfg["decouple"])
+    straightening = decouple.StraightenConfig.from_config(pcfg["straighten"])
     calibrating = calibration.CalibrationConfig.from_config(pcfg["calibration"])
-    check_method_settings(pcfg, decoupling, calibrating)
+    check_method_settings(pcfg, decoupling, straightening, calibrating)
     model = load_model(model_dir, Path(cfg["stats"]))
     windows = load_windows(cfg["windows"], keys=("X", "split"))
     rows = split_rows(windows, pcfg["split"], cfg["windows"])
@@ -134,6 +136,9 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
             sliders = pca.phase_free(sliders)
         if pcfg["phase_dial"]:
             sliders = pca.phase_dial(sliders, mu)
+        if straightening.rounds:  # on the dial, as the claims draw their bases (README, Straightened sliders)
+            sliders = decouple.straighten(sliders, model, normalizer, body, mu, straightening, int(cfg["seed"]),
+                                          int(cfg["batch_size"]), log)  # fmt: skip
         if calibrating.bases:  # last: the line of the sliders as the app and the claims set them
             sliders = calibration.calibrate(sliders, model, normalizer, body, calibrating, int(cfg["seed"]),
                                             int(cfg["batch_size"]), log)  # fmt: skip

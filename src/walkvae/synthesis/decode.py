@@ -24,6 +24,7 @@ import torch
 
 from walkvae.analysis.encoding import decode
 from walkvae.analysis.pca import (
+    check_curvature,
     latent_to_sliders,
     load_sliders,
     phase_columns,
@@ -62,6 +63,7 @@ class SliderBasis:
     readout_offset: np.ndarray | None = None
     effects: dict | None = None  # slider number -> {"role", step_left, step_right, turning}: measured (evaluate)
     phase_radius: float | None = None  # the two phase sliders as a dial at this radius (analysis.pca.phase_dial)
+    curvature: np.ndarray | None = None  # [k, c]: latent offset per squared unit (straightened sliders)
 
     def labels(self) -> list[str]:
         """What the page calls each slider: what the evaluation measured it to do when there is a measurement
@@ -90,6 +92,7 @@ class SliderBasis:
                              "do not match [k, c], [c], [k]")
         if not (np.all(np.isfinite(self.basis)) and np.all(np.isfinite(self.mean)) and np.all(self.scale > 0)):
             raise ValueError("sliders: basis/mean must be finite and scale positive")
+        check_curvature(self.curvature, self.basis.shape, "sliders")
 
     @property
     def n_sliders(self) -> int:
@@ -106,7 +109,7 @@ class SliderBasis:
         return cls(s.basis, s.mean, s.scale, method=s.method, factors=s.factors, factor_sd=s.factor_sd,
                    effect_per_unit=s.effect_per_unit, unit_offset=s.unit_offset, readout=s.readout,
                    readout_quadratic=s.readout_quadratic,
-                   readout_offset=s.readout_offset, phase_radius=s.phase_radius)  # fmt: skip
+                   readout_offset=s.readout_offset, phase_radius=s.phase_radius, curvature=s.curvature)  # fmt: skip
 
     def to_latent(self, sliders: np.ndarray) -> np.ndarray:
         """Latents ``[..., c]`` for sliders ``[..., k]`` (:func:`walkvae.analysis.pca.sliders_to_latent`)."""
