@@ -20,6 +20,10 @@ linear; every round's result is measured, and the sliders that leak least are ke
 included). The other sliders are left as they are. A latent still reads as the fitted sliders read it
 (``readout``: for regression sliders a window's factors in SDs, the encoder's view), since the re-mixed
 directions are made for generation and their least-squares coordinates mix the factors.
+
+A mix of straight directions cancels only the linear part of an off-target effect. :func:`straighten`
+(``analysis.pca.straighten``, after the phase dial) also gives each factor slider a latent offset per
+squared unit, so that it is a curve along which the other factors do not bend either.
 """
 
 from __future__ import annotations
