@@ -9,6 +9,7 @@ import pytest
 from conf_sections import conf_section
 from walkvae.analysis import calibration, claims, decouple, pca
 from walkvae.analysis.codes import Code
+from walkvae.analysis.report import resting_setting
 from walkvae.stages.pca import check_method_settings
 
 CLAIMS = claims.ClaimsConfig.from_config(conf_section("analysis.evaluate.claims"), seed=0)
@@ -153,3 +154,15 @@ def test_settings_a_method_cannot_take_are_refused_by_key(change, message):
         check_method_settings(paper, no_rounds, no_rounds, calibrated)
     with pytest.raises(ValueError, match="analysis.pca.straighten.rounds=4 needs a method fitted"):
         check_method_settings(paper, no_rounds, replace(no_rounds, rounds=4), uncalibrated)
+
+
+def test_the_figures_rest_the_phase_on_its_dial_not_at_its_centre():
+    sliders = pca.Sliders(np.eye(5, 8), np.zeros(8), np.ones(5), np.ones(5), np.full(5, 0.2), method="regression",
+                          reading="monotone", factors=("step_left", "step_right", "turning", "cos_phase", "sin_phase"),
+                          factor_mean=np.zeros(5), factor_sd=np.ones(5), phase_radius=1.3)  # fmt: skip
+    rest, says = resting_setting(sliders)
+    np.testing.assert_array_equal(rest, [0.0, 0.0, 0.0, 1.3, 0.0])
+    assert says == "the others 0, the stride phase on its dial at 0°"
+    rest, says = resting_setting(replace(sliders, phase_radius=None))
+    np.testing.assert_array_equal(rest, np.zeros(5))
+    assert says == "the others 0"

@@ -108,8 +108,10 @@ def pose_grid(
     names: Sequence[str],
     path: str | Path,
     azim_deg: float = 30.0,
+    others: str = "the others 0",
 ) -> Path:
-    """First pose of decoded clips over a grid of slider 1 (columns) × slider 2 (rows) (paper Fig. 4).
+    """First pose of decoded clips over a grid of slider 1 (columns) × slider 2 (rows) (paper Fig. 4), the
+    other sliders as ``others`` says.
 
     ``poses [G2, G1, J, 3]``: row r = slider 2 = ``values[r]``, column c = slider 1 = ``values[c]``.
     """
@@ -125,7 +127,7 @@ def pose_grid(
                 ax.set_xlabel(f"s1 = {values[c]:+.0f}")
             if c == 0:
                 ax.set_ylabel(f"s2 = {values[r]:+.0f}")
-    fig.suptitle("First pose over sliders 1 × 2\n(slider 3 = 0; red = left, blue = right)", fontsize=10)
+    fig.suptitle(f"First pose over sliders 1 × 2\n({others}; red = left, blue = right)", fontsize=10)
     fig.tight_layout()
     return _save(fig, path, dpi=100)
 
@@ -137,8 +139,10 @@ def slider_strips(
     parents: Sequence[int],
     names: Sequence[str],
     path: str | Path,
+    others: str = "the others 0",
 ) -> Path:
-    """Per slider, decoded clips at ``values`` (others 0): side view of ``frames`` overlaid, and a top view.
+    """Per slider, decoded clips at ``values`` (the other sliders as ``others`` says): side view of
+    ``frames`` overlaid, and a top view.
 
     ``clips [K, V, T, J, 3]`` global positions (each clip from the origin facing +Z).
     """
@@ -173,7 +177,7 @@ def slider_strips(
                 axes[2 * s, i].set_ylabel("side view")
                 top.set_ylabel("top view")
     fig.suptitle(
-        "Each slider swept, the others 0\nside view: frames "
+        f"Each slider swept, {others}\nside view: frames "
         + ", ".join(map(str, frames))
         + "; top view: root (black) and ankle paths",
         fontsize=10,

@@ -56,6 +56,17 @@ def parents_from_skeleton(skeleton: Mapping) -> list[int]:
     return parents.tolist()
 
 
+def resting_setting(sliders: Sliders) -> tuple[np.ndarray, str]:
+    """``([K], what it is)``: every slider at 0, but where the sliders have a phase dial the phase on it at
+    0° (cos = radius, sin = 0): a walk's phase is never the circle's centre, where a decoded clip hardly
+    steps. The figures sweep one or two sliders from it."""
+    out = np.zeros(sliders.n_sliders)
+    if sliders.phase_radius is None:
+        return out, "the others 0"
+    out[sliders.phase_columns[0]] = sliders.phase_radius
+    return out, "the others 0, the stride phase on its dial at 0°"
+
+
 def body_from_params(params: Mapping) -> Body:
     """The :class:`Body` (fps, parents, joint roles, contact thresholds) of the composed params."""
     fcfg = FeatureConfig.from_config(section(params, "features"))
@@ -353,19 +364,23 @@ def make_figures(
             raise FileNotFoundError(f"{history_file}: no training history")
         plot_loss_curves(json.loads(history_file.read_text()), path)
 
+    rest, others = resting_setting(sliders)
+
     def grid(path):
-        settings = np.zeros((len(values), len(values), k))
+        settings = np.tile(rest, (len(values), len(values), 1))
         settings[..., 0] = np.asarray(values)[None, :]
         settings[..., 1] = np.asarray(values)[:, None]
         pos = positions_of(settings.reshape(-1, k))[:, 0]
-        plots.pose_grid(pos.reshape(len(values), len(values), *pos.shape[1:]), values, body.parents, names, path)
+        plots.pose_grid(pos.reshape(len(values), len(values), *pos.shape[1:]), values, body.parents, names, path,
+                        others=others)  # fmt: skip
 
     def strips(path):
-        settings = np.zeros((k, len(values), k))
+        settings = np.tile(rest, (k, len(values), 1))
         for s in range(k):
             settings[s, :, s] = values
         pos = positions_of(settings.reshape(-1, k))
-        plots.slider_strips(pos.reshape(k, len(values), *pos.shape[1:]), values, frames, body.parents, names, path)
+        plots.slider_strips(pos.reshape(k, len(values), *pos.shape[1:]), values, frames, body.parents, names, path,
+                            others)  # fmt: skip
 
     def scatter(path):
         rho = {k: {f: v.get(f"rho_{f}") for f in UNITS} for k, v in _encoding(result, "vae_sliders").items()}
