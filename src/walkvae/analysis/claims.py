@@ -239,10 +239,14 @@ def curve_range(y: np.ndarray, values: np.ndarray) -> float:
     term is the line's slope); for an inverted U whose end-to-end change is 0 it is the height of the U.
     A quadratic rather than the raw curve's range, so that the noise of a mean over finitely many bases
     does not read as a change. NaN with fewer than three sweep values seen."""
+    fit = mean_curve_fit(y, values)
+    return float("nan") if fit is None else quadratic_range(fit, values)
+
+
+def quadratic_range(fit: tuple[float, float, float], values: np.ndarray) -> float:
+    """The max − min of the quadratic ``fit`` (``(c2, c1, c0)``, :func:`mean_curve_fit`) over the span of
+    ``values``: at its ends and, where it lies inside, at its vertex."""
     x = np.asarray(values, dtype=np.float64)
-    fit = mean_curve_fit(y, x)
-    if fit is None:
-        return float("nan")
     c2, c1, _ = fit
     vertex = -c1 / (2 * c2) if c2 != 0 else np.nan
     inside = [vertex] if x.min() < vertex < x.max() else []

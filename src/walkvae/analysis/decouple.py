@@ -246,13 +246,15 @@ def curve_fits(sweeps: list[Mapping[str, np.ndarray]], values: np.ndarray, facto
     """Per swept slider and factor, in factor SDs: the slope ``[K, F]`` and the bend (per unit squared)
     ``[K, F]`` of the base-averaged sweep curve's quadratic (:func:`walkvae.analysis.claims.mean_curve_fit`,
     0 where the factor is seen at fewer than three values), and its range over the sweep ``[K, F]``
-    (:func:`walkvae.analysis.claims.curve_range`, the claims' off-target change; NaN there)."""
-    slope, bend, span = (np.zeros((len(sweeps), len(names))) for _ in range(3))
+    (the claims' off-target change, :func:`walkvae.analysis.claims.curve_range`; NaN there)."""
+    slope, bend = (np.zeros((len(sweeps), len(names))) for _ in range(2))
+    span = np.full((len(sweeps), len(names)), np.nan)
     for k, sweep in enumerate(sweeps):
         for j, name in enumerate(names):
             fit = claims.mean_curve_fit(sweep[name], values)
-            bend[k, j], slope[k, j] = (fit[0] / factor_sd[j], fit[1] / factor_sd[j]) if fit else (0.0, 0.0)
-            span[k, j] = claims.curve_range(sweep[name], values) / factor_sd[j]
+            if fit is not None:
+                bend[k, j], slope[k, j] = fit[0] / factor_sd[j], fit[1] / factor_sd[j]
+                span[k, j] = claims.quadratic_range(fit, values) / factor_sd[j]
     return slope, bend, span
 
 
