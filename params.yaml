@@ -552,6 +552,7 @@ analysis:
     readout_ridge: 0.001
     phase_free: true
     phase_dial: true
+    phase_coupling: true
     decoded_refit:
       rounds: 2
       samples: 2000

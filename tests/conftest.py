@@ -68,9 +68,12 @@ def run_pipeline_copy(dest: Path, overrides: list[str]) -> Path:
 
 @pytest.fixture(scope="session")
 def cmu_pipeline(tmp_path_factory, mocap_root) -> Path:
-    """The pipeline at smoke size on eight real CMU walks (train, val and test subjects)."""
+    """The pipeline at smoke size on eight real CMU walks (train, val and test subjects); their 24 training
+    windows with every factor observed are too few for the phase coupling's 12 coefficients (36 needed),
+    so it is off."""
     clips = "[" + ",".join(CMU_SMOKE_CLIPS) + "]"
     return run_pipeline_copy(
         tmp_path_factory.mktemp("cmu_pipeline"),
-        ["data=cmu", "experiment=smoke", f"paths.mocap_root={mocap_root}", f"data.sources.cmu.clips={clips}"],
+        ["data=cmu", "experiment=smoke", f"paths.mocap_root={mocap_root}", f"data.sources.cmu.clips={clips}",
+         "analysis.pca.phase_coupling=false"],
     )

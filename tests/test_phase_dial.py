@@ -139,11 +139,14 @@ def test_the_claims_sweep_a_slider_from_bases_with_the_codes_phase_on_its_dial(m
         ({"phase_dial": True}, "analysis.pca.phase_dial=True needs a method fitted"),
         ({"readout": "projected"}, "analysis.pca.readout must be one of"),
         ({"phase_dial": "yes"}, "analysis.pca.phase_dial must be true or false"),
+        ({"phase_coupling": True}, "analysis.pca.phase_coupling=True needs a method fitted"),
+        ({"phase_coupling": 1}, "analysis.pca.phase_coupling must be true or false"),
         ({"method": "ica"}, "analysis.pca.method must be one of"),
     ],
 )
 def test_settings_a_method_cannot_take_are_refused_by_key(change, message):
-    paper = {"method": "pca", "readout": "inverse", "readout_ridge": 0.0, "phase_free": False, "phase_dial": False}
+    paper = {"method": "pca", "readout": "inverse", "readout_ridge": 0.0, "phase_free": False, "phase_dial": False,
+             "phase_coupling": False}
     no_rounds = replace(decouple.DecoupleConfig.from_config(conf_section("analysis.pca.decouple")), rounds=0)
     calibrated = calibration.CalibrationConfig.from_config(conf_section("analysis.pca.calibration"))
     uncalibrated = replace(calibrated, bases=0)

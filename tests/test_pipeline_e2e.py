@@ -53,8 +53,13 @@ def check_pipeline_outputs(root) -> dict:
     sliders = np.load(root / "models" / "vae" / "sliders.npz")
     # the default slider method: left step, right step, turning and the two stride-phase directions,
     # re-mixed by the decoupling when one of its rounds leaks less than the fitted sliders, then phase-free,
-    # with the phase on a dial of the training windows' radius, and straightened where a round bends less
-    assert re.fullmatch(r"regression(\+decoupled)?\+phase-free(\+straightened)?", str(sliders["method"]))
+    # with the phase on a dial of the training windows' radius, each step turned by the phase (phase-coupled,
+    # where there are windows enough), and straightened where a round bends less
+    assert re.fullmatch(r"regression(\+decoupled)?\+phase-free(\+phase-coupled)?(\+straightened)?",
+                        str(sliders["method"]))
+    if "+phase-coupled" in str(sliders["method"]):
+        assert sliders["phase_coupling"].shape == (5, 2, vae.latent_dim)
+        assert np.isfinite(sliders["phase_coupling"]).all() and np.any(sliders["phase_coupling"][:3] != 0)
     assert sliders["basis"].shape == (5, vae.latent_dim)
     if str(sliders["method"]).endswith("+straightened"):
         assert sliders["curvature"].shape == (5, vae.latent_dim) and np.isfinite(sliders["curvature"]).all()
@@ -92,6 +97,7 @@ def assert_forced_rerun_keeps_the_lock(root, *targets: str) -> None:
 def test_pipeline_on_the_synthetic_set(tmp_path):
     root = run_pipeline_copy(tmp_path, ["experiment=smoke"])
     metrics = check_pipeline_outputs(root)
+    assert "+phase-coupled" in str(np.load(root / "models" / "vae" / "sliders.npz")["method"])  # the default
     truth = metrics["disentanglement_true"]
     assert truth["vae_sliders"]["factors"][0] == "true_step_left"
     assert {"latents", "vae_sliders", "pca5"} <= set(truth)

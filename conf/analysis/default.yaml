@@ -26,6 +26,8 @@ pca:
   phase_dial: true     # the two phase sliders are a dial: the claims' and quality's random settings put them on
                        # the training windows' median radius at a uniform angle, not at N(0, 1) each (set after
                        # the decoupling, whose own settings stay N(0, 1))
+  phase_coupling: true # each factor slider's latent step turns with the stride phase: s_k (p @ G_k) added, G from
+                       # the training means' regression on factor x phase products (README, Phase-coupled sliders)
   decoded_refit:  # decoded: fit again on decoded random slider settings (N(0,1) clipped to ±range)
     rounds: 2
     samples: 2000

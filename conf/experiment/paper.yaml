@@ -9,6 +9,7 @@ analysis:
     readout: inverse  # the paper's sliders as PCA gives them: projected, no phase sliders, not decoupled
     phase_free: false
     phase_dial: false
+    phase_coupling: false
     decouple:
       rounds: 0
     straighten:

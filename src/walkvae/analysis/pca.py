@@ -80,6 +80,7 @@ class Sliders:
     readout_offset: np.ndarray | None = None  # [k]: ... and its constant (both None: a linear readout)
     phase_radius: float | None = None  # the phase sliders as a dial at this radius (None: two free sliders)
     curvature: np.ndarray | None = None  # [k, c]: latent offset per squared slider unit (None: straight sliders)
+    phase_coupling: np.ndarray | None = None  # [k, 2, c]: latent offset per slider unit x phase slider unit
 
     @property
     def n_sliders(self) -> int:
@@ -361,12 +362,50 @@ def dial_settings(sliders: Sliders, n: int, limit: float, seed: int, dial: bool 
 
 def sliders_to_latent(sliders: Sliders, values: np.ndarray) -> np.ndarray:
     """Latent vectors ``[..., C]`` for slider values ``[..., K]``: mean + (values · scale) @ basis, plus
-    values² @ curvature for straightened sliders (:func:`walkvae.analysis.decouple.straighten`)."""
+    values² @ curvature for straightened sliders (:func:`walkvae.analysis.decouple.straighten`), plus
+    Σ_k values_k · (phase values @ phase_coupling_k) for phase-coupled ones (:func:`fit_phase_coupling`)."""
     values = np.asarray(values, dtype=np.float64)
     if values.shape[-1] != sliders.n_sliders:
         raise ValueError(f"expected {sliders.n_sliders} slider values in the last axis, got shape {values.shape}")
     z = sliders.mean + (values * sliders.scale) @ sliders.basis
-    return z if sliders.curvature is None else z + values**2 @ sliders.curvature
+    if sliders.curvature is not None:
+        z = z + values**2 @ sliders.curvature
+    if sliders.phase_coupling is not None:
+        phase = values[..., list(phase_columns(sliders.factors))]
+        z = z + np.einsum("...k,...j,kjc->...c", values, phase, sliders.phase_coupling)
+    return z
+
+
+def fit_phase_coupling(mu: np.ndarray, covariates: np.ndarray, sliders: Sliders) -> np.ndarray:
+    """``[K, 2, C]``: how each factor slider's latent step turns with the stride phase, as the training
+    windows show it: the coefficients of the products (factor × cos φ, factor × sin φ) in the least-squares
+    fit of the latent means ``mu [N, C]`` on their standardised factors ``covariates [N, K]`` (the sliders'
+    :attr:`Sliders.factors`, in their order; finite rows only), the phase and those products. In slider
+    units (a regression slider is one factor SD, a phase slider one SD of cos φ or sin φ), so slider ``k``
+    at ``s`` with the phase sliders at ``p`` moves the latent by ``s · p @ coupling[k]`` beyond its step;
+    the phase sliders' own rows are 0.
+
+    One latent step per leg cannot lengthen that leg's step at every stride phase: in a one-second clip the
+    step a foot takes is early at one phase and late at another, and the encoder puts them in different
+    directions (README, Phase-coupled sliders)."""
+    columns = list(required_phase_columns(sliders, "phase-coupled sliders need"))
+    if sliders.factor_mean is None or sliders.factor_sd is None:
+        raise ValueError(f"phase-coupled sliders need sliders fitted to the factors, got method {sliders.method!r}")
+    mu, covariates = np.asarray(mu, dtype=np.float64), np.asarray(covariates, dtype=np.float64)
+    keep = np.all(np.isfinite(covariates), axis=1) & np.all(np.isfinite(mu), axis=1)
+    scores = (covariates[keep] - sliders.factor_mean) / np.maximum(sliders.factor_sd, 1e-12)
+    factor_cols = [k for k in range(sliders.n_sliders) if k not in columns]
+    factors, phase = scores[:, factor_cols], scores[:, columns]
+    products = (factors[:, :, None] * phase[:, None, :]).reshape(len(scores), -1)
+    needed = MIN_ROWS_PER_COEFFICIENT * (scores.shape[1] + products.shape[1] + 1)
+    if len(scores) < needed:
+        raise ValueError(f"phase-coupled sliders need at least {needed} windows with every factor observed, "
+                         f"got {len(scores)}")  # fmt: skip
+    design = np.concatenate([scores, products, np.ones((len(scores), 1))], axis=1)
+    coef = np.linalg.lstsq(design, mu[keep], rcond=None)[0]
+    coupling = np.zeros((sliders.n_sliders, 2, sliders.latent_dim))
+    coupling[factor_cols] = coef[scores.shape[1]:scores.shape[1] + products.shape[1]].reshape(len(factor_cols), 2, -1)
+    return coupling
 
 
 def latent_to_sliders(sliders: Sliders, z: np.ndarray) -> np.ndarray:
@@ -406,7 +445,7 @@ def save_sliders(sliders: Sliders, path: str | Path, **extra: np.ndarray) -> Non
         arrays["factors"] = np.array(sliders.factors)
         arrays["factor_mean"] = np.asarray(sliders.factor_mean, dtype=np.float32)
         arrays["factor_sd"] = np.asarray(sliders.factor_sd, dtype=np.float32)
-    for measured in ("effect_per_unit", "unit_offset", "curvature"):
+    for measured in ("effect_per_unit", "unit_offset", "curvature", "phase_coupling"):
         if getattr(sliders, measured) is not None:
             arrays[measured] = np.asarray(getattr(sliders, measured), dtype=np.float32)
     for optional in QUADRATIC_READOUT if sliders.readout_quadratic is not None else ("readout",):
@@ -445,7 +484,7 @@ def load_sliders(path: str | Path) -> Sliders:
             described.update(factors=tuple(str(f) for f in data["factors"]),
                              factor_mean=data["factor_mean"].astype(np.float64) if "factor_mean" in data else None,
                              factor_sd=data["factor_sd"].astype(np.float64))  # fmt: skip
-        for optional in ("effect_per_unit", "unit_offset", "curvature", *QUADRATIC_READOUT):
+        for optional in ("effect_per_unit", "unit_offset", "curvature", "phase_coupling", *QUADRATIC_READOUT):
             if optional in data:
                 described[optional] = data[optional].astype(np.float64)
         per_unit_shape = np.shape(described.get("effect_per_unit"))
@@ -461,6 +500,7 @@ def load_sliders(path: str | Path) -> Sliders:
                          "(need [k, c], [c], [k])")  # fmt: skip
     check_readout(described, basis.shape, path)
     check_curvature(described.get("curvature"), basis.shape, path)
+    check_phase_coupling(described.get("phase_coupling"), basis.shape, described.get("factors", ()), path)
     return Sliders(basis, mean, scale, ev, ratio, **described)
 
 
@@ -474,6 +514,23 @@ def check_curvature(curvature: np.ndarray | None, basis_shape: tuple[int, int], 
                          "offset per slider)")  # fmt: skip
     if not np.all(np.isfinite(curvature)):
         raise ValueError(f"{where}: curvature must be finite")
+
+
+def check_phase_coupling(coupling: np.ndarray | None, basis_shape: tuple[int, int], factors: tuple[str, ...],
+                         where) -> None:  # fmt: skip
+    """A ValueError naming ``where`` unless ``coupling`` is ``None`` or a finite ``[k, 2, c]`` for a ``[k, c]``
+    basis whose factors include the two phase sliders."""
+    if coupling is None:
+        return
+    need = (basis_shape[0], 2, basis_shape[1])
+    if coupling.shape != need:
+        raise ValueError(f"{where}: phase_coupling has shape {coupling.shape}, need {need} (per slider, one latent "
+                         "offset per phase slider)")  # fmt: skip
+    if phase_columns(tuple(factors)) is None:
+        raise ValueError(f"{where}: phase_coupling needs the phase sliders {PHASE_FACTORS} among the factors, "
+                         f"got {tuple(factors)}")  # fmt: skip
+    if not np.all(np.isfinite(coupling)):
+        raise ValueError(f"{where}: phase_coupling must be finite")
 
 
 def check_readout(arrays: dict, basis_shape: tuple[int, int], path: Path) -> None:

@@ -87,13 +87,14 @@ def check_method_settings(pcfg: Mapping, decoupling: decouple.DecoupleConfig, st
     ridge = pcfg["readout_ridge"]
     if isinstance(ridge, bool) or not isinstance(ridge, int | float) or not ridge >= 0:
         raise ValueError(f"analysis.pca.readout_ridge must be a number >= 0, got {ridge!r}")
-    for key in ("phase_free", "phase_dial"):
+    for key in ("phase_free", "phase_dial", "phase_coupling"):
         if not isinstance(pcfg[key], bool):
             raise ValueError(f"analysis.pca.{key} must be true or false, got {pcfg[key]!r}")
     asked = {"decouple.rounds": (decoupling.rounds, decoupling.rounds > 0),
              "straighten.rounds": (straightening.rounds, straightening.rounds > 0),
              "phase_free": (pcfg["phase_free"], pcfg["phase_free"]),
              "phase_dial": (pcfg["phase_dial"], pcfg["phase_dial"]),
+             "phase_coupling": (pcfg["phase_coupling"], pcfg["phase_coupling"]),
              "readout": (pcfg["readout"], pcfg["readout"] != "inverse"),
              "calibration.bases": (calibrating.bases, calibrating.bases > 0)}  # fmt: skip
     for key, (value, on) in asked.items():
@@ -136,6 +137,9 @@ def fit_sliders_stage(params: Mapping, model_dir: Path, out: Path, log: Callable
             sliders = pca.phase_free(sliders)
         if pcfg["phase_dial"]:
             sliders = pca.phase_dial(sliders, mu)
+        if pcfg["phase_coupling"]:  # before the straightening, which then measures the coupled sliders
+            sliders = replace(sliders, phase_coupling=pca.fit_phase_coupling(mu, covariates, sliders),
+                              method=f"{sliders.method}+phase-coupled")  # fmt: skip
         if straightening.rounds:  # on the dial, as the claims draw their bases (README, Straightened sliders)
             sliders = decouple.straighten(sliders, model, normalizer, body, mu, straightening, int(cfg["seed"]),
                                           int(cfg["batch_size"]), log)  # fmt: skip

@@ -25,6 +25,7 @@ import torch
 from walkvae.analysis.encoding import decode
 from walkvae.analysis.pca import (
     check_curvature,
+    check_phase_coupling,
     latent_to_sliders,
     load_sliders,
     phase_columns,
@@ -64,6 +65,7 @@ class SliderBasis:
     effects: dict | None = None  # slider number -> {"role", step_left, step_right, turning}: measured (evaluate)
     phase_radius: float | None = None  # the two phase sliders as a dial at this radius (analysis.pca.phase_dial)
     curvature: np.ndarray | None = None  # [k, c]: latent offset per squared unit (straightened sliders)
+    phase_coupling: np.ndarray | None = None  # [k, 2, c]: latent offset per unit x phase unit (phase-coupled)
 
     def labels(self) -> list[str]:
         """What the page calls each slider: what the evaluation measured it to do when there is a measurement
@@ -93,6 +95,7 @@ class SliderBasis:
         if not (np.all(np.isfinite(self.basis)) and np.all(np.isfinite(self.mean)) and np.all(self.scale > 0)):
             raise ValueError("sliders: basis/mean must be finite and scale positive")
         check_curvature(self.curvature, self.basis.shape, "sliders")
+        check_phase_coupling(self.phase_coupling, self.basis.shape, self.factors, "sliders")
 
     @property
     def n_sliders(self) -> int:
@@ -109,7 +112,8 @@ class SliderBasis:
         return cls(s.basis, s.mean, s.scale, method=s.method, factors=s.factors, factor_sd=s.factor_sd,
                    effect_per_unit=s.effect_per_unit, unit_offset=s.unit_offset, readout=s.readout,
                    readout_quadratic=s.readout_quadratic,
-                   readout_offset=s.readout_offset, phase_radius=s.phase_radius, curvature=s.curvature)  # fmt: skip
+                   readout_offset=s.readout_offset, phase_radius=s.phase_radius, curvature=s.curvature,
+                   phase_coupling=s.phase_coupling)  # fmt: skip
 
     def to_latent(self, sliders: np.ndarray) -> np.ndarray:
         """Latents ``[..., c]`` for sliders ``[..., k]`` (:func:`walkvae.analysis.pca.sliders_to_latent`)."""
