@@ -71,10 +71,9 @@ def slider_code(name: str, model, normalizer, sliders: Sliders, batch_size: int 
                               sliders.reading, batch_size, dial, sliders.phase_radius)  # fmt: skip
     if sliders.readout_quadratic is not None:
         code = replace(code, encode=lambda x: latent_to_sliders(sliders, encode(model, x, batch_size)[0]))
-    if sliders.curvature is not None or sliders.phase_coupling is not None:  # curved or phase-coupled sliders
-        code = replace(code, decode=lambda values: normalizer.invert(
-            decode(model, sliders_to_latent(sliders, np.atleast_2d(values)), batch_size)))
-    return code
+    # every slider feature (curvature, phase coupling) lives in sliders_to_latent, the one path to a latent
+    return replace(code, decode=lambda values: normalizer.invert(
+        decode(model, sliders_to_latent(sliders, np.atleast_2d(values)), batch_size)))
 
 
 def latent_axes_code(name: str, model, normalizer, x_train: np.ndarray, batch_size: int = 512) -> Code:
