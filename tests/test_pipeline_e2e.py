@@ -30,6 +30,7 @@ REQUIRED_KEYS = [
     "disentanglement.vae_sliders.sap_excess",
     "disentanglement.pca5.dci.disentanglement",
     "quality.generated.foot_skating_cm_s",
+    "stability.max_angle_deg",
     "claims.identifiability.r_left_right",
     "claims.C3.tests.gen_change_sd.value",
     "claims.C3.tests.enc_abs_rho.value",
@@ -98,6 +99,10 @@ def test_pipeline_on_the_synthetic_set(tmp_path):
     root = run_pipeline_copy(tmp_path, ["experiment=smoke"])
     metrics = check_pipeline_outputs(root)
     assert "+phase-coupled" in str(np.load(root / "models" / "vae" / "sliders.npz")["method"])  # the default
+    # the fitted sliders' regression steps on two halves of the training clips (too few windows on CMU's eight)
+    halves = metrics["stability"]["regression_halves"]
+    assert set(halves["angles_deg"]) == {"step_left", "step_right", "turning"}
+    assert 0.0 <= halves["max_angle_deg"] <= 180.0 and len(halves["subspace_angles_deg"]) == 3
     truth = metrics["disentanglement_true"]
     assert truth["vae_sliders"]["factors"][0] == "true_step_left"
     assert {"latents", "vae_sliders", "pca5"} <= set(truth)

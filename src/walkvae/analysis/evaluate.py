@@ -34,6 +34,9 @@ Keys (nested; the first evaluated split, normally ``test``, at the top level, ea
 ``stability.pca_halves_angles_deg``
     Principal angles between the PCA slider subspaces fitted on the latent means of two halves of the
     training clips (the slider directions' sensitivity to the data).
+``stability.regression_halves.{angles_deg.<factor>, subspace_angles_deg, max_angle_deg}``
+    For sliders fitted to the gait factors: the same halves, the regression of the means on the factors
+    (the fit the decoupling starts from); per claimed factor the angle between the two halves' steps.
 ``quality.{generated, reconstructed, real}.*``
     :mod:`walkvae.analysis.quality` of decoded random slider settings, of the reconstructions, of the real windows.
 ``claims``
@@ -64,7 +67,15 @@ from walkvae.analysis import quality as qual
 from walkvae.analysis import stats as st
 from walkvae.analysis.encoding import decode, encode
 from walkvae.analysis.gait import Body
-from walkvae.analysis.pca import Sliders, dial_settings, fit_sliders, sliders_to_latent, subset
+from walkvae.analysis.pca import (
+    Sliders,
+    dial_settings,
+    fit_regression_sliders,
+    fit_sliders,
+    latent_steps,
+    sliders_to_latent,
+    subset,
+)
 from walkvae.features import local_frame as lf
 from walkvae.sections import strict_section
 
@@ -269,12 +280,47 @@ def disentanglement_block(code_values, train_values, factors, train_factors, nam
     return out
 
 
-def pca_halves_angles(model, x_train: np.ndarray, groups: np.ndarray, k: int, cfg: EvalConfig) -> dict:
-    """Principal angles between the k-slider PCA subspaces of the latent means of two halves of the clips."""
-    a, b = dis.grouped_split(groups, 0.5, cfg.seed)
-    mu = encode(model, x_train, cfg.batch_size)[0]
-    angles = st.principal_angles_deg(fit_sliders(mu[a], k, cfg.seed).basis, fit_sliders(mu[b], k, cfg.seed).basis)
+def pca_halves_angles(mu: np.ndarray, groups: np.ndarray, k: int, seed: int) -> dict:
+    """Principal angles between the k-slider PCA subspaces of the latent means ``mu`` of two halves of the
+    clips (``groups``)."""
+    a, b = dis.grouped_split(groups, 0.5, seed)
+    angles = st.principal_angles_deg(fit_sliders(mu[a], k, seed).basis, fit_sliders(mu[b], k, seed).basis)
     return {"pca_halves_angles_deg": angles, "max_angle_deg": max(angles)}
+
+
+def regression_halves_angles(mu: np.ndarray, covariates: np.ndarray, groups: np.ndarray, factors: Sequence[str],
+                             seed: int) -> dict:  # fmt: skip
+    """The fitted sliders' first step, the regression of the latent means ``mu`` on ``covariates`` (the
+    sliders' own ``factors``: the claimed ones, then the phase), fitted on two halves of the clips: per
+    claimed factor the angle (0–180°: a slider's sign is its meaning) between the two halves' latent steps,
+    and the principal angles between the two claimed subspaces."""
+    k = len(gait.CLAIMED_FACTORS)
+    halves = [
+        latent_steps(fit_regression_sliders(mu[h], covariates[h, :k], covariates[h, k:], tuple(factors)))[:k]
+        for h in dis.grouped_split(groups, 0.5, seed)
+    ]
+    unit = [steps / np.linalg.norm(steps, axis=1, keepdims=True) for steps in halves]
+    angles = np.degrees(np.arccos(np.clip(np.sum(unit[0] * unit[1], axis=1), -1.0, 1.0)))
+    return {
+        "angles_deg": dict(zip(gait.CLAIMED_FACTORS, angles.tolist(), strict=True)),
+        "subspace_angles_deg": st.principal_angles_deg(halves[0], halves[1]),
+        "max_angle_deg": float(angles.max()),
+    }
+
+
+def stability_block(model, train: Mapping, sliders: Sliders, cfg: EvalConfig, failures: MetricFailures) -> dict:
+    """``stability``: the PCA sliders' subspace over two halves of the training clips and, for sliders fitted
+    to the gait factors, their regression steps' too (each part on its own: too few windows for the
+    regression's halves leaves the PCA's)."""
+    mu = encode(model, train["x"], cfg.batch_size)[0]
+    out = failures.run("stability", lambda: pca_halves_angles(mu, train["groups"], sliders.n_sliders, cfg.seed)) or {}
+    if sliders.factors is not None and tuple(sliders.factors[: len(gait.CLAIMED_FACTORS)]) == gait.CLAIMED_FACTORS:
+        covariates = gait.factor_matrix(train["factors"], tuple(sliders.factors))
+        halves = failures.run("stability.regression_halves", lambda: regression_halves_angles(
+            mu, covariates, train["groups"], sliders.factors, cfg.seed))  # fmt: skip
+        if halves is not None:
+            out["regression_halves"] = halves
+    return out
 
 
 def code_blocks(ev: cl.CodeEvidence, factors, sds, cfg: EvalConfig) -> dict:
@@ -458,9 +504,7 @@ def _evaluate_split(ctx: SplitContext, windows: Mapping[str, np.ndarray], rows: 
         out["disentanglement_true"] = run(
             "disentanglement_true", lambda: _ground_truth(windows, rows, enc_values, factors, groups, cfg)
         )
-    out["stability"] = run(
-        "stability", lambda: pca_halves_angles(model, train["x"], train["groups"], sliders.n_sliders, cfg)
-    )
+    out["stability"] = stability_block(model, train, sliders, cfg, failures)
 
     def quality():
         settings = dial_settings(sliders, cfg.quality_samples, cfg.quality_range, cfg.seed + 2, cfg.claims.phase_dial)
