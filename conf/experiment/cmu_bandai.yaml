@@ -24,6 +24,11 @@ train:
     register:
       name: walkvae-cmu-bandai
       alias: pipeline
+trainer:
+  # the gradient's norm clipped at 1: seed 2 blew up at its 6th optimiser step (a posterior log-variance of
+  # 29.5, the batch's loss 1.9e7) and the Adam second moments that one gradient inflated kept its steps small
+  # for the rest of the run (README, Training: gradient clipping)
+  gradient_clip_val: 1.0
 analysis:
   evaluate:
     sources: [cmu]
