@@ -211,7 +211,7 @@ def decouple(sliders: Sliders, model, normalizer, body: gait.Body, latents: np.n
     in the factors' units): a mix predicted linearly can overshoot."""
     names = gait.CLAIMED_FACTORS
     k = len(names)
-    if tuple(sliders.factors[:k]) != names or sliders.factor_sd is None:
+    if not gait.claimed_first(sliders.factors) or sliders.factor_sd is None:
         raise ValueError(f"analysis.pca.decouple needs sliders fitted to {names} (a regression or decoded "
                          f"method), got method {sliders.method!r} with factors {sliders.factors}")  # fmt: skip
     sd, values = np.asarray(sliders.factor_sd[:k], dtype=np.float64), np.asarray(cfg.values)
@@ -305,7 +305,7 @@ def straighten(sliders: Sliders, model, normalizer, body: gait.Body, latents: np
     back, and a slider that bends nothing but turns back is no better."""
     names = gait.CLAIMED_FACTORS
     k = len(names)
-    if tuple(sliders.factors[:k]) != names or sliders.factor_sd is None:
+    if not gait.claimed_first(sliders.factors) or sliders.factor_sd is None:
         raise ValueError(f"analysis.pca.straighten needs sliders fitted to {names} (a regression or decoded "
                          f"method), got method {sliders.method!r} with factors {sliders.factors}")  # fmt: skip
     sd, values = np.asarray(sliders.factor_sd[:k], dtype=np.float64), np.asarray(cfg.values)

@@ -314,7 +314,7 @@ def stability_block(model, train: Mapping, sliders: Sliders, cfg: EvalConfig, fa
     regression's halves leaves the PCA's)."""
     mu = encode(model, train["x"], cfg.batch_size)[0]
     out = failures.run("stability", lambda: pca_halves_angles(mu, train["groups"], sliders.n_sliders, cfg.seed)) or {}
-    if sliders.factors is not None and tuple(sliders.factors[: len(gait.CLAIMED_FACTORS)]) == gait.CLAIMED_FACTORS:
+    if gait.claimed_first(sliders.factors):
         covariates = gait.factor_matrix(train["factors"], tuple(sliders.factors))
         halves = failures.run("stability.regression_halves", lambda: regression_halves_angles(
             mu, covariates, train["groups"], sliders.factors, cfg.seed))  # fmt: skip

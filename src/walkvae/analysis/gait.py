@@ -47,6 +47,12 @@ SCORED_FACTORS = ("step_left", "step_right", "turning", "cadence", "cos_phase", 
 CLAIMED_FACTORS = ("step_left", "step_right", "turning")
 
 
+def claimed_first(factors: Sequence[str]) -> bool:
+    """Whether ``factors`` (a slider method's, in slider order) begin with :data:`CLAIMED_FACTORS`: the
+    sliders were fitted to the gait factors, one claimed factor per slider."""
+    return tuple(factors[: len(CLAIMED_FACTORS)]) == CLAIMED_FACTORS
+
+
 @dataclass(frozen=True)
 class Body:
     """What the measurements need to know of the skeleton and the motion features."""
