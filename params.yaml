@@ -507,6 +507,8 @@ train:
     turning_balance: 0.0
     turning_bins: 8
   steps: null
+  warmup_steps: 200
+  lr_decay: cosine
   augment:
     mirror: false
   loss:

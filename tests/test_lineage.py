@@ -14,7 +14,7 @@ from walkvae.data.synthetic import write_synthetic
 from walkvae.tracking import data_lineage, dvc_hash, source_tags
 
 TINY = ["model.latent_dim=4", "model.filter_width=5", "model.channels=[8,8,8]", "train.data.batch_size=32",
-        "train.mlflow.log_model=false"]
+        "train.warmup_steps=2", "train.mlflow.log_model=false"]
 
 
 def write_lock(root, rel: str, md5: str) -> None:

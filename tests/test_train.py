@@ -20,12 +20,12 @@ from walkvae.data.synthetic import write_synthetic
 from walkvae.models.beta_schedule import sigmoid_beta
 from walkvae.models.conv_vae import ConvVAE, kl_divergence, receptive_field, total_correlation
 from walkvae.models.directory import load_trained
-from walkvae.models.lit_vae import LitVAE, channel_weights
+from walkvae.models.lit_vae import LitVAE, channel_weights, lr_factor
 from walkvae.tracking import source_tags
 
 PY = sys.executable
 TINY = ["model.latent_dim=4", "model.filter_width=5", "model.channels=[8,8,8]", "train.data.batch_size=32",
-        "train.mlflow.log_model=false"]
+        "train.warmup_steps=2", "train.mlflow.log_model=false"]
 
 
 def tiny_overrides(tmp: Path, windows: Path, stats: Path, tag: str, epochs: int = 2) -> list[str]:
@@ -160,6 +160,46 @@ def test_tc_penalty_and_root_weight_enter_the_total():
     assert torch.isclose(w.mean(), torch.tensor(1.0)) and torch.allclose(w[-3:], 5.0 * w[0])
 
 
+def test_lr_schedule_warms_up_linearly_then_holds_or_decays_to_zero_at_the_last_step():
+    assert [lr_factor(k, 4, 100, "none") for k in (0, 1, 3, 4, 99)] == [0.25, 0.5, 1.0, 1.0, 1.0]
+    cosine = [lr_factor(k, 4, 15, "cosine") for k in range(15)]
+    assert cosine[:5] == [0.25, 0.5, 0.75, 1.0, 1.0] and cosine[-1] == pytest.approx(0.0, abs=1e-12)
+    assert cosine[9] == pytest.approx(0.5) and all(a >= b for a, b in zip(cosine[4:], cosine[5:], strict=False))
+    assert lr_factor(0, 0, 3, "cosine") == 1.0 and lr_factor(2, 0, 3, "cosine") == pytest.approx(0.0, abs=1e-12)
+
+
+def test_lr_schedule_is_stepped_per_optimiser_step_over_the_whole_fit():
+    import lightning as L
+
+    from walkvae.models.progress import quiet_training_log
+
+    quiet_training_log()
+    net = {"channels": [8, 8, 8], "filter_width": 5, "latent_dim": 4, "dropout": 0.0}
+    adam = {"_target_": "torch.optim.Adam", "_partial_": True, "lr": 0.01}
+    assert isinstance(LitVAE(net=net, optimizer=adam).configure_optimizers(), torch.optim.Adam)  # no scheduler
+
+    def lrs(epochs: int, decay: str) -> list[float]:
+        seen = []
+
+        class Record(L.Callback):
+            def on_train_batch_start(self, trainer, *_):
+                seen.append(trainer.optimizers[0].param_groups[0]["lr"])
+
+        lit = LitVAE(net=net, optimizer=adam, warmup_steps=4, lr_decay=decay)
+        trainer = L.Trainer(max_epochs=epochs, accelerator="cpu", logger=False, enable_progress_bar=False,
+                            enable_checkpointing=False, enable_model_summary=False, num_sanity_val_steps=0,
+                            callbacks=[Record()])
+        data = torch.utils.data.DataLoader(torch.randn(16, 61, 66), batch_size=2)  # 8 steps an epoch
+        trainer.fit(lit, train_dataloaders=data, val_dataloaders=data)
+        return seen
+
+    held = lrs(1, "none")
+    assert held == pytest.approx([0.0025, 0.005, 0.0075, 0.01, 0.01, 0.01, 0.01, 0.01])  # per step, not per epoch
+    decayed = lrs(2, "cosine")  # 16 steps: the decay spans the fit, whatever its number of epochs
+    assert decayed == pytest.approx([0.01 * lr_factor(k, 4, 16, "cosine") for k in range(16)])
+    assert decayed[-1] == pytest.approx(0.0, abs=1e-12)
+
+
 def test_turning_balance_draws_rare_turns_more_often_and_reproducibly():
     from walkvae.data.datamodule import EpochWeightedSampler, balancing_weights
 
@@ -254,6 +294,9 @@ def test_launcher_config_composes():
         ("train.loss.root_weight=-1", "train.loss.root_weight"),
         ("train.data.turning_balance=inf", "train.data.turning_balance"),
         ("train.steps=0", "train.steps"),
+        ("train.warmup_steps=-1", "train.warmup_steps"),
+        ("train.lr_decay=linear", "train.lr_decay"),
+        ("train.warmup_steps=100", "train.warmup_steps = 100 is not shorter than the run"),
         ("train.mlflow.register.name=null", "train.mlflow.register"),
         ("+train.mlflow.log_modle=false", "train.mlflow.log_modle: unknown key"),
         ("~train.mlflow.experiment", "train.mlflow.experiment: missing"),
@@ -439,7 +482,8 @@ def test_tiny_multirun_writes_one_mlflow_run_per_job(synth, tmp_path):
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
     res = run_cli(["-m", "hydra/launcher=parallel", "train.num_threads=1",  # 2 jobs in parallel processes
                    "model.latent_dim=2,3", "model.filter_width=5", "model.channels=[8,8,8]",
-                   "trainer.max_epochs=1", "train.mlflow.log_model=false", "train.mlflow.experiment=tiny-sweep",
+                   "trainer.max_epochs=1", "train.warmup_steps=2", "train.mlflow.log_model=false",
+                   "train.mlflow.experiment=tiny-sweep",
                    f"train.data.windows={windows}", f"train.data.stats={stats}",
                    f"train.ckpt_root={tmp_path / 'ckpt'}", f"hydra.sweep.dir={tmp_path / 'multirun'}"], uri)
     assert res.returncode == 0, res.stderr[-3000:]

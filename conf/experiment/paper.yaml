@@ -1,6 +1,7 @@
 # @package _global_
 # The paper's method as published: the sliders are the first 3 principal components of the latent means,
-# trained with a plain MSE (the defaults: the root-velocity channels weighted 10x, and decoupled, phase-free
+# trained with a plain MSE at a constant learning rate (the defaults: the root-velocity channels weighted 10x,
+# a warmed-up, cosine-decayed learning rate, and decoupled, phase-free
 # regression sliders with a phase dial, which the claims measured better on held-out subjects).
 # `python -m walkvae.config experiment=paper && dvc repro` (with data=cmu for the CMU walking set).
 analysis:
@@ -17,6 +18,8 @@ analysis:
     calibration:
       bases: 0  # PCA components have no factor to be calibrated in
 train:
+  warmup_steps: 0     # the paper's constant learning rate
+  lr_decay: none
   loss:
     root_weight: 1.0  # the paper's plain MSE
   augment:

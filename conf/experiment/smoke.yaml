@@ -8,6 +8,7 @@ model:
 trainer:
   max_epochs: 3
 train:
+  warmup_steps: 2    # of the 7 steps an epoch (a run of one epoch must still reach the learning rate)
   data:
     max_train_windows: 400
   beta:

@@ -12,6 +12,11 @@ data:
   turning_bins: 8          # equal-width turning-rate bins for turning_balance
 steps: null               # training length in optimiser steps, rounded up to whole epochs (replaces
                            # trainer.max_epochs; null = trainer.max_epochs): more data, same CPU time
+warmup_steps: 200          # the learning rate ramps linearly up to optimizer.lr over this many optimiser steps
+lr_decay: cosine           # then: none (constant lr) | cosine (down to 0 at the last step); lr_factor in
+                           # walkvae.models.lit_vae. Without the warm-up CMU + Bandai seed 2 blew up at its
+                           # 6th step; with the decay the synthetic seeds pass C2 and both data sets
+                           # reconstruct below PCA-20 (README, Training); experiment=paper: 0, none
 augment:
   mirror: false            # add the left-right mirror of every train window (walkvae.features.mirror)
 loss:                      # total = alpha·recon(MSE) + beta·KL + tc·TC + gamma·L1(weights)

@@ -114,6 +114,11 @@ def validate_config(cfg: Mapping) -> None:
     _int(cfg, "trainer.max_epochs", 1)
     if _get(cfg, "train.steps") is not None:
         _int(cfg, "train.steps", 1)
+    _int(cfg, "train.warmup_steps", 0)
+    from walkvae.models.lit_vae import LR_DECAYS
+
+    if _get(cfg, "train.lr_decay") not in LR_DECAYS:
+        raise ConfigError(f"train.lr_decay = {_get(cfg, 'train.lr_decay')!r} must be one of {', '.join(LR_DECAYS)}")
     _number(cfg, "train.data.turning_balance", low=0)
     _int(cfg, "train.data.turning_bins", 1)
     mtw = _get(cfg, "train.data.max_train_windows")
@@ -146,6 +151,23 @@ def epochs_for_steps(steps: int, n_train: int, batch_size: int) -> int:
     """Whole epochs that make at least ``steps`` optimiser steps (``train.steps``: a training length that
     does not grow with the data set; every epoch ends with its validation)."""
     return max(1, math.ceil(steps / math.ceil(n_train / batch_size)))
+
+
+def training_epochs(cfg: Mapping, n_train: int) -> int:
+    """The run's length in epochs: ``trainer.max_epochs``, or the whole epochs ``train.steps`` round up to."""
+    steps = cfg["train"]["steps"]
+    if steps is None:
+        return int(cfg["trainer"]["max_epochs"])
+    return epochs_for_steps(int(steps), n_train, cfg["train"]["data"]["batch_size"])
+
+
+def check_warmup(warmup_steps: int, epochs: int, n_train: int, batch_size: int) -> None:
+    """A warm-up must end before the run does, or the learning rate never reaches ``train.optimizer.lr``."""
+    total = epochs * math.ceil(n_train / batch_size)
+    if warmup_steps >= total:
+        raise ConfigError(f"train.warmup_steps = {warmup_steps} is not shorter than the run ({total} optimiser "
+                          f"steps: {epochs} epochs of {n_train} windows in batches of {batch_size}): the learning "
+                          "rate would never reach train.optimizer.lr; lower it or train longer")
 
 
 def run_key(cfg: Mapping) -> str:
@@ -342,10 +364,6 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
     """
     cfg = check_finite(_to_dict(cfg), "the training config")
     validate_config(cfg)
-    from walkvae.tracking import check_tracking, tracking_uri
-
-    uri = tracking_uri(cfg["train"]["mlflow"]["tracking_uri"])
-    check_tracking(uri)
 
     import lightning as L
     import torch
@@ -375,6 +393,12 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
                            tc["data"]["max_train_windows"], tc["seed"], mc["n_frames"], mc["n_channels"], mirror,
                            tc["data"]["turning_balance"], tc["data"]["turning_bins"])
     dm.setup("fit")
+    epochs = training_epochs(cfg, dm.summary["n_train"])
+    check_warmup(tc["warmup_steps"], epochs, dm.summary["n_train"], tc["data"]["batch_size"])
+    from walkvae.tracking import check_tracking, tracking_uri
+
+    uri = tracking_uri(tc["mlflow"]["tracking_uri"])
+    check_tracking(uri)  # the training's own checks first: a bad config does not touch the tracking store
     # the stats as they were when the windows were read: a data stage that reruns during the training
     # must not hand the model another version's normaliser
     stats = project_path(tc["data"]["stats"]).read_bytes()
@@ -404,7 +428,8 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
     with _run_fails_cleanly(client, run_id, ckpt_dir):
         loss = tc["loss"]
         lit = LitVAE(net=mc, optimizer=tc["optimizer"], alpha=loss["alpha"], gamma=loss["gamma"], tc=loss["tc"],
-                     root_weight=loss["root_weight"], dataset_size=dm.summary["n_train"])
+                     root_weight=loss["root_weight"], dataset_size=dm.summary["n_train"],
+                     warmup_steps=tc["warmup_steps"], lr_decay=tc["lr_decay"])
         history = EpochHistory(on_epoch=_epoch_logger(client, run_id))
         quiet_training_log()
         shown, bar = progress()  # a bar on a terminal, else a line per epoch
@@ -415,10 +440,7 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
             ResumeCheckpoint(ckpt_dir),
             *shown,
         ]
-        trainer_cfg = dict(cfg["trainer"])
-        if tc["steps"] is not None:
-            batches = (dm.summary["n_train"], tc["data"]["batch_size"])
-            trainer_cfg["max_epochs"] = epochs_for_steps(int(tc["steps"]), *batches)
+        trainer_cfg = {**cfg["trainer"], "max_epochs": epochs}
         trainer = instantiate(trainer_cfg, callbacks=callbacks, logger=False, default_root_dir=str(ckpt_dir),
                               enable_progress_bar=bar)
         t0 = time.perf_counter()

@@ -18,6 +18,7 @@ unit-variance Gaussian likelihood the ELBO-weighted β of a textbook β-VAE is `
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -47,6 +48,24 @@ def channel_weights(n_channels: int, root_weight: float) -> torch.Tensor:
     return w / w.mean()
 
 
+LR_DECAYS = ("none", "cosine")
+
+
+def lr_factor(step: int, warmup_steps: int, total_steps: int, decay: str) -> float:
+    """The learning-rate factor of optimiser step ``step`` (from 0) of ``total_steps``: a linear warm-up,
+    (step + 1) / warmup_steps, over the first ``warmup_steps``; then 1 (``decay`` "none"), or a half cosine
+    from 1 down to 0 at the last step ("cosine"). Adam's first steps move every weight by about lr whatever
+    its gradient; the warm-up keeps them from throwing the posterior log-variance far out before the
+    second-moment estimates settle. The decay ends training on a settled model rather than on whichever
+    noisy iterate the last step left (README, Training)."""
+    if step < warmup_steps:
+        return (step + 1) / warmup_steps
+    if decay == "none":
+        return 1.0
+    span = max(1, total_steps - 1 - warmup_steps)
+    return 0.5 * (1.0 + math.cos(math.pi * min(1.0, (step - warmup_steps) / span)))
+
+
 class NonFiniteLossError(WalkvaeError, RuntimeError):
     """A loss term became NaN or infinite: training stops instead of writing a model of NaN weights."""
 
@@ -55,7 +74,9 @@ class LitVAE(L.LightningModule):
     """Trains a ConvVAE. ``net``: the model config (``conf/model``); ``optimizer``: a ``_partial_`` config
     or a callable ``params -> Optimizer``; ``alpha``/``gamma``/``tc``: loss weights (β comes from the
     callback); ``root_weight``: weight of the root-velocity channels in the reconstruction term;
-    ``dataset_size``: number of training clips (the total-correlation estimate needs it)."""
+    ``dataset_size``: number of training clips (the total-correlation estimate needs it);
+    ``warmup_steps``, ``lr_decay``: the learning-rate schedule of :func:`lr_factor`, stepped per optimiser
+    step (0 and "none": a constant lr)."""
 
     def __init__(
         self,
@@ -66,8 +87,12 @@ class LitVAE(L.LightningModule):
         tc: float = 0.0,
         root_weight: float = 1.0,
         dataset_size: int = 1,
+        warmup_steps: int = 0,
+        lr_decay: str = "none",
     ) -> None:
         super().__init__()
+        if lr_decay not in LR_DECAYS:
+            raise ValueError(f"lr_decay = {lr_decay!r} must be one of {LR_DECAYS}")
         self.save_hyperparameters()
         self.net = build_net(net)
         self.register_buffer("beta", torch.tensor(0.0))
@@ -128,4 +153,10 @@ class LitVAE(L.LightningModule):
             from hydra.utils import instantiate
 
             opt = instantiate(opt)  # `_partial_: true` → functools.partial(Optimizer, lr=…)
-        return opt(params=self.parameters())
+        optimizer = opt(params=self.parameters())
+        warmup, decay = self.hparams.warmup_steps, self.hparams.lr_decay
+        if not warmup and decay == "none":
+            return optimizer
+        total = int(self.trainer.estimated_stepping_batches) if decay != "none" else 0
+        schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: lr_factor(step, warmup, total, decay))
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": schedule, "interval": "step"}}
