@@ -32,9 +32,11 @@ def test_two_queued_smoke_experiments_run_and_show(tmp_path):
     run(root, "git", "add", "-A", env=env)
     run(root, "git", "commit", "-qm", "smoke pipeline", env=env)
     params_before = (root / "params.yaml").read_text()
+    # DVC's Hydra composition (.dvc/config) writes each experiment's params.yaml from conf/ and its -S
+    # overrides alone: these run the default config, whose 200 warm-up steps do not fit in 1 epoch (53 steps)
     for epochs in (1, 2):
         run(root, "dvc", "exp", "run", "--queue", "-n", f"epochs{epochs}", "-S", f"trainer.max_epochs={epochs}",
-            env=env)
+            "-S", "train.warmup_steps=10", env=env)
     run(root, "dvc", "queue", "start", "-j", "1", env=env)
     deadline = time.monotonic() + 1500
     while True:
