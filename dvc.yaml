@@ -207,6 +207,7 @@ stages:
       - src/walkvae/models/callbacks.py
       - src/walkvae/models/conv_vae.py
       - src/walkvae/models/directory.py
+      - src/walkvae/models/foot_skate.py
       - src/walkvae/models/lit_vae.py
       - src/walkvae/models/plots.py
       - src/walkvae/models/progress.py

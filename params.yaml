@@ -483,6 +483,7 @@ model:
   - 64
   dropout: 0.0
   variational: true
+  output_smoothing: 1.0
 trainer:
   _target_: lightning.Trainer
   accelerator: cpu
@@ -516,6 +517,18 @@ train:
     gamma: 1.0e-07
     tc: 0.0
     root_weight: 10.0
+    foot_skate:
+      weight: 0.3
+      left_foot:
+      - LeftFoot
+      - LeftToeBase
+      right_foot:
+      - RightFoot
+      - RightToeBase
+      contact_heights:
+      - 0.083
+      - 0.049
+      fps: 60.0
   beta:
     max: 0.001
     midpoint: 60

@@ -191,6 +191,7 @@ def test_numbers_are_what_a_pca_autoencoder_gives(metrics):
     for q in (real, rec, metrics["quality"]["generated"]):
         assert 0.0 < q["contact_fraction"] < 1.0 and q["foot_skating_cm_s"] > 0.0
     assert real["bone_length_std_cm"] < 2.0
+    assert "real_low_passed" not in metrics["quality"]  # only a model with an output low-pass has one
     assert rec["bone_length_std_cm"] == pytest.approx(real["bone_length_std_cm"], abs=0.5)
     assert 0.0 <= metrics["disentanglement"]["latents"]["mig"] <= 1.0
     # The stand-in autoencoder is the VAE itself: C6's ratio is exactly 1.

@@ -172,7 +172,7 @@ def test_the_direct_decode_equals_the_modules():
     from walkvae.models.conv_vae import ConvVAE
 
     torch.manual_seed(0)
-    for kwargs in ({}, {"channels": (8, 16, 12), "filter_width": 5, "n_frames": 33}):
+    for kwargs in ({}, {"channels": (8, 16, 12), "filter_width": 5, "n_frames": 33}, {"output_smoothing": 1.0}):
         model = ConvVAE(**kwargs).eval()
         steps = decoder_steps(model)
         assert not any(isinstance(s, torch.nn.Module) for s in steps)  # every layer as a plain function

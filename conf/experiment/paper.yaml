@@ -1,7 +1,8 @@
 # @package _global_
 # The paper's method as published: the sliders are the first 3 principal components of the latent means,
-# trained with a plain MSE at a constant learning rate (the defaults: the root-velocity channels weighted 10x,
-# a warmed-up, cosine-decayed learning rate, and decoupled, phase-free
+# trained with a plain MSE at a constant learning rate, decoded without a low-pass (the defaults: the root-velocity
+# channels weighted 10x, a foot-skate term, a warmed-up, cosine-decayed learning rate, the output low-pass, and
+# decoupled, phase-free
 # regression sliders with a phase dial, which the claims measured better on held-out subjects).
 # `python -m walkvae.config experiment=paper && dvc repro` (with data=cmu for the CMU walking set).
 analysis:
@@ -22,7 +23,10 @@ train:
   lr_decay: none
   loss:
     root_weight: 1.0  # the paper's plain MSE
+    foot_skate:
+      weight: 0.0     # no foot term
   augment:
     mirror: false
 model:
   dropout: 0.2       # the paper's (the default is 0: README, Dropout)
+  output_smoothing: 0.0  # the paper's decoder ends on its last convolution

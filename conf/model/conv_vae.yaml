@@ -12,3 +12,7 @@ channels: [32, 64, 64]   # encoder conv outputs; the decoder mirrors them (sized
 # than PCA-20 and C1-C4 pass (README, Dropout). experiment=paper: 0.2.
 dropout: 0.0
 variational: true     # false = the plain autoencoder baseline (no sampling, β = 0): model=conv_ae
+# σ (frames) of a fixed Gaussian low-pass that ends the decoder. The decoder's sub-millimetre frame-to-frame
+# noise alone made the decoded clips accelerate 1.7-1.9x as much as real ones (Q: within ±30 %); σ = 1
+# brings that to 1.0-1.1x at no cost in MPJPE (README, Training). experiment=paper: 0.
+output_smoothing: 1.0

@@ -26,6 +26,15 @@ loss:                      # total = alpha·recon(MSE) + beta·KL + tc·TC + gam
   root_weight: 10.0        # weight of the root-velocity channels (vx, vz, yaw rate) in the MSE, body = 1; with 1
                            # the decoder shrinks a window's turning and the turning slider fails on both data
                            # sets (README, Sliders); experiment=paper: 1
+  foot_skate:              # walkvae.models.foot_skate: + weight · mean ‖v_rec − v_real‖² (m²/s²) of the feet's
+                           # velocity over the ground, on the frame steps where the real foot stands
+    weight: 0.3            # 0 = off (experiment=paper). The plain MSE let synthetic reconstructions skate
+                           # 2.1 x as fast as the real clips (Q: <= 1.2 x); 0.3 gave 1.2 x at no cost in MPJPE,
+                           # 1.0 the same skating at 7 % more (README, Training)
+    left_foot: ${features.joints.left_foot}     # foot joints (names), ankle then toe
+    right_foot: ${features.joints.right_foot}
+    contact_heights: ${analysis.evaluate.quality.contact_heights}  # per foot joint, as Q counts contact
+    fps: ${features.fps}
 beta:                      # walkvae.models.beta_schedule.BetaSigmoid: 0 at start, sigmoid up to max
   max: 1.0e-3              # per-element MSE scale; ≈ β 2 of a textbook β-VAE (see lit_vae.py)
   midpoint: 60             # in `unit`s

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import io
 import json
 import math
 import shutil
@@ -25,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import hydra
+import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from walkvae.config import CONF_DIR, PROJECT_ROOT, ParamsError, check_finite
@@ -109,6 +111,8 @@ def validate_config(cfg: Mapping) -> None:
     dropout = _get(cfg, "model.dropout")
     if not isinstance(dropout, int | float) or not 0.0 <= dropout < 1.0:
         raise ConfigError(f"model.dropout = {dropout!r} must be in [0, 1)")
+    _number(cfg, "model.output_smoothing", low=0)
+    foot_skate_config(cfg)
     _int(cfg, "train.data.batch_size", 1)
     _int(cfg, "train.data.num_workers", 0)
     _int(cfg, "trainer.max_epochs", 1)
@@ -145,6 +149,24 @@ def validate_config(cfg: Mapping) -> None:
         if not path.is_file():
             raise ConfigError(f"{key}: data file {path} not found (run `dvc repro normalize` or set {key})")
     _get(cfg, "train.optimizer._target_")
+
+
+def foot_skate_config(cfg: Mapping) -> dict:
+    """``train.loss.foot_skate`` as :func:`walkvae.models.foot_skate.foot_skate_setting` reads it (joint
+    indices of the common skeleton), or a :class:`ConfigError` naming the bad key."""
+    from walkvae.common_skeleton import common_skeleton
+    from walkvae.models.foot_skate import foot_skate_setting
+
+    try:
+        return foot_skate_setting(_get(cfg, "train.loss.foot_skate"), common_skeleton().names)
+    except ValueError as err:
+        raise ConfigError(str(err)) from err
+
+
+def stats_arrays(stats: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """The per-channel (mean, std) of a normaliser stats file's bytes (``walkvae.features.normalize``)."""
+    with np.load(io.BytesIO(stats), allow_pickle=False) as data:
+        return np.asarray(data["mean"]), np.asarray(data["std"])
 
 
 def epochs_for_steps(steps: int, n_train: int, batch_size: int) -> int:
@@ -277,7 +299,6 @@ def _write_model_dir(out_dir: Path, lit, ckpt_file: Path, stats: bytes, config: 
 def _log_mlflow_outputs(uri: str, run_id: str, cfg: dict, out_dir: Path, lit, dm, final: dict,
                         timing: dict) -> None:
     import mlflow
-    import numpy as np
     import torch
     from mlflow.models import infer_signature
 
@@ -429,7 +450,8 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
         loss = tc["loss"]
         lit = LitVAE(net=mc, optimizer=tc["optimizer"], alpha=loss["alpha"], gamma=loss["gamma"], tc=loss["tc"],
                      root_weight=loss["root_weight"], dataset_size=dm.summary["n_train"],
-                     warmup_steps=tc["warmup_steps"], lr_decay=tc["lr_decay"])
+                     warmup_steps=tc["warmup_steps"], lr_decay=tc["lr_decay"], foot_skate=foot_skate_config(cfg),
+                     feature_stats=stats_arrays(stats) if loss["foot_skate"]["weight"] > 0 else None)
         history = EpochHistory(on_epoch=_epoch_logger(client, run_id))
         quiet_training_log()
         shown, bar = progress()  # a bar on a terminal, else a line per epoch

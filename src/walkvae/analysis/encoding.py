@@ -99,4 +99,4 @@ def direct_decode(model: ConvVAE, steps: list, z: torch.Tensor) -> torch.Tensor:
     for step in steps:
         h = step(h)
     start, end = model.pad
-    return h[:, :, start : h.shape[2] - end].transpose(1, 2)
+    return model.low_pass(h[:, :, start : h.shape[2] - end].transpose(1, 2))

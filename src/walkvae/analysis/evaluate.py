@@ -37,8 +37,11 @@ Keys (nested; the first evaluated split, normally ``test``, at the top level, ea
 ``stability.regression_halves.{angles_deg.<factor>, subspace_angles_deg, max_angle_deg}``
     For sliders fitted to the gait factors: the same halves, the regression of the means on the factors
     (the fit the decoupling starts from); per claimed factor the angle between the two halves' steps.
-``quality.{generated, reconstructed, real}.*``
-    :mod:`walkvae.analysis.quality` of decoded random slider settings, of the reconstructions, of the real windows.
+``quality.{generated, reconstructed, real, real_low_passed}.*``
+    :mod:`walkvae.analysis.quality` of decoded random slider settings, of the reconstructions, of the real
+    windows, and (for a model with an output low-pass, ``model.output_smoothing`` > 0) of the real windows
+    through the same low-pass: how much of the real clips' acceleration and jerk lies above its cut-off
+    (on CMU mocap, most of it). Q compares with ``real``.
 ``claims``
     The verdict of every claim of ``../shared/EVALUATION.md`` (C1–C6, R, Q) with numbers, bootstrap
     intervals, thresholds and pass / fail; ``claims.by_code`` holds C1–C4 of every code (C5 compares them).
@@ -77,6 +80,7 @@ from walkvae.analysis.pca import (
     subset,
 )
 from walkvae.features import local_frame as lf
+from walkvae.models.conv_vae import low_pass
 from walkvae.sections import strict_section
 
 __all__ = ["Body", "EvalConfig", "EvalResult", "evaluate"]
@@ -510,11 +514,16 @@ def _evaluate_split(ctx: SplitContext, windows: Mapping[str, np.ndarray], rows: 
         settings = dial_settings(sliders, cfg.quality_samples, cfg.quality_range, cfg.seed + 2, cfg.claims.phase_dial)
         gen = normalizer.invert(decode(model, sliders_to_latent(sliders, settings), cfg.batch_size))
         q_rows = subset(len(rows), cfg.quality_samples, cfg.seed)
-        return {
+        blocks = {
             "generated": quality_block(integrate_all(gen, body.fps), body, cfg.contact_heights),
             "reconstructed": quality_block(integrate_all(rec_feats[q_rows], body.fps), body, cfg.contact_heights),
             "real": quality_block(integrate_all(feats[q_rows], body.fps), body, cfg.contact_heights),
         }
+        sigma = float(getattr(model, "output_smoothing", 0.0))
+        if sigma > 0:
+            low = low_pass(feats[q_rows], sigma)
+            blocks["real_low_passed"] = quality_block(integrate_all(low, body.fps), body, cfg.contact_heights)
+        return blocks
 
     out["quality"] = run("quality", quality)
 

@@ -12,6 +12,14 @@ Odd lengths: three ×2 poolings need a length divisible by 8, so the encoder pad
 repeating edge frames (1 at the start, 2 at the end), the pools go 64 → 32 → 16 → 8, the decoder upsamples
 8 → 16 → 32 → 64 and crops the same frames off again, so the output has exactly ``n_frames`` frames.
 
+Output smoothing: ``output_smoothing`` = σ > 0 (frames) ends the decoder with a fixed, unlearned Gaussian
+low-pass along time, the same for every channel (edges padded by point reflection). A decoder that
+fits poses closely still leaves sub-millimetre frame-to-frame noise, and at 60 fps that noise alone nearly
+doubles the clips' acceleration and multiplies their jerk (README, Training); σ = 1 frame removes it while
+barely touching a real clip (body-local error 0.08 cm on the synthetic test clips). The training loss is
+computed on the unfiltered output (:meth:`ConvVAE.decode_raw`), so the filter is an inference step that
+the decoder never learns to lean on. 0 = off (the paper's).
+
 Filter width: one width for all six convolutions (``filter_width``, default 25 as in Holden et al. 2016).
 The receptive field of a deepest encoder unit is 7·w + 1 frames (176 for w = 25, 64 for w = 9), so every
 width of the sweep (9, 15, 25) lets each deepest unit see the whole 61-frame clip, as the paper asks.
@@ -22,6 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -48,6 +57,35 @@ def receptive_field(filter_width: int) -> int:
         field += jump  # max-pool of 2
         jump *= 2
     return field
+
+
+def gaussian_kernel(sigma: float) -> torch.Tensor:
+    """The normalised Gaussian taps ``[2r + 1]`` of standard deviation ``sigma`` frames, r = ⌈3σ⌉."""
+    radius = max(1, math.ceil(3.0 * sigma))
+    t = torch.arange(-radius, radius + 1, dtype=torch.float32)
+    taps = torch.exp(-0.5 * (t / sigma) ** 2)
+    return taps / taps.sum()
+
+
+def smooth_time(x: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
+    """``x [B, D, T]`` low-passed along time by ``kernel [K]`` (K odd, T > K // 2), each channel alone; same
+    shape out. The ends are padded by point reflection through the edge frames (2·x₀ − x_k): a straight
+    line passes unchanged, and the first and last frames keep their values instead of being pulled towards
+    the clip's inside (a stride's curve is not flattened where clips are appended)."""
+    radius = (kernel.numel() - 1) // 2
+    channels = x.shape[1]
+    start, end = x[..., :1], x[..., -1:]
+    before = 2 * start - x[..., 1 : radius + 1].flip(-1)
+    after = 2 * end - x[..., -radius - 1 : -1].flip(-1)
+    padded = torch.cat([before, x, after], dim=-1)
+    weight = kernel.to(x.dtype).view(1, 1, -1).expand(channels, 1, -1)
+    return nn.functional.conv1d(padded, weight, groups=channels)
+
+
+def low_pass(clips: np.ndarray, sigma: float) -> np.ndarray:
+    """Clips ``[N, T, D]`` (any units) through the decoder's output low-pass of σ = ``sigma`` frames."""
+    x = torch.as_tensor(np.asarray(clips, dtype=np.float64)).transpose(1, 2)
+    return smooth_time(x, gaussian_kernel(sigma)).transpose(1, 2).numpy()
 
 
 def kl_divergence(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
@@ -82,6 +120,7 @@ class ConvVAE(nn.Module):
         channels: output channels of the three encoder convolutions; the decoder mirrors them.
         dropout: dropout probability before every convolution (the paper's 0.2; conf/model: 0).
         variational: sample z = μ + σ·ε in training (True) or use z = μ always (False, plain AE).
+        output_smoothing: σ (frames) of the fixed Gaussian low-pass that ends the decoder; 0 = none.
     """
 
     def __init__(
@@ -93,8 +132,11 @@ class ConvVAE(nn.Module):
         channels: Sequence[int] = (32, 64, 64),
         dropout: float = 0.2,
         variational: bool = True,
+        output_smoothing: float = 0.0,
     ) -> None:
         super().__init__()
+        if output_smoothing < 0:
+            raise ValueError(f"model.output_smoothing must be >= 0 frames, got {output_smoothing}")
         channels = [int(c) for c in channels]
         if len(channels) != N_POOL:
             raise ValueError(f"model.channels needs {N_POOL} entries, got {channels}")
@@ -125,6 +167,10 @@ class ConvVAE(nn.Module):
                 dec.append(nn.ReLU())
             c_in = c_out
         self.decoder = nn.Sequential(*dec)
+        self.output_smoothing = float(output_smoothing)
+        # derived from the config, so not saved: models trained before it load unchanged
+        taps = gaussian_kernel(self.output_smoothing) if self.output_smoothing > 0 else torch.ones(1)
+        self.register_buffer("smoothing_kernel", taps, persistent=False)
         self.reset_parameters()
 
     def reset_parameters(self) -> None:
@@ -144,7 +190,21 @@ class ConvVAE(nn.Module):
         return mu, logvar
 
     def decode(self, z: torch.Tensor) -> torch.Tensor:
-        """z [B, c] → x [B, T, D] (normalised space)."""
+        """z [B, c] → x [B, T, D] (normalised space): the convolutional output, low-passed along time when
+        ``output_smoothing`` > 0."""
+        return self.low_pass(self.decode_raw(z))
+
+    def low_pass(self, x: torch.Tensor) -> torch.Tensor:
+        """Decoded clips ``x [B, T, D]`` through the output low-pass (unchanged when ``output_smoothing`` is 0)."""
+        if self.output_smoothing <= 0:
+            return x
+        return smooth_time(x.transpose(1, 2), self.smoothing_kernel).transpose(1, 2)
+
+    def decode_raw(self, z: torch.Tensor) -> torch.Tensor:
+        """z [B, c] → x [B, T, D]: the last convolution's output, before the output low-pass. Training fits
+        this one: trained through the low-pass, the decoder is free to grow the frame-to-frame content the
+        filter all but removes, and the 1–2 % it lets through made CMU + Bandai reconstructions accelerate
+        6.6 × as much as real clips."""
         h = torch.relu(self.fc_dec(z)).view(z.shape[0], self.channels[-1], self.bottom_len)
         h = self.decoder(h)
         start, end = self.pad

@@ -1,16 +1,21 @@
 """LightningModule around :class:`~walkvae.models.conv_vae.ConvVAE`: the β-VAE loss and its logging.
 
 Loss per batch: ``total = α·recon_w + β·kl + λ·tc + γ·l1`` with
-- ``recon`` = mean squared error per element of the normalised clip (1.0 ≈ predicting the mean pose);
+- ``recon`` = mean squared error per element of the normalised clip (1.0 ≈ predicting the mean pose), of
+  the decoder's raw output (``ConvVAE.decode_raw``: before the output low-pass, which only inference applies);
   ``recon_w`` is the same with the root-velocity channels (the last three: vx, vz, yaw rate) weighted by
   ``root_weight`` (channel weights normalised to mean 1, so ``recon_w = recon`` when the weight is 1),
 - ``kl`` = KL(N(μ, σ²) ‖ N(0, I)) per clip (summed over latent dims, averaged over the batch),
 - ``tc`` = the total correlation of the aggregate posterior, minibatch-weighted estimate (β-TCVAE): an
   extra penalty ``λ`` (``train.loss.tc``) on the part of the KL that couples latent dimensions, computed
   and logged only when λ > 0,
-- ``l1`` = ‖θ‖₁ of the conv/linear weights.
+- ``l1`` = ‖θ‖₁ of the conv/linear weights,
+- ``foot`` = the feet's ground-velocity error over the real clips' stance steps (m²/s²,
+  :func:`walkvae.models.foot_skate.foot_skate_error`, on the clips mapped back to metres by the
+  normaliser's ``feature_stats``), weighted by ``foot_skate["weight"]``, computed and logged only when
+  that weight is > 0.
 The raw terms, β and the total are logged as ``train/recon``, ``train/kl``, ``train/tc``, ``train/l1``,
-``train/beta``, ``train/total`` (and ``val/…``), averaged over the epoch (``tc`` only when λ > 0). With a
+``train/beta``, ``train/total`` (and ``val/…``), averaged over the epoch (``tc``, ``foot`` only when weighted). With a
 unit-variance Gaussian likelihood the ELBO-weighted β of a textbook β-VAE is ``β_here · T·D / 2``
 (T·D = 4026), so β = 1e-3 here ≈ 2 there.
 β itself is a buffer (saved in checkpoints) set by :class:`~walkvae.models.beta_schedule.BetaSigmoid`.
@@ -28,6 +33,7 @@ from torch import nn
 
 from walkvae.errors import WalkvaeError
 from walkvae.models.conv_vae import kl_divergence, total_correlation
+from walkvae.models.foot_skate import foot_skate_error
 
 ROOT_CHANNELS = 3  # the last channels of a clip: root vx, vz and yaw rate (walkvae.features.local_frame)
 
@@ -76,7 +82,9 @@ class LitVAE(L.LightningModule):
     callback); ``root_weight``: weight of the root-velocity channels in the reconstruction term;
     ``dataset_size``: number of training clips (the total-correlation estimate needs it);
     ``warmup_steps``, ``lr_decay``: the learning-rate schedule of :func:`lr_factor`, stepped per optimiser
-    step (0 and "none": a constant lr)."""
+    step (0 and "none": a constant lr); ``foot_skate``: ``{weight, joints, heights, fps}``
+    (:func:`walkvae.models.foot_skate.foot_skate_setting`), with the normaliser's per-channel
+    ``feature_stats`` = (mean, std) when its weight is > 0."""
 
     def __init__(
         self,
@@ -89,12 +97,21 @@ class LitVAE(L.LightningModule):
         dataset_size: int = 1,
         warmup_steps: int = 0,
         lr_decay: str = "none",
+        foot_skate: Mapping[str, Any] | None = None,
+        feature_stats: tuple[Any, Any] | None = None,
     ) -> None:
         super().__init__()
         if lr_decay not in LR_DECAYS:
             raise ValueError(f"lr_decay = {lr_decay!r} must be one of {LR_DECAYS}")
-        self.save_hyperparameters()
+        self.save_hyperparameters(ignore=["feature_stats"])
+        self.foot_weight = float((foot_skate or {}).get("weight", 0.0))
+        if self.foot_weight > 0 and feature_stats is None:
+            raise ValueError("foot_skate has a weight > 0 but no feature_stats (mean, std) to map clips to metres")
         self.net = build_net(net)
+        if self.foot_weight > 0:
+            mean, std = (torch.as_tensor(a, dtype=torch.float32).reshape(-1) for a in feature_stats)
+            self.register_buffer("feature_mean", mean, persistent=False)
+            self.register_buffer("feature_std", std, persistent=False)
         self.register_buffer("beta", torch.tensor(0.0))
         self.register_buffer("channel_weight", channel_weights(self.net.n_channels, root_weight), persistent=False)
 
@@ -105,7 +122,7 @@ class LitVAE(L.LightningModule):
         """x [B, T, D] → the loss terms (scalars): recon, kl, l1, beta, (tc,) total."""
         mu, logvar = self.net.encode(x)
         z = self.net.sample_latent(mu, logvar)
-        x_hat = self.net.decode(z)
+        x_hat = self.net.decode_raw(z) if hasattr(self.net, "decode_raw") else self.net.decode(z)
         squared = (x_hat - x).pow(2)
         recon = squared.mean()
         recon_w = (squared * self.channel_weight).mean() if self.hparams.root_weight != 1.0 else recon
@@ -118,7 +135,16 @@ class LitVAE(L.LightningModule):
         if variational and self.hparams.tc > 0:
             terms["tc"] = total_correlation(z, mu, logvar, self.hparams.dataset_size)
             total = total + self.hparams.tc * terms["tc"]
+        if self.foot_weight > 0:
+            feet = self.hparams.foot_skate
+            terms["foot"] = foot_skate_error(self.to_metres(x_hat), self.to_metres(x), feet["fps"], feet["joints"],
+                                             feet["heights"])
+            total = total + self.foot_weight * terms["foot"]
         return {**terms, "total": total}
+
+    def to_metres(self, x: torch.Tensor) -> torch.Tensor:
+        """Normalised clips ``[B, T, D]`` back in the features' units (the normaliser's inverse)."""
+        return x * self.feature_std + self.feature_mean
 
     def _shared_step(self, batch: torch.Tensor | tuple, stage: str) -> torch.Tensor:
         x = batch[0] if isinstance(batch, tuple | list) else batch

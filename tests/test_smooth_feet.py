@@ -1,0 +1,155 @@
+"""The decoder's output low-pass (``model.output_smoothing``) and the foot-skate loss term
+(``train.loss.foot_skate``): the kinematics agree with the features' own integration, the term sees a
+sliding stance foot and nothing else, and both enter training only where configured."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from walkvae.common_skeleton import common_skeleton
+from walkvae.features.local_frame import integrate, rotate_y
+from walkvae.models.conv_vae import ConvVAE, gaussian_kernel, low_pass, smooth_time
+from walkvae.models.foot_skate import foot_skate_error, foot_skate_setting, ground_velocity, stance_mask
+from walkvae.models.lit_vae import LitVAE
+
+FPS = 60.0
+FEET = [3, 4, 7, 8]  # LeftFoot, LeftToeBase, RightFoot, RightToeBase of the common skeleton
+NET = {"channels": [8, 8, 8], "filter_width": 5, "latent_dim": 4, "dropout": 0.0}
+
+
+def random_features(seed: int, frames: int = 61) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    feats = rng.normal(size=(frames, 66)) * 0.3
+    feats[:, -1] *= 3.0  # turning fast enough that ignoring the turn would show
+    return feats
+
+
+def standing_walker(frames: int = 61) -> np.ndarray:
+    """Features of a body walking forward at 1.2 m/s whose left foot stands still on the ground while the
+    right foot swings 20 cm above it."""
+    feats = np.zeros((frames, 66))
+    t = np.arange(frames) / FPS
+    feats[:, 3 * 3 + 0], feats[:, 3 * 3 + 2] = 0.1, 0.3 - 1.2 * t  # planted: moves back in the body frame
+    feats[:, 3 * 4 + 0], feats[:, 3 * 4 + 2] = 0.1, 0.45 - 1.2 * t
+    feats[:, 3 * 3 + 1], feats[:, 3 * 4 + 1] = 0.07, 0.03
+    for j in (7, 8):
+        feats[:, 3 * j + 0], feats[:, 3 * j + 1], feats[:, 3 * j + 2] = -0.1, 0.2, 1.2 * t
+    feats[:, -3], feats[:, -2] = 0.0, 1.2
+    return feats
+
+
+# ---------------------------------------------------------------------------------------- kinematics
+
+
+def test_ground_velocity_is_the_integrated_world_motion_in_the_body_frame():
+    feats = random_features(0)
+    world = integrate(feats, FPS)
+    yaw = np.concatenate([[0.0], np.cumsum(feats[:-1, -1] / FPS)])
+    expected = rotate_y(np.diff(world, axis=0) * FPS, -yaw[:-1, None])[:, FEET]
+    got = ground_velocity(torch.tensor(feats[None]), FPS, FEET).numpy()[0]
+    np.testing.assert_allclose(got[..., 0], expected[..., 0], atol=1e-10)
+    np.testing.assert_allclose(got[..., 1], expected[..., 2], atol=1e-10)
+
+
+def test_a_planted_foot_has_no_ground_velocity_and_only_it_is_in_stance():
+    feats = torch.tensor(standing_walker()[None])
+    velocity = ground_velocity(feats, FPS, FEET)[0]
+    assert velocity[:, :2].abs().max() < 1e-9  # the left foot stands
+    assert torch.allclose(velocity[:, 2:, 1], torch.full_like(velocity[:, 2:, 1], 2.4))  # the right swings
+    mask = stance_mask(feats, FEET, [0.083, 0.049, 0.083, 0.049])[0]
+    assert mask.shape == (60, 4) and bool(mask[:, :2].all()) and not bool(mask[:, 2:].any())
+
+
+def test_foot_skate_error_is_the_stance_feet_slide_squared_and_differentiable():
+    real = torch.tensor(standing_walker()[None])
+    heights = [0.083, 0.049, 0.083, 0.049]
+    assert float(foot_skate_error(real, real, FPS, FEET, heights)) == 0.0
+    sliding = real.clone()
+    sliding[..., 3 * 3 + 2] += torch.arange(61, dtype=real.dtype) * 0.5 / FPS  # the left ankle slides 0.5 m/s
+    swinging = real.clone()
+    swinging[..., 3 * 7 + 2] += torch.arange(61, dtype=real.dtype) * 0.5 / FPS  # the right ankle, in the air
+    # one of the two stance joints slides at 0.5 m/s: the mean over stance steps is 0.25² · 2 / 2
+    assert float(foot_skate_error(sliding, real, FPS, FEET, heights)) == pytest.approx(0.125, rel=1e-9)
+    assert float(foot_skate_error(swinging, real, FPS, FEET, heights)) == 0.0
+    rec = sliding.clone().requires_grad_(True)
+    foot_skate_error(rec, real, FPS, FEET, heights).backward()
+    assert rec.grad[..., 3 * 3 + 2].abs().sum() > 0 and rec.grad[..., 3 * 7 + 2].abs().sum() == 0
+
+
+def test_foot_skate_setting_reads_the_joints_and_names_a_bad_key():
+    names = common_skeleton().names
+    cfg = {"weight": 0.5, "left_foot": ["LeftFoot", "LeftToeBase"], "right_foot": ["RightFoot", "RightToeBase"],
+           "contact_heights": [0.083, 0.049], "fps": 60.0}
+    assert foot_skate_setting(cfg, names) == {"weight": 0.5, "joints": FEET, "heights": [0.083, 0.049] * 2,
+                                              "fps": 60.0}
+    for bad, key in [({"weight": -1}, "weight"), ({"left_foot": ["LeftHoof"]}, "left_foot: 'LeftHoof'"),
+                     ({"contact_heights": [0.08]}, "contact_heights"), ({"fps": 0}, "fps")]:
+        with pytest.raises(ValueError, match=f"train.loss.foot_skate.{key}"):
+            foot_skate_setting({**cfg, **bad}, names)
+
+
+# ----------------------------------------------------------------------------------- output low-pass
+
+
+def test_low_pass_keeps_a_constant_and_a_slow_wave_and_removes_frame_to_frame_noise():
+    kernel = gaussian_kernel(1.0)
+    assert kernel.numel() == 7 and torch.isclose(kernel.sum(), torch.tensor(1.0))
+    t = torch.arange(61, dtype=torch.float32)
+    slow = torch.sin(2 * torch.pi * t / 61.0)  # one stride a second
+    zigzag = (-1.0) ** t  # the highest frequency 60 fps carries
+    x = torch.stack([torch.full_like(t, 3.0), slow, zigzag])[None]
+    y = smooth_time(x, kernel)[0]
+    assert y.shape == (3, 61) and torch.allclose(y[0], x[0, 0])
+    assert (y[1] - slow).abs().max() < 0.01  # the edges too: a stride's curve is not bent at the clip's ends
+    assert y[2, 3:-3].abs().max() < 0.02  # 1.4 % of the frame-to-frame zigzag is left inside the clip
+    assert torch.allclose(y[:, [0, -1]], x[0][:, [0, -1]])  # the point reflection keeps the end frames
+    line = smooth_time((0.1 * t - 2.0).view(1, 1, -1), kernel)[0, 0]
+    assert torch.allclose(line, 0.1 * t - 2.0, atol=1e-5)
+    clips = np.stack([x[0].numpy().T, x[0].numpy().T])  # [N, T, D] as the evaluation holds them
+    np.testing.assert_allclose(low_pass(clips, 1.0)[1], y.numpy().T, atol=1e-6)
+
+
+def test_output_smoothing_low_passes_the_decoder_and_loads_older_weights():
+    torch.manual_seed(0)
+    plain = ConvVAE(**NET).eval()
+    smooth = ConvVAE(**NET, output_smoothing=1.0).eval()
+    smooth.load_state_dict(plain.state_dict())  # the kernel is derived, not saved: same keys
+    z = torch.randn(5, 4)
+    expected = smooth_time(plain.decode(z).transpose(1, 2), gaussian_kernel(1.0)).transpose(1, 2)
+    assert torch.allclose(smooth.decode(z), expected, atol=1e-6)
+    assert not torch.allclose(smooth.decode(z), plain.decode(z), atol=1e-3)
+    assert torch.equal(smooth.decode_raw(z), plain.decode(z))
+
+
+def test_training_fits_the_unfiltered_output():
+    """Fitted through the low-pass, a decoder may grow the frame-to-frame content the filter removes."""
+    torch.manual_seed(0)
+    lit = LitVAE(net={**NET, "output_smoothing": 1.5}).eval()
+    x = torch.randn(4, 61, 66)
+    raw = lit.net.decode_raw(lit.net.encode(x)[0])
+    assert torch.isclose(lit.losses(x)["recon"], (raw - x).pow(2).mean())
+    assert not torch.isclose(lit.losses(x)["recon"], (lit.net.decode(lit.net.encode(x)[0]) - x).pow(2).mean())
+    with pytest.raises(ValueError, match="output_smoothing"):
+        ConvVAE(**NET, output_smoothing=-1.0)
+
+
+# -------------------------------------------------------------------------------------- in the loss
+
+
+def test_foot_term_enters_the_total_only_when_weighted():
+    torch.manual_seed(0)
+    mean, std = np.zeros(66), np.full(66, 0.5)
+    feet = {"weight": 2.0, "joints": FEET, "heights": [0.083, 0.049] * 2, "fps": FPS}
+    x = torch.tensor(standing_walker()[None] / 0.5, dtype=torch.float32).repeat(4, 1, 1)
+    plain = LitVAE(net=NET).eval()
+    assert "foot" not in plain.losses(x)
+    lit = LitVAE(net=NET, foot_skate=feet, feature_stats=(mean, std)).eval()
+    lit.load_state_dict(plain.state_dict())
+    t, p = lit.losses(x), plain.losses(x)
+    x_hat = lit.net.decode(lit.net.encode(x)[0])
+    assert torch.isclose(t["foot"], foot_skate_error(x_hat * 0.5, x * 0.5, FPS, FEET, feet["heights"]))
+    assert torch.isclose(t["total"], p["total"] + 2.0 * t["foot"])
+    with pytest.raises(ValueError, match="feature_stats"):
+        LitVAE(net=NET, foot_skate=feet)
