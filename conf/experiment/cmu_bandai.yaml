@@ -19,6 +19,13 @@ train:
     unit: step
     midpoint: 1200
     steepness: 0.004
+  loss:
+    foot_skate:
+      # off here: on seed 0 the term did not lower the generated clips' skating (1.41 x real against 1.37
+      # without), cost 6 % in MPJPE (4.09 cm, above PCA-20's 4.08) and failed C4 (right slider: sign
+      # agreement 0.94). The mocap's own stance feet move at 53 cm/s, which the term asks the decoder to
+      # copy (README, Training: foot-skate term)
+      weight: 0.0
   mlflow:
     experiment: walkvae-cmu-bandai
     register:
