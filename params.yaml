@@ -519,6 +519,8 @@ train:
     root_weight: 10.0
     foot_skate:
       weight: 0.3
+      prior_weight: 0.0
+      prior_samples: normal
       left_foot:
       - LeftFoot
       - LeftToeBase

@@ -11,7 +11,13 @@ import torch
 from walkvae.common_skeleton import common_skeleton
 from walkvae.features.local_frame import integrate, rotate_y
 from walkvae.models.conv_vae import ConvVAE, gaussian_kernel, low_pass, smooth_time
-from walkvae.models.foot_skate import foot_skate_error, foot_skate_setting, ground_velocity, stance_mask
+from walkvae.models.foot_skate import (
+    foot_skate_error,
+    foot_skate_setting,
+    ground_velocity,
+    own_stance_slide,
+    stance_mask,
+)
 from walkvae.models.lit_vae import LitVAE
 
 FPS = 60.0
@@ -78,14 +84,28 @@ def test_foot_skate_error_is_the_stance_feet_slide_squared_and_differentiable():
     assert rec.grad[..., 3 * 3 + 2].abs().sum() > 0 and rec.grad[..., 3 * 7 + 2].abs().sum() == 0
 
 
+def test_own_stance_slide_sees_a_sliding_stance_foot_and_counts_the_stance_steps():
+    heights = [0.083, 0.049] * 2
+    walker = torch.tensor(standing_walker()[None])
+    slide, contact = own_stance_slide(walker, FPS, FEET, heights)
+    assert float(slide) < 1e-16 and float(contact) == pytest.approx(0.5)  # the left foot's two joints stand
+    sliding = walker.clone()
+    sliding[..., -2] += 0.5  # the whole body 0.5 m/s faster: the planted foot now slides at 0.5 m/s
+    assert float(own_stance_slide(sliding, FPS, FEET, heights)[0]) == pytest.approx(0.25, rel=1e-9)
+    airborne = walker.clone()
+    airborne[..., [3 * j + 1 for j in FEET]] = 0.3
+    assert own_stance_slide(airborne, FPS, FEET, heights) == (0.0, 0.0)
+
+
 def test_foot_skate_setting_reads_the_joints_and_names_a_bad_key():
     names = common_skeleton().names
-    cfg = {"weight": 0.5, "left_foot": ["LeftFoot", "LeftToeBase"], "right_foot": ["RightFoot", "RightToeBase"],
-           "contact_heights": [0.083, 0.049], "fps": 60.0}
-    assert foot_skate_setting(cfg, names) == {"weight": 0.5, "joints": FEET, "heights": [0.083, 0.049] * 2,
-                                              "fps": 60.0}
+    cfg = {"weight": 0.5, "prior_weight": 0.2, "prior_samples": "shuffled", "left_foot": ["LeftFoot", "LeftToeBase"],
+           "right_foot": ["RightFoot", "RightToeBase"], "contact_heights": [0.083, 0.049], "fps": 60.0}
+    assert foot_skate_setting(cfg, names) == {"weight": 0.5, "prior_weight": 0.2, "prior_samples": "shuffled",
+                                              "joints": FEET, "heights": [0.083, 0.049] * 2, "fps": 60.0}
     for bad, key in [({"weight": -1}, "weight"), ({"left_foot": ["LeftHoof"]}, "left_foot: 'LeftHoof'"),
-                     ({"contact_heights": [0.08]}, "contact_heights"), ({"fps": 0}, "fps")]:
+                     ({"contact_heights": [0.08]}, "contact_heights"), ({"fps": 0}, "fps"),
+                     ({"prior_weight": True}, "prior_weight"), ({"prior_samples": "uniform"}, "prior_samples")]:
         with pytest.raises(ValueError, match=f"train.loss.foot_skate.{key}"):
             foot_skate_setting({**cfg, **bad}, names)
 
@@ -153,3 +173,49 @@ def test_foot_term_enters_the_total_only_when_weighted():
     assert torch.isclose(t["total"], p["total"] + 2.0 * t["foot"])
     with pytest.raises(ValueError, match="feature_stats"):
         LitVAE(net=NET, foot_skate=feet)
+
+
+@pytest.mark.parametrize("samples", ["normal", "shuffled"])
+def test_prior_foot_term_decodes_unseen_latents_and_enters_the_total_only_when_weighted(samples):
+    mean, std = np.zeros(66), np.full(66, 0.5)
+    feet = {"weight": 0.0, "prior_weight": 3.0, "prior_samples": samples, "joints": FEET,
+            "heights": [0.083, 0.049] * 2, "fps": FPS}
+    x = torch.tensor(standing_walker()[None] / 0.5, dtype=torch.float32).repeat(4, 1, 1)
+    plain = LitVAE(net=NET).eval()
+    assert "prior_foot" not in plain.losses(x)
+    lit = LitVAE(net=NET, foot_skate=feet, feature_stats=(mean, std)).eval()
+    lit.load_state_dict(plain.state_dict())
+    torch.manual_seed(1)
+    t = lit.losses(x)
+    torch.manual_seed(1)
+    mu, logvar = lit.net.encode(x)
+    z = lit.net.sample_latent(mu, logvar)
+    latents = LitVAE.unseen_latents(mu, z, samples)
+    slide, contact = own_stance_slide(lit.net.decode_raw(latents) * 0.5, FPS, FEET, feet["heights"])
+    assert torch.isclose(t["prior_foot"], slide) and torch.isclose(t["prior_contact"], contact)
+    assert torch.isclose(t["total"], plain.losses(x)["total"] + 3.0 * t["prior_foot"])
+    assert "foot" not in t  # the posterior term has weight 0
+
+
+def test_shuffled_latents_keep_each_coordinates_values_and_mix_the_windows():
+    torch.manual_seed(0)
+    z = torch.arange(64, dtype=torch.float32).reshape(16, 4)
+    shuffled = LitVAE.unseen_latents(torch.zeros_like(z), z, "shuffled")
+    assert torch.equal(shuffled.sort(dim=0).values, z)  # each coordinate is a permutation of its column
+    rows = {tuple((r % 4).tolist()) for r in shuffled.long()}
+    assert len(rows) == 1 and not torch.equal(shuffled, z)  # columns moved on their own
+    assert not all(len({int(v) // 4 for v in r}) == 1 for r in shuffled.long())  # rows mix windows
+
+
+def test_loss_figure_adds_the_foot_panel_only_for_a_history_with_foot_terms(tmp_path):
+    from PIL import Image
+
+    from walkvae.models.plots import plot_loss_curves
+
+    plain = [{"epoch": e, "train/recon": 1.0 / (e + 1), "val/recon": 1.1 / (e + 1), "train/kl": 5.0 + e,
+              "val/kl": 5.0 + e, "train/beta": 1e-4 * e} for e in range(5)]
+    feet = [{**r, "train/foot": 0.1, "val/foot": 0.2, "train/prior_foot": 0.05, "val/prior_foot": 0.06,
+             "train/prior_contact": 0.7} for r in plain]
+    sizes = {name: Image.open(plot_loss_curves(h, tmp_path / f"{name}.png")).size for name, h in
+             (("plain", plain), ("feet", feet))}
+    assert sizes["feet"][0] == sizes["plain"][0] and sizes["feet"][1] > sizes["plain"][1] * 1.3

@@ -31,6 +31,10 @@ loss:                      # total = alpha·recon(MSE) + beta·KL + tc·TC + gam
     weight: 0.3            # 0 = off (experiment=paper). The plain MSE let synthetic reconstructions skate
                            # 2.1 x as fast as the real clips (Q: <= 1.2 x); 0.3 gave 1.2 x at no cost in MPJPE,
                            # 1.0 the same skating at 7 % more (README, Training)
+    prior_weight: 0.0      # + prior_weight · mean ‖v‖² of the feet over their own stance steps in clips decoded
+                           # from latents no window was encoded to (walkvae.models.foot_skate.own_stance_slide)
+    prior_samples: normal  # those latents: normal = N(0, I); shuffled = the batch's posterior samples with each
+                           # coordinate permuted across the batch
     left_foot: ${features.joints.left_foot}     # foot joints (names), ankle then toe
     right_foot: ${features.joints.right_foot}
     contact_heights: ${analysis.evaluate.quality.contact_heights}  # per foot joint, as Q counts contact

@@ -14,6 +14,11 @@ real foot joint is below its contact height at both ends, and :func:`foot_skate_
 squared difference (m²/s²) between the reconstructed and the real foot's ground velocity over those
 steps. The mean-squared reconstruction of normalised channels leaves this velocity free to be wrong by
 a few centimetres per frame, which is what Q measures as foot skating (README, Training).
+
+That term sees only posterior samples, while generated clips decode latents no window was encoded to.
+:func:`own_stance_slide` is the second term for those: the mean squared ground velocity of a decoded
+clip's feet over its own stance steps, with no real clip to copy, and the fraction of steps in stance,
+which guards against the term being met by standing still (README, Training: prior-sample foot term).
 """
 
 from __future__ import annotations
@@ -61,14 +66,34 @@ def foot_skate_error(
     return (diff * mask).sum() / mask.sum().clamp(min=1)
 
 
+def own_stance_slide(
+    feats: torch.Tensor, fps: float, joints: Sequence[int], heights_m: Sequence[float]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """For clips ``feats [B, T, 3J + 3]`` with no real counterpart: the mean over their own stance steps
+    (:func:`stance_mask` of the clips themselves, not differentiated) of the feet's ‖v‖² (m²/s²,
+    :func:`ground_velocity`), 0 without a stance step, and the fraction of foot steps in stance."""
+    mask = stance_mask(feats.detach(), joints, heights_m)
+    slide = ground_velocity(feats, fps, joints).pow(2).sum(-1)
+    return (slide * mask).sum() / mask.sum().clamp(min=1), mask.float().mean()
+
+
+PRIOR_SAMPLES = ("normal", "shuffled")  # latents of the prior-sample term: N(0, I), or the batch's posterior
+# samples with each latent coordinate permuted across the batch (the product of the batch's marginals)
+
+
 def foot_skate_setting(cfg: Mapping, joint_names: Sequence[str], where: str = "train.loss.foot_skate") -> dict:
-    """The term's settings from its config section (``weight``, ``left_foot``, ``right_foot``,
-    ``contact_heights`` per foot joint, ``fps``) as ``{weight, joints, heights, fps}``: joint indices into
-    ``joint_names`` and one height per joint. A bad key raises ``ValueError`` naming it."""
-    cfg = strict_section(cfg, ("weight", "left_foot", "right_foot", "contact_heights", "fps"), where)
-    weight = cfg["weight"]
-    if isinstance(weight, bool) or not isinstance(weight, int | float) or not weight >= 0:
-        raise ValueError(f"{where}.weight = {weight!r} must be a number >= 0")
+    """The terms' settings from their config section (``weight``, ``prior_weight`` and ``prior_samples`` of
+    the prior-sample term, ``left_foot``, ``right_foot``, ``contact_heights`` per foot joint, ``fps``) as
+    ``{weight, prior_weight, prior_samples, joints, heights, fps}``: joint indices into ``joint_names`` and
+    one height per joint. A bad key raises ``ValueError`` naming it."""
+    keys = ("weight", "prior_weight", "prior_samples", "left_foot", "right_foot", "contact_heights", "fps")
+    cfg = strict_section(cfg, keys, where)
+    for key in ("weight", "prior_weight"):
+        weight = cfg[key]
+        if isinstance(weight, bool) or not isinstance(weight, int | float) or not weight >= 0:
+            raise ValueError(f"{where}.{key} = {weight!r} must be a number >= 0")
+    if cfg["prior_samples"] not in PRIOR_SAMPLES:
+        raise ValueError(f"{where}.prior_samples = {cfg['prior_samples']!r} must be one of {', '.join(PRIOR_SAMPLES)}")
     fps = cfg["fps"]
     if isinstance(fps, bool) or not isinstance(fps, int | float) or not fps > 0:
         raise ValueError(f"{where}.fps = {fps!r} must be a positive number")
@@ -84,4 +109,5 @@ def foot_skate_setting(cfg: Mapping, joint_names: Sequence[str], where: str = "t
         raise ValueError(f"{where}.contact_heights = {heights!r} needs a height (m) for each of a foot's "
                          f"{longest} joints")
     per_joint = [float(h) for h in heights[: len(cfg["left_foot"])] + heights[: len(cfg["right_foot"])]]
-    return {"weight": float(weight), "joints": joints, "heights": per_joint, "fps": float(fps)}
+    return {"weight": float(cfg["weight"]), "prior_weight": float(cfg["prior_weight"]),
+            "prior_samples": cfg["prior_samples"], "joints": joints, "heights": per_joint, "fps": float(fps)}

@@ -13,7 +13,12 @@ Loss per batch: ``total = α·recon_w + β·kl + λ·tc + γ·l1`` with
 - ``foot`` = the feet's ground-velocity error over the real clips' stance steps (m²/s²,
   :func:`walkvae.models.foot_skate.foot_skate_error`, on the clips mapped back to metres by the
   normaliser's ``feature_stats``), weighted by ``foot_skate["weight"]``, computed and logged only when
-  that weight is > 0.
+  that weight is > 0,
+- ``prior_foot`` = the same feet's ‖v‖² over their own stance steps in clips decoded from latents no
+  window was encoded to (:func:`walkvae.models.foot_skate.own_stance_slide`; ``foot_skate["prior_samples"]``:
+  N(0, I), or the batch's posterior samples with each coordinate permuted across the batch), weighted by
+  ``foot_skate["prior_weight"]``; ``prior_contact``, the fraction of those feet's steps in stance, is
+  logged beside it (not a loss: it shows the term being met by standing still).
 The raw terms, β and the total are logged as ``train/recon``, ``train/kl``, ``train/tc``, ``train/l1``,
 ``train/beta``, ``train/total`` (and ``val/…``), averaged over the epoch (``tc``, ``foot`` only when weighted). With a
 unit-variance Gaussian likelihood the ELBO-weighted β of a textbook β-VAE is ``β_here · T·D / 2``
@@ -33,7 +38,7 @@ from torch import nn
 
 from walkvae.errors import WalkvaeError
 from walkvae.models.conv_vae import kl_divergence, total_correlation
-from walkvae.models.foot_skate import foot_skate_error
+from walkvae.models.foot_skate import foot_skate_error, own_stance_slide
 
 ROOT_CHANNELS = 3  # the last channels of a clip: root vx, vz and yaw rate (walkvae.features.local_frame)
 
@@ -105,10 +110,11 @@ class LitVAE(L.LightningModule):
             raise ValueError(f"lr_decay = {lr_decay!r} must be one of {LR_DECAYS}")
         self.save_hyperparameters(ignore=["feature_stats"])
         self.foot_weight = float((foot_skate or {}).get("weight", 0.0))
-        if self.foot_weight > 0 and feature_stats is None:
+        self.prior_foot_weight = float((foot_skate or {}).get("prior_weight", 0.0))
+        if (self.foot_weight > 0 or self.prior_foot_weight > 0) and feature_stats is None:
             raise ValueError("foot_skate has a weight > 0 but no feature_stats (mean, std) to map clips to metres")
         self.net = build_net(net)
-        if self.foot_weight > 0:
+        if self.foot_weight > 0 or self.prior_foot_weight > 0:
             mean, std = (torch.as_tensor(a, dtype=torch.float32).reshape(-1) for a in feature_stats)
             self.register_buffer("feature_mean", mean, persistent=False)
             self.register_buffer("feature_std", std, persistent=False)
@@ -140,7 +146,22 @@ class LitVAE(L.LightningModule):
             terms["foot"] = foot_skate_error(self.to_metres(x_hat), self.to_metres(x), feet["fps"], feet["joints"],
                                              feet["heights"])
             total = total + self.foot_weight * terms["foot"]
+        if self.prior_foot_weight > 0:
+            feet = self.hparams.foot_skate
+            decoded = self.to_metres(self.net.decode_raw(self.unseen_latents(mu, z, feet["prior_samples"])))
+            terms["prior_foot"], terms["prior_contact"] = own_stance_slide(decoded, feet["fps"], feet["joints"],
+                                                                           feet["heights"])
+            total = total + self.prior_foot_weight * terms["prior_foot"]
         return {**terms, "total": total}
+
+    @staticmethod
+    def unseen_latents(mu: torch.Tensor, z: torch.Tensor, samples: str) -> torch.Tensor:
+        """Latents ``[B, C]`` for the prior-sample foot term: N(0, I) (``samples`` "normal"), or the posterior
+        samples ``z`` with each coordinate permuted across the batch on its own ("shuffled")."""
+        if samples == "normal":
+            return torch.randn_like(mu)
+        order = torch.argsort(torch.rand(z.shape, device=z.device), dim=0)
+        return torch.gather(z, 0, order)
 
     def to_metres(self, x: torch.Tensor) -> torch.Tensor:
         """Normalised clips ``[B, T, D]`` back in the features' units (the normaliser's inverse)."""
