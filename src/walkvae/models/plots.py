@@ -69,4 +69,4 @@ def foot_panel(ax, ep: list[int], col, curves: list[tuple]) -> None:
         twin.set_ylim(0.0, 1.0)
         twin.set_ylabel("stance fraction", color="0.4")
         lines = lines + twin.get_lines()
-    ax.legend(lines, [ln.get_label() for ln in lines], loc="upper right", fontsize=7)
+    ax.legend(lines, [ln.get_label() for ln in lines], loc="center right", fontsize=7)
