@@ -16,6 +16,7 @@ from walkvae.models.foot_skate import (
     foot_skate_setting,
     ground_velocity,
     own_stance_slide,
+    soft_stance_fraction,
     stance_mask,
 )
 from walkvae.models.lit_vae import LitVAE
@@ -97,15 +98,31 @@ def test_own_stance_slide_sees_a_sliding_stance_foot_and_counts_the_stance_steps
     assert own_stance_slide(airborne, FPS, FEET, heights) == (0.0, 0.0)
 
 
+def test_soft_stance_fraction_is_the_stance_share_and_pulls_a_frozen_foot_up():
+    heights = [0.083, 0.049] * 2
+    walker = torch.tensor(standing_walker()[None])
+    def sigmoid(v):
+        return 1.0 / (1.0 + np.exp(-v))
+
+    planted = (sigmoid((0.083 - 0.07) / 0.01) + sigmoid((0.049 - 0.03) / 0.01)) / 4  # the swinging foot: ~0
+    assert float(soft_stance_fraction(walker, FEET, heights)) == pytest.approx(planted, abs=1e-4)
+    frozen = walker.clone().requires_grad_(True)
+    soft_stance_fraction(frozen, FEET, heights).backward()
+    assert frozen.grad[..., 3 * 3 + 1].sum() < 0  # raising the planted ankle lowers the share
+
+
 def test_foot_skate_setting_reads_the_joints_and_names_a_bad_key():
     names = common_skeleton().names
-    cfg = {"weight": 0.5, "prior_weight": 0.2, "prior_samples": "shuffled", "left_foot": ["LeftFoot", "LeftToeBase"],
-           "right_foot": ["RightFoot", "RightToeBase"], "contact_heights": [0.083, 0.049], "fps": 60.0}
+    cfg = {"weight": 0.5, "prior_weight": 0.2, "prior_samples": "shuffled", "prior_stance_weight": 0.1,
+           "left_foot": ["LeftFoot", "LeftToeBase"], "right_foot": ["RightFoot", "RightToeBase"],
+           "contact_heights": [0.083, 0.049], "fps": 60.0}
     assert foot_skate_setting(cfg, names) == {"weight": 0.5, "prior_weight": 0.2, "prior_samples": "shuffled",
-                                              "joints": FEET, "heights": [0.083, 0.049] * 2, "fps": 60.0}
+                                              "prior_stance_weight": 0.1, "joints": FEET,
+                                              "heights": [0.083, 0.049] * 2, "fps": 60.0}
     for bad, key in [({"weight": -1}, "weight"), ({"left_foot": ["LeftHoof"]}, "left_foot: 'LeftHoof'"),
                      ({"contact_heights": [0.08]}, "contact_heights"), ({"fps": 0}, "fps"),
-                     ({"prior_weight": True}, "prior_weight"), ({"prior_samples": "uniform"}, "prior_samples")]:
+                     ({"prior_weight": True}, "prior_weight"), ({"prior_samples": "uniform"}, "prior_samples"),
+                     ({"prior_stance_weight": -0.1}, "prior_stance_weight")]:
         with pytest.raises(ValueError, match=f"train.loss.foot_skate.{key}"):
             foot_skate_setting({**cfg, **bad}, names)
 
@@ -178,8 +195,8 @@ def test_foot_term_enters_the_total_only_when_weighted():
 @pytest.mark.parametrize("samples", ["normal", "shuffled"])
 def test_prior_foot_term_decodes_unseen_latents_and_enters_the_total_only_when_weighted(samples):
     mean, std = np.zeros(66), np.full(66, 0.5)
-    feet = {"weight": 0.0, "prior_weight": 3.0, "prior_samples": samples, "joints": FEET,
-            "heights": [0.083, 0.049] * 2, "fps": FPS}
+    feet = {"weight": 0.0, "prior_weight": 3.0, "prior_samples": samples, "prior_stance_weight": 0.0,
+            "joints": FEET, "heights": [0.083, 0.049] * 2, "fps": FPS}
     x = torch.tensor(standing_walker()[None] / 0.5, dtype=torch.float32).repeat(4, 1, 1)
     plain = LitVAE(net=NET).eval()
     assert "prior_foot" not in plain.losses(x)
@@ -194,7 +211,14 @@ def test_prior_foot_term_decodes_unseen_latents_and_enters_the_total_only_when_w
     slide, contact = own_stance_slide(lit.net.decode_raw(latents) * 0.5, FPS, FEET, feet["heights"])
     assert torch.isclose(t["prior_foot"], slide) and torch.isclose(t["prior_contact"], contact)
     assert torch.isclose(t["total"], plain.losses(x)["total"] + 3.0 * t["prior_foot"])
-    assert "foot" not in t  # the posterior term has weight 0
+    assert "foot" not in t and "stance_gap" not in t  # the posterior term and the guard have weight 0
+    guarded = LitVAE(net=NET, foot_skate={**feet, "prior_stance_weight": 0.5}, feature_stats=(mean, std)).eval()
+    guarded.load_state_dict(plain.state_dict())
+    torch.manual_seed(1)
+    g = guarded.losses(x)
+    gap = abs(soft_stance_fraction(lit.net.decode_raw(latents) * 0.5, FEET, feet["heights"])
+              - soft_stance_fraction(x * 0.5, FEET, feet["heights"]))  # fmt: skip
+    assert torch.isclose(g["stance_gap"], gap) and torch.isclose(g["total"], t["total"] + 0.5 * gap)
 
 
 def test_shuffled_latents_keep_each_coordinates_values_and_mix_the_windows():

@@ -32,9 +32,13 @@ loss:                      # total = alpha·recon(MSE) + beta·KL + tc·TC + gam
                            # 2.1 x as fast as the real clips (Q: <= 1.2 x); 0.3 gave 1.2 x at no cost in MPJPE,
                            # 1.0 the same skating at 7 % more (README, Training)
     prior_weight: 0.0      # + prior_weight · mean ‖v‖² of the feet over their own stance steps in clips decoded
-                           # from latents no window was encoded to (walkvae.models.foot_skate.own_stance_slide)
+                           # from latents no window was encoded to (walkvae.models.foot_skate.own_stance_slide).
+                           # Off: 0.3 took generated skating to 1.24-1.40 x real, not to 1.2 (README, Training)
     prior_samples: normal  # those latents: normal = N(0, I); shuffled = the batch's posterior samples with each
                            # coordinate permuted across the batch
+    prior_stance_weight: 0.1  # with prior_weight > 0: + this · |soft stance share of those clips − the real
+                           # batch's|. Without it the term is met by standing (their feet in stance on 98-100 %
+                           # of the steps, real 73 %) and seed 2 lost C1, C2 and C4 (README, Training)
     left_foot: ${features.joints.left_foot}     # foot joints (names), ankle then toe
     right_foot: ${features.joints.right_foot}
     contact_heights: ${analysis.evaluate.quality.contact_heights}  # per foot joint, as Q counts contact

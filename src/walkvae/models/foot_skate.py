@@ -18,7 +18,8 @@ a few centimetres per frame, which is what Q measures as foot skating (README, T
 That term sees only posterior samples, while generated clips decode latents no window was encoded to.
 :func:`own_stance_slide` is the second term for those: the mean squared ground velocity of a decoded
 clip's feet over its own stance steps, with no real clip to copy, and the fraction of steps in stance,
-which guards against the term being met by standing still (README, Training: prior-sample foot term).
+which shows the term being met by standing still; :func:`soft_stance_fraction` is what the guard
+against that compares with the real clips' (README, Training: prior-sample foot term).
 """
 
 from __future__ import annotations
@@ -77,18 +78,31 @@ def own_stance_slide(
     return (slide * mask).sum() / mask.sum().clamp(min=1), mask.float().mean()
 
 
+STANCE_SOFTNESS_M = 0.01  # soft_stance_fraction: how far from a contact height a joint counts half in stance
+
+
+def soft_stance_fraction(feats: torch.Tensor, joints: Sequence[int], heights_m: Sequence[float]) -> torch.Tensor:
+    """The share of the feet's frames in stance, differentiable: the mean over clips ``feats [B, T, 3J + 3]``,
+    frames and the given joints of sigmoid((contact height − joint height) / :data:`STANCE_SOFTNESS_M`)."""
+    height = feats[..., [3 * j + 1 for j in joints]]
+    limit = torch.as_tensor(list(heights_m), dtype=feats.dtype, device=feats.device)
+    return torch.sigmoid((limit - height) / STANCE_SOFTNESS_M).mean()
+
+
 PRIOR_SAMPLES = ("normal", "shuffled")  # latents of the prior-sample term: N(0, I), or the batch's posterior
 # samples with each latent coordinate permuted across the batch (the product of the batch's marginals)
 
 
 def foot_skate_setting(cfg: Mapping, joint_names: Sequence[str], where: str = "train.loss.foot_skate") -> dict:
-    """The terms' settings from their config section (``weight``, ``prior_weight`` and ``prior_samples`` of
-    the prior-sample term, ``left_foot``, ``right_foot``, ``contact_heights`` per foot joint, ``fps``) as
-    ``{weight, prior_weight, prior_samples, joints, heights, fps}``: joint indices into ``joint_names`` and
-    one height per joint. A bad key raises ``ValueError`` naming it."""
-    keys = ("weight", "prior_weight", "prior_samples", "left_foot", "right_foot", "contact_heights", "fps")
+    """The terms' settings from their config section (``weight``; ``prior_weight``, ``prior_samples`` and
+    ``prior_stance_weight`` of the prior-sample term and its guard; ``left_foot``, ``right_foot``,
+    ``contact_heights`` per foot joint, ``fps``) as ``{weight, prior_weight, prior_samples,
+    prior_stance_weight, joints, heights, fps}``: joint indices into ``joint_names`` and one height per
+    joint. A bad key raises ``ValueError`` naming it."""
+    keys = ("weight", "prior_weight", "prior_samples", "prior_stance_weight", "left_foot", "right_foot",
+            "contact_heights", "fps")
     cfg = strict_section(cfg, keys, where)
-    for key in ("weight", "prior_weight"):
+    for key in ("weight", "prior_weight", "prior_stance_weight"):
         weight = cfg[key]
         if isinstance(weight, bool) or not isinstance(weight, int | float) or not weight >= 0:
             raise ValueError(f"{where}.{key} = {weight!r} must be a number >= 0")
@@ -110,4 +124,5 @@ def foot_skate_setting(cfg: Mapping, joint_names: Sequence[str], where: str = "t
                          f"{longest} joints")
     per_joint = [float(h) for h in heights[: len(cfg["left_foot"])] + heights[: len(cfg["right_foot"])]]
     return {"weight": float(cfg["weight"]), "prior_weight": float(cfg["prior_weight"]),
-            "prior_samples": cfg["prior_samples"], "joints": joints, "heights": per_joint, "fps": float(fps)}
+            "prior_samples": cfg["prior_samples"], "prior_stance_weight": float(cfg["prior_stance_weight"]),
+            "joints": joints, "heights": per_joint, "fps": float(fps)}

@@ -18,7 +18,9 @@ Loss per batch: ``total = α·recon_w + β·kl + λ·tc + γ·l1`` with
   window was encoded to (:func:`walkvae.models.foot_skate.own_stance_slide`; ``foot_skate["prior_samples"]``:
   N(0, I), or the batch's posterior samples with each coordinate permuted across the batch), weighted by
   ``foot_skate["prior_weight"]``; ``prior_contact``, the fraction of those feet's steps in stance, is
-  logged beside it (not a loss: it shows the term being met by standing still).
+  logged beside it; ``stance_gap``, weighted by ``foot_skate["prior_stance_weight"]``, is the guard against
+  that term being met by standing still: |soft stance share of those clips − that of the real batch|
+  (:func:`walkvae.models.foot_skate.soft_stance_fraction`).
 The raw terms, β and the total are logged as ``train/recon``, ``train/kl``, ``train/tc``, ``train/l1``,
 ``train/beta``, ``train/total`` (and ``val/…``), averaged over the epoch (``tc``, ``foot`` only when weighted). With a
 unit-variance Gaussian likelihood the ELBO-weighted β of a textbook β-VAE is ``β_here · T·D / 2``
@@ -38,7 +40,7 @@ from torch import nn
 
 from walkvae.errors import WalkvaeError
 from walkvae.models.conv_vae import kl_divergence, total_correlation
-from walkvae.models.foot_skate import foot_skate_error, own_stance_slide
+from walkvae.models.foot_skate import foot_skate_error, own_stance_slide, soft_stance_fraction
 
 ROOT_CHANNELS = 3  # the last channels of a clip: root vx, vz and yaw rate (walkvae.features.local_frame)
 
@@ -152,6 +154,12 @@ class LitVAE(L.LightningModule):
             terms["prior_foot"], terms["prior_contact"] = own_stance_slide(decoded, feet["fps"], feet["joints"],
                                                                            feet["heights"])
             total = total + self.prior_foot_weight * terms["prior_foot"]
+            stance_weight = feet.get("prior_stance_weight", 0.0)
+            if stance_weight > 0:
+                prior_share, real_share = (soft_stance_fraction(c, feet["joints"], feet["heights"])
+                                           for c in (decoded, self.to_metres(x)))  # fmt: skip
+                terms["stance_gap"] = (prior_share - real_share).abs()
+                total = total + stance_weight * terms["stance_gap"]
         return {**terms, "total": total}
 
     @staticmethod
