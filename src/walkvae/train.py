@@ -447,11 +447,11 @@ def train(cfg: DictConfig | Mapping, out_dir: str | Path | None = None, metrics_
         print(f"walkvae.train: resuming from {ckpt_path} (MLflow run {run_id})")
 
     with _run_fails_cleanly(client, run_id, ckpt_dir):
-        loss, feet = tc["loss"], foot_skate_config(cfg)
+        loss = tc["loss"]
         lit = LitVAE(net=mc, optimizer=tc["optimizer"], alpha=loss["alpha"], gamma=loss["gamma"], tc=loss["tc"],
                      root_weight=loss["root_weight"], dataset_size=dm.summary["n_train"],
-                     warmup_steps=tc["warmup_steps"], lr_decay=tc["lr_decay"], foot_skate=feet,
-                     feature_stats=stats_arrays(stats) if feet["weight"] > 0 or feet["prior_weight"] > 0 else None)
+                     warmup_steps=tc["warmup_steps"], lr_decay=tc["lr_decay"], foot_skate=foot_skate_config(cfg),
+                     feature_stats=stats_arrays(stats))  # read by LitVAE only when a foot term is on
         history = EpochHistory(on_epoch=_epoch_logger(client, run_id))
         quiet_training_log()
         shown, bar = progress()  # a bar on a terminal, else a line per epoch

@@ -47,13 +47,19 @@ def ground_velocity(feats: torch.Tensor, fps: float, joints: Sequence[int]) -> t
     return torch.stack([vx, vz], dim=-1)
 
 
-def stance_mask(feats: torch.Tensor, joints: Sequence[int], heights_m: Sequence[float]) -> torch.Tensor:
-    """``[B, T-1, len(joints)]``: joint ``joints[k]`` of ``feats [B, T, 3J + 3]`` is below ``heights_m[k]``
-    above the ground (its body-frame height) at both ends of the frame step."""
+def contact_margin(feats: torch.Tensor, joints: Sequence[int], heights_m: Sequence[float]) -> torch.Tensor:
+    """``[B, T, len(joints)]``: how far (m) joint ``joints[k]`` of ``feats [B, T, 3J + 3]`` is below
+    ``heights_m[k]`` above the ground (its body-frame height); positive where it is in contact."""
     if len(joints) != len(heights_m):
         raise ValueError(f"{len(joints)} foot joints but {len(heights_m)} contact heights")
     height = feats[..., [3 * j + 1 for j in joints]]
-    low = height < torch.as_tensor(list(heights_m), dtype=feats.dtype, device=feats.device)
+    return torch.as_tensor(list(heights_m), dtype=feats.dtype, device=feats.device) - height
+
+
+def stance_mask(feats: torch.Tensor, joints: Sequence[int], heights_m: Sequence[float]) -> torch.Tensor:
+    """``[B, T-1, len(joints)]``: joint ``joints[k]`` of ``feats [B, T, 3J + 3]`` is below ``heights_m[k]``
+    above the ground (its body-frame height) at both ends of the frame step."""
+    low = contact_margin(feats, joints, heights_m) > 0
     return low[:, 1:] & low[:, :-1]
 
 
@@ -84,9 +90,7 @@ STANCE_SOFTNESS_M = 0.01  # soft_stance_fraction: how far from a contact height 
 def soft_stance_fraction(feats: torch.Tensor, joints: Sequence[int], heights_m: Sequence[float]) -> torch.Tensor:
     """The share of the feet's frames in stance, differentiable: the mean over clips ``feats [B, T, 3J + 3]``,
     frames and the given joints of sigmoid((contact height − joint height) / :data:`STANCE_SOFTNESS_M`)."""
-    height = feats[..., [3 * j + 1 for j in joints]]
-    limit = torch.as_tensor(list(heights_m), dtype=feats.dtype, device=feats.device)
-    return torch.sigmoid((limit - height) / STANCE_SOFTNESS_M).mean()
+    return torch.sigmoid(contact_margin(feats, joints, heights_m) / STANCE_SOFTNESS_M).mean()
 
 
 PRIOR_SAMPLES = ("normal", "shuffled")  # latents of the prior-sample term: N(0, I), or the batch's posterior

@@ -111,12 +111,15 @@ class LitVAE(L.LightningModule):
         if lr_decay not in LR_DECAYS:
             raise ValueError(f"lr_decay = {lr_decay!r} must be one of {LR_DECAYS}")
         self.save_hyperparameters(ignore=["feature_stats"])
-        self.foot_weight = float((foot_skate or {}).get("weight", 0.0))
-        self.prior_foot_weight = float((foot_skate or {}).get("prior_weight", 0.0))
-        if (self.foot_weight > 0 or self.prior_foot_weight > 0) and feature_stats is None:
+        feet = foot_skate or {}  # a checkpoint from before the prior-sample term lacks its keys: off
+        self.foot_weight = float(feet.get("weight", 0.0))
+        self.prior_foot_weight = float(feet.get("prior_weight", 0.0))
+        self.prior_stance_weight = float(feet.get("prior_stance_weight", 0.0))
+        self.in_metres = self.foot_weight > 0 or self.prior_foot_weight > 0  # a foot term reads clips in metres
+        if self.in_metres and feature_stats is None:
             raise ValueError("foot_skate has a weight > 0 but no feature_stats (mean, std) to map clips to metres")
         self.net = build_net(net)
-        if self.foot_weight > 0 or self.prior_foot_weight > 0:
+        if self.in_metres:
             mean, std = (torch.as_tensor(a, dtype=torch.float32).reshape(-1) for a in feature_stats)
             self.register_buffer("feature_mean", mean, persistent=False)
             self.register_buffer("feature_std", std, persistent=False)
@@ -143,23 +146,21 @@ class LitVAE(L.LightningModule):
         if variational and self.hparams.tc > 0:
             terms["tc"] = total_correlation(z, mu, logvar, self.hparams.dataset_size)
             total = total + self.hparams.tc * terms["tc"]
+        feet = self.hparams.foot_skate
+        real = self.to_metres(x) if self.in_metres else None
         if self.foot_weight > 0:
-            feet = self.hparams.foot_skate
-            terms["foot"] = foot_skate_error(self.to_metres(x_hat), self.to_metres(x), feet["fps"], feet["joints"],
-                                             feet["heights"])
+            terms["foot"] = foot_skate_error(self.to_metres(x_hat), real, feet["fps"], feet["joints"], feet["heights"])
             total = total + self.foot_weight * terms["foot"]
         if self.prior_foot_weight > 0:
-            feet = self.hparams.foot_skate
             decoded = self.to_metres(self.net.decode_raw(self.unseen_latents(mu, z, feet["prior_samples"])))
             terms["prior_foot"], terms["prior_contact"] = own_stance_slide(decoded, feet["fps"], feet["joints"],
                                                                            feet["heights"])
             total = total + self.prior_foot_weight * terms["prior_foot"]
-            stance_weight = feet.get("prior_stance_weight", 0.0)
-            if stance_weight > 0:
+            if self.prior_stance_weight > 0:
                 prior_share, real_share = (soft_stance_fraction(c, feet["joints"], feet["heights"])
-                                           for c in (decoded, self.to_metres(x)))  # fmt: skip
+                                           for c in (decoded, real))  # fmt: skip
                 terms["stance_gap"] = (prior_share - real_share).abs()
-                total = total + stance_weight * terms["stance_gap"]
+                total = total + self.prior_stance_weight * terms["stance_gap"]
         return {**terms, "total": total}
 
     @staticmethod
