@@ -521,6 +521,7 @@ train:
       weight: 0.3
       prior_weight: 0.0
       prior_samples: normal
+      prior_batch: 0
       prior_stance_weight: 0.1
       left_foot:
       - LeftFoot

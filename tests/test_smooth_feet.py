@@ -113,16 +113,18 @@ def test_soft_stance_fraction_is_the_stance_share_and_pulls_a_frozen_foot_up():
 
 def test_foot_skate_setting_reads_the_joints_and_names_a_bad_key():
     names = common_skeleton().names
-    cfg = {"weight": 0.5, "prior_weight": 0.2, "prior_samples": "shuffled", "prior_stance_weight": 0.1,
-           "left_foot": ["LeftFoot", "LeftToeBase"], "right_foot": ["RightFoot", "RightToeBase"],
+    cfg = {"weight": 0.5, "prior_weight": 0.2, "prior_samples": "shuffled", "prior_batch": 16,
+           "prior_stance_weight": 0.1, "left_foot": ["LeftFoot", "LeftToeBase"],
+           "right_foot": ["RightFoot", "RightToeBase"],
            "contact_heights": [0.083, 0.049], "fps": 60.0}
     assert foot_skate_setting(cfg, names) == {"weight": 0.5, "prior_weight": 0.2, "prior_samples": "shuffled",
-                                              "prior_stance_weight": 0.1, "joints": FEET,
+                                              "prior_batch": 16, "prior_stance_weight": 0.1, "joints": FEET,
                                               "heights": [0.083, 0.049] * 2, "fps": 60.0}
     for bad, key in [({"weight": -1}, "weight"), ({"left_foot": ["LeftHoof"]}, "left_foot: 'LeftHoof'"),
                      ({"contact_heights": [0.08]}, "contact_heights"), ({"fps": 0}, "fps"),
                      ({"prior_weight": True}, "prior_weight"), ({"prior_samples": "uniform"}, "prior_samples"),
-                     ({"prior_stance_weight": -0.1}, "prior_stance_weight")]:
+                     ({"prior_stance_weight": -0.1}, "prior_stance_weight"), ({"prior_batch": 1.5}, "prior_batch"),
+                     ({"prior_batch": -1}, "prior_batch")]:
         with pytest.raises(ValueError, match=f"train.loss.foot_skate.{key}"):
             foot_skate_setting({**cfg, **bad}, names)
 
@@ -229,6 +231,31 @@ def test_shuffled_latents_keep_each_coordinates_values_and_mix_the_windows():
     rows = {tuple((r % 4).tolist()) for r in shuffled.long()}
     assert len(rows) == 1 and not torch.equal(shuffled, z)  # columns moved on their own
     assert not all(len({int(v) // 4 for v in r}) == 1 for r in shuffled.long())  # rows mix windows
+
+
+@pytest.mark.parametrize("samples", ["normal", "shuffled"])
+def test_prior_batch_decodes_that_many_latents_and_all_of_them_by_default(samples):
+    torch.manual_seed(0)
+    mu, z = torch.zeros(8, 4), torch.randn(8, 4)
+    assert LitVAE.unseen_latents(mu, z, samples, 3).shape == (3, 4)
+    assert LitVAE.unseen_latents(mu, z, samples, 0).shape == (8, 4)
+    assert LitVAE.unseen_latents(mu, z, samples, 50).shape == (8, 4)  # never more than the batch
+    torch.manual_seed(5)
+    whole = LitVAE.unseen_latents(mu, z, samples)
+    torch.manual_seed(5)
+    assert torch.equal(LitVAE.unseen_latents(mu, z, samples, 8), whole)  # 0 and B draw the same latents
+    mean, std = np.zeros(66), np.full(66, 0.5)
+    feet = {"weight": 0.0, "prior_weight": 1.0, "prior_samples": samples, "prior_batch": 2, "prior_stance_weight": 0.0,
+            "joints": FEET, "heights": [0.083, 0.049] * 2, "fps": FPS}
+    x = torch.tensor(standing_walker()[None] / 0.5, dtype=torch.float32).repeat(4, 1, 1)
+    lit = LitVAE(net=NET, foot_skate=feet, feature_stats=(mean, std)).eval()
+    torch.manual_seed(1)
+    t = lit.losses(x)
+    torch.manual_seed(1)
+    mu, logvar = lit.net.encode(x)
+    latents = LitVAE.unseen_latents(mu, lit.net.sample_latent(mu, logvar), samples, 2)
+    slide, _ = own_stance_slide(lit.net.decode_raw(latents) * 0.5, FPS, FEET, feet["heights"])
+    assert latents.shape[0] == 2 and torch.isclose(t["prior_foot"], slide)
 
 
 def test_loss_figure_adds_the_foot_panel_only_for_a_history_with_foot_terms(tmp_path):

@@ -36,6 +36,8 @@ loss:                      # total = alpha·recon(MSE) + beta·KL + tc·TC + gam
                            # Off: 0.3 took generated skating to 1.24-1.40 x real, not to 1.2 (README, Training)
     prior_samples: normal  # those latents: normal = N(0, I); shuffled = the batch's posterior samples with each
                            # coordinate permuted across the batch
+    prior_batch: 0         # latents decoded per step for it (0: the batch's size); 16 of 64 cost 1.14 x a
+                           # plain step's CPU, 64 cost 1.50 x
     prior_stance_weight: 0.1  # with prior_weight > 0: + this · |soft stance share of those clips − the real
                            # batch's|. Without it the term is met by standing (their feet in stance on 98-100 %
                            # of the steps, real 73 %) and seed 2 lost C1, C2 and C4 (README, Training)

@@ -98,13 +98,13 @@ PRIOR_SAMPLES = ("normal", "shuffled")  # latents of the prior-sample term: N(0,
 
 
 def foot_skate_setting(cfg: Mapping, joint_names: Sequence[str], where: str = "train.loss.foot_skate") -> dict:
-    """The terms' settings from their config section (``weight``; ``prior_weight``, ``prior_samples`` and
-    ``prior_stance_weight`` of the prior-sample term and its guard; ``left_foot``, ``right_foot``,
-    ``contact_heights`` per foot joint, ``fps``) as ``{weight, prior_weight, prior_samples,
-    prior_stance_weight, joints, heights, fps}``: joint indices into ``joint_names`` and one height per
-    joint. A bad key raises ``ValueError`` naming it."""
-    keys = ("weight", "prior_weight", "prior_samples", "prior_stance_weight", "left_foot", "right_foot",
-            "contact_heights", "fps")
+    """The terms' settings from their config section (``weight``; ``prior_weight``, ``prior_samples``,
+    ``prior_batch`` and ``prior_stance_weight`` of the prior-sample term and its guard; ``left_foot``,
+    ``right_foot``, ``contact_heights`` per foot joint, ``fps``) as ``{weight, prior_weight, prior_samples,
+    prior_batch, prior_stance_weight, joints, heights, fps}``: joint indices into ``joint_names`` and one
+    height per joint. A bad key raises ``ValueError`` naming it."""
+    keys = ("weight", "prior_weight", "prior_samples", "prior_batch", "prior_stance_weight", "left_foot",
+            "right_foot", "contact_heights", "fps")
     cfg = strict_section(cfg, keys, where)
     for key in ("weight", "prior_weight", "prior_stance_weight"):
         weight = cfg[key]
@@ -112,6 +112,9 @@ def foot_skate_setting(cfg: Mapping, joint_names: Sequence[str], where: str = "t
             raise ValueError(f"{where}.{key} = {weight!r} must be a number >= 0")
     if cfg["prior_samples"] not in PRIOR_SAMPLES:
         raise ValueError(f"{where}.prior_samples = {cfg['prior_samples']!r} must be one of {', '.join(PRIOR_SAMPLES)}")
+    prior_batch = cfg["prior_batch"]
+    if isinstance(prior_batch, bool) or not isinstance(prior_batch, int) or prior_batch < 0:
+        raise ValueError(f"{where}.prior_batch = {prior_batch!r} must be a whole number >= 0 (0: the batch's size)")
     fps = cfg["fps"]
     if isinstance(fps, bool) or not isinstance(fps, int | float) or not fps > 0:
         raise ValueError(f"{where}.fps = {fps!r} must be a positive number")
@@ -128,5 +131,6 @@ def foot_skate_setting(cfg: Mapping, joint_names: Sequence[str], where: str = "t
                          f"{longest} joints")
     per_joint = [float(h) for h in heights[: len(cfg["left_foot"])] + heights[: len(cfg["right_foot"])]]
     return {"weight": float(cfg["weight"]), "prior_weight": float(cfg["prior_weight"]),
-            "prior_samples": cfg["prior_samples"], "prior_stance_weight": float(cfg["prior_stance_weight"]),
+            "prior_samples": cfg["prior_samples"], "prior_batch": prior_batch,
+            "prior_stance_weight": float(cfg["prior_stance_weight"]),
             "joints": joints, "heights": per_joint, "fps": float(fps)}

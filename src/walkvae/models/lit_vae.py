@@ -152,7 +152,8 @@ class LitVAE(L.LightningModule):
             terms["foot"] = foot_skate_error(self.to_metres(x_hat), real, feet["fps"], feet["joints"], feet["heights"])
             total = total + self.foot_weight * terms["foot"]
         if self.prior_foot_weight > 0:
-            decoded = self.to_metres(self.net.decode_raw(self.unseen_latents(mu, z, feet["prior_samples"])))
+            latents = self.unseen_latents(mu, z, feet["prior_samples"], feet.get("prior_batch", 0))
+            decoded = self.to_metres(self.net.decode_raw(latents))
             terms["prior_foot"], terms["prior_contact"] = own_stance_slide(decoded, feet["fps"], feet["joints"],
                                                                            feet["heights"])
             total = total + self.prior_foot_weight * terms["prior_foot"]
@@ -164,13 +165,15 @@ class LitVAE(L.LightningModule):
         return {**terms, "total": total}
 
     @staticmethod
-    def unseen_latents(mu: torch.Tensor, z: torch.Tensor, samples: str) -> torch.Tensor:
-        """Latents ``[B, C]`` for the prior-sample foot term: N(0, I) (``samples`` "normal"), or the posterior
-        samples ``z`` with each coordinate permuted across the batch on its own ("shuffled")."""
+    def unseen_latents(mu: torch.Tensor, z: torch.Tensor, samples: str, n: int = 0) -> torch.Tensor:
+        """``n`` latents ``[n, C]`` (0 or more than the batch: ``B``) for the prior-sample foot term: N(0, I)
+        (``samples`` "normal"), or the posterior samples ``z`` with each coordinate permuted across the batch
+        on its own ("shuffled"), the first ``n`` of them. Fewer than ``B`` make the extra decode cheaper."""
+        n = z.shape[0] if n <= 0 else min(n, z.shape[0])
         if samples == "normal":
-            return torch.randn_like(mu)
+            return torch.randn_like(mu[:n])
         order = torch.argsort(torch.rand(z.shape, device=z.device), dim=0)
-        return torch.gather(z, 0, order)
+        return torch.gather(z, 0, order)[:n]
 
     def to_metres(self, x: torch.Tensor) -> torch.Tensor:
         """Normalised clips ``[B, T, D]`` back in the features' units (the normaliser's inverse)."""
