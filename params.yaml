@@ -519,9 +519,9 @@ train:
     root_weight: 10.0
     foot_skate:
       weight: 0.3
-      prior_weight: 0.0
+      prior_weight: 0.3
       prior_samples: normal
-      prior_batch: 0
+      prior_batch: 16
       prior_stance_weight: 0.1
       left_foot:
       - LeftFoot

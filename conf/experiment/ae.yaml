@@ -9,6 +9,9 @@ train:
   metrics_file: ${paths.models}/ae/train_metrics.json
   beta:
     max: 0.0
+  loss:
+    foot_skate:
+      prior_weight: 0.0  # an autoencoder has no prior to sample latents from
   mlflow:
     register: null   # the baseline is not the pipeline's model: walkvae@pipeline stays on the VAE
     tags:

@@ -26,6 +26,7 @@ train:
       # agreement 0.94). The mocap's own stance feet move at 53 cm/s, which the term asks the decoder to
       # copy (README, Training: foot-skate term)
       weight: 0.0
+      prior_weight: 0.0  # its prior-sample term is untested on this data: off with the posterior one
   mlflow:
     experiment: walkvae-cmu-bandai
     register:

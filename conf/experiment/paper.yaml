@@ -25,6 +25,7 @@ train:
     root_weight: 1.0  # the paper's plain MSE
     foot_skate:
       weight: 0.0     # no foot term
+      prior_weight: 0.0
   augment:
     mirror: false
 model:

@@ -31,13 +31,14 @@ loss:                      # total = alpha·recon(MSE) + beta·KL + tc·TC + gam
     weight: 0.3            # 0 = off (experiment=paper). The plain MSE let synthetic reconstructions skate
                            # 2.1 x as fast as the real clips (Q: <= 1.2 x); 0.3 gave 1.2 x at no cost in MPJPE,
                            # 1.0 the same skating at 7 % more (README, Training)
-    prior_weight: 0.0      # + prior_weight · mean ‖v‖² of the feet over their own stance steps in clips decoded
+    prior_weight: 0.3      # + prior_weight · mean ‖v‖² of the feet over their own stance steps in clips decoded
                            # from latents no window was encoded to (walkvae.models.foot_skate.own_stance_slide).
-                           # Off: 0.3 took generated skating to 1.24-1.40 x real, not to 1.2 (README, Training)
+                           # With the guard and 16 latents: generated skating 1.24-1.30 x real (1.71-1.85 x
+                           # off) and C1-C5, R in three seeds of three (README, Training). 0 = off
     prior_samples: normal  # those latents: normal = N(0, I); shuffled = the batch's posterior samples with each
                            # coordinate permuted across the batch
-    prior_batch: 0         # latents decoded per step for it (0: the batch's size); 16 of 64 cost 1.14 x a
-                           # plain step's CPU, 64 cost 1.50 x
+    prior_batch: 16        # latents decoded per step for it (0: the batch's size); 16 of 64 cost 1.14 x a
+                           # plain step's CPU, 64 cost 1.50 x, and 64 lost C1 in seed 0
     prior_stance_weight: 0.1  # with prior_weight > 0: + this · |soft stance share of those clips − the real
                            # batch's|. Without it the term is met by standing (their feet in stance on 98-100 %
                            # of the steps, real 73 %) and seed 2 lost C1, C2 and C4 (README, Training)
