@@ -129,7 +129,6 @@ def test_foot_skate_setting_reads_the_joints_and_names_a_bad_key():
             foot_skate_setting({**cfg, **bad}, names)
 
 
-
 @pytest.mark.parametrize("experiment, on", [([], True), (["experiment=paper"], False),
                                             (["experiment=cmu_bandai"], False), (["experiment=ae"], False),
                                             (["experiment=[cmu_bandai,ae]"], False)])
@@ -137,10 +136,12 @@ def test_the_prior_foot_term_is_on_with_its_guard_only_in_the_synthetic_default(
     """The default chosen by three seeds of claims; off where it was never tested or no prior exists."""
     from walkvae.config import compose
 
-    feet = compose(experiment)["train"]["loss"]["foot_skate"]
+    train = compose(experiment)["train"]
+    feet = train["loss"]["foot_skate"]
     assert (feet["prior_weight"] > 0) is on
     if on:
-        assert feet["prior_stance_weight"] > 0 and 0 < feet["prior_batch"] < compose()["train"]["data"]["batch_size"]
+        assert feet["prior_stance_weight"] > 0 and 0 < feet["prior_batch"] < train["data"]["batch_size"]
+
 
 # ----------------------------------------------------------------------------------- output low-pass
 

@@ -115,6 +115,7 @@ class LitVAE(L.LightningModule):
         self.foot_weight = float(feet.get("weight", 0.0))
         self.prior_foot_weight = float(feet.get("prior_weight", 0.0))
         self.prior_stance_weight = float(feet.get("prior_stance_weight", 0.0))
+        self.prior_batch = int(feet.get("prior_batch", 0))
         self.in_metres = self.foot_weight > 0 or self.prior_foot_weight > 0  # a foot term reads clips in metres
         if self.in_metres and feature_stats is None:
             raise ValueError("foot_skate has a weight > 0 but no feature_stats (mean, std) to map clips to metres")
@@ -152,7 +153,7 @@ class LitVAE(L.LightningModule):
             terms["foot"] = foot_skate_error(self.to_metres(x_hat), real, feet["fps"], feet["joints"], feet["heights"])
             total = total + self.foot_weight * terms["foot"]
         if self.prior_foot_weight > 0:
-            latents = self.unseen_latents(mu, z, feet["prior_samples"], feet.get("prior_batch", 0))
+            latents = self.unseen_latents(mu, z, feet["prior_samples"], self.prior_batch)
             decoded = self.to_metres(self.net.decode_raw(latents))
             terms["prior_foot"], terms["prior_contact"] = own_stance_slide(decoded, feet["fps"], feet["joints"],
                                                                            feet["heights"])
